@@ -1,0 +1,243 @@
+"""The diagram factory: the paper's Figure 2 around a MultibodyPlant of the arm."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from pydrake.geometry import Capsule, Cylinder, Role, SceneGraph
+from pydrake.math import RigidTransform
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
+
+from swerve import urdf
+from swerve.diagrams.scenario import PAPER, Scenario, check_variant
+from swerve.systems.clearance import ClearanceMonitor
+from swerve.systems.control import LinearizingTorque, PdController
+from swerve.systems.reference import ReferenceGenerator
+from swerve.systems.time_scaling import FeedbackTimeScaling, FeedforwardTimeScaling
+from swerve.systems.transform import CoordinateTransform
+
+DEFAULT_LOG_PERIOD = 1e-3
+"""Loggers sample every millisecond: fine enough for peak rates, coarse enough
+not to dominate the integrator's steps."""
+
+
+@dataclasses.dataclass
+class SwerveDiagram:
+    """What make_swerve_diagram returns: the diagram and handles into it.
+
+    Attributes:
+        diagram: the built Diagram.
+        plant, scene_graph: the simulated arm and its geometry.
+        arm: the arm's model instance in ``plant``.
+        controller_plant: the controller's own model of the arm (M, k).
+        blocks: the Figure 2 systems by name (reference, eta, psi,
+            feedback_time_scaling, pd, linearizing_torque, clearance).
+        loggers: VectorLogSinks by trace name (state, torque, x, x_rate,
+            x_ref, x_ref_rate, s, s_feedback, clearance, tau, theta_d,
+            theta_r).
+        scenario, variant: what it was built for.
+    """
+
+    diagram: Diagram
+    plant: MultibodyPlant
+    scene_graph: SceneGraph
+    arm: object
+    controller_plant: MultibodyPlant
+    blocks: dict
+    loggers: dict[str, VectorLogSink]
+    scenario: Scenario
+    variant: str
+
+
+def _make_parser(plant: MultibodyPlant) -> Parser:
+    parser = Parser(plant)
+    urdf.add_package(parser.package_map())
+    return parser
+
+
+def _load_arm(parser: Parser, url: str):
+    if "://" in url:
+        (arm,) = parser.AddModelsFromUrl(url)
+    else:
+        (arm,) = parser.AddModels(url)
+    return arm
+
+
+def _resize(scene_graph, plant, bodies, make_shape):
+    """Replaces each proximity geometry of ``bodies`` by make_shape(old)."""
+    inspector = scene_graph.model_inspector()
+    for body in bodies:
+        for geometry_id in plant.GetCollisionGeometriesForBody(body):
+            shape = make_shape(inspector.GetShape(geometry_id))
+            if shape is not None:
+                scene_graph.ChangeShape(plant.get_source_id(), geometry_id, shape)
+
+
+def make_controller_plant(scenario: Scenario = PAPER) -> MultibodyPlant:
+    """The controller-side model of the arm: the same URDF, alone, finalized."""
+    plant = MultibodyPlant(time_step=0.0)
+    _load_arm(_make_parser(plant), scenario.arm_url)
+    plant.Finalize()
+    return plant
+
+
+def make_swerve_diagram(
+    scenario: Scenario = PAPER,
+    *,
+    variant: str = "full",
+    meshcat=None,
+    log_period: float = DEFAULT_LOG_PERIOD,
+    controller_plant: MultibodyPlant | None = None,
+) -> SwerveDiagram:
+    """Builds the paper's Figure 2 as a Drake Diagram.
+
+    Args:
+        scenario: the arm, obstacle, region, reference and gains.
+        variant: "none" (no time scaling), "feedforward" (eta only) or
+            "full" (eta and the feedback time scales s1, s2).
+        meshcat: a pydrake Meshcat to visualize in, or None.
+        log_period: the loggers' sampling period, s.
+        controller_plant: the controller's model of the arm; defaults to the
+            scenario's URDF (a perfect model).
+    """
+    check_variant(variant)
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
+    plant.set_name("plant")
+    scene_graph.set_name("scene_graph")
+    parser = _make_parser(plant)
+    arm = _load_arm(parser, scenario.arm_url)
+    (obstacle,) = parser.AddModelsFromUrl(urdf.OBSTACLE_URL)
+    obstacle_body = plant.GetBodyByName("obstacle", obstacle)
+    cx, cy = scenario.obstacle_center
+    plant.WeldFrames(
+        plant.world_frame(), obstacle_body.body_frame(), RigidTransform([cx, cy, 0.0])
+    )
+    plant.Finalize()
+    if plant.num_positions(arm) != 2 or plant.num_actuated_dofs(arm) != 2:
+        raise ValueError(
+            f"{scenario.arm_url}: the arm must have 2 actuated joints, got "
+            f"{plant.num_positions(arm)} positions and {plant.num_actuated_dofs(arm)} actuators"
+        )
+    arm_bodies = [plant.get_body(i) for i in plant.GetBodyIndices(arm)]
+    _resize(
+        scene_graph,
+        plant,
+        arm_bodies,
+        lambda shape: Capsule(scenario.link_radius, shape.length())
+        if isinstance(shape, Capsule) and shape.radius() != scenario.link_radius
+        else None,
+    )
+    _resize(
+        scene_graph,
+        plant,
+        [obstacle_body],
+        lambda shape: Cylinder(scenario.obstacle_radius, shape.length())
+        if isinstance(shape, Cylinder) and shape.radius() != scenario.obstacle_radius
+        else None,
+    )
+
+    if controller_plant is None:
+        controller_plant = make_controller_plant(scenario)
+    region = scenario.region
+    reference = builder.AddNamedSystem(
+        "reference", ReferenceGenerator(region, scenario.path())
+    )
+    eta = builder.AddNamedSystem(
+        "eta",
+        FeedforwardTimeScaling(region, scenario.vmax, enabled=variant in ("feedforward", "full")),
+    )
+    psi = builder.AddNamedSystem("psi", CoordinateTransform(region, plant.num_positions(arm)))
+    feedback = builder.AddNamedSystem(
+        "feedback_time_scaling",
+        FeedbackTimeScaling(region, scenario.gamma, enabled=variant == "full"),
+    )
+    pd = builder.AddNamedSystem("pd", PdController(scenario.kp, scenario.kd))
+    torque = builder.AddNamedSystem("linearizing_torque", LinearizingTorque(controller_plant))
+    arm_geometries = [g for b in arm_bodies for g in plant.GetCollisionGeometriesForBody(b)]
+    clearance = builder.AddNamedSystem(
+        "clearance",
+        ClearanceMonitor(arm_geometries, plant.GetCollisionGeometriesForBody(obstacle_body)),
+    )
+
+    connect = builder.Connect
+    connect(eta.GetOutputPort("tau"), reference.GetInputPort("tau"))
+    for name in ("x_r", "x_r_rate"):
+        connect(reference.GetOutputPort(name), eta.GetInputPort(name))
+    state = plant.get_state_output_port(arm)
+    connect(state, psi.GetInputPort("state"))
+    connect(state, torque.GetInputPort("estimated_state"))
+    for name in ("x", "x_rate"):
+        connect(psi.GetOutputPort(name), feedback.GetInputPort(name))
+        connect(psi.GetOutputPort(name), pd.GetInputPort(name))
+    for name in ("x_ref", "x_ref_rate"):
+        connect(eta.GetOutputPort(name), pd.GetInputPort(name))
+    connect(feedback.GetOutputPort("s_feedback"), pd.GetInputPort("s_feedback"))
+    connect(pd.GetOutputPort("v"), torque.GetInputPort("v"))
+    for name in ("a", "b_diagonal"):
+        connect(feedback.GetOutputPort(name), torque.GetInputPort(name))
+    for name in ("jacobian", "h"):
+        connect(psi.GetOutputPort(name), torque.GetInputPort(name))
+    connect(torque.GetOutputPort("actuation"), plant.get_actuation_input_port(arm))
+    connect(scene_graph.get_query_output_port(), clearance.GetInputPort("geometry_query"))
+
+    sources = {
+        "state": state,
+        "torque": torque.GetOutputPort("actuation"),
+        "x": psi.GetOutputPort("x"),
+        "x_rate": psi.GetOutputPort("x_rate"),
+        "x_ref": eta.GetOutputPort("x_ref"),
+        "x_ref_rate": eta.GetOutputPort("x_ref_rate"),
+        "s": eta.GetOutputPort("s"),
+        "s_feedback": feedback.GetOutputPort("s_feedback"),
+        "clearance": clearance.GetOutputPort("clearance"),
+        "tau": eta.GetOutputPort("tau"),
+        "theta_d": eta.GetOutputPort("theta_d"),
+        "theta_r": reference.GetOutputPort("theta_r"),
+    }
+    loggers = {}
+    for name, port in sources.items():
+        logger = LogVectorOutput(port, builder, log_period)
+        logger.set_name(f"log_{name}")
+        loggers[name] = logger
+
+    if meshcat is not None:
+        from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
+
+        MeshcatVisualizer.AddToBuilder(
+            builder, scene_graph, meshcat, MeshcatVisualizerParams(role=Role.kIllustration)
+        )
+
+    diagram = builder.Build()
+    diagram.set_name(f"swerve_{variant}")
+    blocks = dict(
+        reference=reference, eta=eta, psi=psi, feedback_time_scaling=feedback, pd=pd,
+        linearizing_torque=torque, clearance=clearance,
+    )
+    return SwerveDiagram(
+        diagram=diagram, plant=plant, scene_graph=scene_graph, arm=arm,
+        controller_plant=controller_plant, blocks=blocks, loggers=loggers,
+        scenario=scenario, variant=variant,
+    )
+
+
+def clearance_along(swerve: SwerveDiagram, thetas) -> np.ndarray:
+    """The ClearanceMonitor's signed distance with the arm posed at each theta.
+
+    Uses the diagram's own plant, SceneGraph and monitor on a scratch context,
+    so a posed path (e.g. the undeformed reference) is measured with exactly
+    the geometry query of the closed-loop run.
+    """
+    context = swerve.diagram.CreateDefaultContext()
+    plant_context = swerve.plant.GetMyMutableContextFromRoot(context)
+    port = swerve.blocks["clearance"].GetOutputPort("clearance")
+    monitor_context = swerve.blocks["clearance"].GetMyContextFromRoot(context)
+    out = np.empty(len(thetas))
+    for i, theta in enumerate(thetas):
+        swerve.plant.SetPositions(plant_context, swerve.arm, theta)
+        out[i] = port.Eval(monitor_context)[0]
+    return out

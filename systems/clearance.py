@@ -1,0 +1,54 @@
+"""The clearance monitor: the arm's signed distance to the obstacle."""
+
+from __future__ import annotations
+
+import math
+
+from pydrake.common.value import AbstractValue
+from pydrake.geometry import QueryObject
+from pydrake.systems.framework import LeafSystem
+
+
+class ClearanceMonitor(LeafSystem):
+    """The minimum signed distance between the arm's and the obstacle's
+    collision geometry, from SceneGraph's geometry query.
+
+    Negative when they overlap (the penetration depth). The pairs are queried
+    one by one, so collision filters (e.g. between a link and the body it is
+    jointed to) do not hide any of them. With the paper's capsules (radius
+    0.21 m) and cylinder (0.09 m) it equals the distance from the links'
+    centre lines to the cylinder's axis minus 0.30 m (SPEC section 2).
+
+    .. pydrake_system::
+
+        name: ClearanceMonitor
+        input_ports:
+        - geometry_query
+        output_ports:
+        - clearance
+
+    - ``geometry_query``: SceneGraph's QueryObject.
+    - ``clearance`` (1): metres.
+    """
+
+    def __init__(self, arm_geometries, obstacle_geometries):
+        super().__init__()
+        self._pairs = [(a, o) for a in arm_geometries for o in obstacle_geometries]
+        if not self._pairs:
+            raise ValueError("ClearanceMonitor needs at least one arm and one obstacle geometry")
+        self._query = self.DeclareAbstractInputPort(
+            "geometry_query", AbstractValue.Make(QueryObject())
+        )
+        self.DeclareVectorOutputPort(
+            "clearance", 1, self._calc_clearance, prerequisites_of_calc={self._query.ticket()}
+        )
+
+    def _calc_clearance(self, context, output):
+        query = self._query.Eval(context)
+        output.SetAtIndex(
+            0,
+            min(
+                (query.ComputeSignedDistancePairClosestPoints(a, o).distance for a, o in self._pairs),
+                default=math.inf,
+            ),
+        )

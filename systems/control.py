@@ -1,0 +1,179 @@
+"""The PD law and the linearizing torque blocks of Figure 2."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import MultibodyForces
+from pydrake.systems.framework import LeafSystem, ValueProducer
+
+from swerve.systems.region import wrap_angle
+
+PAPER_KP = 200.0
+PAPER_KD = 30.0
+
+
+def pd_law(x_ref, x_ref_rate, x, x_rate, s_feedback, kp, kd) -> np.ndarray:
+    """v = Kp (x_ref - x) + Kd s (x_ref_rate - x_rate), the phi error wrapped.
+
+    (37) read with the sign of (33) (SPEC section 6): the s_i turn the time
+    derivatives into derivatives in the new time scales tau_i, so that in
+    tau_i the error obeys e'' + Kd e' + Kp e = 0.
+    """
+    e = np.array([wrap_angle(x_ref[0] - x[0]), x_ref[1] - x[1]])
+    e_dot = np.asarray(x_ref_rate) - np.asarray(x_rate)
+    return kp * e + kd * np.asarray(s_feedback) * e_dot
+
+
+def check_gains(kp, kd) -> tuple[np.ndarray, np.ndarray]:
+    """The PD gains as 2-vectors; raises unless e'' + kd e' + kp e = 0 is stable."""
+    kp = np.broadcast_to(np.asarray(kp, dtype=float), (2,)).copy()
+    kd = np.broadcast_to(np.asarray(kd, dtype=float), (2,)).copy()
+    if not (np.all(np.isfinite(kp)) and np.all(np.isfinite(kd))):
+        raise ValueError(f"PD gains must be finite, got kp={kp.tolist()}, kd={kd.tolist()}")
+    if not (np.all(kp > 0) and np.all(kd > 0)):
+        raise ValueError(
+            "PD gains must be > 0 for a stable error equation e'' + kd e' + kp e = 0, "
+            f"got kp={kp.tolist()}, kd={kd.tolist()}"
+        )
+    return kp, kd
+
+
+class PdController(LeafSystem):
+    """The linear controller K of (33), as the PD law (37) (SPEC section 6).
+
+    .. pydrake_system::
+
+        name: PdController
+        input_ports:
+        - x_ref
+        - x_ref_rate
+        - x
+        - x_rate
+        - s_feedback
+        output_ports:
+        - v
+
+    - ``x_ref``, ``x_ref_rate`` (2 each): the reference from the feedforward
+      time scaling, rad and rad/s.
+    - ``x``, ``x_rate`` (2 each): (phi, nu) and its rate, from psi.
+    - ``s_feedback`` (2): (s1, s2) from the feedback time scaling.
+    - ``v`` (2): the new input of (25)-(26).
+    """
+
+    def __init__(self, kp=PAPER_KP, kd=PAPER_KD):
+        super().__init__()
+        self._kp, self._kd = check_gains(kp, kd)
+        self._ports = [
+            self.DeclareVectorInputPort(name, 2)
+            for name in ("x_ref", "x_ref_rate", "x", "x_rate", "s_feedback")
+        ]
+        self.DeclareVectorOutputPort(
+            "v", 2, self._calc_v, prerequisites_of_calc={p.ticket() for p in self._ports}
+        )
+
+    def _calc_v(self, context, output):
+        values = [p.Eval(context) for p in self._ports]
+        output.SetFromVector(pd_law(*values, self._kp, self._kd))
+
+
+def linearized_acceleration(v, a, b_diagonal, jacobian, h) -> np.ndarray:
+    """u_theta = J^-1 (B^-1 (v - a) - h), from (5) and (25), in closed form."""
+    u1 = (v[0] - a[0]) / b_diagonal[0] - h[0]
+    u2 = (v[1] - a[1]) / b_diagonal[1] - h[1]
+    J11, J12, J21, J22 = jacobian
+    det = J11 * J22 - J12 * J21
+    if not math.isfinite(det) or det == 0.0:
+        raise RuntimeError(f"the Jacobian of psi is singular (det J = {det})")
+    return np.array([(J22 * u1 - J12 * u2) / det, (J11 * u2 - J21 * u1) / det])
+
+
+class LinearizingTorque(LeafSystem):
+    """The linearizing torque (27): tau = k + M J^-1 (-h + B^-1 (v - a)).
+
+    M(theta) and k(theta, theta_dot) (Coriolis, centrifugal and joint damping
+    terms, and gravity where it acts) come from a controller-side
+    MultibodyPlant model of the arm through Drake's inverse dynamics:
+    tau = M u_theta + C(theta, theta_dot) theta_dot - tau_applied, with
+    tau_applied the plant's force elements and joint damping, which is
+    exactly k + M u_theta of (1)-(2).
+
+    .. pydrake_system::
+
+        name: LinearizingTorque
+        input_ports:
+        - estimated_state
+        - v
+        - a
+        - b_diagonal
+        - jacobian
+        - h
+        output_ports:
+        - actuation
+
+    - ``estimated_state`` (2n): (theta, theta_dot) of the arm.
+    - ``v`` (2), ``a`` (2), ``b_diagonal`` (2): from the PD law and the
+      feedback time scaling.
+    - ``jacobian`` (4, row-major), ``h`` (2): from psi.
+    - ``actuation`` (n): the motor torques, N m, in the plant's actuator order.
+    """
+
+    def __init__(self, controller_plant: MultibodyPlant):
+        super().__init__()
+        if not controller_plant.is_finalized():
+            raise ValueError("the controller plant must be finalized")
+        nq, nv = controller_plant.num_positions(), controller_plant.num_velocities()
+        if nq != 2 or nv != 2:
+            raise ValueError(f"the linearizing torque needs a 2-joint arm, got nq={nq}, nv={nv}")
+        B_act = controller_plant.MakeActuationMatrix()
+        if B_act.shape != (nv, nv):
+            raise ValueError(f"every joint must be actuated; actuation matrix is {B_act.shape}")
+        self._plant = controller_plant
+        self._generalized_to_actuation = np.linalg.inv(B_act)
+        self._state = self.DeclareVectorInputPort(
+            "estimated_state", controller_plant.num_multibody_states()
+        )
+        self._inputs = [
+            self.DeclareVectorInputPort(name, size)
+            for name, size in (("v", 2), ("a", 2), ("b_diagonal", 2), ("jacobian", 4), ("h", 2))
+        ]
+        # The controller plant's context (and a force buffer) live in a cache
+        # entry that tracks the state input, as in Drake's InverseDynamics.
+        model_context = controller_plant.CreateDefaultContext()
+        self._plant_context = self.DeclareCacheEntry(
+            "controller plant context",
+            ValueProducer(
+                allocate=lambda: AbstractValue.Make(
+                    (model_context.Clone(), MultibodyForces(controller_plant))
+                ),
+                calc=self._calc_plant_context,
+            ),
+            prerequisites_of_calc={self._state.ticket()},
+        )
+        self.DeclareVectorOutputPort(
+            "actuation",
+            controller_plant.num_actuated_dofs(),
+            self._calc_actuation,
+            prerequisites_of_calc={self._state.ticket()} | {p.ticket() for p in self._inputs},
+        )
+
+    def _calc_actuation(self, context, output):
+        u_theta = linearized_acceleration(*(p.Eval(context) for p in self._inputs))
+        output.SetFromVector(
+            self._generalized_to_actuation
+            @ self.inverse_dynamics(context, u_theta)
+        )
+
+    def _calc_plant_context(self, context, value):
+        plant_context, _ = value.get_mutable_value()
+        self._plant.SetPositionsAndVelocities(plant_context, self._state.Eval(context))
+
+    def inverse_dynamics(self, context, vdot) -> np.ndarray:
+        """M(theta) vdot + k(theta, theta_dot) from the controller plant, at the
+        state on the ``estimated_state`` port."""
+        plant_context, forces = self._plant_context.Eval(context)
+        self._plant.CalcForceElementsContribution(plant_context, forces)
+        return self._plant.CalcInverseDynamics(plant_context, vdot, forces)

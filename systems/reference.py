@@ -1,0 +1,141 @@
+"""The reference generator: theta_r(tau) from waypoints, in polar form.
+
+Implements the "reference" block of the paper's Figure 2 and the experiment's
+reference (38) (SPEC section 7), which is piecewise linear in time.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+from swerve.systems.region import JointSpaceRegion, psi0, psi0_jacobian
+
+# The paper's reference (38): (0, 0.1) -> (0, 0.4) over 1 s, then
+# (0, 0.4) -> (3.14, 0.4) over 3 s, then held.
+PAPER_TIMES = (0.0, 1.0, 4.0)
+PAPER_WAYPOINTS = ((0.0, 0.1), (0.0, 0.4), (3.14, 0.4))
+
+
+class PiecewiseLinearPath:
+    """theta_r(t): waypoints joined by straight lines, held before and after.
+
+    Between times[i] and times[i+1] the path moves at a constant rate; at a
+    waypoint the rate is the one of the segment that starts there (right
+    derivative), and it is zero after the last waypoint.
+    """
+
+    def __init__(self, times, waypoints):
+        times = [float(t) for t in times]
+        waypoints = np.asarray(waypoints, dtype=float)
+        if waypoints.ndim != 2 or waypoints.shape[0] != len(times) or waypoints.shape[1] != 2:
+            raise ValueError(
+                "reference needs one (theta1, theta2) waypoint per time: got "
+                f"{len(times)} times and waypoints of shape {waypoints.shape}"
+            )
+        if len(times) < 1:
+            raise ValueError("reference needs at least one waypoint")
+        if not all(math.isfinite(t) for t in times) or not np.all(np.isfinite(waypoints)):
+            raise ValueError("reference times and waypoints must be finite numbers")
+        if any(t1 <= t0 for t0, t1 in zip(times, times[1:])):
+            raise ValueError(f"reference times must be strictly increasing, got {times}")
+        self.times = tuple(times)
+        self.waypoints = waypoints
+        self._rates = [
+            (waypoints[i + 1] - waypoints[i]) / (times[i + 1] - times[i])
+            for i in range(len(times) - 1)
+        ]
+
+    def value_and_rate(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """theta_r(t) and d theta_r / dt."""
+        times = self.times
+        if t < times[0]:
+            return self.waypoints[0].copy(), np.zeros(2)
+        i = bisect.bisect_right(times, t) - 1
+        if i >= len(self._rates):
+            return self.waypoints[-1].copy(), np.zeros(2)
+        rate = self._rates[i]
+        return self.waypoints[i] + rate * (t - times[i]), rate.copy()
+
+    def value(self, t: float) -> np.ndarray:
+        """theta_r(t)."""
+        return self.value_and_rate(t)[0]
+
+    @property
+    def end_time(self) -> float:
+        """The time of the last waypoint, after which the path is held."""
+        return self.times[-1]
+
+
+def reference_in_polar(region: JointSpaceRegion, path: PiecewiseLinearPath, tau: float):
+    """x_r = psi0(theta_r(tau)) and d x_r / d tau, plus theta_r(tau).
+
+    The reference is taken in polar form psi0, not psi (SPEC section 3): the
+    controller drives (phi, nu) to (phi_r, r_r), so the arm follows
+    psi^-1(x_r), the reference pushed out of S1.
+    """
+    theta_r, theta_r_rate = path.value_and_rate(tau)
+    x_r = psi0(region, theta_r)
+    x_r_rate = psi0_jacobian(region, theta_r) @ theta_r_rate
+    return x_r, x_r_rate, theta_r
+
+
+class ReferenceGenerator(LeafSystem):
+    """The reference of Figure 2, read at the clock tau on its input.
+
+    Outputs x_r = psi0(theta_r(tau)) (the reference in the (phi, r)
+    coordinate, (10) and (15)) and its derivative in tau, for a theta_r that
+    follows waypoints piecewise linearly (the default is the paper's (38)).
+
+    .. pydrake_system::
+
+        name: ReferenceGenerator
+        input_ports:
+        - tau
+        output_ports:
+        - x_r
+        - x_r_rate
+        - theta_r
+
+    - ``tau`` (1): the reference clock, s (the state of FeedforwardTimeScaling).
+    - ``x_r`` (2): (phi_r, r_r), rad.
+    - ``x_r_rate`` (2): d x_r / d tau, rad/s.
+    - ``theta_r`` (2): the undeformed joint-space reference theta_r(tau), rad.
+
+    The reference must not pass through theta0, where phi is undefined.
+    """
+
+    def __init__(self, region: JointSpaceRegion, path: PiecewiseLinearPath | None = None):
+        super().__init__()
+        self._region = region
+        self._path = path if path is not None else PiecewiseLinearPath(PAPER_TIMES, PAPER_WAYPOINTS)
+        self._tau = self.DeclareVectorInputPort("tau", 1)
+        ticket = {self._tau.ticket()}
+        self.DeclareVectorOutputPort("x_r", 2, self._calc_x_r, prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort(
+            "x_r_rate", 2, self._calc_x_r_rate, prerequisites_of_calc=ticket
+        )
+        self.DeclareVectorOutputPort(
+            "theta_r", 2, self._calc_theta_r, prerequisites_of_calc=ticket
+        )
+
+    @property
+    def path(self) -> PiecewiseLinearPath:
+        return self._path
+
+    def _eval(self, context):
+        tau = self._tau.Eval(context)[0]
+        return reference_in_polar(self._region, self._path, tau)
+
+    def _calc_x_r(self, context, output):
+        output.SetFromVector(self._eval(context)[0])
+
+    def _calc_x_r_rate(self, context, output):
+        output.SetFromVector(self._eval(context)[1])
+
+    def _calc_theta_r(self, context, output):
+        tau = self._tau.Eval(context)[0]
+        output.SetFromVector(self._path.value(tau))

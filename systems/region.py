@@ -1,0 +1,281 @@
+"""The joint-space obstacle region and the coordinate transformation psi.
+
+Plain functions of floats, no Drake: the math of the paper's Section 2.2 as
+read in ../shared/SPEC.md section 3.
+
+    phi = atan2(theta2 - theta02, theta1 - theta01)                  (8)
+    r   = |theta - theta0|                                           (9)
+    psi0(theta) = (phi, r)                                           (10)
+    mu(phi) = a b / sqrt(a^2 sin^2(phi - phi0) + b^2 cos^2(phi - phi0))  (35)
+    nu(r, phi) = k mu - (k mu / a2) tan(a2 (1 - r / (k mu)))  for r < k mu,
+                 r                                           for r >= k mu
+    psi(theta) = (phi, nu(r, phi))                                   (14)
+
+with a2 the root of tan(a2 (1 - 1/k)) = a2, which makes nu satisfy (13) and be
+C2 at r = k mu (the printed (Step 3) formula does not; see SPEC section 3).
+J = d psi / d theta and h_i = theta_dot' H_i theta_dot (6) are in closed form.
+
+S1 (the obstacle, r <= mu) and S2 (the deformation domain, r < k mu) are
+star-shaped about theta0. Inside S1, nu is negative and blows up at
+r = k mu (1 - pi / (2 a2)); the controller keeps the arm out of S1, so the
+formulas are only evaluated there if the arm is pushed in by force.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+
+def solve_a2(k: float) -> float:
+    """The root a2 in (0, pi / (2 (1 - 1/k))) of tan(a2 (1 - 1/k)) = a2.
+
+    This is the constant that makes nu(mu) = 0 (SPEC section 3); k = 2 gives
+    a2 = 2.33112, the paper's printed 2.33.
+    """
+    if not k > 1.0 or not math.isfinite(k):
+        raise ValueError(f"k must be a finite number greater than 1, got {k!r}")
+    c = 1.0 - 1.0 / k
+    # f(a) = tan(c a) - a is negative just above 0 (slope c - 1 < 0) and tends
+    # to +inf as c a -> pi/2, with exactly one root in between: bisect.
+    lo, hi = 1e-12, (0.5 * math.pi / c) * (1.0 - 1e-15)
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if math.tan(c * mid) - mid > 0.0:
+            hi = mid
+        else:
+            lo = mid
+        if hi - lo <= 4e-16 * hi:
+            break
+    return 0.5 * (lo + hi)
+
+
+@dataclasses.dataclass(frozen=True)
+class JointSpaceRegion:
+    """The elliptic obstacle region S1 (35) and deformation domain S2 (12).
+
+    Attributes:
+        theta0: the centre theta0 in joint space, rad.
+        a, b: semi-axes of the ellipse S1, rad.
+        phi0: the angle of the ellipse's a-axis, rad.
+        k: S2's boundary is k mu(phi), k > 1 (a constant, as in (36)).
+    """
+
+    theta0: tuple[float, float] = (0.5 * math.pi, 0.0)
+    a: float = 1.78
+    b: float = 0.42
+    phi0: float = -1.03
+    k: float = 2.0
+
+    def __post_init__(self):
+        for name in ("a", "b", "phi0", "k"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ValueError(f"region.{name} must be a finite number, got {value!r}")
+        if not self.a > 0 or not self.b > 0:
+            raise ValueError(
+                f"region.a and region.b must be > 0 (semi-axes, rad), got a={self.a!r}, b={self.b!r}"
+            )
+        if not self.k > 1:
+            raise ValueError(f"region.k must be > 1 (S2 must contain S1), got {self.k!r}")
+        theta0 = tuple(float(v) for v in self.theta0)
+        if len(theta0) != 2 or not all(math.isfinite(v) for v in theta0):
+            raise ValueError(f"region.theta0 must be two finite angles, got {self.theta0!r}")
+        object.__setattr__(self, "theta0", theta0)
+        object.__setattr__(self, "_a2", solve_a2(self.k))
+
+    @property
+    def a2(self) -> float:
+        """The constant a2 of nu, derived from k (see solve_a2)."""
+        return self._a2
+
+
+def mu_derivatives(region: JointSpaceRegion, phi: float) -> tuple[float, float, float]:
+    """mu(phi) of (35) and its first and second derivatives in phi."""
+    a, b = region.a, region.b
+    d = phi - region.phi0
+    sd, cd = math.sin(d), math.cos(d)
+    D = a * a * sd * sd + b * b * cd * cd
+    D1 = (a * a - b * b) * math.sin(2.0 * d)
+    D2 = 2.0 * (a * a - b * b) * math.cos(2.0 * d)
+    ab = a * b
+    mu = ab / math.sqrt(D)
+    mu1 = -0.5 * ab * D1 * D**-1.5
+    mu2 = -0.5 * ab * (D2 * D**-1.5 - 1.5 * D1 * D1 * D**-2.5)
+    return mu, mu1, mu2
+
+
+def mu(region: JointSpaceRegion, phi: float) -> float:
+    """The boundary radius mu(phi) of S1 (35), rad."""
+    return mu_derivatives(region, phi)[0]
+
+
+def wrap_angle(angle: float) -> float:
+    """Wraps an angle to (-pi, pi]."""
+    wrapped = math.remainder(angle, 2.0 * math.pi)
+    return math.pi if wrapped == -math.pi else wrapped
+
+
+def psi0(region: JointSpaceRegion, theta) -> np.ndarray:
+    """The polar map (10): theta -> (phi, r) about theta0."""
+    d1 = theta[0] - region.theta0[0]
+    d2 = theta[1] - region.theta0[1]
+    return np.array([math.atan2(d2, d1), math.hypot(d1, d2)])
+
+
+def psi0_jacobian(region: JointSpaceRegion, theta) -> np.ndarray:
+    """d psi0 / d theta, the 2x2 Jacobian of the polar map (10)."""
+    d1 = theta[0] - region.theta0[0]
+    d2 = theta[1] - region.theta0[1]
+    r2 = d1 * d1 + d2 * d2
+    r = math.sqrt(r2)
+    return np.array([[-d2 / r2, d1 / r2], [d1 / r, d2 / r]])
+
+
+def nu_derivatives(region: JointSpaceRegion, r: float, phi: float):
+    """nu(r, phi) and its partial derivatives.
+
+    Returns (nu, nu_r, nu_phi, nu_rr, nu_rphi, nu_phiphi).
+    """
+    k, a2 = region.k, region.a2
+    m, m1, m2 = mu_derivatives(region, phi)
+    K, K1, K2 = k * m, k * m1, k * m2
+    if r >= K:
+        return r, 1.0, 0.0, 0.0, 0.0, 0.0
+    u = 1.0 - r / K
+    T = math.tan(a2 * u)
+    S = 1.0 + T * T
+    du_dphi = r * K1 / (K * K)
+    nu = K - (K / a2) * T
+    nu_r = S
+    nu_rr = -2.0 * a2 * T * S / K
+    n2 = 1.0 - T / a2 - S * r / K
+    nu_phi = K1 * n2
+    nu_rphi = 2.0 * a2 * T * S * du_dphi
+    nu_phiphi = K2 * n2 - K1 * r * nu_rphi / K
+    return nu, nu_r, nu_phi, nu_rr, nu_rphi, nu_phiphi
+
+
+def psi(region: JointSpaceRegion, theta) -> np.ndarray:
+    """The coordinate transformation (14): theta -> x = (phi, nu)."""
+    phi, r = psi0(region, theta)
+    return np.array([phi, nu_derivatives(region, r, phi)[0]])
+
+
+def psi_jacobian_and_h(region: JointSpaceRegion, theta, theta_dot):
+    """x = psi(theta), x_dot = J theta_dot, J = d psi/d theta, and h of (6).
+
+    h_i = theta_dot' H_i theta_dot with H_i the Hessian of psi_i, so that
+    x_ddot = J theta_ddot + h. Returns (x, x_dot, J, h).
+    """
+    d1 = theta[0] - region.theta0[0]
+    d2 = theta[1] - region.theta0[1]
+    r2 = d1 * d1 + d2 * d2
+    r = math.sqrt(r2)
+    phi = math.atan2(d2, d1)
+    # Gradients of the polar coordinates.
+    gphi1, gphi2 = -d2 / r2, d1 / r2
+    gr1, gr2 = d1 / r, d2 / r
+    phi_dot = gphi1 * theta_dot[0] + gphi2 * theta_dot[1]
+    r_dot = gr1 * theta_dot[0] + gr2 * theta_dot[1]
+    # Second-order terms of the polar map at theta_ddot = 0:
+    # theta_dot' H_r theta_dot = r phi_dot^2, theta_dot' H_phi theta_dot = -2 r_dot phi_dot / r.
+    hr = r * phi_dot * phi_dot
+    hphi = -2.0 * r_dot * phi_dot / r
+    nu, nu_r, nu_phi, nu_rr, nu_rphi, nu_phiphi = nu_derivatives(region, r, phi)
+    J = np.array(
+        [
+            [gphi1, gphi2],
+            [nu_r * gr1 + nu_phi * gphi1, nu_r * gr2 + nu_phi * gphi2],
+        ]
+    )
+    x = np.array([phi, nu])
+    x_dot = np.array([phi_dot, nu_r * r_dot + nu_phi * phi_dot])
+    h = np.array(
+        [
+            hphi,
+            nu_rr * r_dot * r_dot
+            + 2.0 * nu_rphi * r_dot * phi_dot
+            + nu_phiphi * phi_dot * phi_dot
+            + nu_r * hr
+            + nu_phi * hphi,
+        ]
+    )
+    return x, x_dot, J, h
+
+
+def r_of_nu_derivatives(region: JointSpaceRegion, phi: float, nu: float):
+    """The inverse radius r(phi, nu) and what the time scaling needs of it.
+
+    r(phi, nu) = k mu (1 - arctan(a2 (1 - nu / (k mu))) / a2) for nu < k mu,
+    r = nu beyond (SPEC section 3). Returns a dict with r, r_phi, r_nu, r_nunu
+    and the partials of r_phi, r_nu and r_nunu in phi and nu (keys
+    "r_phi_phi", "r_phi_nu", "r_nu_phi", "r_nu_nu" (= r_nunu),
+    "r_nunu_phi", "r_nunu_nu"), plus mu and w = 1 - nu / (k mu) (0 outside
+    S2).
+    """
+    k, a2 = region.k, region.a2
+    m, m1, m2 = mu_derivatives(region, phi)
+    K, K1, K2 = k * m, k * m1, k * m2
+    if nu >= K:
+        return dict(
+            r=nu, r_phi=0.0, r_nu=1.0, r_nunu=0.0, r_phi_phi=0.0, r_phi_nu=0.0,
+            r_nu_phi=0.0, r_nunu_phi=0.0, r_nunu_nu=0.0, mu=m, K=K, K1=K1, w=0.0,
+        )
+    w = 1.0 - nu / K
+    dw_dnu = -1.0 / K
+    dw_dphi = nu * K1 / (K * K)
+    g = math.atan(a2 * w) / a2
+    q = 1.0 / (1.0 + a2 * a2 * w * w)  # g'(w), and r_nu
+    p = 2.0 * a2 * a2 * w * q * q  # -dq/dw
+    dp_dw = 2.0 * a2 * a2 * (q * q - 2.0 * w * q * p)
+    r = K * (1.0 - g)
+    mm = 1.0 - g - q * nu / K
+    r_phi = K1 * mm
+    r_nu = q
+    r_nunu = p / K
+    dq_dphi = -p * dw_dphi
+    r_phi_nu = -K1 * nu * r_nunu / K
+    r_phi_phi = K2 * mm - K1 * dq_dphi * nu / K
+    r_nunu_nu = dp_dw * dw_dnu / K
+    r_nunu_phi = dp_dw * dw_dphi / K - p * K1 / (K * K)
+    return dict(
+        r=r, r_phi=r_phi, r_nu=r_nu, r_nunu=r_nunu, r_phi_phi=r_phi_phi,
+        r_phi_nu=r_phi_nu, r_nu_phi=dq_dphi, r_nunu_phi=r_nunu_phi,
+        r_nunu_nu=r_nunu_nu, mu=m, K=K, K1=K1, w=w,
+    )
+
+
+def psi_inverse(region: JointSpaceRegion, x) -> np.ndarray:
+    """psi^-1(x): theta0 + r(phi, nu) (cos phi, sin phi)."""
+    phi, nu = x[0], x[1]
+    r = r_of_nu_derivatives(region, phi, nu)["r"]
+    return np.array(
+        [region.theta0[0] + r * math.cos(phi), region.theta0[1] + r * math.sin(phi)]
+    )
+
+
+def psi_inverse_and_rate(region: JointSpaceRegion, x, x_rate):
+    """theta = psi^-1(x) and its rate d psi^-1/dx . x_rate.
+
+    Uses the closed-form partials of the inverse map, so no 2x2 inverse of J
+    is needed: d theta/d phi = r_phi e_r + r e_phi, d theta/d nu = r_nu e_r.
+    """
+    phi, nu = x[0], x[1]
+    d = r_of_nu_derivatives(region, phi, nu)
+    c, s = math.cos(phi), math.sin(phi)
+    r = d["r"]
+    theta = np.array([region.theta0[0] + r * c, region.theta0[1] + r * s])
+    r_rate = d["r_phi"] * x_rate[0] + d["r_nu"] * x_rate[1]
+    theta_rate = np.array(
+        [r_rate * c - r * s * x_rate[0], r_rate * s + r * c * x_rate[0]]
+    )
+    return theta, theta_rate
+
+
+def in_s1(region: JointSpaceRegion, theta) -> bool:
+    """True when theta is in the closed obstacle region S1 (r <= mu(phi))."""
+    phi, r = psi0(region, theta)
+    return r <= mu(region, phi)

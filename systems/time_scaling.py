@@ -1,0 +1,184 @@
+"""The feedforward (eta) and feedback time-scale blocks of Figure 2.
+
+Thin LeafSystem wrappers around swerve.systems.scaling. Each takes
+``enabled``: with it off the block passes the identity time scale (s = 1;
+s1 = s2 = 1, a = 0, B = I), which is how the diagram builds the paper's
+"no time scaling" comparison without rewiring.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
+
+from swerve.systems.region import JointSpaceRegion, psi_inverse
+from swerve.systems.scaling import feedback_terms, feedforward_scale
+
+
+class FeedforwardTimeScaling(LeafSystem):
+    """The feedforward time scaling eta of Section 3.1, (16)-(19).
+
+    Holds the reference clock tau as its continuous state, tau(0) = 0, with
+    dtau/dt = 1/s (16), where s = max(1, V / V_max) (19) and V is the largest
+    joint rate, per unit tau, of the deformed reference
+    theta_d = psi^-1(x_r) (18) (SPEC section 4). Outputs the scaled reference
+    x_ref(t) = x_r(tau(t)) (17) and its time derivative (dx_r/dtau) / s.
+
+    .. pydrake_system::
+
+        name: FeedforwardTimeScaling
+        input_ports:
+        - x_r
+        - x_r_rate
+        output_ports:
+        - tau
+        - x_ref
+        - x_ref_rate
+        - s
+        - theta_d
+
+    - ``x_r`` (2), ``x_r_rate`` (2): the reference at tau and d x_r / d tau,
+      from ReferenceGenerator (which reads ``tau``).
+    - ``tau`` (1): the reference clock, s. Depends on the state only.
+    - ``x_ref`` (2): the reference of the closed loop, rad.
+    - ``x_ref_rate`` (2): d x_ref / dt, rad/s.
+    - ``s`` (1): the time-scale factor dt/dtau >= 1.
+    - ``theta_d`` (2): psi^-1(x_ref), the obstacle-avoidance trajectory in
+      joint space (Figures 7-8), rad.
+
+    With ``enabled=False``, s = 1 and tau = t.
+    """
+
+    def __init__(self, region: JointSpaceRegion, vmax: float, *, enabled: bool = True):
+        super().__init__()
+        if not (vmax > 0 and math.isfinite(vmax)):
+            raise ValueError(f"vmax must be a finite number > 0 (rad/s), got {vmax!r}")
+        self._region = region
+        self._vmax = float(vmax)
+        self._enabled = bool(enabled)
+        self._x_r = self.DeclareVectorInputPort("x_r", 2)
+        self._x_r_rate = self.DeclareVectorInputPort("x_r_rate", 2)
+        self._tau_state = self.DeclareContinuousState(1)
+        inputs = {self._x_r.ticket(), self._x_r_rate.ticket()}
+        self._scale = self.DeclareCacheEntry(
+            "feedforward time scale s",
+            ValueProducer(
+                allocate=lambda: AbstractValue.Make(1.0), calc=self._calc_scale_cache
+            ),
+            prerequisites_of_calc=inputs,
+        )
+        scale = {self._scale.ticket()}
+        self.DeclareStateOutputPort("tau", self._tau_state)
+        self.DeclareVectorOutputPort(
+            "x_ref", 2, self._calc_x_ref, prerequisites_of_calc={self._x_r.ticket()}
+        )
+        self.DeclareVectorOutputPort(
+            "x_ref_rate", 2, self._calc_x_ref_rate, prerequisites_of_calc=scale
+        )
+        self.DeclareVectorOutputPort("s", 1, self._calc_s, prerequisites_of_calc=scale)
+        self.DeclareVectorOutputPort(
+            "theta_d", 2, self._calc_theta_d, prerequisites_of_calc={self._x_r.ticket()}
+        )
+
+    @property
+    def enabled(self) -> bool:
+        return self._enabled
+
+    def _calc_scale_cache(self, context, value):
+        if not self._enabled:
+            value.set_value(1.0)
+            return
+        s, _, _ = feedforward_scale(
+            self._region, self._x_r.Eval(context), self._x_r_rate.Eval(context), self._vmax
+        )
+        value.set_value(s)
+
+    def DoCalcTimeDerivatives(self, context, derivatives):
+        s = self._scale.Eval(context)
+        derivatives.get_mutable_vector().SetAtIndex(0, 1.0 / s)
+
+    def _calc_x_ref(self, context, output):
+        output.SetFromVector(self._x_r.Eval(context))
+
+    def _calc_x_ref_rate(self, context, output):
+        output.SetFromVector(self._x_r_rate.Eval(context) / self._scale.Eval(context))
+
+    def _calc_s(self, context, output):
+        output.SetAtIndex(0, self._scale.Eval(context))
+
+    def _calc_theta_d(self, context, output):
+        output.SetFromVector(psi_inverse(self._region, self._x_r.Eval(context)))
+
+
+class FeedbackTimeScaling(LeafSystem):
+    """The feedback time scaling of Section 3.2, (20)-(32).
+
+    From the transformed state (x, x_dot) = ((phi, nu), its rate), computes
+    the time-scale factors s_i = dt/dtau_i of (28)-(32) and the terms a, B of
+    (22) with which d^2 x_i/dtau_i^2 = a_i + (B x_ddot)_i. The dots lost in
+    (23)-(24) are restored by the chain rule (SPEC section 5); for these s_i,
+    B is diagonal.
+
+    .. pydrake_system::
+
+        name: FeedbackTimeScaling
+        input_ports:
+        - x
+        - x_rate
+        output_ports:
+        - s_feedback
+        - a
+        - b_diagonal
+
+    - ``x`` (2): (phi, nu), rad; ``x_rate`` (2): its time derivative, rad/s.
+    - ``s_feedback`` (2): (s1, s2), dimensionless, > 0.
+    - ``a`` (2): (23), rad/s^2 in the new time scales.
+    - ``b_diagonal`` (2): the diagonal of B (24), > 0.
+
+    With ``enabled=False``: s1 = s2 = 1, a = 0, B = I.
+    """
+
+    def __init__(self, region: JointSpaceRegion, gamma, *, enabled: bool = True):
+        super().__init__()
+        gamma = tuple(float(g) for g in gamma)
+        if len(gamma) != 2 or not all(g >= 0 and math.isfinite(g) for g in gamma):
+            raise ValueError(f"gamma must be two finite numbers >= 0, got {gamma!r}")
+        self._region = region
+        self._gamma = gamma
+        self._enabled = bool(enabled)
+        self._x = self.DeclareVectorInputPort("x", 2)
+        self._x_rate = self.DeclareVectorInputPort("x_rate", 2)
+        self._terms = self.DeclareCacheEntry(
+            "s, a, B",
+            ValueProducer(
+                allocate=lambda: AbstractValue.Make(np.zeros(6)), calc=self._calc_terms
+            ),
+            prerequisites_of_calc={self._x.ticket(), self._x_rate.ticket()},
+        )
+        terms = {self._terms.ticket()}
+        for name, first in (("s_feedback", 0), ("a", 2), ("b_diagonal", 4)):
+            self.DeclareVectorOutputPort(
+                name, BasicVector(2), self._make_calc(first), prerequisites_of_calc=terms
+            )
+
+    @property
+    def enabled(self) -> bool:
+        return self._enabled
+
+    def _calc_terms(self, context, value):
+        if not self._enabled:
+            value.set_value(np.array([1.0, 1.0, 0.0, 0.0, 1.0, 1.0]))
+            return
+        s, a, B = feedback_terms(
+            self._region, self._x.Eval(context), self._x_rate.Eval(context), self._gamma
+        )
+        value.set_value(np.concatenate((s, a, B)))
+
+    def _make_calc(self, first):
+        def calc(context, output):
+            output.SetFromVector(self._terms.Eval(context)[first : first + 2])
+
+        return calc

@@ -1,0 +1,65 @@
+"""The coordinate transformation block psi of Figure 2."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import LeafSystem, ValueProducer
+
+from swerve.systems.region import JointSpaceRegion, psi_jacobian_and_h
+
+
+class CoordinateTransform(LeafSystem):
+    """x = psi(theta) (14), its rate J theta_dot, J and h of (5)-(6).
+
+    psi maps the joint angles to the modified polar coordinate (phi, nu)
+    about theta0, squeezing the obstacle region S1 to the point nu = 0 (SPEC
+    section 3); outside S2 it is the polar map psi0 (10). J = d psi/d theta
+    and h_i = theta_dot' H_i theta_dot (6) are what the linearizing torque
+    (27) needs.
+
+    .. pydrake_system::
+
+        name: CoordinateTransform
+        input_ports:
+        - state
+        output_ports:
+        - x
+        - x_rate
+        - jacobian
+        - h
+
+    - ``state`` (4): the plant state (theta1, theta2, theta1_dot, theta2_dot).
+    - ``x`` (2): (phi, nu), rad.
+    - ``x_rate`` (2): J theta_dot, rad/s.
+    - ``jacobian`` (4): J, row-major (J11, J12, J21, J22).
+    - ``h`` (2): (6), rad/s^2.
+    """
+
+    def __init__(self, region: JointSpaceRegion, num_positions: int = 2):
+        super().__init__()
+        if num_positions != 2:
+            raise ValueError(f"psi is defined for a 2-joint arm, got {num_positions} positions")
+        self._region = region
+        self._state = self.DeclareVectorInputPort("state", 2 * num_positions)
+        self._psi = self.DeclareCacheEntry(
+            "x, x_rate, J, h",
+            ValueProducer(allocate=lambda: AbstractValue.Make(np.zeros(10)), calc=self._calc_psi),
+            prerequisites_of_calc={self._state.ticket()},
+        )
+        ticket = {self._psi.ticket()}
+        for name, first, size in (("x", 0, 2), ("x_rate", 2, 2), ("jacobian", 4, 4), ("h", 8, 2)):
+            self.DeclareVectorOutputPort(
+                name, size, self._make_calc(first, size), prerequisites_of_calc=ticket
+            )
+
+    def _calc_psi(self, context, value):
+        q_v = self._state.Eval(context)
+        x, x_dot, J, h = psi_jacobian_and_h(self._region, q_v[:2], q_v[2:])
+        value.set_value(np.concatenate((x, x_dot, J.ravel(), h)))
+
+    def _make_calc(self, first, size):
+        def calc(context, output):
+            output.SetFromVector(self._psi.Eval(context)[first : first + size])
+
+        return calc
