@@ -152,7 +152,9 @@ def simulate(
         failure = err
     wall = time.perf_counter() - start
     traces = _collect(swerve, context)
-    if failure is None and not np.all(np.isfinite(context.get_continuous_state_vector().CopyToVector())):
+    if failure is None and not np.all(
+        np.isfinite(context.get_continuous_state_vector().CopyToVector())
+    ):
         failure = RuntimeError("the state became non-finite")
     result = SimulationResult(traces=traces, summary=summarize(swerve, traces, wall))
     if failure is not None:

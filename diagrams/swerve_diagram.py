@@ -114,9 +114,7 @@ def make_swerve_diagram(
     (obstacle,) = parser.AddModelsFromUrl(urdf.OBSTACLE_URL)
     obstacle_body = plant.GetBodyByName("obstacle", obstacle)
     cx, cy = scenario.obstacle_center
-    plant.WeldFrames(
-        plant.world_frame(), obstacle_body.body_frame(), RigidTransform([cx, cy, 0.0])
-    )
+    plant.WeldFrames(plant.world_frame(), obstacle_body.body_frame(), RigidTransform([cx, cy, 0.0]))
     plant.Finalize()
     if plant.num_positions(arm) != 2 or plant.num_actuated_dofs(arm) != 2:
         raise ValueError(
@@ -128,25 +126,27 @@ def make_swerve_diagram(
         scene_graph,
         plant,
         arm_bodies,
-        lambda shape: Capsule(scenario.link_radius, shape.length())
-        if isinstance(shape, Capsule) and shape.radius() != scenario.link_radius
-        else None,
+        lambda shape: (
+            Capsule(scenario.link_radius, shape.length())
+            if isinstance(shape, Capsule) and shape.radius() != scenario.link_radius
+            else None
+        ),
     )
     _resize(
         scene_graph,
         plant,
         [obstacle_body],
-        lambda shape: Cylinder(scenario.obstacle_radius, shape.length())
-        if isinstance(shape, Cylinder) and shape.radius() != scenario.obstacle_radius
-        else None,
+        lambda shape: (
+            Cylinder(scenario.obstacle_radius, shape.length())
+            if isinstance(shape, Cylinder) and shape.radius() != scenario.obstacle_radius
+            else None
+        ),
     )
 
     if controller_plant is None:
         controller_plant = make_controller_plant(scenario)
     region = scenario.region
-    reference = builder.AddNamedSystem(
-        "reference", ReferenceGenerator(region, scenario.path())
-    )
+    reference = builder.AddNamedSystem("reference", ReferenceGenerator(region, scenario.path()))
     eta = builder.AddNamedSystem(
         "eta",
         FeedforwardTimeScaling(region, scenario.vmax, enabled=variant in ("feedforward", "full")),
@@ -215,13 +215,24 @@ def make_swerve_diagram(
     diagram = builder.Build()
     diagram.set_name(f"swerve_{variant}")
     blocks = dict(
-        reference=reference, eta=eta, psi=psi, feedback_time_scaling=feedback, pd=pd,
-        linearizing_torque=torque, clearance=clearance,
+        reference=reference,
+        eta=eta,
+        psi=psi,
+        feedback_time_scaling=feedback,
+        pd=pd,
+        linearizing_torque=torque,
+        clearance=clearance,
     )
     return SwerveDiagram(
-        diagram=diagram, plant=plant, scene_graph=scene_graph, arm=arm,
-        controller_plant=controller_plant, blocks=blocks, loggers=loggers,
-        scenario=scenario, variant=variant,
+        diagram=diagram,
+        plant=plant,
+        scene_graph=scene_graph,
+        arm=arm,
+        controller_plant=controller_plant,
+        blocks=blocks,
+        loggers=loggers,
+        scenario=scenario,
+        variant=variant,
     )
 
 

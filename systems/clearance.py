@@ -17,7 +17,10 @@ class ClearanceMonitor(LeafSystem):
     one by one, so collision filters (e.g. between a link and the body it is
     jointed to) do not hide any of them. With the paper's capsules (radius
     0.21 m) and cylinder (0.09 m) it equals the distance from the links'
-    centre lines to the cylinder's axis minus 0.30 m (SPEC section 2).
+    centre lines to the cylinder's axis minus 0.30 m (SPEC section 2), to
+    the tolerance of Drake's capsule-cylinder query (FCL's GJK/EPA): within
+    about 5e-5 m near contact and 1e-6 m in penetration, up to about 2 % of
+    the distance far from the obstacle.
 
     .. pydrake_system::
 
@@ -48,7 +51,10 @@ class ClearanceMonitor(LeafSystem):
         output.SetAtIndex(
             0,
             min(
-                (query.ComputeSignedDistancePairClosestPoints(a, o).distance for a, o in self._pairs),
+                (
+                    query.ComputeSignedDistancePairClosestPoints(a, o).distance
+                    for a, o in self._pairs
+                ),
                 default=math.inf,
             ),
         )

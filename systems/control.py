@@ -163,8 +163,7 @@ class LinearizingTorque(LeafSystem):
     def _calc_actuation(self, context, output):
         u_theta = linearized_acceleration(*(p.Eval(context) for p in self._inputs))
         output.SetFromVector(
-            self._generalized_to_actuation
-            @ self.inverse_dynamics(context, u_theta)
+            self._generalized_to_actuation @ self.inverse_dynamics(context, u_theta)
         )
 
     def _calc_plant_context(self, context, value):

@@ -40,7 +40,7 @@ class PiecewiseLinearPath:
             raise ValueError("reference needs at least one waypoint")
         if not all(math.isfinite(t) for t in times) or not np.all(np.isfinite(waypoints)):
             raise ValueError("reference times and waypoints must be finite numbers")
-        if any(t1 <= t0 for t0, t1 in zip(times, times[1:])):
+        if any(t1 <= t0 for t0, t1 in zip(times, times[1:], strict=False)):
             raise ValueError(f"reference times must be strictly increasing, got {times}")
         self.times = tuple(times)
         self.waypoints = waypoints
@@ -118,9 +118,7 @@ class ReferenceGenerator(LeafSystem):
         self.DeclareVectorOutputPort(
             "x_r_rate", 2, self._calc_x_r_rate, prerequisites_of_calc=ticket
         )
-        self.DeclareVectorOutputPort(
-            "theta_r", 2, self._calc_theta_r, prerequisites_of_calc=ticket
-        )
+        self.DeclareVectorOutputPort("theta_r", 2, self._calc_theta_r, prerequisites_of_calc=ticket)
 
     @property
     def path(self) -> PiecewiseLinearPath:

@@ -76,7 +76,8 @@ class JointSpaceRegion:
                 raise ValueError(f"region.{name} must be a finite number, got {value!r}")
         if not self.a > 0 or not self.b > 0:
             raise ValueError(
-                f"region.a and region.b must be > 0 (semi-axes, rad), got a={self.a!r}, b={self.b!r}"
+                "region.a and region.b must be > 0 (semi-axes, rad), "
+                f"got a={self.a!r}, b={self.b!r}"
             )
         if not self.k > 1:
             raise ValueError(f"region.k must be > 1 (S2 must contain S1), got {self.k!r}")
@@ -221,8 +222,19 @@ def r_of_nu_derivatives(region: JointSpaceRegion, phi: float, nu: float):
     K, K1, K2 = k * m, k * m1, k * m2
     if nu >= K:
         return dict(
-            r=nu, r_phi=0.0, r_nu=1.0, r_nunu=0.0, r_phi_phi=0.0, r_phi_nu=0.0,
-            r_nu_phi=0.0, r_nunu_phi=0.0, r_nunu_nu=0.0, mu=m, K=K, K1=K1, w=0.0,
+            r=nu,
+            r_phi=0.0,
+            r_nu=1.0,
+            r_nunu=0.0,
+            r_phi_phi=0.0,
+            r_phi_nu=0.0,
+            r_nu_phi=0.0,
+            r_nunu_phi=0.0,
+            r_nunu_nu=0.0,
+            mu=m,
+            K=K,
+            K1=K1,
+            w=0.0,
         )
     w = 1.0 - nu / K
     dw_dnu = -1.0 / K
@@ -242,9 +254,19 @@ def r_of_nu_derivatives(region: JointSpaceRegion, phi: float, nu: float):
     r_nunu_nu = dp_dw * dw_dnu / K
     r_nunu_phi = dp_dw * dw_dphi / K - p * K1 / (K * K)
     return dict(
-        r=r, r_phi=r_phi, r_nu=r_nu, r_nunu=r_nunu, r_phi_phi=r_phi_phi,
-        r_phi_nu=r_phi_nu, r_nu_phi=dq_dphi, r_nunu_phi=r_nunu_phi,
-        r_nunu_nu=r_nunu_nu, mu=m, K=K, K1=K1, w=w,
+        r=r,
+        r_phi=r_phi,
+        r_nu=r_nu,
+        r_nunu=r_nunu,
+        r_phi_phi=r_phi_phi,
+        r_phi_nu=r_phi_nu,
+        r_nu_phi=dq_dphi,
+        r_nunu_phi=r_nunu_phi,
+        r_nunu_nu=r_nunu_nu,
+        mu=m,
+        K=K,
+        K1=K1,
+        w=w,
     )
 
 
@@ -252,9 +274,7 @@ def psi_inverse(region: JointSpaceRegion, x) -> np.ndarray:
     """psi^-1(x): theta0 + r(phi, nu) (cos phi, sin phi)."""
     phi, nu = x[0], x[1]
     r = r_of_nu_derivatives(region, phi, nu)["r"]
-    return np.array(
-        [region.theta0[0] + r * math.cos(phi), region.theta0[1] + r * math.sin(phi)]
-    )
+    return np.array([region.theta0[0] + r * math.cos(phi), region.theta0[1] + r * math.sin(phi)])
 
 
 def psi_inverse_and_rate(region: JointSpaceRegion, x, x_rate):
@@ -269,9 +289,7 @@ def psi_inverse_and_rate(region: JointSpaceRegion, x, x_rate):
     r = d["r"]
     theta = np.array([region.theta0[0] + r * c, region.theta0[1] + r * s])
     r_rate = d["r_phi"] * x_rate[0] + d["r_nu"] * x_rate[1]
-    theta_rate = np.array(
-        [r_rate * c - r * s * x_rate[0], r_rate * s + r * c * x_rate[0]]
-    )
+    theta_rate = np.array([r_rate * c - r * s * x_rate[0], r_rate * s + r * c * x_rate[0]])
     return theta, theta_rate
 
 

@@ -65,9 +65,7 @@ class FeedforwardTimeScaling(LeafSystem):
         inputs = {self._x_r.ticket(), self._x_r_rate.ticket()}
         self._scale = self.DeclareCacheEntry(
             "feedforward time scale s",
-            ValueProducer(
-                allocate=lambda: AbstractValue.Make(1.0), calc=self._calc_scale_cache
-            ),
+            ValueProducer(allocate=lambda: AbstractValue.Make(1.0), calc=self._calc_scale_cache),
             prerequisites_of_calc=inputs,
         )
         scale = {self._scale.ticket()}
@@ -153,9 +151,7 @@ class FeedbackTimeScaling(LeafSystem):
         self._x_rate = self.DeclareVectorInputPort("x_rate", 2)
         self._terms = self.DeclareCacheEntry(
             "s, a, B",
-            ValueProducer(
-                allocate=lambda: AbstractValue.Make(np.zeros(6)), calc=self._calc_terms
-            ),
+            ValueProducer(allocate=lambda: AbstractValue.Make(np.zeros(6)), calc=self._calc_terms),
             prerequisites_of_calc={self._x.ticket(), self._x_rate.ticket()},
         )
         terms = {self._terms.ticket()}

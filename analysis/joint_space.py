@@ -1,0 +1,65 @@
+"""The exact joint-space obstacle, measured with the geometry engine.
+
+The paper draws S1 as an ellipse (35) fitted to the joint-space image of the
+padded obstacle region (34). Here the exact image is measured: the arm is
+posed on a grid of joint angles and SceneGraph's signed distance between the
+link capsules and the obstacle cylinder says which poses collide.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from swerve.diagrams.scenario import PAPER, Scenario
+from swerve.diagrams.swerve_diagram import clearance_along, make_swerve_diagram
+from swerve.systems.region import mu, psi0
+
+
+@dataclasses.dataclass
+class JointSpaceObstacle:
+    """Clearance on a grid theta1 x theta2 and how well S1 covers its collisions.
+
+    Attributes:
+        theta1, theta2: the grid axes, rad (theta1 centred on theta0).
+        clearance: signed distance, m, shape (len(theta1), len(theta2)).
+        in_s1: whether each grid point lies in the ellipse S1.
+    """
+
+    theta1: np.ndarray
+    theta2: np.ndarray
+    clearance: np.ndarray
+    in_s1: np.ndarray
+
+    @property
+    def colliding(self) -> np.ndarray:
+        return self.clearance < 0.0
+
+    @property
+    def coverage(self) -> float:
+        """The share of colliding grid points that lie inside S1."""
+        colliding = self.colliding
+        return float(np.count_nonzero(colliding & self.in_s1) / max(1, np.count_nonzero(colliding)))
+
+    @property
+    def s1_free_share(self) -> float:
+        """The share of S1's grid points that do not collide (the fit's slack)."""
+        return float(
+            np.count_nonzero(self.in_s1 & ~self.colliding) / max(1, np.count_nonzero(self.in_s1))
+        )
+
+
+def measure_joint_space_obstacle(scenario: Scenario = PAPER, n: int = 240) -> JointSpaceObstacle:
+    """Poses the arm on an n x n grid over the whole torus of joint angles."""
+    if n < 2:
+        raise ValueError(f"n must be >= 2, got {n}")
+    swerve = make_swerve_diagram(scenario)
+    region = scenario.region
+    theta1 = region.theta0[0] + np.linspace(-math.pi, math.pi, n, endpoint=False)
+    theta2 = region.theta0[1] + np.linspace(-math.pi, math.pi, n, endpoint=False)
+    grid = np.stack(np.meshgrid(theta1, theta2, indexing="ij"), axis=-1).reshape(-1, 2)
+    clearance = clearance_along(swerve, grid).reshape(n, n)
+    inside = np.array([psi0(region, t)[1] <= mu(region, psi0(region, t)[0]) for t in grid])
+    return JointSpaceObstacle(theta1, theta2, clearance, inside.reshape(n, n))

@@ -1,0 +1,157 @@
+"""The ``swerve`` command line."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+from swerve.diagrams.scenario import PAPER, VARIANTS
+
+EXIT_BAD_INPUT = 2
+EXIT_RUN_FAILED = 1
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
+    return value
+
+
+def _nonnegative_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (math.isfinite(value) and value >= 0):
+        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text!r}")
+    return value
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="swerve",
+        description=(
+            "Online obstacle avoidance for a 2-link arm with joint-rate constraints: the "
+            "control system of 'Obstacle Avoidance of Manipulators with Rate Constraints' "
+            "as a Drake diagram."
+        ),
+    )
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    sim = commands.add_parser(
+        "simulate",
+        help="run the paper's experiment (Section 4.3) and print its summary",
+        description=(
+            "Simulate the paper's experiment: the 2-link arm follows reference (38) past "
+            "the cylindrical obstacle, with the chosen time scaling. Prints peak joint "
+            "rates, clearance to the obstacle, settle time and final error."
+        ),
+    )
+    sim.add_argument(
+        "--variant",
+        choices=VARIANTS,
+        default="full",
+        help=(
+            "none: no time scaling; feedforward: the reference's time scaling eta only; "
+            "full: eta and the feedback time scales s1, s2 (default: %(default)s)"
+        ),
+    )
+    sim.add_argument(
+        "--vmax",
+        type=_positive_float,
+        default=PAPER.vmax,
+        metavar="V",
+        help="joint-rate bound V_max of (19), rad/s (default: %(default)s)",
+    )
+    sim.add_argument(
+        "--gamma",
+        type=_nonnegative_float,
+        nargs=2,
+        default=list(PAPER.gamma),
+        metavar=("G1", "G2"),
+        help="gamma1 gamma2 of (30)-(31), >= 0 (default: %(default)s)",
+    )
+    sim.add_argument(
+        "--duration",
+        type=_positive_float,
+        default=PAPER.duration,
+        metavar="T",
+        help="simulated time, s (default: %(default)s)",
+    )
+    sim.add_argument(
+        "--json",
+        action="store_true",
+        help=(
+            "print one JSON object: variant, max_joint_rate (rad/s per joint), "
+            "min_clearance_m, reference_min_clearance_m, collided, settle_time_s, "
+            "final_error_rad, sim_wall_s and more"
+        ),
+    )
+    return parser
+
+
+def _format_table(summary: dict) -> str:
+    def fmt(value):
+        if value is None:
+            return "never"
+        if isinstance(value, bool):
+            return "yes" if value else "no"
+        if isinstance(value, float):
+            return f"{value:.4g}"
+        if isinstance(value, list):
+            return ", ".join(fmt(v) for v in value)
+        return str(value)
+
+    rows = [
+        ("variant", summary["variant"]),
+        ("V_max (rad/s)", summary["vmax"]),
+        ("peak joint rate (rad/s)", summary["max_joint_rate"]),
+        ("time above V_max (s)", summary["time_above_vmax_s"]),
+        ("min clearance (m)", summary["min_clearance_m"]),
+        ("reference's min clearance (m)", summary["reference_min_clearance_m"]),
+        ("collided", summary["collided"]),
+        ("settle time (s)", summary["settle_time_s"]),
+        ("final error (rad)", summary["final_error_rad"]),
+        ("peak torque (N m)", summary["peak_torque_nm"]),
+        ("simulation wall time (s)", summary["sim_wall_s"]),
+    ]
+    width = max(len(k) for k, _ in rows)
+    return "\n".join(f"{k:<{width}}  {fmt(v)}" for k, v in rows)
+
+
+def _simulate(args) -> int:
+    from swerve.diagrams.run import SimulationError, simulate
+
+    try:
+        scenario = PAPER.replace(vmax=args.vmax, gamma=tuple(args.gamma), duration=args.duration)
+    except ValueError as err:
+        print(f"swerve simulate: error: {err}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    try:
+        result = simulate(scenario, variant=args.variant)
+    except SimulationError as err:
+        print(f"swerve simulate: {err}", file=sys.stderr)
+        summary, code = err.result.summary, EXIT_RUN_FAILED
+    else:
+        summary, code = result.summary, 0
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(_format_table(summary))
+    return code
+
+
+def main(argv=None) -> int:
+    args = _build_parser().parse_args(argv)
+    if args.command == "simulate":
+        return _simulate(args)
+    raise AssertionError(args.command)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

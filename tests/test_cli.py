@@ -1,0 +1,69 @@
+"""The ``swerve`` command line, run as a user would."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+KEYS = {
+    "variant",
+    "max_joint_rate",
+    "min_clearance_m",
+    "reference_min_clearance_m",
+    "collided",
+    "settle_time_s",
+    "final_error_rad",
+    "sim_wall_s",
+}
+
+
+def swerve(*args):
+    exe = shutil.which("swerve", path=os.path.dirname(sys.executable)) or shutil.which("swerve")
+    command = [exe] if exe else [sys.executable, "-m", "swerve.cli"]
+    return subprocess.run(command + list(args), capture_output=True, text=True, timeout=300)
+
+
+@pytest.mark.parametrize("variant", ["full", "none"])
+def test_simulate_json(variant):
+    done = swerve("simulate", "--variant", variant, "--duration", "1.5", "--json")
+    assert done.returncode == 0, done.stderr
+    summary = json.loads(done.stdout)
+    assert KEYS <= summary.keys()
+    assert summary["variant"] == variant
+    assert len(summary["max_joint_rate"]) == 2
+    assert summary["duration_s"] == pytest.approx(1.5)
+    assert isinstance(summary["collided"], bool)
+
+
+def test_simulate_table():
+    done = swerve("simulate", "--duration", "0.5", "--vmax", "4", "--gamma", "8", "4")
+    assert done.returncode == 0, done.stderr
+    assert "peak joint rate (rad/s)" in done.stdout
+    assert "V_max (rad/s)                  4" in done.stdout
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--vmax", "0"], "--vmax: expected a finite number > 0"),
+        (["--vmax", "nan"], "--vmax: expected a finite number > 0"),
+        (["--gamma", "1", "-2"], "--gamma: expected a finite number >= 0"),
+        (["--duration", "abc"], "--duration: expected a number"),
+        (["--variant", "fast"], "invalid choice: 'fast'"),
+    ],
+)
+def test_bad_input_exits_2_with_a_clear_message(args, message):
+    done = swerve("simulate", *args)
+    assert done.returncode == 2
+    assert message in done.stderr
+    assert done.stdout == ""
+
+
+def test_help_explains_every_option():
+    done = swerve("simulate", "--help")
+    assert done.returncode == 0
+    for option in ("--variant", "--vmax", "--gamma", "--duration", "--json"):
+        assert option in done.stdout
