@@ -121,7 +121,8 @@ def simulate(
     meshcat=None,
 ) -> SimulationResult:
     """Builds the diagram for ``scenario`` and ``variant``, simulates it and
-    returns its traces and summary.
+    returns its traces and summary. With a ``meshcat``, the run is recorded
+    and the recording published there, to replay (e.g. ``meshcat.StaticHtml()``).
 
     Raises:
         SimulationError: the state went non-finite or the integrator failed;
@@ -144,6 +145,8 @@ def simulate(
     integrator = ResetIntegratorFromFlags(simulator, INTEGRATOR, MAX_STEP)
     integrator.set_target_accuracy(accuracy)
     simulator.Initialize()
+    if swerve.visualizer is not None:
+        swerve.visualizer.StartRecording()
     start = time.perf_counter()
     failure = None
     try:
@@ -151,6 +154,8 @@ def simulate(
     except RuntimeError as err:
         failure = err
     wall = time.perf_counter() - start
+    if swerve.visualizer is not None:
+        swerve.visualizer.PublishRecording()
     traces = _collect(swerve, context)
     if failure is None and not np.all(
         np.isfinite(context.get_continuous_state_vector().CopyToVector())

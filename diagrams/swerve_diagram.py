@@ -40,6 +40,7 @@ class SwerveDiagram:
             x_ref, x_ref_rate, s, s_feedback, clearance, tau, theta_d,
             theta_r).
         scenario, variant: what it was built for.
+        visualizer: the MeshcatVisualizer, when built with a meshcat.
     """
 
     diagram: Diagram
@@ -51,6 +52,7 @@ class SwerveDiagram:
     loggers: dict[str, VectorLogSink]
     scenario: Scenario
     variant: str
+    visualizer: object = None
 
 
 def _make_parser(plant: MultibodyPlant) -> Parser:
@@ -90,7 +92,7 @@ def make_swerve_diagram(
     *,
     variant: str = "full",
     meshcat=None,
-    log_period: float = DEFAULT_LOG_PERIOD,
+    log_period: float | None = DEFAULT_LOG_PERIOD,
     controller_plant: MultibodyPlant | None = None,
 ) -> SwerveDiagram:
     """Builds the paper's Figure 2 as a Drake Diagram.
@@ -100,7 +102,8 @@ def make_swerve_diagram(
         variant: "none" (no time scaling), "feedforward" (eta only) or
             "full" (eta and the feedback time scales s1, s2).
         meshcat: a pydrake Meshcat to visualize in, or None.
-        log_period: the loggers' sampling period, s.
+        log_period: the loggers' sampling period, s; None builds no loggers
+            (e.g. for a legible diagram picture).
         controller_plant: the controller's model of the arm; defaults to the
             scenario's URDF (a perfect model).
     """
@@ -200,15 +203,16 @@ def make_swerve_diagram(
         "theta_r": reference.GetOutputPort("theta_r"),
     }
     loggers = {}
-    for name, port in sources.items():
+    for name, port in sources.items() if log_period is not None else ():
         logger = LogVectorOutput(port, builder, log_period)
         logger.set_name(f"log_{name}")
         loggers[name] = logger
 
+    visualizer = None
     if meshcat is not None:
         from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
 
-        MeshcatVisualizer.AddToBuilder(
+        visualizer = MeshcatVisualizer.AddToBuilder(
             builder, scene_graph, meshcat, MeshcatVisualizerParams(role=Role.kIllustration)
         )
 
@@ -233,6 +237,7 @@ def make_swerve_diagram(
         loggers=loggers,
         scenario=scenario,
         variant=variant,
+        visualizer=visualizer,
     )
 
 

@@ -92,7 +92,95 @@ def _build_parser() -> argparse.ArgumentParser:
             "final_error_rad, sim_wall_s and more"
         ),
     )
+    paper = commands.add_parser(
+        "paper",
+        help="run the three variants and write the paper's figures and a report",
+        description=(
+            "Run the paper's experiment in all three variants (none, feedforward, full) and "
+            "write into DIR: the diagram graph, Figures 4-8, clearance, time scales and "
+            "torques, a summary table (Markdown and CSV), the traces (CSV), a Meshcat "
+            "animation of the full variant (HTML) and report.md linking them."
+        ),
+    )
+    paper.add_argument(
+        "--out",
+        default="results/paper",
+        metavar="DIR",
+        help="the report folder (default: %(default)s); written whole or not at all",
+    )
+    paper.add_argument("--force", action="store_true", help="replace DIR if it exists")
+    paper.add_argument(
+        "--no-animation", action="store_true", help="skip the Meshcat animation (saves ~4 s)"
+    )
+    graph = commands.add_parser(
+        "graph",
+        help="write the diagram graph (SVG, PNG, PDF or DOT)",
+        description=(
+            "Draw the Swerve diagram (Drake's GetGraphvizString, laid out by Graphviz's dot; "
+            "the loggers left out) into FILE, in the format of its suffix: .svg, .png, .pdf "
+            "or .dot."
+        ),
+    )
+    graph.add_argument(
+        "--out", default="diagram.svg", metavar="FILE", help="output file (default: %(default)s)"
+    )
+    graph.add_argument(
+        "--variant", choices=VARIANTS, default="full", help="which variant (default: full)"
+    )
+    graph.add_argument(
+        "--max-depth",
+        type=int,
+        default=1,
+        metavar="N",
+        help="how deep to draw nested diagrams (default: %(default)s)",
+    )
+    graph.add_argument("--force", action="store_true", help="replace FILE if it exists")
     return parser
+
+
+def _paper(args) -> int:
+    from swerve.analysis.report import OutputExists, write_paper_report
+
+    def progress(line):
+        print(line, file=sys.stderr, flush=True)
+
+    try:
+        out, _ = write_paper_report(
+            args.out, force=args.force, animation=not args.no_animation, progress=progress
+        )
+    except OutputExists as err:
+        print(f"swerve paper: error: {err}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print(out / "report.md")
+    return 0
+
+
+def _graph(args) -> int:
+    from pathlib import Path
+
+    from swerve.analysis.graph import FORMATS, write_diagram_graph
+
+    out = Path(args.out)
+    fmt = out.suffix.lstrip(".").lower()
+    if fmt not in FORMATS:
+        print(
+            f"swerve graph: error: --out {args.out}: the suffix must be one of "
+            f"{', '.join('.' + f for f in FORMATS)}",
+            file=sys.stderr,
+        )
+        return EXIT_BAD_INPUT
+    if out.exists() and not args.force:
+        print(f"swerve graph: error: {out} exists; pass --force to replace it", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if args.max_depth < 0:
+        print("swerve graph: error: --max-depth must be >= 0", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if not out.parent.is_dir():
+        print(f"swerve graph: error: no folder {out.parent}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    write_diagram_graph(out, PAPER, variant=args.variant, max_depth=args.max_depth)
+    print(out)
+    return 0
 
 
 def _format_table(summary: dict) -> str:
@@ -148,9 +236,8 @@ def _simulate(args) -> int:
 
 def main(argv=None) -> int:
     args = _build_parser().parse_args(argv)
-    if args.command == "simulate":
-        return _simulate(args)
-    raise AssertionError(args.command)
+    commands = {"simulate": _simulate, "paper": _paper, "graph": _graph}
+    return commands[args.command](args)
 
 
 if __name__ == "__main__":

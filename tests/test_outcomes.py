@@ -3,17 +3,15 @@
 import numpy as np
 import pytest
 
-from swerve.diagrams.run import simulate
-from swerve.diagrams.scenario import PAPER, VARIANTS
+from swerve.diagrams.scenario import PAPER
 from swerve.diagrams.swerve_diagram import clearance_along, make_swerve_diagram
 
 VMAX = PAPER.vmax
 
 
 @pytest.fixture(scope="module")
-def runs():
-    """The paper's experiment, 6 s, in each variant."""
-    return {variant: simulate(variant=variant) for variant in VARIANTS}
+def runs(paper_runs):
+    return paper_runs
 
 
 def test_runs_cover_the_experiment(runs):

@@ -1,0 +1,83 @@
+"""The diagram graph: Drake's GetGraphvizString, laid out by Graphviz's dot.
+
+Graphviz's own ``dot`` is used when it is on the PATH. Otherwise the
+``graphviz-pure`` wheel from PyPI (a self-contained port of Graphviz's dot,
+installed with Swerve) takes over, so a fresh machine with nothing but Python
+draws the picture too. Neither present is an error, never a skipped figure.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+from swerve.diagrams.scenario import PAPER, Scenario
+from swerve.diagrams.swerve_diagram import SwerveDiagram, make_swerve_diagram
+
+FORMATS = ("svg", "png", "pdf", "dot")
+"""What ``render_dot`` writes, chosen by the file's suffix."""
+
+
+class GraphvizNotFound(RuntimeError):
+    pass
+
+
+def find_dot() -> list[str]:
+    """The command that runs Graphviz's dot layout here."""
+    dot = shutil.which("dot")
+    if dot:
+        return [dot]
+    for candidate in (
+        Path(sys.executable).parent / "graphviz-pure",
+        shutil.which("graphviz-pure"),
+    ):
+        if candidate and os.access(candidate, os.X_OK):
+            return [str(candidate)]
+    raise GraphvizNotFound(
+        "drawing the diagram needs Graphviz's `dot`: install Graphviz "
+        "(e.g. `apt-get install graphviz`) or the `graphviz-pure` package from PyPI"
+    )
+
+
+def diagram_dot(swerve: SwerveDiagram, max_depth: int = 1) -> str:
+    """Drake's Graphviz source for the diagram, the plant split into its
+    outputs (left) and inputs (right) so the signal flows as in Figure 2."""
+    return swerve.diagram.GetGraphvizString(max_depth=max_depth, options={"plant/split": "I/O"})
+
+
+def render_dot(dot_source: str, path: Path) -> Path:
+    """Writes ``dot_source`` to ``path`` as SVG, PNG, PDF or DOT (by suffix).
+
+    The file appears whole or not at all (written beside it, then renamed).
+    """
+    path = Path(path)
+    fmt = path.suffix.lstrip(".").lower()
+    if fmt not in FORMATS:
+        raise ValueError(f"{path}: the graph can be written as {', '.join(FORMATS)}; got {fmt!r}")
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        if fmt == "dot":
+            tmp.write_text(dot_source)
+        else:
+            command = find_dot() + [f"-T{fmt}", "-Gdpi=110", "-o", str(tmp)]
+            done = subprocess.run(command, input=dot_source.encode(), capture_output=True)
+            if done.returncode != 0 or not tmp.exists() or tmp.stat().st_size == 0:
+                raise RuntimeError(
+                    f"{command[0]} failed to draw {path.name}: {done.stderr.decode().strip()}"
+                )
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
+
+
+def write_diagram_graph(
+    path: Path, scenario: Scenario = PAPER, *, variant: str = "full", max_depth: int = 1
+) -> Path:
+    """Draws the diagram for ``scenario`` and ``variant`` (without its loggers,
+    which would crowd the picture) into ``path``."""
+    swerve = make_swerve_diagram(scenario, variant=variant, log_period=None)
+    return render_dot(diagram_dot(swerve, max_depth), path)

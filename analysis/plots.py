@@ -1,0 +1,485 @@
+"""The paper's figures (4-8) and the traces behind them, drawn with matplotlib.
+
+Every function takes the runs (``{variant: SimulationResult}``) and what else
+it needs, writes one PNG and returns its path. They draw headless (Agg).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.patches import Circle  # noqa: E402
+
+from swerve.analysis.joint_space import JointSpaceObstacle  # noqa: E402
+from swerve.diagrams.scenario import Scenario  # noqa: E402
+from swerve.diagrams.swerve_diagram import SwerveDiagram  # noqa: E402
+from swerve.systems.region import mu, psi0  # noqa: E402
+
+COLORS = {"none": "tab:red", "feedforward": "tab:orange", "full": "tab:blue"}
+LABELS = {
+    "none": "no time scaling",
+    "feedforward": "feedforward (eta) only",
+    "full": "full (eta, s1, s2)",
+}
+REFERENCE_COLOR = "0.35"
+AVOIDANCE_COLOR = "tab:green"
+DPI = 110
+
+
+def _save(fig, path: Path) -> Path:
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
+
+
+def link_segments(swerve: SwerveDiagram, thetas) -> np.ndarray:
+    """The links' centre lines (capsule axes) in the plane at each pose.
+
+    Returns an array of shape (len(thetas), links, 2 ends, 2 coordinates).
+    """
+    from pydrake.geometry import Capsule
+
+    plant = swerve.plant
+    inspector = swerve.scene_graph.model_inspector()
+    context = plant.CreateDefaultContext()
+    capsules = []
+    for index in plant.GetBodyIndices(swerve.arm):
+        body = plant.get_body(index)
+        for geometry_id in plant.GetCollisionGeometriesForBody(body):
+            shape = inspector.GetShape(geometry_id)
+            if isinstance(shape, Capsule):
+                capsules.append((body, inspector.GetPoseInFrame(geometry_id), shape.length()))
+    out = np.empty((len(thetas), len(capsules), 2, 2))
+    for i, theta in enumerate(thetas):
+        plant.SetPositions(context, swerve.arm, theta)
+        for j, (body, X_BG, length) in enumerate(capsules):
+            X_WG = plant.EvalBodyPoseInWorld(context, body) @ X_BG
+            for k, z in enumerate((-0.5 * length, 0.5 * length)):
+                out[i, j, k] = (X_WG @ np.array([0.0, 0.0, z]))[:2]
+    return out
+
+
+def _draw_obstacle(ax, scenario: Scenario):
+    c = scenario.obstacle_center
+    pad = scenario.obstacle_radius + scenario.link_radius
+    ax.add_patch(Circle(c, scenario.obstacle_radius, color="0.2", zorder=3, label="obstacle"))
+    ax.add_patch(
+        Circle(
+            c,
+            pad,
+            fill=False,
+            ls="--",
+            color="0.2",
+            zorder=3,
+            label=f"padded region (34), r = {pad:.2f} m",
+        )
+    )
+
+
+def _draw_arm(ax, segments, color, alpha=1.0, lw=2.5, label=None):
+    for j, seg in enumerate(segments):
+        ax.plot(
+            seg[:, 0],
+            seg[:, 1],
+            "-",
+            color=color,
+            lw=lw,
+            alpha=alpha,
+            solid_capstyle="round",
+            label=label if j == 0 else None,
+        )
+        ax.plot(seg[0, 0], seg[0, 1], "o", color=color, ms=3, alpha=alpha)
+
+
+def _region_curves(scenario: Scenario, n=721):
+    region = scenario.region
+    phi = np.linspace(-math.pi, math.pi, n)
+    m = np.array([mu(region, p) for p in phi])
+    return phi, m, region.k * m
+
+
+def _polar(scenario: Scenario, thetas):
+    return np.array([psi0(scenario.region, t) for t in thetas])
+
+
+def _break_wraps(phi, r):
+    """NaN where phi jumps across +-pi, so a plotted path does not streak across."""
+    phi, r = np.array(phi, dtype=float), np.array(r, dtype=float)
+    jumps = np.nonzero(np.abs(np.diff(phi)) > math.pi)[0] + 1
+    return np.insert(phi, jumps, np.nan), np.insert(r, jumps, np.nan)
+
+
+def figure4_joint_space(path, scenario: Scenario, obstacle: JointSpaceObstacle, reference) -> Path:
+    """S1, S2, the exact joint-space obstacle and the reference, in (theta1,
+    theta2) and in (phi, r)."""
+    region = scenario.region
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 5.2))
+    phi, m, km = _region_curves(scenario)
+    t0 = np.array(region.theta0)
+    ax1.contourf(
+        obstacle.theta1,
+        obstacle.theta2,
+        obstacle.colliding.T.astype(float),
+        levels=[0.5, 1.5],
+        colors=["0.55"],
+    )
+    ax1.plot([], [], "s", color="0.55", ms=10, label="exact obstacle (geometry query)")
+    ax1.plot(
+        t0[0] + m * np.cos(phi), t0[1] + m * np.sin(phi), "k-", lw=1.5, label="S1: ellipse (35)"
+    )
+    ax1.plot(
+        t0[0] + km * np.cos(phi),
+        t0[1] + km * np.sin(phi),
+        "k--",
+        lw=1,
+        label=f"S2: k mu, k = {region.k:g}",
+    )
+    ax1.plot(
+        reference[:, 0], reference[:, 1], "-", color="tab:purple", lw=2, label="reference (38)"
+    )
+    ax1.plot(*t0, "k+", ms=10, label="theta0")
+    ax1.set(
+        xlabel="theta1 (rad)",
+        ylabel="theta2 (rad)",
+        title="joint space",
+        aspect="equal",
+        xlim=(obstacle.theta1[0], obstacle.theta1[-1]),
+        ylim=(obstacle.theta2[0], obstacle.theta2[-1]),
+    )
+    ax1.legend(loc="lower left", fontsize=8)
+
+    grid = np.stack(np.meshgrid(obstacle.theta1, obstacle.theta2, indexing="ij"), -1)[
+        obstacle.colliding
+    ]
+    polar = _polar(scenario, grid)
+    ax2.plot(polar[:, 0], polar[:, 1], ".", color="0.55", ms=1.5)
+    ax2.plot([], [], "s", color="0.55", ms=10, label="exact obstacle (geometry query)")
+    ax2.plot(phi, m, "k-", lw=1.5, label="mu(phi): S1")
+    ax2.plot(phi, km, "k--", lw=1, label="k mu(phi): S2")
+    ref = _polar(scenario, reference)
+    ax2.plot(
+        *_break_wraps(ref[:, 0], ref[:, 1]),
+        "-",
+        color="tab:purple",
+        lw=2,
+        label="reference x_r = psi0(theta_r)",
+    )
+    ax2.set(
+        xlabel="phi (rad)",
+        ylabel="r (rad)",
+        title="(phi, r) coordinate",
+        xlim=(-math.pi, math.pi),
+        ylim=(0, max(3.6, 1.05 * km.max())),
+    )
+    ax2.legend(loc="upper right", fontsize=8)
+    fig.suptitle("Figure 4: the obstacle region and the reference trajectory")
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def figure4_workspace(
+    path, scenario: Scenario, swerve: SwerveDiagram, t, reference, reference_clearance
+) -> Path:
+    """The reference (38) followed exactly, posed in the (x, y) work space."""
+    fig, ax = plt.subplots(figsize=(7, 6))
+    _draw_obstacle(ax, scenario)
+    picks = np.linspace(0, len(t) - 1, 25).astype(int)
+    segments = link_segments(swerve, reference[picks])
+    for n, (i, seg) in enumerate(zip(picks, segments, strict=True)):
+        hit = reference_clearance[i] < 0
+        _draw_arm(
+            ax,
+            seg,
+            "tab:red" if hit else "0.5",
+            alpha=0.9 if hit else 0.5,
+            lw=2,
+            label=("pose in collision" if hit else None)
+            if n == int(np.argmin(reference_clearance[picks]))
+            else None,
+        )
+    _draw_arm(ax, segments[0], "0.5", alpha=0.5, lw=2, label="reference pose (38)")
+    tip = link_segments(swerve, reference[:: max(1, len(t) // 400)])[:, -1, 1]
+    ax.plot(tip[:, 0], tip[:, 1], ":", color="tab:purple", label="tip path")
+    ax.set(
+        xlabel="x (m)",
+        ylabel="y (m)",
+        aspect="equal",
+        xlim=(-0.65, 0.65),
+        ylim=(-0.25, 1.1),
+        title=(
+            "Figure 4: the reference followed exactly collides "
+            f"(min clearance {reference_clearance.min():.3f} m)"
+        ),
+    )
+    ax.legend(loc="upper left", fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def _vmax_band(ax, vmax):
+    ax.axhspan(
+        -vmax, vmax, color="tab:green", alpha=0.08, label=f"|rate| <= V_max = {vmax:g} rad/s"
+    )
+    for v in (-vmax, vmax):
+        ax.axhline(v, color="tab:green", lw=1, ls="--")
+
+
+def figure5_joint_rates(path, runs, vmax) -> Path:
+    """Joint rates against time, the three variants, the V_max band."""
+    fig, axes = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
+    for j, ax in enumerate(axes):
+        _vmax_band(ax, vmax)
+        for variant, run in runs.items():
+            peak = np.abs(run.traces["theta_dot"][:, j]).max()
+            ax.plot(
+                run.traces["t"],
+                run.traces["theta_dot"][:, j],
+                color=COLORS[variant],
+                lw=1.3,
+                label=f"{LABELS[variant]} (peak {peak:.2f})",
+            )
+        ax.set_ylabel(f"theta{j + 1} rate (rad/s)")
+        ax.legend(loc="lower left", fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("t (s)")
+    fig.suptitle("Figure 5: joint rates")
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def figure6_joint_angles(path, runs, t_ref, reference) -> Path:
+    """Joint angles against time, the three variants, the reference and the
+    avoidance trajectory of the full variant."""
+    fig, axes = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
+    full = runs.get("full")
+    for j, ax in enumerate(axes):
+        ax.plot(t_ref, reference[:, j], ":", color="tab:purple", lw=1.5, label="reference (38)")
+        if full is not None:
+            ax.plot(
+                full.traces["t"],
+                full.traces["theta_d"][:, j],
+                "--",
+                color=AVOIDANCE_COLOR,
+                lw=1.5,
+                label="avoidance trajectory psi^-1(x_ref), full",
+            )
+        for variant, run in runs.items():
+            ax.plot(
+                run.traces["t"],
+                run.traces["theta"][:, j],
+                color=COLORS[variant],
+                lw=1.3,
+                label=LABELS[variant],
+            )
+        ax.set_ylabel(f"theta{j + 1} (rad)")
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="upper left", fontsize=8)
+    axes[-1].set_xlabel("t (s)")
+    fig.suptitle("Figure 6: joint angles")
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def figure7_phi_r(path, scenario: Scenario, runs, reference) -> Path:
+    """The arm's path in (phi, r) against the avoidance trajectory."""
+    fig, ax = plt.subplots(figsize=(9, 5.5))
+    phi, m, km = _region_curves(scenario)
+    ax.fill_between(phi, 0, m, color="0.8", label="S1 (r < mu)")
+    ax.plot(phi, km, "k--", lw=1, label="S2 boundary (k mu)")
+    ref = _polar(scenario, reference)
+    ax.plot(
+        *_break_wraps(ref[:, 0], ref[:, 1]), ":", color="tab:purple", lw=1.5, label="reference x_r"
+    )
+    full = runs.get("full")
+    if full is not None:
+        d = _polar(scenario, full.traces["theta_d"])
+        ax.plot(
+            *_break_wraps(d[:, 0], d[:, 1]),
+            "--",
+            color=AVOIDANCE_COLOR,
+            lw=2,
+            label="avoidance trajectory psi^-1(x_r)",
+        )
+    for variant, run in runs.items():
+        p = _polar(scenario, run.traces["theta"])
+        ax.plot(
+            *_break_wraps(p[:, 0], p[:, 1]),
+            color=COLORS[variant],
+            lw=1.5 if variant == "full" else 1,
+            alpha=1.0 if variant == "full" else 0.6,
+            label=f"arm, {LABELS[variant]}",
+        )
+    if full is not None:
+        p = _polar(scenario, full.traces["theta"])
+        t = full.traces["t"]
+        labelled = []
+        for ti in np.arange(0.0, t[-1] + 1e-9, 0.5):
+            i = min(int(np.searchsorted(t, ti)), len(t) - 1)
+            if any(np.hypot(*(p[i] - q)) < 0.12 for q in labelled):
+                continue  # the arm has (nearly) stopped: one label is enough
+            labelled.append(p[i])
+            ax.plot(*p[i], "o", color=COLORS["full"], ms=4)
+            ax.annotate(
+                f"{t[i]:.1f} s", p[i], fontsize=7, xytext=(3, 3), textcoords="offset points"
+            )
+    ax.set(
+        xlabel="phi (rad)",
+        ylabel="r (rad)",
+        xlim=(-0.2, math.pi),
+        ylim=(0, 3.6),
+        title="Figure 7: the arm in the (phi, r) coordinate (moving right to left)",
+    )
+    ax.legend(loc="upper right", fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def figure8_workspace(path, scenario: Scenario, swerve: SwerveDiagram, runs) -> Path:
+    """The arm in the (x, y) work space: snapshots of the full variant's
+    motion, its tip path against the avoidance trajectory's."""
+    full = runs["full"]
+    t = full.traces["t"]
+    fig, ax = plt.subplots(figsize=(7, 6))
+    _draw_obstacle(ax, scenario)
+    every = max(1, len(t) // 600)
+    tip_d = link_segments(swerve, full.traces["theta_d"][::every])[:, -1, 1]
+    ax.plot(
+        tip_d[:, 0],
+        tip_d[:, 1],
+        "--",
+        color=AVOIDANCE_COLOR,
+        lw=2,
+        label="tip, avoidance trajectory",
+    )
+    for variant, run in runs.items():
+        tip = link_segments(swerve, run.traces["theta"][::every])[:, -1, 1]
+        ax.plot(
+            tip[:, 0],
+            tip[:, 1],
+            color=COLORS[variant],
+            lw=1.2 if variant == "full" else 0.8,
+            alpha=1.0 if variant == "full" else 0.6,
+            label=f"tip, {LABELS[variant]}",
+        )
+    picks = [int(np.searchsorted(t, ti)) for ti in np.arange(0.0, min(t[-1], 4.5) + 1e-9, 0.25)]
+    segments = link_segments(swerve, full.traces["theta"][picks])
+    cmap = plt.get_cmap("viridis")
+    shade = lambda n: cmap(0.85 * n / max(1, len(segments) - 1))  # noqa: E731 (no pale yellow)
+    for n, seg in enumerate(segments):
+        _draw_arm(ax, seg, shade(n), alpha=0.8, lw=2)
+    cmap = matplotlib.colors.ListedColormap([shade(n) for n in range(len(segments))])
+    sm = plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(t[picks[0]], t[picks[-1]]))
+    fig.colorbar(sm, ax=ax, label="snapshot time (s), full variant", shrink=0.8)
+    ax.set(
+        xlabel="x (m)",
+        ylabel="y (m)",
+        aspect="equal",
+        xlim=(-0.65, 0.65),
+        ylim=(-0.25, 1.1),
+        title=(
+            "Figure 8: the arm in the work space "
+            f"(min clearance {full.summary['min_clearance_m']:.4f} m)"
+        ),
+    )
+    ax.legend(loc="upper left", fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def clearance_figure(path, runs) -> Path:
+    """The geometry query's signed distance against time."""
+    fig, ax = plt.subplots(figsize=(10, 4.5))
+    any_run = next(iter(runs.values()))
+    ax.plot(
+        any_run.traces["t"],
+        any_run.traces["reference_clearance"],
+        ":",
+        color="tab:purple",
+        lw=1.5,
+        label=(
+            "reference (38) followed exactly "
+            f"(min {any_run.traces['reference_clearance'].min():.3f} m)"
+        ),
+    )
+    for variant, run in runs.items():
+        ax.plot(
+            run.traces["t"],
+            run.traces["clearance"],
+            color=COLORS[variant],
+            lw=1.3,
+            label=f"{LABELS[variant]} (min {run.traces['clearance'].min():.4f} m)",
+        )
+    ax.axhline(0, color="k", lw=1)
+    ax.axhspan(ax.get_ylim()[0], 0, color="tab:red", alpha=0.08, label="collision")
+    ax.set(
+        xlabel="t (s)",
+        ylabel="clearance (m)",
+        title="Signed distance between the arm and the obstacle",
+    )
+    ax.legend(loc="upper right", fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def time_scales_figure(path, runs) -> Path:
+    """s (eta) for the variants that use it, s1 and s2 for the full variant."""
+    fig, axes = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+    for variant, run in runs.items():
+        axes[0].plot(
+            run.traces["t"],
+            run.traces["s"],
+            color=COLORS[variant],
+            lw=1.3,
+            label=f"s, {LABELS[variant]} (max {run.traces['s'].max():.3f})",
+        )
+    axes[0].set(ylabel="s = dt/dtau")
+    full = runs.get("full")
+    if full is not None:
+        for j, style in enumerate(("-", "--")):
+            axes[1].plot(
+                full.traces["t"],
+                full.traces["s_feedback"][:, j],
+                style,
+                color=COLORS["full"],
+                lw=1.3,
+                label=f"s{j + 1}, full (max {full.traces['s_feedback'][:, j].max():.2f})",
+            )
+    axes[1].set(ylabel="s_i = dt/dtau_i", xlabel="t (s)")
+    for ax in axes:
+        ax.legend(loc="upper right", fontsize=8)
+        ax.grid(alpha=0.3)
+    fig.suptitle("Time-scale factors: feedforward s (19), feedback s1, s2 (28)-(29)")
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def torques_figure(path, runs) -> Path:
+    """Joint torques against time."""
+    fig, axes = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+    for j, ax in enumerate(axes):
+        for variant, run in runs.items():
+            peak = np.abs(run.traces["torque"][:, j]).max()
+            ax.plot(
+                run.traces["t"],
+                run.traces["torque"][:, j],
+                color=COLORS[variant],
+                lw=1.2,
+                label=f"{LABELS[variant]} (peak {peak:.1f})",
+            )
+        ax.set_ylabel(f"tau{j + 1} (N m)")
+        ax.legend(loc="upper right", fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("t (s)")
+    fig.suptitle("Joint torques (27)")
+    fig.tight_layout()
+    return _save(fig, path)

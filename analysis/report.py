@@ -1,0 +1,316 @@
+"""``swerve paper``: the paper's figures, the diagram graph and a summary, in one folder.
+
+The folder is written whole or not at all: everything goes into a hidden
+folder beside it, which replaces the target only at the end (and only with
+``force`` when the target exists).
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from swerve.analysis import plots
+from swerve.analysis.graph import diagram_dot, render_dot
+from swerve.analysis.joint_space import measure_joint_space_obstacle
+from swerve.diagrams.run import SimulationResult, simulate
+from swerve.diagrams.scenario import PAPER, VARIANTS, Scenario
+from swerve.diagrams.swerve_diagram import make_swerve_diagram
+
+DEFAULT_OUT = Path("results/paper")
+
+# (column, unit, trace, index) of the traces files.
+TRACE_COLUMNS = [
+    ("t", "s", "t", None),
+    ("theta1", "rad", "theta", 0),
+    ("theta2", "rad", "theta", 1),
+    ("theta1_dot", "rad/s", "theta_dot", 0),
+    ("theta2_dot", "rad/s", "theta_dot", 1),
+    ("torque1", "N m", "torque", 0),
+    ("torque2", "N m", "torque", 1),
+    ("phi", "rad", "x", 0),
+    ("nu", "rad", "x", 1),
+    ("phi_dot", "rad/s", "x_rate", 0),
+    ("nu_dot", "rad/s", "x_rate", 1),
+    ("phi_ref", "rad", "x_ref", 0),
+    ("r_ref", "rad", "x_ref", 1),
+    ("phi_ref_dot", "rad/s", "x_ref_rate", 0),
+    ("r_ref_dot", "rad/s", "x_ref_rate", 1),
+    ("theta_d1", "rad", "theta_d", 0),
+    ("theta_d2", "rad", "theta_d", 1),
+    ("theta_r1", "rad", "theta_r", 0),
+    ("theta_r2", "rad", "theta_r", 1),
+    ("tau", "s", "tau", None),
+    ("s", "1", "s", None),
+    ("s1", "1", "s_feedback", 0),
+    ("s2", "1", "s_feedback", 1),
+    ("clearance", "m", "clearance", None),
+    ("reference_clearance", "m", "reference_clearance", None),
+]
+
+# (header, unit, how to read it from a summary) of the summary table.
+SUMMARY_COLUMNS = [
+    ("variant", "", lambda s: s["variant"]),
+    ("peak rate joint 1", "rad/s", lambda s: s["max_joint_rate"][0]),
+    ("peak rate joint 2", "rad/s", lambda s: s["max_joint_rate"][1]),
+    ("time above V_max", "s", lambda s: s["time_above_vmax_s"]),
+    ("min clearance", "m", lambda s: s["min_clearance_m"]),
+    ("settle time", "s", lambda s: s["settle_time_s"]),
+    ("final error", "rad", lambda s: s["final_error_rad"]),
+    ("peak torque joint 1", "N m", lambda s: s["peak_torque_nm"][0]),
+    ("peak torque joint 2", "N m", lambda s: s["peak_torque_nm"][1]),
+]
+
+
+class OutputExists(FileExistsError):
+    pass
+
+
+def summary_rows(runs: dict[str, SimulationResult]) -> list[list]:
+    """The summary table's rows, one per variant, as numbers (None: never settled)."""
+    return [[read(run.summary) for _, _, read in SUMMARY_COLUMNS] for run in runs.values()]
+
+
+def _headers():
+    return [f"{name} ({unit})" if unit else name for name, unit, _ in SUMMARY_COLUMNS]
+
+
+def write_summary_csv(path: Path, runs) -> Path:
+    with open(path, "w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(_headers())
+        for row in summary_rows(runs):
+            writer.writerow(
+                ["" if v is None else (repr(v) if isinstance(v, float) else v) for v in row]
+            )
+    return path
+
+
+def summary_markdown(runs) -> str:
+    def cell(v):
+        if v is None:
+            return "never"
+        return f"{v:.4g}" if isinstance(v, float) else str(v)
+
+    lines = ["| " + " | ".join(_headers()) + " |", "|" + "---|" * len(SUMMARY_COLUMNS)]
+    lines += ["| " + " | ".join(cell(v) for v in row) + " |" for row in summary_rows(runs)]
+    return "\n".join(lines)
+
+
+def write_traces_csv(path: Path, run: SimulationResult) -> Path:
+    columns = []
+    for _, _, trace, index in TRACE_COLUMNS:
+        data = run.traces[trace]
+        columns.append(data if index is None else data[:, index])
+    header = ",".join(f"{name} [{unit}]" for name, unit, _, _ in TRACE_COLUMNS)
+    np.savetxt(
+        path, np.column_stack(columns), delimiter=",", header=header, comments="", fmt="%.9g"
+    )
+    return path
+
+
+def write_animation(path: Path, scenario: Scenario) -> Path:
+    """Replays the full variant in Meshcat and saves it as one offline HTML file."""
+    from pydrake.geometry import StartMeshcat
+    from pydrake.math import RigidTransform, RotationMatrix
+
+    meshcat = StartMeshcat()
+    try:
+        # Look down on the arm's plane from above: +x right, +y up.
+        meshcat.Set2dRenderMode(
+            X_WC=RigidTransform(RotationMatrix.MakeXRotation(-np.pi / 2), [0.0, 0.0, 2.0]),
+            xmin=-0.8,
+            xmax=0.8,
+            ymin=-0.4,
+            ymax=1.1,
+        )
+        simulate(scenario, variant="full", meshcat=meshcat)
+        path.write_text(meshcat.StaticHtml())
+    finally:
+        del meshcat
+    return path
+
+
+def _report_markdown(files: dict[str, str], runs, scenario: Scenario, coverage: float) -> str:
+    reference_min = next(iter(runs.values())).summary["reference_min_clearance_m"]
+    lines = [
+        "# Swerve: the paper's experiment",
+        "",
+        f"Reference (38), V_max = {scenario.vmax:g} rad/s, (gamma1, gamma2) = "
+        f"({scenario.gamma[0]:g}, {scenario.gamma[1]:g}), {scenario.duration:g} s simulated, "
+        "in three variants: none (no time scaling), feedforward (eta only), full (eta and s1, s2).",
+        "",
+        "## Summary",
+        "",
+        summary_markdown(runs),
+        "",
+        f"The reference followed exactly reaches a clearance of {reference_min:.4f} m "
+        f"({'a collision' if reference_min < 0 else 'no collision'}). The ellipse S1 covers "
+        f"{100 * coverage:.2f} % of the exact joint-space obstacle. "
+        f"This table alone: [summary.md]({files['summary_md']}), "
+        f"[summary.csv]({files['summary_csv']}).",
+        "",
+        "## Figures",
+        "",
+    ]
+    captions = [
+        (
+            "diagram_png",
+            "The control system (Figure 2) as a Drake diagram, full variant, loggers "
+            f"left out ([SVG]({files['diagram_svg']})).",
+        ),
+        (
+            "fig4_joint_space",
+            "Figure 4: S1, S2, the exact joint-space obstacle (geometry query) and the "
+            "reference, in (theta1, theta2) and in (phi, r).",
+        ),
+        (
+            "fig4_workspace",
+            "Figure 4: the reference followed exactly, posed in the work space; red poses collide.",
+        ),
+        (
+            "fig5_joint_rates",
+            "Figure 5: joint rates against time, the three variants, the V_max band.",
+        ),
+        (
+            "fig6_joint_angles",
+            "Figure 6: joint angles against time, with the reference and the avoidance trajectory.",
+        ),
+        (
+            "fig7_phi_r",
+            "Figure 7: the arm's path against the avoidance trajectory psi^-1(x_r) in (phi, r).",
+        ),
+        (
+            "fig8_workspace",
+            "Figure 8: arm snapshots of the full variant in the work space, tip paths of "
+            "the arm and of the avoidance trajectory.",
+        ),
+        (
+            "clearance",
+            "Clearance (the geometry query's signed distance) against time, each variant and "
+            "the reference.",
+        ),
+        ("time_scales", "Time-scale factors s, s1, s2 against time."),
+        ("torques", "Joint torques against time."),
+    ]
+    for key, caption in captions:
+        lines += [f"![{key}]({files[key]})", "", caption, ""]
+    lines += ["## Data", ""]
+    for variant in runs:
+        lines.append(
+            f"- [traces_{variant}.csv]({files['traces_' + variant]}): the {variant} run's "
+            "traces, one column per signal, units in the header."
+        )
+    if "animation" in files:
+        lines.append(
+            f"- [animation_full.html]({files['animation']}): a Meshcat replay of the full "
+            "variant; open it in a browser (works offline)."
+        )
+    return "\n".join(lines) + "\n"
+
+
+def write_paper_report(
+    out: Path = DEFAULT_OUT,
+    *,
+    force: bool = False,
+    scenario: Scenario = PAPER,
+    animation: bool = True,
+    progress=print,
+) -> tuple[Path, dict[str, SimulationResult]]:
+    """Runs the three variants and writes the report folder ``out``.
+
+    Raises:
+        OutputExists: ``out`` exists and ``force`` is false (nothing is run).
+    """
+    out = Path(out)
+    if out.exists() and not force:
+        raise OutputExists(f"{out} exists; pass --force to replace it")
+    if out.exists() and not out.is_dir():
+        raise OutputExists(f"{out} exists and is not a folder")
+    start = time.perf_counter()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        os.chmod(tmp, 0o755)  # mkdtemp's 0700 would make the report private
+        runs = {}
+        for i, variant in enumerate(VARIANTS, 1):
+            t0 = time.perf_counter()
+            run = simulate(scenario, variant=variant)
+            runs[variant] = run
+            s = run.summary
+            progress(
+                f"[{i}/{len(VARIANTS)}] {variant:<11} {s['duration_s']:g} s simulated in "
+                f"{time.perf_counter() - t0:.1f} s: peak rate "
+                f"{max(s['max_joint_rate']):.3f} rad/s, min clearance {s['min_clearance_m']:.4f} m"
+            )
+        t0 = time.perf_counter()
+        obstacle = measure_joint_space_obstacle(scenario)
+        progress(
+            f"joint-space obstacle measured in {time.perf_counter() - t0:.1f} s "
+            f"(S1 covers {100 * obstacle.coverage:.2f} %)"
+        )
+        swerve = make_swerve_diagram(scenario, variant="full", log_period=None)
+        files = {}
+
+        def put(key, name):
+            files[key] = name
+            return tmp / name
+
+        dot = diagram_dot(swerve)
+        render_dot(dot, put("diagram_svg", "diagram.svg"))
+        render_dot(dot, put("diagram_png", "diagram.png"))
+        path = scenario.path()
+        t_ref = next(iter(runs.values())).traces["t"]
+        reference = np.array([path.value(t) for t in t_ref])
+        reference_clearance = next(iter(runs.values())).traces["reference_clearance"]
+        plots.figure4_joint_space(
+            put("fig4_joint_space", "fig4_joint_space.png"), scenario, obstacle, reference
+        )
+        plots.figure4_workspace(
+            put("fig4_workspace", "fig4_workspace.png"),
+            scenario,
+            swerve,
+            t_ref,
+            reference,
+            reference_clearance,
+        )
+        plots.figure5_joint_rates(
+            put("fig5_joint_rates", "fig5_joint_rates.png"), runs, scenario.vmax
+        )
+        plots.figure6_joint_angles(
+            put("fig6_joint_angles", "fig6_joint_angles.png"), runs, t_ref, reference
+        )
+        plots.figure7_phi_r(put("fig7_phi_r", "fig7_phi_r.png"), scenario, runs, reference)
+        plots.figure8_workspace(put("fig8_workspace", "fig8_workspace.png"), scenario, swerve, runs)
+        plots.clearance_figure(put("clearance", "clearance.png"), runs)
+        plots.time_scales_figure(put("time_scales", "time_scales.png"), runs)
+        plots.torques_figure(put("torques", "torques.png"), runs)
+        progress(f"figures drawn in {time.perf_counter() - t0:.1f} s")
+        write_summary_csv(put("summary_csv", "summary.csv"), runs)
+        (put("summary_md", "summary.md")).write_text(summary_markdown(runs) + "\n")
+        for variant, run in runs.items():
+            write_traces_csv(put(f"traces_{variant}", f"traces_{variant}.csv"), run)
+        if animation:
+            t0 = time.perf_counter()
+            write_animation(put("animation", "animation_full.html"), scenario)
+            progress(f"animation recorded in {time.perf_counter() - t0:.1f} s")
+        (tmp / "report.md").write_text(_report_markdown(files, runs, scenario, obstacle.coverage))
+        if out.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=out.parent))
+            os.rmdir(old)
+            os.replace(out, old)
+            os.replace(tmp, out)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    progress(f"wrote {out}/report.md and {len(files)} files in {time.perf_counter() - start:.1f} s")
+    return out, runs

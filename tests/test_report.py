@@ -1,0 +1,192 @@
+"""``swerve paper`` and ``swerve graph``, run as a user would, and their files."""
+
+import csv
+import hashlib
+import math
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+from PIL import Image
+from test_cli import swerve
+
+from swerve.analysis.report import SUMMARY_COLUMNS, TRACE_COLUMNS, summary_rows
+
+FIGURES = {
+    # name: (width, height) in pixels at the report's 110 dpi
+    "fig4_joint_space.png": (1320, 572),
+    "fig4_workspace.png": (770, 660),
+    "fig5_joint_rates.png": (1100, 715),
+    "fig6_joint_angles.png": (1100, 715),
+    "fig7_phi_r.png": (990, 605),
+    "fig8_workspace.png": (770, 660),
+    "clearance.png": (1100, 495),
+    "time_scales.png": (1100, 660),
+    "torques.png": (1100, 660),
+}
+
+
+def digest(folder):
+    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(folder.iterdir())}
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    out = tmp_path_factory.mktemp("report") / "paper"
+    done = swerve("paper", "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    return out, done
+
+
+def test_progress_is_shown(report):
+    _, done = report
+    for line in ("[1/3] none", "[2/3] feedforward", "[3/3] full", "animation recorded", "wrote"):
+        assert line in done.stderr
+    assert done.stdout.strip().endswith("report.md")
+
+
+def test_every_file_is_there_and_not_empty(report):
+    out, _ = report
+    expected = set(FIGURES) | {
+        "diagram.svg",
+        "diagram.png",
+        "summary.csv",
+        "summary.md",
+        "report.md",
+        "traces_none.csv",
+        "traces_feedforward.csv",
+        "traces_full.csv",
+        "animation_full.html",
+    }
+    assert {p.name for p in out.iterdir()} == expected
+    for name in expected:
+        assert (out / name).stat().st_size > 100, name
+    # No hidden half-written folder is left beside it.
+    assert [p.name for p in out.parent.iterdir()] == ["paper"]
+
+
+def test_images_decode_at_their_size(report):
+    out, _ = report
+    for name, size in FIGURES.items():
+        with Image.open(out / name) as image:
+            image.load()
+            assert image.size == size, name
+    with Image.open(out / "diagram.png") as image:
+        image.load()
+        assert image.width > 1500 and image.height > 500
+    root = ET.parse(out / "diagram.svg").getroot()
+    assert root.tag.endswith("svg")
+    text = (out / "diagram.svg").read_text()
+    for block in (
+        "reference",
+        "eta",
+        "psi",
+        "feedback_time_scaling",
+        "pd",
+        "linearizing_torque",
+        "clearance",
+        "plant",
+        "scene_graph",
+    ):
+        assert f"name={block}<" in text or f"name={block} " in text or f"name={block}\n" in text, (
+            block
+        )
+
+
+def test_report_links_every_file_with_a_caption(report):
+    out, _ = report
+    text = (out / "report.md").read_text()
+    for p in out.iterdir():
+        if p.name != "report.md":
+            assert f"({p.name})" in text, p.name
+    assert "| variant |" in text
+
+
+def test_summary_table_equals_the_simulation_api(report, paper_runs):
+    out, _ = report
+    with open(out / "summary.csv") as f:
+        rows = list(csv.reader(f))
+    assert rows[0][0] == "variant" and len(rows[0]) == len(SUMMARY_COLUMNS)
+    expected = summary_rows(paper_runs)
+    assert len(rows) == 1 + len(expected)
+    for row, want in zip(rows[1:], expected, strict=True):
+        assert row[0] == want[0]
+        for got, value in zip(row[1:], want[1:], strict=True):
+            if value is None:
+                assert got == ""
+            else:
+                assert math.isclose(float(got), value, rel_tol=1e-12, abs_tol=1e-15), (
+                    row[0],
+                    got,
+                    value,
+                )
+
+
+def test_traces_have_named_columns_with_units(report, paper_runs):
+    out, _ = report
+    header = (out / "traces_full.csv").read_text().splitlines()[0].split(",")
+    assert header == [f"{name} [{unit}]" for name, unit, _, _ in TRACE_COLUMNS]
+    data = np.loadtxt(out / "traces_full.csv", delimiter=",", skiprows=1)
+    traces = paper_runs["full"].traces
+    np.testing.assert_allclose(data[:, 0], traces["t"], rtol=1e-8)
+    np.testing.assert_allclose(
+        data[:, header.index("theta1_dot [rad/s]")],
+        traces["theta_dot"][:, 0],
+        rtol=1e-8,
+        atol=1e-12,
+    )
+    np.testing.assert_allclose(
+        data[:, header.index("clearance [m]")], traces["clearance"], rtol=1e-8
+    )
+
+
+def test_animation_is_self_contained(report):
+    out, _ = report
+    html = (out / "animation_full.html").read_text()
+    assert "set_animation" in html
+    assert 'src="http' not in html
+
+
+def test_a_second_run_without_force_refuses_and_keeps_the_first(report):
+    out, _ = report
+    before = digest(out)
+    done = swerve("paper", "--out", str(out))
+    assert done.returncode == 2
+    assert "exists; pass --force" in done.stderr
+    assert digest(out) == before
+
+
+def test_force_replaces_the_report_whole(tmp_path):
+    out = tmp_path / "paper"
+    out.mkdir()
+    (out / "old.txt").write_text("an earlier report")
+    done = swerve("paper", "--out", str(out), "--force", "--no-animation")
+    assert done.returncode == 0, done.stderr
+    names = {p.name for p in out.iterdir()}
+    assert "old.txt" not in names and "report.md" in names and "animation_full.html" not in names
+    assert [p.name for p in tmp_path.iterdir()] == ["paper"]
+
+
+@pytest.mark.parametrize("suffix", ["svg", "png", "dot"])
+def test_graph_writes_the_diagram(tmp_path, suffix):
+    out = tmp_path / f"diagram.{suffix}"
+    done = swerve("graph", "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    assert out.stat().st_size > 1000
+    if suffix == "png":
+        with Image.open(out) as image:
+            image.load()
+    if suffix == "dot":
+        assert out.read_text().startswith("digraph")
+    # Not overwritten without --force.
+    before = out.read_bytes()
+    done = swerve("graph", "--out", str(out))
+    assert done.returncode == 2 and "pass --force" in done.stderr
+    assert out.read_bytes() == before
+
+
+def test_graph_rejects_an_unknown_format(tmp_path):
+    done = swerve("graph", "--out", str(tmp_path / "diagram.jpg"))
+    assert done.returncode == 2
+    assert "must be one of .svg, .png, .pdf, .dot" in done.stderr
+    assert list(tmp_path.iterdir()) == []
