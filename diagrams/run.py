@@ -7,7 +7,7 @@ import math
 import time
 
 import numpy as np
-from pydrake.systems.analysis import Simulator
+from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 
 from swerve.diagrams.scenario import PAPER, Scenario
 from swerve.diagrams.swerve_diagram import (
@@ -19,12 +19,22 @@ from swerve.diagrams.swerve_diagram import (
 from swerve.systems.reference import reference_in_polar
 from swerve.systems.region import psi_inverse
 
+REFERENCE_GRID = 1e-3
+"""s: where the undeformed reference's clearance is measured for the summary."""
+
 SETTLE_TOLERANCE = 0.01
 """rad: the arm has settled once every joint stays this close to the final reference."""
 
 INTEGRATOR = "runge_kutta3"
-ACCURACY = 1e-6
-MAX_STEP = 5e-3
+FIXED_STEP_INTEGRATORS = ("explicit_euler", "runge_kutta2", "semi_explicit_euler")
+ACCURACY = 1e-4
+MAX_STEP = 0.05
+"""Error-controlled RK3 (Drake's default integrator) at accuracy 1e-4: the
+closed loop is smooth and not stiff (error poles -10 and -20 per unit tau_i),
+with kinks where beta_i and max(1, V / V_max) switch, around which error
+control shortens the steps. Against a run at accuracy 1e-8 it keeps the
+summary within 5e-4 rad/s (peak rates), 1e-5 m (clearance) and 5 ms (settle
+time); `python -m benchmarks` measures it again."""
 
 
 class SimulationError(RuntimeError):
@@ -53,9 +63,13 @@ def _collect(swerve: SwerveDiagram, context) -> dict[str, np.ndarray]:
     n = len(traces["t"])
     for name in swerve.loggers:
         traces[name] = traces[name][:n]
-    state = traces.pop("state")
-    traces["theta"] = state[:, :2]
-    traces["theta_dot"] = state[:, 2:]
+    for stacked, (value, rate) in (
+        ("state", ("theta", "theta_dot")),
+        ("x_state", ("x", "x_rate")),
+        ("desired_state", ("x_ref", "x_ref_rate")),
+    ):
+        data = traces.pop(stacked)
+        traces[value], traces[rate] = data[:, :2], data[:, 2:]
     traces["clearance"] = traces["clearance"][:, 0]
     traces["s"] = traces["s"][:, 0]
     traces["tau"] = traces["tau"][:, 0]
@@ -64,13 +78,46 @@ def _collect(swerve: SwerveDiagram, context) -> dict[str, np.ndarray]:
 
 def settle_time(t, theta, target, tolerance=SETTLE_TOLERANCE):
     """The first time after which every joint stays within ``tolerance`` of
-    ``target`` to the end of the trace, or None if it never does."""
+    ``target`` to the end of the trace, or None if it never does.
+
+    The crossing is interpolated linearly between samples, so the answer does
+    not depend on how coarsely the integrator's steps sampled it.
+    """
     err = np.max(np.abs(theta - target), axis=1)
     outside = np.nonzero(err > tolerance)[0]
     if len(outside) == 0:
         return float(t[0])
     last = outside[-1]
-    return None if last == len(t) - 1 else float(t[last + 1])
+    if last == len(t) - 1:
+        return None
+    e0, e1 = err[last], err[last + 1]
+    return float(t[last] + (t[last + 1] - t[last]) * (e0 - tolerance) / (e0 - e1))
+
+
+def time_above(t, values, limit):
+    """How long |values| (any column) is above ``limit``, with each crossing
+    interpolated linearly between samples."""
+    excess = np.max(np.abs(values), axis=1) - limit
+    above = excess > 0
+    total = 0.0
+    for i in range(len(t) - 1):
+        e0, e1, dt = excess[i], excess[i + 1], t[i + 1] - t[i]
+        if above[i] and above[i + 1]:
+            total += dt
+        elif above[i] != above[i + 1]:
+            total += dt * max(e0, e1) / abs(e1 - e0)
+    return float(total)
+
+
+def configure_integrator(simulator, name=INTEGRATOR, accuracy=ACCURACY, max_step=MAX_STEP):
+    """Sets the simulator's integrator: Drake's name for it (as
+    ResetIntegratorFromFlags takes it), target accuracy (error-controlled
+    integrators) and maximum step, s."""
+    integrator = ResetIntegratorFromFlags(simulator, name, max_step)
+    if name in FIXED_STEP_INTEGRATORS:
+        return integrator  # steps of max_step, no error control
+    integrator.set_target_accuracy(accuracy)
+    return integrator
 
 
 def summarize(swerve: SwerveDiagram, traces, sim_wall_s: float) -> dict:
@@ -79,16 +126,17 @@ def summarize(swerve: SwerveDiagram, traces, sim_wall_s: float) -> dict:
     t = traces["t"]
     rates = np.abs(traces["theta_dot"])
     max_rate = rates.max(axis=0)
-    above = np.any(rates > scenario.vmax, axis=1)
-    dt = np.diff(t, append=t[-1])
     path = scenario.path()
     region = scenario.region
     # The final reference: the last waypoint, deformed by psi^-1 like the rest.
     x_final, _, _ = reference_in_polar(region, path, path.end_time)
     target = psi_inverse(region, x_final)
-    theta_r = np.array([path.value(ti) for ti in t])
-    reference_clearance = clearance_along(swerve, theta_r)
-    traces["reference_clearance"] = reference_clearance
+    # The reference followed exactly, posed at the run's sample times (a
+    # trace) and on a uniform millisecond grid (the summary's minimum, the
+    # same for every run of the scenario).
+    traces["reference_clearance"] = clearance_along(swerve, [path.value(ti) for ti in t])
+    grid = np.union1d(np.arange(0.0, t[-1], REFERENCE_GRID), [t[-1], *path.times])
+    reference_clearance = clearance_along(swerve, [path.value(ti) for ti in grid[grid <= t[-1]]])
     min_clearance = float(traces["clearance"].min())
     return {
         "variant": swerve.variant,
@@ -97,7 +145,7 @@ def summarize(swerve: SwerveDiagram, traces, sim_wall_s: float) -> dict:
         "duration_s": float(t[-1]),
         "max_joint_rate": [float(v) for v in max_rate],
         "rate_violation": float(max(0.0, max_rate.max() - scenario.vmax)),
-        "time_above_vmax_s": float(np.sum(dt[above])),
+        "time_above_vmax_s": time_above(t, rates, scenario.vmax),
         "min_clearance_m": min_clearance,
         "reference_min_clearance_m": float(reference_clearance.min()),
         "collided": bool(min_clearance < 0.0),
@@ -117,7 +165,9 @@ def simulate(
     variant: str = "full",
     duration: float | None = None,
     log_period: float = DEFAULT_LOG_PERIOD,
+    integrator: str = INTEGRATOR,
     accuracy: float = ACCURACY,
+    max_step: float = MAX_STEP,
     meshcat=None,
 ) -> SimulationResult:
     """Builds the diagram for ``scenario`` and ``variant``, simulates it and
@@ -137,13 +187,7 @@ def simulate(
     plant_context = swerve.plant.GetMyMutableContextFromRoot(context)
     swerve.plant.SetPositions(plant_context, swerve.arm, scenario.theta_initial())
     swerve.plant.SetVelocities(plant_context, swerve.arm, np.asarray(scenario.initial_theta_dot))
-    integrator = simulator.get_mutable_integrator()
-    # Error-controlled RK3: the time scales switch (beta_i, max(1, V/V_max)),
-    # and error control places steps around those kinks.
-    from pydrake.systems.analysis import ResetIntegratorFromFlags
-
-    integrator = ResetIntegratorFromFlags(simulator, INTEGRATOR, MAX_STEP)
-    integrator.set_target_accuracy(accuracy)
+    configure_integrator(simulator, integrator, accuracy, max_step)
     simulator.Initialize()
     if swerve.visualizer is not None:
         swerve.visualizer.StartRecording()

@@ -20,9 +20,11 @@ from swerve.systems.reference import ReferenceGenerator
 from swerve.systems.time_scaling import FeedbackTimeScaling, FeedforwardTimeScaling
 from swerve.systems.transform import CoordinateTransform
 
-DEFAULT_LOG_PERIOD = 1e-3
-"""Loggers sample every millisecond: fine enough for peak rates, coarse enough
-not to dominate the integrator's steps."""
+DEFAULT_LOG_PERIOD = 0.0
+"""Loggers sample at the end of every integrator step (Drake's default for
+LogVectorOutput): the samples follow the error-controlled steps, dense where
+the motion is fast, and logging never shortens a step. A period > 0 samples
+uniformly instead, and caps every step at that period."""
 
 
 @dataclasses.dataclass
@@ -36,8 +38,8 @@ class SwerveDiagram:
         controller_plant: the controller's own model of the arm (M, k).
         blocks: the Figure 2 systems by name (reference, eta, psi,
             feedback_time_scaling, pd, linearizing_torque, clearance).
-        loggers: VectorLogSinks by trace name (state, torque, x, x_rate,
-            x_ref, x_ref_rate, s, s_feedback, clearance, tau, theta_d,
+        loggers: VectorLogSinks by the port they log (state, torque,
+            x_state, desired_state, s, s_feedback, clearance, tau, theta_d,
             theta_r).
         scenario, variant: what it was built for.
         visualizer: the MeshcatVisualizer, when built with a meshcat.
@@ -102,8 +104,9 @@ def make_swerve_diagram(
         variant: "none" (no time scaling), "feedforward" (eta only) or
             "full" (eta and the feedback time scales s1, s2).
         meshcat: a pydrake Meshcat to visualize in, or None.
-        log_period: the loggers' sampling period, s; None builds no loggers
-            (e.g. for a legible diagram picture).
+        log_period: the loggers' sampling period, s; 0 logs every
+            integrator step; None builds no loggers (e.g. for a legible
+            diagram picture).
         controller_plant: the controller's model of the arm; defaults to the
             scenario's URDF (a perfect model).
     """
@@ -169,16 +172,13 @@ def make_swerve_diagram(
 
     connect = builder.Connect
     connect(eta.GetOutputPort("tau"), reference.GetInputPort("tau"))
-    for name in ("x_r", "x_r_rate"):
-        connect(reference.GetOutputPort(name), eta.GetInputPort(name))
+    connect(reference.GetOutputPort("reference"), eta.GetInputPort("reference"))
     state = plant.get_state_output_port(arm)
     connect(state, psi.GetInputPort("state"))
     connect(state, torque.GetInputPort("estimated_state"))
-    for name in ("x", "x_rate"):
-        connect(psi.GetOutputPort(name), feedback.GetInputPort(name))
-        connect(psi.GetOutputPort(name), pd.GetInputPort(name))
-    for name in ("x_ref", "x_ref_rate"):
-        connect(eta.GetOutputPort(name), pd.GetInputPort(name))
+    connect(psi.GetOutputPort("x_state"), feedback.GetInputPort("x_state"))
+    connect(psi.GetOutputPort("x_state"), pd.GetInputPort("x_state"))
+    connect(eta.GetOutputPort("desired_state"), pd.GetInputPort("desired_state"))
     connect(feedback.GetOutputPort("s_feedback"), pd.GetInputPort("s_feedback"))
     connect(pd.GetOutputPort("v"), torque.GetInputPort("v"))
     for name in ("a", "b_diagonal"):
@@ -191,10 +191,8 @@ def make_swerve_diagram(
     sources = {
         "state": state,
         "torque": torque.GetOutputPort("actuation"),
-        "x": psi.GetOutputPort("x"),
-        "x_rate": psi.GetOutputPort("x_rate"),
-        "x_ref": eta.GetOutputPort("x_ref"),
-        "x_ref_rate": eta.GetOutputPort("x_ref_rate"),
+        "x_state": psi.GetOutputPort("x_state"),
+        "desired_state": eta.GetOutputPort("desired_state"),
         "s": eta.GetOutputPort("s"),
         "s_feedback": feedback.GetOutputPort("s_feedback"),
         "clearance": clearance.GetOutputPort("clearance"),

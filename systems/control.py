@@ -49,17 +49,15 @@ class PdController(LeafSystem):
 
         name: PdController
         input_ports:
-        - x_ref
-        - x_ref_rate
-        - x
-        - x_rate
+        - desired_state
+        - x_state
         - s_feedback
         output_ports:
         - v
 
-    - ``x_ref``, ``x_ref_rate`` (2 each): the reference from the feedforward
-      time scaling, rad and rad/s.
-    - ``x``, ``x_rate`` (2 each): (phi, nu) and its rate, from psi.
+    - ``desired_state`` (4): (x_ref, its rate) from the feedforward time
+      scaling, rad and rad/s.
+    - ``x_state`` (4): (phi, nu) and its rate, from psi.
     - ``s_feedback`` (2): (s1, s2) from the feedback time scaling.
     - ``v`` (2): the new input of (25)-(26).
     """
@@ -67,17 +65,28 @@ class PdController(LeafSystem):
     def __init__(self, kp=PAPER_KP, kd=PAPER_KD):
         super().__init__()
         self._kp, self._kd = check_gains(kp, kd)
-        self._ports = [
-            self.DeclareVectorInputPort(name, 2)
-            for name in ("x_ref", "x_ref_rate", "x", "x_rate", "s_feedback")
-        ]
+        self._gains = (*(float(g) for g in self._kp), *(float(g) for g in self._kd))
+        self._desired = self.DeclareVectorInputPort("desired_state", 4)
+        self._x_state = self.DeclareVectorInputPort("x_state", 4)
+        self._s = self.DeclareVectorInputPort("s_feedback", 2)
         self.DeclareVectorOutputPort(
-            "v", 2, self._calc_v, prerequisites_of_calc={p.ticket() for p in self._ports}
+            "v",
+            2,
+            self._calc_v,
+            prerequisites_of_calc={p.ticket() for p in (self._desired, self._x_state, self._s)},
         )
 
     def _calc_v(self, context, output):
-        values = [p.Eval(context) for p in self._ports]
-        output.SetFromVector(pd_law(*values, self._kp, self._kd))
+        ref = self._desired.Eval(context)
+        x = self._x_state.Eval(context)
+        s1, s2 = self._s.Eval(context)
+        kp1, kp2, kd1, kd2 = self._gains
+        output.SetFromVector(
+            [
+                kp1 * wrap_angle(ref[0] - x[0]) + kd1 * s1 * (ref[2] - x[2]),
+                kp2 * (ref[1] - x[1]) + kd2 * s2 * (ref[3] - x[3]),
+            ]
+        )
 
 
 def linearized_acceleration(v, a, b_diagonal, jacobian, h) -> np.ndarray:
@@ -132,7 +141,9 @@ class LinearizingTorque(LeafSystem):
         if B_act.shape != (nv, nv):
             raise ValueError(f"every joint must be actuated; actuation matrix is {B_act.shape}")
         self._plant = controller_plant
-        self._generalized_to_actuation = np.linalg.inv(B_act)
+        # Actuation u with B u = tau; None when B is the identity (as here).
+        inverse = np.linalg.inv(B_act)
+        self._generalized_to_actuation = None if np.array_equal(B_act, np.eye(nv)) else inverse
         self._state = self.DeclareVectorInputPort(
             "estimated_state", controller_plant.num_multibody_states()
         )
@@ -162,9 +173,10 @@ class LinearizingTorque(LeafSystem):
 
     def _calc_actuation(self, context, output):
         u_theta = linearized_acceleration(*(p.Eval(context) for p in self._inputs))
-        output.SetFromVector(
-            self._generalized_to_actuation @ self.inverse_dynamics(context, u_theta)
-        )
+        tau = self.inverse_dynamics(context, u_theta)
+        if self._generalized_to_actuation is not None:
+            tau = self._generalized_to_actuation @ tau
+        output.SetFromVector(tau)
 
     def _calc_plant_context(self, context, value):
         plant_context, _ = value.get_mutable_value()

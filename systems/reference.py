@@ -44,21 +44,28 @@ class PiecewiseLinearPath:
             raise ValueError(f"reference times must be strictly increasing, got {times}")
         self.times = tuple(times)
         self.waypoints = waypoints
-        self._rates = [
-            (waypoints[i + 1] - waypoints[i]) / (times[i + 1] - times[i])
+        self._points = [tuple(float(v) for v in p) for p in waypoints]
+        self._slopes = [
+            tuple(float(v) for v in (waypoints[i + 1] - waypoints[i]) / (times[i + 1] - times[i]))
             for i in range(len(times) - 1)
         ]
 
-    def value_and_rate(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """theta_r(t) and d theta_r / dt."""
+    def terms(self, t: float) -> tuple[float, float, float, float]:
+        """(theta_r1, theta_r2, and their rates) at t, as floats (hot-path form)."""
         times = self.times
         if t < times[0]:
-            return self.waypoints[0].copy(), np.zeros(2)
+            return (*self._points[0], 0.0, 0.0)
         i = bisect.bisect_right(times, t) - 1
-        if i >= len(self._rates):
-            return self.waypoints[-1].copy(), np.zeros(2)
-        rate = self._rates[i]
-        return self.waypoints[i] + rate * (t - times[i]), rate.copy()
+        if i >= len(self._slopes):
+            return (*self._points[-1], 0.0, 0.0)
+        (p1, p2), (w1, w2) = self._points[i], self._slopes[i]
+        dt = t - times[i]
+        return p1 + w1 * dt, p2 + w2 * dt, w1, w2
+
+    def value_and_rate(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """theta_r(t) and d theta_r / dt."""
+        t = self.terms(t)
+        return np.array(t[:2]), np.array(t[2:])
 
     def value(self, t: float) -> np.ndarray:
         """theta_r(t)."""
@@ -68,6 +75,21 @@ class PiecewiseLinearPath:
     def end_time(self) -> float:
         """The time of the last waypoint, after which the path is held."""
         return self.times[-1]
+
+
+def reference_terms(region: JointSpaceRegion, path: PiecewiseLinearPath, tau: float) -> tuple:
+    """(phi_r, r_r, dphi_r/dtau, dr_r/dtau) at tau, as floats (hot-path form)."""
+    q1, q2, w1, w2 = path.terms(tau)
+    d1 = q1 - region.theta0[0]
+    d2 = q2 - region.theta0[1]
+    r2 = d1 * d1 + d2 * d2
+    r = math.sqrt(r2)
+    if r == 0.0:
+        raise ValueError(
+            f"the reference passes through theta0 = {region.theta0} at tau = {tau}, "
+            "where phi is undefined"
+        )
+    return math.atan2(d2, d1), r, (d1 * w2 - d2 * w1) / r2, (d1 * w1 + d2 * w2) / r
 
 
 def reference_in_polar(region: JointSpaceRegion, path: PiecewiseLinearPath, tau: float):
@@ -87,7 +109,7 @@ class ReferenceGenerator(LeafSystem):
     """The reference of Figure 2, read at the clock tau on its input.
 
     Outputs x_r = psi0(theta_r(tau)) (the reference in the (phi, r)
-    coordinate, (10) and (15)) and its derivative in tau, for a theta_r that
+    coordinate, (10) and (15)) with its derivative in tau, for a theta_r that
     follows waypoints piecewise linearly (the default is the paper's (38)).
 
     .. pydrake_system::
@@ -96,13 +118,12 @@ class ReferenceGenerator(LeafSystem):
         input_ports:
         - tau
         output_ports:
-        - x_r
-        - x_r_rate
+        - reference
         - theta_r
 
     - ``tau`` (1): the reference clock, s (the state of FeedforwardTimeScaling).
-    - ``x_r`` (2): (phi_r, r_r), rad.
-    - ``x_r_rate`` (2): d x_r / d tau, rad/s.
+    - ``reference`` (4): (phi_r, r_r, dphi_r/dtau, dr_r/dtau), rad and rad/s:
+      x_r and its tau-rate, stacked as Drake stacks a state.
     - ``theta_r`` (2): the undeformed joint-space reference theta_r(tau), rad.
 
     The reference must not pass through theta0, where phi is undefined.
@@ -114,9 +135,8 @@ class ReferenceGenerator(LeafSystem):
         self._path = path if path is not None else PiecewiseLinearPath(PAPER_TIMES, PAPER_WAYPOINTS)
         self._tau = self.DeclareVectorInputPort("tau", 1)
         ticket = {self._tau.ticket()}
-        self.DeclareVectorOutputPort("x_r", 2, self._calc_x_r, prerequisites_of_calc=ticket)
         self.DeclareVectorOutputPort(
-            "x_r_rate", 2, self._calc_x_r_rate, prerequisites_of_calc=ticket
+            "reference", 4, self._calc_reference, prerequisites_of_calc=ticket
         )
         self.DeclareVectorOutputPort("theta_r", 2, self._calc_theta_r, prerequisites_of_calc=ticket)
 
@@ -124,16 +144,10 @@ class ReferenceGenerator(LeafSystem):
     def path(self) -> PiecewiseLinearPath:
         return self._path
 
-    def _eval(self, context):
+    def _calc_reference(self, context, output):
         tau = self._tau.Eval(context)[0]
-        return reference_in_polar(self._region, self._path, tau)
-
-    def _calc_x_r(self, context, output):
-        output.SetFromVector(self._eval(context)[0])
-
-    def _calc_x_r_rate(self, context, output):
-        output.SetFromVector(self._eval(context)[1])
+        output.SetFromVector(reference_terms(self._region, self._path, tau))
 
     def _calc_theta_r(self, context, output):
         tau = self._tau.Eval(context)[0]
-        output.SetFromVector(self._path.value(tau))
+        output.SetFromVector(self._path.terms(tau)[:2])

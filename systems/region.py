@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -165,77 +166,88 @@ def psi(region: JointSpaceRegion, theta) -> np.ndarray:
     return np.array([phi, nu_derivatives(region, r, phi)[0]])
 
 
-def psi_jacobian_and_h(region: JointSpaceRegion, theta, theta_dot):
-    """x = psi(theta), x_dot = J theta_dot, J = d psi/d theta, and h of (6).
+def psi_terms(region: JointSpaceRegion, q1: float, q2: float, v1: float, v2: float) -> tuple:
+    """x, x_dot, J (row-major) and h of psi at theta = (q1, q2), theta_dot = (v1, v2).
 
-    h_i = theta_dot' H_i theta_dot with H_i the Hessian of psi_i, so that
-    x_ddot = J theta_ddot + h. Returns (x, x_dot, J, h).
+    The hot-path form of psi_jacobian_and_h: floats in, a flat tuple of ten
+    floats out (phi, nu, phi_dot, nu_dot, J11, J12, J21, J22, h1, h2).
     """
-    d1 = theta[0] - region.theta0[0]
-    d2 = theta[1] - region.theta0[1]
+    d1 = q1 - region.theta0[0]
+    d2 = q2 - region.theta0[1]
     r2 = d1 * d1 + d2 * d2
     r = math.sqrt(r2)
     phi = math.atan2(d2, d1)
     # Gradients of the polar coordinates.
     gphi1, gphi2 = -d2 / r2, d1 / r2
     gr1, gr2 = d1 / r, d2 / r
-    phi_dot = gphi1 * theta_dot[0] + gphi2 * theta_dot[1]
-    r_dot = gr1 * theta_dot[0] + gr2 * theta_dot[1]
+    phi_dot = gphi1 * v1 + gphi2 * v2
+    r_dot = gr1 * v1 + gr2 * v2
     # Second-order terms of the polar map at theta_ddot = 0:
     # theta_dot' H_r theta_dot = r phi_dot^2, theta_dot' H_phi theta_dot = -2 r_dot phi_dot / r.
     hr = r * phi_dot * phi_dot
     hphi = -2.0 * r_dot * phi_dot / r
     nu, nu_r, nu_phi, nu_rr, nu_rphi, nu_phiphi = nu_derivatives(region, r, phi)
-    J = np.array(
-        [
-            [gphi1, gphi2],
-            [nu_r * gr1 + nu_phi * gphi1, nu_r * gr2 + nu_phi * gphi2],
-        ]
+    return (
+        phi,
+        nu,
+        phi_dot,
+        nu_r * r_dot + nu_phi * phi_dot,
+        gphi1,
+        gphi2,
+        nu_r * gr1 + nu_phi * gphi1,
+        nu_r * gr2 + nu_phi * gphi2,
+        hphi,
+        nu_rr * r_dot * r_dot
+        + 2.0 * nu_rphi * r_dot * phi_dot
+        + nu_phiphi * phi_dot * phi_dot
+        + nu_r * hr
+        + nu_phi * hphi,
     )
-    x = np.array([phi, nu])
-    x_dot = np.array([phi_dot, nu_r * r_dot + nu_phi * phi_dot])
-    h = np.array(
-        [
-            hphi,
-            nu_rr * r_dot * r_dot
-            + 2.0 * nu_rphi * r_dot * phi_dot
-            + nu_phiphi * phi_dot * phi_dot
-            + nu_r * hr
-            + nu_phi * hphi,
-        ]
-    )
-    return x, x_dot, J, h
+
+
+def psi_jacobian_and_h(region: JointSpaceRegion, theta, theta_dot):
+    """x = psi(theta), x_dot = J theta_dot, J = d psi/d theta, and h of (6).
+
+    h_i = theta_dot' H_i theta_dot with H_i the Hessian of psi_i, so that
+    x_ddot = J theta_ddot + h. Returns (x, x_dot, J, h) as arrays.
+    """
+    t = psi_terms(region, theta[0], theta[1], theta_dot[0], theta_dot[1])
+    return np.array(t[0:2]), np.array(t[2:4]), np.array(t[4:8]).reshape(2, 2), np.array(t[8:10])
+
+
+class InverseRadius(NamedTuple):
+    """r(phi, nu) of the inverse map and the partials the time scaling needs."""
+
+    r: float
+    r_phi: float
+    r_nu: float
+    r_nunu: float
+    r_phi_phi: float
+    r_phi_nu: float
+    r_nu_phi: float
+    r_nunu_phi: float
+    r_nunu_nu: float
+    mu: float
+    K: float
+    K1: float
+    w: float
 
 
 def r_of_nu_derivatives(region: JointSpaceRegion, phi: float, nu: float):
     """The inverse radius r(phi, nu) and what the time scaling needs of it.
 
     r(phi, nu) = k mu (1 - arctan(a2 (1 - nu / (k mu))) / a2) for nu < k mu,
-    r = nu beyond (SPEC section 3). Returns a dict with r, r_phi, r_nu, r_nunu
-    and the partials of r_phi, r_nu and r_nunu in phi and nu (keys
-    "r_phi_phi", "r_phi_nu", "r_nu_phi", "r_nu_nu" (= r_nunu),
-    "r_nunu_phi", "r_nunu_nu"), plus mu and w = 1 - nu / (k mu) (0 outside
-    S2).
+    r = nu beyond (SPEC section 3). Returns an InverseRadius: r, r_phi, r_nu,
+    r_nunu and the partials of r_phi, r_nu and r_nunu in phi and nu
+    (r_phi_phi, r_phi_nu, r_nu_phi, r_nunu_phi, r_nunu_nu; r_nu_nu is
+    r_nunu), plus mu, K = k mu, K1 = dK/dphi and w = 1 - nu / (k mu) (0
+    outside S2).
     """
     k, a2 = region.k, region.a2
     m, m1, m2 = mu_derivatives(region, phi)
     K, K1, K2 = k * m, k * m1, k * m2
     if nu >= K:
-        return dict(
-            r=nu,
-            r_phi=0.0,
-            r_nu=1.0,
-            r_nunu=0.0,
-            r_phi_phi=0.0,
-            r_phi_nu=0.0,
-            r_nu_phi=0.0,
-            r_nunu_phi=0.0,
-            r_nunu_nu=0.0,
-            mu=m,
-            K=K,
-            K1=K1,
-            w=0.0,
-        )
+        return InverseRadius(nu, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, m, K, K1, 0.0)
     w = 1.0 - nu / K
     dw_dnu = -1.0 / K
     dw_dphi = nu * K1 / (K * K)
@@ -253,28 +265,30 @@ def r_of_nu_derivatives(region: JointSpaceRegion, phi: float, nu: float):
     r_phi_phi = K2 * mm - K1 * dq_dphi * nu / K
     r_nunu_nu = dp_dw * dw_dnu / K
     r_nunu_phi = dp_dw * dw_dphi / K - p * K1 / (K * K)
-    return dict(
-        r=r,
-        r_phi=r_phi,
-        r_nu=r_nu,
-        r_nunu=r_nunu,
-        r_phi_phi=r_phi_phi,
-        r_phi_nu=r_phi_nu,
-        r_nu_phi=dq_dphi,
-        r_nunu_phi=r_nunu_phi,
-        r_nunu_nu=r_nunu_nu,
-        mu=m,
-        K=K,
-        K1=K1,
-        w=w,
+    return InverseRadius(
+        r, r_phi, r_nu, r_nunu, r_phi_phi, r_phi_nu, dq_dphi, r_nunu_phi, r_nunu_nu, m, K, K1, w
     )
 
 
 def psi_inverse(region: JointSpaceRegion, x) -> np.ndarray:
     """psi^-1(x): theta0 + r(phi, nu) (cos phi, sin phi)."""
     phi, nu = x[0], x[1]
-    r = r_of_nu_derivatives(region, phi, nu)["r"]
+    r = r_of_nu_derivatives(region, phi, nu).r
     return np.array([region.theta0[0] + r * math.cos(phi), region.theta0[1] + r * math.sin(phi)])
+
+
+def psi_inverse_and_rate_terms(region: JointSpaceRegion, phi, nu, phi_rate, nu_rate) -> tuple:
+    """theta = psi^-1(phi, nu) and its rate, as four floats (hot-path form)."""
+    d = r_of_nu_derivatives(region, phi, nu)
+    c, s = math.cos(phi), math.sin(phi)
+    r = d.r
+    r_rate = d.r_phi * phi_rate + d.r_nu * nu_rate
+    return (
+        region.theta0[0] + r * c,
+        region.theta0[1] + r * s,
+        r_rate * c - r * s * phi_rate,
+        r_rate * s + r * c * phi_rate,
+    )
 
 
 def psi_inverse_and_rate(region: JointSpaceRegion, x, x_rate):
@@ -283,14 +297,8 @@ def psi_inverse_and_rate(region: JointSpaceRegion, x, x_rate):
     Uses the closed-form partials of the inverse map, so no 2x2 inverse of J
     is needed: d theta/d phi = r_phi e_r + r e_phi, d theta/d nu = r_nu e_r.
     """
-    phi, nu = x[0], x[1]
-    d = r_of_nu_derivatives(region, phi, nu)
-    c, s = math.cos(phi), math.sin(phi)
-    r = d["r"]
-    theta = np.array([region.theta0[0] + r * c, region.theta0[1] + r * s])
-    r_rate = d["r_phi"] * x_rate[0] + d["r_nu"] * x_rate[1]
-    theta_rate = np.array([r_rate * c - r * s * x_rate[0], r_rate * s + r * c * x_rate[0]])
-    return theta, theta_rate
+    t = psi_inverse_and_rate_terms(region, x[0], x[1], x_rate[0], x_rate[1])
+    return np.array(t[:2]), np.array(t[2:])
 
 
 def in_s1(region: JointSpaceRegion, theta) -> bool:

@@ -27,7 +27,11 @@ import math
 
 import numpy as np
 
-from swerve.systems.region import JointSpaceRegion, psi_inverse_and_rate, r_of_nu_derivatives
+from swerve.systems.region import (
+    JointSpaceRegion,
+    psi_inverse_and_rate_terms,
+    r_of_nu_derivatives,
+)
 
 
 def feedforward_scale(region: JointSpaceRegion, x_r, x_r_rate_tau, vmax: float):
@@ -42,9 +46,61 @@ def feedforward_scale(region: JointSpaceRegion, x_r, x_r_rate_tau, vmax: float):
         (s, theta_d, theta_d_rate_tau): s >= 1, the deformed reference
         theta_d = psi^-1(x_r) and d theta_d / d tau.
     """
-    theta_d, theta_d_rate = psi_inverse_and_rate(region, x_r, x_r_rate_tau)
-    V = max(abs(theta_d_rate[0]), abs(theta_d_rate[1]))
-    return max(1.0, V / vmax), theta_d, theta_d_rate
+    t = psi_inverse_and_rate_terms(region, x_r[0], x_r[1], x_r_rate_tau[0], x_r_rate_tau[1])
+    return max(1.0, max(abs(t[2]), abs(t[3])) / vmax), np.array(t[:2]), np.array(t[2:])
+
+
+def alpha_terms(region: JointSpaceRegion, phi: float, nu: float) -> tuple:
+    """The x-dependent parts of s1, s2 and their gradients in x = (phi, nu).
+
+    A1 = alpha1 sqrt(r_phi^2 + 1) / r_nu and A2 = alpha2 / r_nu, so that
+    s_i = A_i + beta_i (|x_dot_i| - 1)^2. Returns
+    (A1, A2, dA1/dphi, dA1/dnu, dA2/dphi, dA2/dnu); (1, 1, 0, 0, 0, 0)
+    outside S2.
+    """
+    d = r_of_nu_derivatives(region, phi, nu)
+    w = d.w
+    if w <= 0.0:
+        # Outside S2: r_phi = 0, r_nu = 1, dr_nu/dnu = 0, alpha1 = alpha2 = 1.
+        return 1.0, 1.0, 0.0, 0.0, 0.0, 0.0
+    k, a2, K = region.k, region.a2, d.K
+    q = d.r_nu
+    r_phi = d.r_phi
+    sigma = math.sqrt(d.r_nunu)
+    # Partials of w * sigma, written without dividing by sigma, which vanishes
+    # on the boundary of S2: w / (2 sigma) = sqrt(w K / 2) / (2 a2 q).
+    w_over_2sigma = math.sqrt(0.5 * w * K) / (2.0 * a2 * q)
+    dws_phi = sigma * nu * d.K1 / (K * K) + w_over_2sigma * d.r_nunu_phi
+    dws_nu = -sigma / K + w_over_2sigma * d.r_nunu_nu
+    n2 = r_phi * r_phi + 1.0
+    A1 = math.exp(-1.2 * k * w * sigma) * math.sqrt(n2) / q
+    A2 = math.exp(-w * sigma) / q
+    return (
+        A1,
+        A2,
+        A1 * (-1.2 * k * dws_phi + r_phi * d.r_phi_phi / n2 - d.r_nu_phi / q),
+        A1 * (-1.2 * k * dws_nu + r_phi * d.r_phi_nu / n2 - d.r_nunu / q),
+        A2 * (-dws_phi - d.r_nu_phi / q),
+        A2 * (-dws_nu - d.r_nunu / q),
+    )
+
+
+def feedback_terms_flat(region: JointSpaceRegion, phi, nu, phi_dot, nu_dot, g1, g2) -> tuple:
+    """(s1, s2, a1, a2, B11, B22) of (22)-(32) from floats (the hot-path form)."""
+    A1, A2, dA1_phi, dA1_nu, dA2_phi, dA2_nu = alpha_terms(region, phi, nu)
+    abs1, abs2 = abs(phi_dot), abs(nu_dot)
+    beta1 = g1 if abs1 > 1.0 else 0.0
+    beta2 = g2 if abs2 > 1.0 else 0.0
+    s1 = A1 + beta1 * (abs1 - 1.0) ** 2
+    s2 = A2 + beta2 * (abs2 - 1.0) ** 2
+    return (
+        s1,
+        s2,
+        s1 * (dA1_phi * phi_dot + dA1_nu * nu_dot) * phi_dot,
+        s2 * (dA2_phi * phi_dot + dA2_nu * nu_dot) * nu_dot,
+        s1 * s1 + 2.0 * s1 * beta1 * (abs1 - 1.0) * abs1,
+        s2 * s2 + 2.0 * s2 * beta2 * (abs2 - 1.0) * abs2,
+    )
 
 
 def feedback_scales(region: JointSpaceRegion, x, x_dot, gamma):
@@ -55,44 +111,12 @@ def feedback_scales(region: JointSpaceRegion, x, x_dot, gamma):
         [d s_i / d x_j] (only the alpha-and-r part depends on x), beta a
         2-vector.
     """
-    phi, nu = x[0], x[1]
-    d = r_of_nu_derivatives(region, phi, nu)
-    g1, g2 = gamma
-    beta1 = g1 if abs(x_dot[0]) > 1.0 else 0.0
-    beta2 = g2 if abs(x_dot[1]) > 1.0 else 0.0
-    rate1 = beta1 * (abs(x_dot[0]) - 1.0) ** 2
-    rate2 = beta2 * (abs(x_dot[1]) - 1.0) ** 2
-    w = d["w"]
-    if w <= 0.0:
-        # Outside S2: r_phi = 0, r_nu = 1, dr_nu/dnu = 0, alpha1 = alpha2 = 1.
-        s = np.array([1.0 + rate1, 1.0 + rate2])
-        return s, np.zeros((2, 2)), np.array([beta1, beta2])
-    k, a2, K = region.k, region.a2, d["K"]
-    q = d["r_nu"]
-    r_phi = d["r_phi"]
-    sigma = math.sqrt(d["r_nunu"])
-    # Partials in (phi, nu) of w, q, r_phi and w * sigma. The last is written
-    # without dividing by sigma, which vanishes on the boundary of S2:
-    # w / (2 sigma) = sqrt(w K / 2) / (2 a2 q).
-    dw = (nu * d["K1"] / (K * K), -1.0 / K)
-    dq = (d["r_nu_phi"], d["r_nunu"])
-    dr_phi = (d["r_phi_phi"], d["r_phi_nu"])
-    w_over_2sigma = math.sqrt(0.5 * w * K) / (2.0 * a2 * q)
-    dnunu = (d["r_nunu_phi"], d["r_nunu_nu"])
-    dwsigma = tuple(sigma * dw[j] + w_over_2sigma * dnunu[j] for j in range(2))
-    E1 = -1.2 * k * w * sigma
-    E2 = -w * sigma
-    n2 = r_phi * r_phi + 1.0
-    A1 = math.exp(E1) * math.sqrt(n2) / q
-    A2 = math.exp(E2) / q
-    ds_dx = np.array(
-        [
-            [A1 * (-1.2 * k * dwsigma[j] + r_phi * dr_phi[j] / n2 - dq[j] / q) for j in range(2)],
-            [A2 * (-dwsigma[j] - dq[j] / q) for j in range(2)],
-        ]
+    A1, A2, dA1_phi, dA1_nu, dA2_phi, dA2_nu = alpha_terms(region, x[0], x[1])
+    beta = np.array(
+        [gamma[0] if abs(x_dot[0]) > 1.0 else 0.0, gamma[1] if abs(x_dot[1]) > 1.0 else 0.0]
     )
-    s = np.array([A1 + rate1, A2 + rate2])
-    return s, ds_dx, np.array([beta1, beta2])
+    s = np.array([A1, A2]) + beta * (np.abs(x_dot) - 1.0) ** 2
+    return s, np.array([[dA1_phi, dA1_nu], [dA2_phi, dA2_nu]]), beta
 
 
 def feedback_terms(region: JointSpaceRegion, x, x_dot, gamma):
@@ -101,9 +125,5 @@ def feedback_terms(region: JointSpaceRegion, x, x_dot, gamma):
     Returns:
         (s, a, B_diag), each a 2-vector.
     """
-    s, ds_dx, beta = feedback_scales(region, x, x_dot, gamma)
-    grad_dot = ds_dx @ np.asarray(x_dot, dtype=float)
-    a = s * grad_dot * x_dot
-    abs_rate = np.abs(x_dot)
-    B_diag = s * s + 2.0 * s * beta * (abs_rate - 1.0) * abs_rate
-    return s, a, B_diag
+    t = feedback_terms_flat(region, x[0], x[1], x_dot[0], x_dot[1], gamma[0], gamma[1])
+    return np.array(t[0:2]), np.array(t[2:4]), np.array(t[4:6])

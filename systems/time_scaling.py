@@ -10,12 +10,11 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
+from pydrake.systems.framework import LeafSystem, ValueProducer
 
-from swerve.systems.region import JointSpaceRegion, psi_inverse
-from swerve.systems.scaling import feedback_terms, feedforward_scale
+from swerve.systems.region import JointSpaceRegion, psi_inverse, psi_inverse_and_rate_terms
+from swerve.systems.scaling import feedback_terms_flat
 
 
 class FeedforwardTimeScaling(LeafSystem):
@@ -31,20 +30,18 @@ class FeedforwardTimeScaling(LeafSystem):
 
         name: FeedforwardTimeScaling
         input_ports:
-        - x_r
-        - x_r_rate
+        - reference
         output_ports:
         - tau
-        - x_ref
-        - x_ref_rate
+        - desired_state
         - s
         - theta_d
 
-    - ``x_r`` (2), ``x_r_rate`` (2): the reference at tau and d x_r / d tau,
-      from ReferenceGenerator (which reads ``tau``).
+    - ``reference`` (4): x_r at tau and d x_r / d tau, from ReferenceGenerator
+      (which reads ``tau``).
     - ``tau`` (1): the reference clock, s. Depends on the state only.
-    - ``x_ref`` (2): the reference of the closed loop, rad.
-    - ``x_ref_rate`` (2): d x_ref / dt, rad/s.
+    - ``desired_state`` (4): (x_ref, d x_ref / dt), the reference of the
+      closed loop, rad and rad/s.
     - ``s`` (1): the time-scale factor dt/dtau >= 1.
     - ``theta_d`` (2): psi^-1(x_ref), the obstacle-avoidance trajectory in
       joint space (Figures 7-8), rad.
@@ -59,26 +56,22 @@ class FeedforwardTimeScaling(LeafSystem):
         self._region = region
         self._vmax = float(vmax)
         self._enabled = bool(enabled)
-        self._x_r = self.DeclareVectorInputPort("x_r", 2)
-        self._x_r_rate = self.DeclareVectorInputPort("x_r_rate", 2)
+        self._reference = self.DeclareVectorInputPort("reference", 4)
         self._tau_state = self.DeclareContinuousState(1)
-        inputs = {self._x_r.ticket(), self._x_r_rate.ticket()}
+        reference = {self._reference.ticket()}
         self._scale = self.DeclareCacheEntry(
             "feedforward time scale s",
             ValueProducer(allocate=lambda: AbstractValue.Make(1.0), calc=self._calc_scale_cache),
-            prerequisites_of_calc=inputs,
+            prerequisites_of_calc=reference,
         )
         scale = {self._scale.ticket()}
         self.DeclareStateOutputPort("tau", self._tau_state)
         self.DeclareVectorOutputPort(
-            "x_ref", 2, self._calc_x_ref, prerequisites_of_calc={self._x_r.ticket()}
-        )
-        self.DeclareVectorOutputPort(
-            "x_ref_rate", 2, self._calc_x_ref_rate, prerequisites_of_calc=scale
+            "desired_state", 4, self._calc_desired_state, prerequisites_of_calc=scale
         )
         self.DeclareVectorOutputPort("s", 1, self._calc_s, prerequisites_of_calc=scale)
         self.DeclareVectorOutputPort(
-            "theta_d", 2, self._calc_theta_d, prerequisites_of_calc={self._x_r.ticket()}
+            "theta_d", 2, self._calc_theta_d, prerequisites_of_calc=reference
         )
 
     @property
@@ -89,26 +82,23 @@ class FeedforwardTimeScaling(LeafSystem):
         if not self._enabled:
             value.set_value(1.0)
             return
-        s, _, _ = feedforward_scale(
-            self._region, self._x_r.Eval(context), self._x_r_rate.Eval(context), self._vmax
-        )
-        value.set_value(s)
+        phi, r, phi_rate, r_rate = self._reference.Eval(context)
+        t = psi_inverse_and_rate_terms(self._region, phi, r, phi_rate, r_rate)
+        value.set_value(max(1.0, max(abs(t[2]), abs(t[3])) / self._vmax))
 
     def DoCalcTimeDerivatives(self, context, derivatives):
+        derivatives.get_mutable_vector().SetAtIndex(0, 1.0 / self._scale.Eval(context))
+
+    def _calc_desired_state(self, context, output):
+        reference = self._reference.Eval(context)
         s = self._scale.Eval(context)
-        derivatives.get_mutable_vector().SetAtIndex(0, 1.0 / s)
-
-    def _calc_x_ref(self, context, output):
-        output.SetFromVector(self._x_r.Eval(context))
-
-    def _calc_x_ref_rate(self, context, output):
-        output.SetFromVector(self._x_r_rate.Eval(context) / self._scale.Eval(context))
+        output.SetFromVector([reference[0], reference[1], reference[2] / s, reference[3] / s])
 
     def _calc_s(self, context, output):
         output.SetAtIndex(0, self._scale.Eval(context))
 
     def _calc_theta_d(self, context, output):
-        output.SetFromVector(psi_inverse(self._region, self._x_r.Eval(context)))
+        output.SetFromVector(psi_inverse(self._region, self._reference.Eval(context)[:2]))
 
 
 class FeedbackTimeScaling(LeafSystem):
@@ -124,14 +114,13 @@ class FeedbackTimeScaling(LeafSystem):
 
         name: FeedbackTimeScaling
         input_ports:
-        - x
-        - x_rate
+        - x_state
         output_ports:
         - s_feedback
         - a
         - b_diagonal
 
-    - ``x`` (2): (phi, nu), rad; ``x_rate`` (2): its time derivative, rad/s.
+    - ``x_state`` (4): (phi, nu) and its time derivative, rad and rad/s.
     - ``s_feedback`` (2): (s1, s2), dimensionless, > 0.
     - ``a`` (2): (23), rad/s^2 in the new time scales.
     - ``b_diagonal`` (2): the diagonal of B (24), > 0.
@@ -147,17 +136,16 @@ class FeedbackTimeScaling(LeafSystem):
         self._region = region
         self._gamma = gamma
         self._enabled = bool(enabled)
-        self._x = self.DeclareVectorInputPort("x", 2)
-        self._x_rate = self.DeclareVectorInputPort("x_rate", 2)
+        self._x_state = self.DeclareVectorInputPort("x_state", 4)
         self._terms = self.DeclareCacheEntry(
             "s, a, B",
-            ValueProducer(allocate=lambda: AbstractValue.Make(np.zeros(6)), calc=self._calc_terms),
-            prerequisites_of_calc={self._x.ticket(), self._x_rate.ticket()},
+            ValueProducer(allocate=lambda: AbstractValue.Make(IDENTITY), calc=self._calc_terms),
+            prerequisites_of_calc={self._x_state.ticket()},
         )
         terms = {self._terms.ticket()}
         for name, first in (("s_feedback", 0), ("a", 2), ("b_diagonal", 4)):
             self.DeclareVectorOutputPort(
-                name, BasicVector(2), self._make_calc(first), prerequisites_of_calc=terms
+                name, 2, self._make_calc(first), prerequisites_of_calc=terms
             )
 
     @property
@@ -166,15 +154,17 @@ class FeedbackTimeScaling(LeafSystem):
 
     def _calc_terms(self, context, value):
         if not self._enabled:
-            value.set_value(np.array([1.0, 1.0, 0.0, 0.0, 1.0, 1.0]))
+            value.set_value(IDENTITY)
             return
-        s, a, B = feedback_terms(
-            self._region, self._x.Eval(context), self._x_rate.Eval(context), self._gamma
-        )
-        value.set_value(np.concatenate((s, a, B)))
+        phi, nu, phi_dot, nu_dot = self._x_state.Eval(context)
+        value.set_value(feedback_terms_flat(self._region, phi, nu, phi_dot, nu_dot, *self._gamma))
 
     def _make_calc(self, first):
         def calc(context, output):
             output.SetFromVector(self._terms.Eval(context)[first : first + 2])
 
         return calc
+
+
+IDENTITY = (1.0, 1.0, 0.0, 0.0, 1.0, 1.0)
+"""(s1, s2, a1, a2, B11, B22) with no feedback time scaling."""

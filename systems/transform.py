@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
-from swerve.systems.region import JointSpaceRegion, psi_jacobian_and_h
+from swerve.systems.region import JointSpaceRegion, psi_terms
 
 
 class CoordinateTransform(LeafSystem):
@@ -24,14 +23,12 @@ class CoordinateTransform(LeafSystem):
         input_ports:
         - state
         output_ports:
-        - x
-        - x_rate
+        - x_state
         - jacobian
         - h
 
     - ``state`` (4): the plant state (theta1, theta2, theta1_dot, theta2_dot).
-    - ``x`` (2): (phi, nu), rad.
-    - ``x_rate`` (2): J theta_dot, rad/s.
+    - ``x_state`` (4): x = (phi, nu) and its rate J theta_dot, rad and rad/s.
     - ``jacobian`` (4): J, row-major (J11, J12, J21, J22).
     - ``h`` (2): (6), rad/s^2.
     """
@@ -44,19 +41,17 @@ class CoordinateTransform(LeafSystem):
         self._state = self.DeclareVectorInputPort("state", 2 * num_positions)
         self._psi = self.DeclareCacheEntry(
             "x, x_rate, J, h",
-            ValueProducer(allocate=lambda: AbstractValue.Make(np.zeros(10)), calc=self._calc_psi),
+            ValueProducer(allocate=lambda: AbstractValue.Make((0.0,) * 10), calc=self._calc_psi),
             prerequisites_of_calc={self._state.ticket()},
         )
         ticket = {self._psi.ticket()}
-        for name, first, size in (("x", 0, 2), ("x_rate", 2, 2), ("jacobian", 4, 4), ("h", 8, 2)):
+        for name, first, size in (("x_state", 0, 4), ("jacobian", 4, 4), ("h", 8, 2)):
             self.DeclareVectorOutputPort(
                 name, size, self._make_calc(first, size), prerequisites_of_calc=ticket
             )
 
     def _calc_psi(self, context, value):
-        q_v = self._state.Eval(context)
-        x, x_dot, J, h = psi_jacobian_and_h(self._region, q_v[:2], q_v[2:])
-        value.set_value(np.concatenate((x, x_dot, J.ravel(), h)))
+        value.set_value(psi_terms(self._region, *self._state.Eval(context)))
 
     def _make_calc(self, first, size):
         def calc(context, output):

@@ -18,7 +18,10 @@ def test_runs_cover_the_experiment(runs):
     for variant, run in runs.items():
         assert run.summary["variant"] == variant
         assert run.traces["t"][-1] == pytest.approx(6.0)
-        assert len(run.traces["t"]) > 5000
+        # Logged at every integrator step: hundreds of samples, denser where
+        # the motion is fast.
+        assert len(run.traces["t"]) > 300
+        assert np.all(np.diff(run.traces["t"]) > 0)
 
 
 def test_1_the_reference_followed_exactly_would_collide(runs):

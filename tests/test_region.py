@@ -145,9 +145,9 @@ def test_inverse_partials_match_finite_differences():
     for _ in range(100):
         phi = rng.uniform(-math.pi, math.pi)
         nu = rng.uniform(-0.2, 1.1) * REGION.k * R.mu(REGION, phi)
-        d = R.r_of_nu_derivatives(REGION, phi, nu)
+        d = R.r_of_nu_derivatives(REGION, phi, nu)._asdict()
         for f, f_phi, f_nu in keys:
-            g = lambda p, n: R.r_of_nu_derivatives(REGION, p, n)[f]  # noqa: B023, E731
+            g = lambda p, n: R.r_of_nu_derivatives(REGION, p, n)._asdict()[f]  # noqa: B023, E731
             assert d[f_phi] == pytest.approx((g(phi + e, nu) - g(phi - e, nu)) / (2 * e), abs=2e-6)
             assert d[f_nu] == pytest.approx((g(phi, nu + e) - g(phi, nu - e)) / (2 * e), abs=2e-6)
         # r_nunu >= 0 everywhere in S2 and 0 outside.
@@ -180,7 +180,7 @@ def alpha_s_independent(x, x_dot, gamma):
     """(28)-(32) written out again, with r's partials by central differences."""
     phi, nu = x
     e = 1e-5
-    r = lambda p, n: R.r_of_nu_derivatives(REGION, p, n)["r"]  # noqa: E731
+    r = lambda p, n: R.r_of_nu_derivatives(REGION, p, n).r  # noqa: E731
     r_phi = (r(phi + e, nu) - r(phi - e, nu)) / (2 * e)
     r_nu = (r(phi, nu + e) - r(phi, nu - e)) / (2 * e)
     r_nunu = (r(phi, nu + e) - 2 * r(phi, nu) + r(phi, nu - e)) / e**2
@@ -265,3 +265,18 @@ def test_feedforward_scale_is_19():
     assert s > 1
     s_big, _, _ = S.feedforward_scale(REGION, x_r, x_r_rate, vmax=1e3)
     assert s_big == 1.0
+
+
+def test_settle_time_and_time_above_interpolate_crossings():
+    from swerve.diagrams.run import settle_time, time_above
+
+    t = np.array([0.0, 1.0, 2.0, 3.0])
+    theta = np.array([[0.5, 0.0], [0.03, 0.0], [0.0, 0.005], [0.0, 0.0]])
+    # err = 0.5, 0.03, 0.005, 0: crosses 0.01 at 1 + (0.03 - 0.01) / 0.025 = 1.8.
+    assert settle_time(t, theta, np.zeros(2)) == pytest.approx(1.8)
+    assert settle_time(t, theta, np.zeros(2), tolerance=1.0) == 0.0
+    assert settle_time(t, theta + [1.0, 0.0], np.zeros(2)) is None
+    rates = np.array([[0.0, 4.0], [0.0, 6.0], [6.0, 0.0], [4.0, 0.0]])
+    # Above 5 from t = 0.5 to t = 2.5.
+    assert time_above(t, rates, 5.0) == pytest.approx(2.0)
+    assert time_above(t, rates, 7.0) == 0.0

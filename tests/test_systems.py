@@ -40,24 +40,25 @@ def out(dut, context, name):
 
 def test_reference_generator():
     dut = ReferenceGenerator(REGION)
-    assert ports(dut) == ({"tau": 1}, {"x_r": 2, "x_r_rate": 2, "theta_r": 2})
+    assert ports(dut) == ({"tau": 1}, {"reference": 4, "theta_r": 2})
     context = dut.CreateDefaultContext()
     # (38) at tau = 2.5: theta_r = (3.14 * 1.5 / 3, 0.4), moving at (3.14 / 3, 0).
     fix(dut, context, tau=[2.5])
     theta_r = np.array([3.14 * 1.5 / 3, 0.4])
     np.testing.assert_allclose(out(dut, context, "theta_r"), theta_r)
     d = theta_r - np.array([math.pi / 2, 0.0])
-    np.testing.assert_allclose(out(dut, context, "x_r"), [math.atan2(d[1], d[0]), math.hypot(*d)])
+    reference = out(dut, context, "reference")
+    np.testing.assert_allclose(reference[:2], [math.atan2(d[1], d[0]), math.hypot(*d)])
     # dphi/dt = (d1 * dtheta2 - d2 * dtheta1) / r^2, dr/dt = (d . dtheta) / r.
     w = np.array([3.14 / 3, 0.0])
     r2 = d @ d
     np.testing.assert_allclose(
-        out(dut, context, "x_r_rate"), [(d[0] * w[1] - d[1] * w[0]) / r2, d @ w / math.sqrt(r2)]
+        reference[2:], [(d[0] * w[1] - d[1] * w[0]) / r2, d @ w / math.sqrt(r2)]
     )
     # Before the first and after the last waypoint the reference holds.
     fix(dut, context, tau=[7.0])
     np.testing.assert_allclose(out(dut, context, "theta_r"), [3.14, 0.4])
-    np.testing.assert_array_equal(out(dut, context, "x_r_rate"), [0, 0])
+    np.testing.assert_array_equal(out(dut, context, "reference")[2:], [0, 0])
     fix(dut, context, tau=[0.5])
     np.testing.assert_allclose(out(dut, context, "theta_r"), [0.0, 0.25])
 
@@ -73,14 +74,14 @@ def test_piecewise_linear_path_rejects_bad_waypoints():
 def test_feedforward_time_scaling(enabled):
     dut = FeedforwardTimeScaling(REGION, vmax=1.0, enabled=enabled)
     assert ports(dut) == (
-        {"x_r": 2, "x_r_rate": 2},
-        {"tau": 1, "x_ref": 2, "x_ref_rate": 2, "s": 1, "theta_d": 2},
+        {"reference": 4},
+        {"tau": 1, "desired_state": 4, "s": 1, "theta_d": 2},
     )
     assert dut.num_continuous_states() == 1
     context = dut.CreateDefaultContext()
     assert context.get_continuous_state_vector()[0] == 0.0
     x_r, x_r_rate = np.array([1.0, 0.3]), np.array([2.0, 0.5])
-    fix(dut, context, x_r=x_r, x_r_rate=x_r_rate)
+    fix(dut, context, reference=np.concatenate((x_r, x_r_rate)))
     # Independently: theta_d(tau) = psi^-1(x_r(tau)), its tau-rate by central differences.
     e = 1e-6
     theta_rate = (
@@ -90,8 +91,9 @@ def test_feedforward_time_scaling(enabled):
     assert s_expected > 1 or not enabled
     s = out(dut, context, "s")[0]
     assert s == pytest.approx(s_expected, rel=1e-7)
-    np.testing.assert_allclose(out(dut, context, "x_ref"), x_r)
-    np.testing.assert_allclose(out(dut, context, "x_ref_rate"), x_r_rate / s_expected, rtol=1e-7)
+    desired = out(dut, context, "desired_state")
+    np.testing.assert_allclose(desired[:2], x_r)
+    np.testing.assert_allclose(desired[2:], x_r_rate / s_expected, rtol=1e-7)
     np.testing.assert_allclose(out(dut, context, "theta_d"), R.psi_inverse(REGION, x_r))
     derivatives = dut.EvalTimeDerivatives(context).CopyToVector()
     assert derivatives[0] == pytest.approx(1.0 / s_expected, rel=1e-7)
@@ -106,7 +108,7 @@ def test_feedforward_rejects_bad_vmax():
 
 def test_coordinate_transform():
     dut = CoordinateTransform(REGION)
-    assert ports(dut) == ({"state": 4}, {"x": 2, "x_rate": 2, "jacobian": 4, "h": 2})
+    assert ports(dut) == ({"state": 4}, {"x_state": 4, "jacobian": 4, "h": 2})
     context = dut.CreateDefaultContext()
     # A pose in S2 but not in S1: 1.5 mu(phi) from theta0.
     phi = 2.5
@@ -118,9 +120,9 @@ def test_coordinate_transform():
     e = 1e-6
     psi = lambda th: R.psi(REGION, th)  # noqa: E731
     J_fd = np.column_stack([(psi(theta + e * c) - psi(theta - e * c)) / (2 * e) for c in np.eye(2)])
-    np.testing.assert_allclose(out(dut, context, "x"), psi(theta))
+    np.testing.assert_allclose(out(dut, context, "x_state")[:2], psi(theta))
     np.testing.assert_allclose(out(dut, context, "jacobian"), J_fd.ravel(), rtol=1e-7, atol=1e-8)
-    np.testing.assert_allclose(out(dut, context, "x_rate"), J_fd @ theta_dot, rtol=1e-7)
+    np.testing.assert_allclose(out(dut, context, "x_state")[2:], J_fd @ theta_dot, rtol=1e-7)
     # h = (d^2/de^2) psi(theta + e theta_dot) at e = 0.
     h_fd = (psi(theta + 1e-4 * theta_dot) - 2 * psi(theta) + psi(theta - 1e-4 * theta_dot)) / 1e-8
     np.testing.assert_allclose(out(dut, context, "h"), h_fd, rtol=1e-5)
@@ -129,10 +131,10 @@ def test_coordinate_transform():
 @pytest.mark.parametrize("enabled", [True, False])
 def test_feedback_time_scaling(enabled):
     dut = FeedbackTimeScaling(REGION, (10.0, 5.0), enabled=enabled)
-    assert ports(dut) == ({"x": 2, "x_rate": 2}, {"s_feedback": 2, "a": 2, "b_diagonal": 2})
+    assert ports(dut) == ({"x_state": 4}, {"s_feedback": 2, "a": 2, "b_diagonal": 2})
     context = dut.CreateDefaultContext()
     x, x_rate = np.array([2.0, 0.4]), np.array([-1.6, 0.7])
-    fix(dut, context, x=x, x_rate=x_rate)
+    fix(dut, context, x_state=np.concatenate((x, x_rate)))
     s, a, B = (out(dut, context, n) for n in ("s_feedback", "a", "b_diagonal"))
     if not enabled:
         np.testing.assert_array_equal(s, [1, 1])
@@ -142,7 +144,7 @@ def test_feedback_time_scaling(enabled):
     # (28)-(32) by hand, with r's partials by central differences.
     phi, nu = x
     e = 1e-5
-    r = lambda p, n: R.r_of_nu_derivatives(REGION, p, n)["r"]  # noqa: E731
+    r = lambda p, n: R.r_of_nu_derivatives(REGION, p, n).r  # noqa: E731
     r_phi = (r(phi + e, nu) - r(phi - e, nu)) / (2 * e)
     r_nu = (r(phi, nu + e) - r(phi, nu - e)) / (2 * e)
     r_nunu = (r(phi, nu + e) - 2 * r(phi, nu) + r(phi, nu - e)) / e**2
@@ -155,28 +157,23 @@ def test_feedback_time_scaling(enabled):
     np.testing.assert_allclose(B, [s1**2 + 2 * s1 * 10 * 0.6 * 1.6, s2**2], rtol=1e-4)
     # a_i = s_i (d s_i/dt at fixed x_dot) x_dot_i, by a difference along x_rate.
     e = 1e-6
-    fix(dut, context, x=x + e * x_rate)
+    fix(dut, context, x_state=np.concatenate((x + e * x_rate, x_rate)))
     s_plus = out(dut, context, "s_feedback").copy()
-    fix(dut, context, x=x - e * x_rate)
+    fix(dut, context, x_state=np.concatenate((x - e * x_rate, x_rate)))
     s_minus = out(dut, context, "s_feedback").copy()
     np.testing.assert_allclose(a, s * (s_plus - s_minus) / (2 * e) * x_rate, rtol=1e-5)
 
 
 def test_pd_controller():
     dut = PdController()
-    assert ports(dut) == (
-        {"x_ref": 2, "x_ref_rate": 2, "x": 2, "x_rate": 2, "s_feedback": 2},
-        {"v": 2},
-    )
+    assert ports(dut) == ({"desired_state": 4, "x_state": 4, "s_feedback": 2}, {"v": 2})
     context = dut.CreateDefaultContext()
     # A phi error across the +-pi cut is wrapped: 3.1 - (-3.1) is -0.0832, not 6.2.
     fix(
         dut,
         context,
-        x_ref=[3.1, 0.5],
-        x_ref_rate=[0.2, -0.1],
-        x=[-3.1, 0.45],
-        x_rate=[0.0, 0.3],
+        desired_state=[3.1, 0.5, 0.2, -0.1],
+        x_state=[-3.1, 0.45, 0.0, 0.3],
         s_feedback=[2.0, 1.5],
     )
     e_phi = 3.1 - (-3.1) - 2 * math.pi
