@@ -142,6 +142,10 @@ def summarize(swerve: SwerveDiagram, traces, sim_wall_s: float) -> dict:
         "variant": swerve.variant,
         "vmax": scenario.vmax,
         "gamma": list(scenario.gamma),
+        "controller": "continuous"
+        if scenario.control_period is None
+        else f"digital, {scenario.control_period:g} s zero-order hold",
+        "control_period_s": scenario.control_period,
         "duration_s": float(t[-1]),
         "max_joint_rate": [float(v) for v in max_rate],
         "rate_violation": float(max(0.0, max_rate.max() - scenario.vmax)),

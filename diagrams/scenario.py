@@ -51,6 +51,9 @@ class Scenario:
         link_radius: radius of the capsules around the link centre lines, m.
         obstacle_center, obstacle_radius: the cylinder's axis (x, y) and
             radius, m.
+        control_period: None for the continuous-time controller of the
+            paper; a period T, s, for a digital controller sampled every T
+            with a zero-order hold on the torque, as on a real rig.
     """
 
     region: JointSpaceRegion = JointSpaceRegion()
@@ -67,12 +70,15 @@ class Scenario:
     link_radius: float = 0.21
     obstacle_center: tuple[float, float] = (0.0, 0.70)
     obstacle_radius: float = 0.09
+    control_period: float | None = None
 
     def __post_init__(self):
         _finite_positive("vmax", self.vmax)
         _finite_positive("duration", self.duration)
         _finite_positive("link_radius", self.link_radius)
         _finite_positive("obstacle_radius", self.obstacle_radius)
+        if self.control_period is not None:
+            _finite_positive("control_period", self.control_period)
         gamma = tuple(self.gamma)
         if len(gamma) != 2 or not all(
             isinstance(g, (int, float)) and math.isfinite(g) and g >= 0 for g in gamma

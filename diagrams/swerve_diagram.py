@@ -10,7 +10,7 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
+from pydrake.systems.primitives import LogVectorOutput, VectorLogSink, ZeroOrderHold
 
 from swerve import urdf
 from swerve.diagrams.scenario import PAPER, Scenario, check_variant
@@ -155,7 +155,12 @@ def make_swerve_diagram(
     reference = builder.AddNamedSystem("reference", ReferenceGenerator(region, scenario.path()))
     eta = builder.AddNamedSystem(
         "eta",
-        FeedforwardTimeScaling(region, scenario.vmax, enabled=variant in ("feedforward", "full")),
+        FeedforwardTimeScaling(
+            region,
+            scenario.vmax,
+            enabled=variant in ("feedforward", "full"),
+            period=scenario.control_period,
+        ),
     )
     psi = builder.AddNamedSystem("psi", CoordinateTransform(region, plant.num_positions(arm)))
     feedback = builder.AddNamedSystem(
@@ -185,12 +190,21 @@ def make_swerve_diagram(
         connect(feedback.GetOutputPort(name), torque.GetInputPort(name))
     for name in ("jacobian", "h"):
         connect(psi.GetOutputPort(name), torque.GetInputPort(name))
-    connect(torque.GetOutputPort("actuation"), plant.get_actuation_input_port(arm))
+    applied = torque.GetOutputPort("actuation")
+    if scenario.control_period is not None:
+        # A digital controller: the torque is sampled every period and held.
+        hold = builder.AddNamedSystem(
+            "zero_order_hold",
+            ZeroOrderHold(scenario.control_period, plant.num_actuated_dofs(arm)),
+        )
+        connect(applied, hold.get_input_port())
+        applied = hold.get_output_port()
+    connect(applied, plant.get_actuation_input_port(arm))
     connect(scene_graph.get_query_output_port(), clearance.GetInputPort("geometry_query"))
 
     sources = {
         "state": state,
-        "torque": torque.GetOutputPort("actuation"),
+        "torque": applied,
         "x_state": psi.GetOutputPort("x_state"),
         "desired_state": eta.GetOutputPort("desired_state"),
         "s": eta.GetOutputPort("s"),

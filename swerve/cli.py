@@ -84,6 +84,16 @@ def _build_parser() -> argparse.ArgumentParser:
         help="simulated time, s (default: %(default)s)",
     )
     sim.add_argument(
+        "--control-period",
+        type=_positive_float,
+        default=None,
+        metavar="T",
+        help=(
+            "run the controller as a digital one, sampled every T s with a zero-order "
+            "hold on the torque (e.g. 0.001); continuous-time when absent"
+        ),
+    )
+    sim.add_argument(
         "--json",
         action="store_true",
         help=(
@@ -198,6 +208,7 @@ def _format_table(summary: dict) -> str:
     rows = [
         ("variant", summary["variant"]),
         ("V_max (rad/s)", summary["vmax"]),
+        ("controller", summary["controller"]),
         ("peak joint rate (rad/s)", summary["max_joint_rate"]),
         ("time above V_max (s)", summary["time_above_vmax_s"]),
         ("min clearance (m)", summary["min_clearance_m"]),
@@ -216,7 +227,12 @@ def _simulate(args) -> int:
     from swerve.diagrams.run import SimulationError, simulate
 
     try:
-        scenario = PAPER.replace(vmax=args.vmax, gamma=tuple(args.gamma), duration=args.duration)
+        scenario = PAPER.replace(
+            vmax=args.vmax,
+            gamma=tuple(args.gamma),
+            duration=args.duration,
+            control_period=args.control_period,
+        )
     except ValueError as err:
         print(f"swerve simulate: error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT

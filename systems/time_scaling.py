@@ -46,18 +46,36 @@ class FeedforwardTimeScaling(LeafSystem):
     - ``theta_d`` (2): psi^-1(x_ref), the obstacle-avoidance trajectory in
       joint space (Figures 7-8), rad.
 
-    With ``enabled=False``, s = 1 and tau = t.
+    With ``enabled=False``, s = 1 and tau = t. With a ``period`` T, tau is a
+    discrete state sampled like a digital controller's clock:
+    tau[k+1] = tau[k] + T / s[k] (the forward-Euler form of (16)).
     """
 
-    def __init__(self, region: JointSpaceRegion, vmax: float, *, enabled: bool = True):
+    def __init__(
+        self,
+        region: JointSpaceRegion,
+        vmax: float,
+        *,
+        enabled: bool = True,
+        period: float | None = None,
+    ):
         super().__init__()
         if not (vmax > 0 and math.isfinite(vmax)):
             raise ValueError(f"vmax must be a finite number > 0 (rad/s), got {vmax!r}")
+        if period is not None and not (period > 0 and math.isfinite(period)):
+            raise ValueError(f"period must be a finite number > 0 (s) or None, got {period!r}")
         self._region = region
         self._vmax = float(vmax)
         self._enabled = bool(enabled)
+        self._period = period
         self._reference = self.DeclareVectorInputPort("reference", 4)
-        self._tau_state = self.DeclareContinuousState(1)
+        if period is None:
+            self._tau_state = self.DeclareContinuousState(1)
+        else:
+            self._tau_state = self.DeclareDiscreteState(1)
+            self.DeclarePeriodicDiscreteUpdateEvent(
+                period_sec=period, offset_sec=0.0, update=self._advance_clock
+            )
         reference = {self._reference.ticket()}
         self._scale = self.DeclareCacheEntry(
             "feedforward time scale s",
@@ -87,7 +105,14 @@ class FeedforwardTimeScaling(LeafSystem):
         value.set_value(max(1.0, max(abs(t[2]), abs(t[3])) / self._vmax))
 
     def DoCalcTimeDerivatives(self, context, derivatives):
-        derivatives.get_mutable_vector().SetAtIndex(0, 1.0 / self._scale.Eval(context))
+        if self._period is None:
+            derivatives.get_mutable_vector().SetAtIndex(0, 1.0 / self._scale.Eval(context))
+
+    def _advance_clock(self, context, discrete_state):
+        tau = context.get_discrete_state(self._tau_state).GetAtIndex(0)
+        discrete_state.get_mutable_vector(self._tau_state).SetAtIndex(
+            0, tau + self._period / self._scale.Eval(context)
+        )
 
     def _calc_desired_state(self, context, output):
         reference = self._reference.Eval(context)

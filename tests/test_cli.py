@@ -38,6 +38,14 @@ def test_simulate_json(variant):
     assert isinstance(summary["collided"], bool)
 
 
+def test_simulate_digital_controller():
+    done = swerve("simulate", "--control-period", "0.005", "--duration", "1", "--json")
+    assert done.returncode == 0, done.stderr
+    summary = json.loads(done.stdout)
+    assert summary["control_period_s"] == 0.005
+    assert summary["controller"].startswith("digital")
+
+
 def test_simulate_table():
     done = swerve("simulate", "--duration", "0.5", "--vmax", "4", "--gamma", "8", "4")
     assert done.returncode == 0, done.stderr
@@ -53,6 +61,7 @@ def test_simulate_table():
         (["--gamma", "1", "-2"], "--gamma: expected a finite number >= 0"),
         (["--duration", "abc"], "--duration: expected a number"),
         (["--variant", "fast"], "invalid choice: 'fast'"),
+        (["--control-period", "-0.001"], "--control-period: expected a finite number > 0"),
     ],
 )
 def test_bad_input_exits_2_with_a_clear_message(args, message):

@@ -87,3 +87,28 @@ def test_the_arm_follows_the_avoidance_trajectory(runs):
         assert error[-1] < 1e-3, variant
         if variant != "full":
             assert error.max() < 0.1, variant
+
+
+def test_a_digital_controller_at_1_ms_keeps_the_outcomes(runs):
+    """The controller sampled every millisecond with a zero-order hold, as on the rig."""
+    from swerve.diagrams.run import simulate
+
+    run = simulate(PAPER.replace(control_period=1e-3), variant="full")
+    assert run.summary["collided"] is False
+    assert max(run.summary["max_joint_rate"]) <= VMAX
+    assert run.summary["settle_time_s"] <= 4.5
+    # It is a different run from the continuous one (the hold delays the
+    # torque by up to a period), not the same run relabelled.
+    continuous = runs["full"].summary["max_joint_rate"]
+    assert run.summary["max_joint_rate"] != pytest.approx(continuous, abs=1e-3)
+
+
+def test_the_digital_diagram_holds_the_torque():
+    from pydrake.systems.primitives import ZeroOrderHold
+
+    swerve = make_swerve_diagram(PAPER.replace(control_period=1e-3))
+    hold = swerve.diagram.GetSubsystemByName("zero_order_hold")
+    assert isinstance(hold, ZeroOrderHold)
+    assert hold.period() == 1e-3
+    eta = swerve.blocks["eta"]
+    assert eta.num_continuous_states() == 0 and eta.num_discrete_state_groups() == 1

@@ -101,6 +101,21 @@ def test_feedforward_time_scaling(enabled):
     assert out(dut, context, "tau")[0] == 1.25
 
 
+def test_feedforward_time_scaling_as_a_digital_clock():
+    dut = FeedforwardTimeScaling(REGION, vmax=1.0, period=0.01)
+    assert dut.num_continuous_states() == 0
+    assert dut.num_discrete_state_groups() == 1
+    context = dut.CreateDefaultContext()
+    x_r, x_r_rate = np.array([1.0, 0.3]), np.array([2.0, 0.5])
+    fix(dut, context, reference=np.concatenate((x_r, x_r_rate)))
+    s = out(dut, context, "s")[0]
+    assert s > 1
+    context.SetDiscreteState([0.5])
+    updated = dut.EvalUniquePeriodicDiscreteUpdate(context).value()
+    assert updated[0] == pytest.approx(0.5 + 0.01 / s)
+    assert out(dut, context, "tau")[0] == 0.5
+
+
 def test_feedforward_rejects_bad_vmax():
     with pytest.raises(ValueError, match="vmax must be a finite number > 0"):
         FeedforwardTimeScaling(REGION, vmax=0.0)
