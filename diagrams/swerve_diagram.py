@@ -186,10 +186,8 @@ def make_swerve_diagram(
     connect(eta.GetOutputPort("desired_state"), pd.GetInputPort("desired_state"))
     connect(feedback.GetOutputPort("s_feedback"), pd.GetInputPort("s_feedback"))
     connect(pd.GetOutputPort("v"), torque.GetInputPort("v"))
-    for name in ("a", "b_diagonal"):
-        connect(feedback.GetOutputPort(name), torque.GetInputPort(name))
-    for name in ("jacobian", "h"):
-        connect(psi.GetOutputPort(name), torque.GetInputPort(name))
+    connect(feedback.GetOutputPort("feedback_terms"), torque.GetInputPort("feedback_terms"))
+    connect(psi.GetOutputPort("linearization"), torque.GetInputPort("linearization"))
     applied = torque.GetOutputPort("actuation")
     if scenario.control_period is not None:
         # A digital controller: the torque is sampled every period and held.

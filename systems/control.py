@@ -77,9 +77,9 @@ class PdController(LeafSystem):
         )
 
     def _calc_v(self, context, output):
-        ref = self._desired.Eval(context)
-        x = self._x_state.Eval(context)
-        s1, s2 = self._s.Eval(context)
+        ref = self._desired.Eval(context).tolist()
+        x = self._x_state.Eval(context).tolist()
+        s1, s2 = self._s.Eval(context).tolist()
         kp1, kp2, kd1, kd2 = self._gains
         output.SetFromVector(
             [
@@ -89,11 +89,18 @@ class PdController(LeafSystem):
         )
 
 
-def linearized_acceleration(v, a, b_diagonal, jacobian, h) -> np.ndarray:
-    """u_theta = J^-1 (B^-1 (v - a) - h), from (5) and (25), in closed form."""
-    u1 = (v[0] - a[0]) / b_diagonal[0] - h[0]
-    u2 = (v[1] - a[1]) / b_diagonal[1] - h[1]
-    J11, J12, J21, J22 = jacobian
+def linearized_acceleration(v, feedback_terms, linearization) -> np.ndarray:
+    """u_theta = J^-1 (B^-1 (v - a) - h), from (5) and (25), in closed form.
+
+    Args:
+        v: the PD law's output (2).
+        feedback_terms: (a1, a2, B11, B22).
+        linearization: (J11, J12, J21, J22, h1, h2).
+    """
+    a1, a2, b1, b2 = feedback_terms
+    J11, J12, J21, J22, h1, h2 = linearization
+    u1 = (v[0] - a1) / b1 - h1
+    u2 = (v[1] - a2) / b2 - h2
     det = J11 * J22 - J12 * J21
     if not math.isfinite(det) or det == 0.0:
         raise RuntimeError(f"the Jacobian of psi is singular (det J = {det})")
@@ -116,17 +123,15 @@ class LinearizingTorque(LeafSystem):
         input_ports:
         - estimated_state
         - v
-        - a
-        - b_diagonal
-        - jacobian
-        - h
+        - feedback_terms
+        - linearization
         output_ports:
         - actuation
 
     - ``estimated_state`` (2n): (theta, theta_dot) of the arm.
-    - ``v`` (2), ``a`` (2), ``b_diagonal`` (2): from the PD law and the
-      feedback time scaling.
-    - ``jacobian`` (4, row-major), ``h`` (2): from psi.
+    - ``v`` (2): from the PD law.
+    - ``feedback_terms`` (4): (a, diagonal of B) from the feedback time scaling.
+    - ``linearization`` (6): (J row-major, h) from psi.
     - ``actuation`` (n): the motor torques, N m, in the plant's actuator order.
     """
 
@@ -149,7 +154,7 @@ class LinearizingTorque(LeafSystem):
         )
         self._inputs = [
             self.DeclareVectorInputPort(name, size)
-            for name, size in (("v", 2), ("a", 2), ("b_diagonal", 2), ("jacobian", 4), ("h", 2))
+            for name, size in (("v", 2), ("feedback_terms", 4), ("linearization", 6))
         ]
         # The controller plant's context (and a force buffer) live in a cache
         # entry that tracks the state input, as in Drake's InverseDynamics.
@@ -172,7 +177,8 @@ class LinearizingTorque(LeafSystem):
         )
 
     def _calc_actuation(self, context, output):
-        u_theta = linearized_acceleration(*(p.Eval(context) for p in self._inputs))
+        v, terms, linearization = (p.Eval(context).tolist() for p in self._inputs)
+        u_theta = linearized_acceleration(v, terms, linearization)
         tau = self.inverse_dynamics(context, u_theta)
         if self._generalized_to_actuation is not None:
             tau = self._generalized_to_actuation @ tau

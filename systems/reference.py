@@ -145,9 +145,9 @@ class ReferenceGenerator(LeafSystem):
         return self._path
 
     def _calc_reference(self, context, output):
-        tau = self._tau.Eval(context)[0]
+        tau = float(self._tau.Eval(context)[0])
         output.SetFromVector(reference_terms(self._region, self._path, tau))
 
     def _calc_theta_r(self, context, output):
-        tau = self._tau.Eval(context)[0]
+        tau = float(self._tau.Eval(context)[0])
         output.SetFromVector(self._path.terms(tau)[:2])

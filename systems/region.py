@@ -277,12 +277,25 @@ def psi_inverse(region: JointSpaceRegion, x) -> np.ndarray:
     return np.array([region.theta0[0] + r * math.cos(phi), region.theta0[1] + r * math.sin(phi)])
 
 
+def r_of_nu_first(region: JointSpaceRegion, phi: float, nu: float) -> tuple[float, float, float]:
+    """(r, r_phi, r_nu) of the inverse radius: the first-order part of
+    r_of_nu_derivatives, for the feedforward time scaling's hot path."""
+    m, m1, _ = mu_derivatives(region, phi)
+    K, K1 = region.k * m, region.k * m1
+    if nu >= K:
+        return nu, 0.0, 1.0
+    a2 = region.a2
+    w = 1.0 - nu / K
+    g = math.atan(a2 * w) / a2
+    q = 1.0 / (1.0 + a2 * a2 * w * w)
+    return K * (1.0 - g), K1 * (1.0 - g - q * nu / K), q
+
+
 def psi_inverse_and_rate_terms(region: JointSpaceRegion, phi, nu, phi_rate, nu_rate) -> tuple:
     """theta = psi^-1(phi, nu) and its rate, as four floats (hot-path form)."""
-    d = r_of_nu_derivatives(region, phi, nu)
+    r, r_phi, r_nu = r_of_nu_first(region, phi, nu)
     c, s = math.cos(phi), math.sin(phi)
-    r = d.r
-    r_rate = d.r_phi * phi_rate + d.r_nu * nu_rate
+    r_rate = r_phi * phi_rate + r_nu * nu_rate
     return (
         region.theta0[0] + r * c,
         region.theta0[1] + r * s,

@@ -100,7 +100,7 @@ class FeedforwardTimeScaling(LeafSystem):
         if not self._enabled:
             value.set_value(1.0)
             return
-        phi, r, phi_rate, r_rate = self._reference.Eval(context)
+        phi, r, phi_rate, r_rate = self._reference.Eval(context).tolist()
         t = psi_inverse_and_rate_terms(self._region, phi, r, phi_rate, r_rate)
         value.set_value(max(1.0, max(abs(t[2]), abs(t[3])) / self._vmax))
 
@@ -115,7 +115,7 @@ class FeedforwardTimeScaling(LeafSystem):
         )
 
     def _calc_desired_state(self, context, output):
-        reference = self._reference.Eval(context)
+        reference = self._reference.Eval(context).tolist()
         s = self._scale.Eval(context)
         output.SetFromVector([reference[0], reference[1], reference[2] / s, reference[3] / s])
 
@@ -142,13 +142,13 @@ class FeedbackTimeScaling(LeafSystem):
         - x_state
         output_ports:
         - s_feedback
-        - a
-        - b_diagonal
+        - feedback_terms
 
     - ``x_state`` (4): (phi, nu) and its time derivative, rad and rad/s.
     - ``s_feedback`` (2): (s1, s2), dimensionless, > 0.
-    - ``a`` (2): (23), rad/s^2 in the new time scales.
-    - ``b_diagonal`` (2): the diagonal of B (24), > 0.
+    - ``feedback_terms`` (4): a of (23) (rad/s^2 in the new time scales),
+      then the diagonal of B (24) (> 0): what the linearizing torque needs,
+      on one wire.
 
     With ``enabled=False``: s1 = s2 = 1, a = 0, B = I.
     """
@@ -168,9 +168,9 @@ class FeedbackTimeScaling(LeafSystem):
             prerequisites_of_calc={self._x_state.ticket()},
         )
         terms = {self._terms.ticket()}
-        for name, first in (("s_feedback", 0), ("a", 2), ("b_diagonal", 4)):
+        for name, first, size in (("s_feedback", 0, 2), ("feedback_terms", 2, 4)):
             self.DeclareVectorOutputPort(
-                name, 2, self._make_calc(first), prerequisites_of_calc=terms
+                name, size, self._make_calc(first, size), prerequisites_of_calc=terms
             )
 
     @property
@@ -181,12 +181,12 @@ class FeedbackTimeScaling(LeafSystem):
         if not self._enabled:
             value.set_value(IDENTITY)
             return
-        phi, nu, phi_dot, nu_dot = self._x_state.Eval(context)
+        phi, nu, phi_dot, nu_dot = self._x_state.Eval(context).tolist()
         value.set_value(feedback_terms_flat(self._region, phi, nu, phi_dot, nu_dot, *self._gamma))
 
-    def _make_calc(self, first):
+    def _make_calc(self, first, size):
         def calc(context, output):
-            output.SetFromVector(self._terms.Eval(context)[first : first + 2])
+            output.SetFromVector(self._terms.Eval(context)[first : first + size])
 
         return calc
 

@@ -24,13 +24,12 @@ class CoordinateTransform(LeafSystem):
         - state
         output_ports:
         - x_state
-        - jacobian
-        - h
+        - linearization
 
     - ``state`` (4): the plant state (theta1, theta2, theta1_dot, theta2_dot).
     - ``x_state`` (4): x = (phi, nu) and its rate J theta_dot, rad and rad/s.
-    - ``jacobian`` (4): J, row-major (J11, J12, J21, J22).
-    - ``h`` (2): (6), rad/s^2.
+    - ``linearization`` (6): J row-major (J11, J12, J21, J22), then h of
+      (6), rad/s^2: what the linearizing torque needs of psi, on one wire.
     """
 
     def __init__(self, region: JointSpaceRegion, num_positions: int = 2):
@@ -45,13 +44,13 @@ class CoordinateTransform(LeafSystem):
             prerequisites_of_calc={self._state.ticket()},
         )
         ticket = {self._psi.ticket()}
-        for name, first, size in (("x_state", 0, 4), ("jacobian", 4, 4), ("h", 8, 2)):
+        for name, first, size in (("x_state", 0, 4), ("linearization", 4, 6)):
             self.DeclareVectorOutputPort(
                 name, size, self._make_calc(first, size), prerequisites_of_calc=ticket
             )
 
     def _calc_psi(self, context, value):
-        value.set_value(psi_terms(self._region, *self._state.Eval(context)))
+        value.set_value(psi_terms(self._region, *self._state.Eval(context).tolist()))
 
     def _make_calc(self, first, size):
         def calc(context, output):

@@ -280,3 +280,12 @@ def test_settle_time_and_time_above_interpolate_crossings():
     # Above 5 from t = 0.5 to t = 2.5.
     assert time_above(t, rates, 5.0) == pytest.approx(2.0)
     assert time_above(t, rates, 7.0) == 0.0
+
+
+def test_first_order_inverse_radius_agrees_with_the_full_one():
+    rng = np.random.default_rng(9)
+    for _ in range(200):
+        phi = rng.uniform(-math.pi, math.pi)
+        nu = rng.uniform(-0.2, 1.5) * REGION.k * R.mu(REGION, phi)
+        d = R.r_of_nu_derivatives(REGION, phi, nu)
+        assert R.r_of_nu_first(REGION, phi, nu) == pytest.approx((d.r, d.r_phi, d.r_nu), rel=1e-14)

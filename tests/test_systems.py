@@ -123,7 +123,7 @@ def test_feedforward_rejects_bad_vmax():
 
 def test_coordinate_transform():
     dut = CoordinateTransform(REGION)
-    assert ports(dut) == ({"state": 4}, {"x_state": 4, "jacobian": 4, "h": 2})
+    assert ports(dut) == ({"state": 4}, {"x_state": 4, "linearization": 6})
     context = dut.CreateDefaultContext()
     # A pose in S2 but not in S1: 1.5 mu(phi) from theta0.
     phi = 2.5
@@ -136,21 +136,23 @@ def test_coordinate_transform():
     psi = lambda th: R.psi(REGION, th)  # noqa: E731
     J_fd = np.column_stack([(psi(theta + e * c) - psi(theta - e * c)) / (2 * e) for c in np.eye(2)])
     np.testing.assert_allclose(out(dut, context, "x_state")[:2], psi(theta))
-    np.testing.assert_allclose(out(dut, context, "jacobian"), J_fd.ravel(), rtol=1e-7, atol=1e-8)
+    linearization = out(dut, context, "linearization")
+    np.testing.assert_allclose(linearization[:4], J_fd.ravel(), rtol=1e-7, atol=1e-8)
     np.testing.assert_allclose(out(dut, context, "x_state")[2:], J_fd @ theta_dot, rtol=1e-7)
     # h = (d^2/de^2) psi(theta + e theta_dot) at e = 0.
     h_fd = (psi(theta + 1e-4 * theta_dot) - 2 * psi(theta) + psi(theta - 1e-4 * theta_dot)) / 1e-8
-    np.testing.assert_allclose(out(dut, context, "h"), h_fd, rtol=1e-5)
+    np.testing.assert_allclose(linearization[4:], h_fd, rtol=1e-5)
 
 
 @pytest.mark.parametrize("enabled", [True, False])
 def test_feedback_time_scaling(enabled):
     dut = FeedbackTimeScaling(REGION, (10.0, 5.0), enabled=enabled)
-    assert ports(dut) == ({"x_state": 4}, {"s_feedback": 2, "a": 2, "b_diagonal": 2})
+    assert ports(dut) == ({"x_state": 4}, {"s_feedback": 2, "feedback_terms": 4})
     context = dut.CreateDefaultContext()
     x, x_rate = np.array([2.0, 0.4]), np.array([-1.6, 0.7])
     fix(dut, context, x_state=np.concatenate((x, x_rate)))
-    s, a, B = (out(dut, context, n) for n in ("s_feedback", "a", "b_diagonal"))
+    s = out(dut, context, "s_feedback")
+    a, B = np.split(out(dut, context, "feedback_terms"), 2)
     if not enabled:
         np.testing.assert_array_equal(s, [1, 1])
         np.testing.assert_array_equal(a, [0, 0])
@@ -202,7 +204,7 @@ def test_linearizing_torque_is_27():
     plant = make_controller_plant()
     dut = LinearizingTorque(plant)
     assert ports(dut) == (
-        {"estimated_state": 4, "v": 2, "a": 2, "b_diagonal": 2, "jacobian": 4, "h": 2},
+        {"estimated_state": 4, "v": 2, "feedback_terms": 4, "linearization": 6},
         {"actuation": 2},
     )
     context = dut.CreateDefaultContext()
@@ -217,10 +219,8 @@ def test_linearizing_torque_is_27():
             context,
             estimated_state=np.concatenate((theta, theta_dot)),
             v=v,
-            a=a,
-            b_diagonal=B,
-            jacobian=J.ravel(),
-            h=h,
+            feedback_terms=np.concatenate((a, B)),
+            linearization=np.concatenate((J.ravel(), h)),
         )
         # (27) with the paper's closed-form M and k (SPEC section 1).
         u_theta = np.linalg.solve(J, -h + (v - a) / B)
