@@ -103,6 +103,7 @@ def make_baseline():
     no contact (a PD on (38) itself would drive the arm into the cylinder, and
     the stiff contact would time the contact solver, not the controller).
     """
+    from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
     from pydrake.math import RigidTransform
     from pydrake.multibody.parsing import Parser
     from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
@@ -149,6 +150,12 @@ def make_baseline():
         "clearance", ClearanceMonitor(arm_geometries, plant.GetCollisionGeometriesForBody(body))
     )
     builder.Connect(scene_graph.get_query_output_port(), clearance.get_input_port())
+    # As in the paper's diagram: no contact with the obstacle.
+    scene_graph.collision_filter_manager().Apply(
+        CollisionFilterDeclaration().ExcludeBetween(
+            GeometrySet(arm_geometries), GeometrySet(plant.GetCollisionGeometriesForBody(body))
+        )
+    )
     for port in (
         plant.get_state_output_port(arm),
         pd.get_output_port(),

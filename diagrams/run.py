@@ -8,16 +8,21 @@ import time
 
 import numpy as np
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
+from pydrake.systems.framework import EventStatus
 
 from swerve.diagrams.scenario import PAPER, Scenario
 from swerve.diagrams.swerve_diagram import (
     DEFAULT_LOG_PERIOD,
     SwerveDiagram,
+    check_start,
     clearance_along,
     make_swerve_diagram,
 )
 from swerve.systems.reference import reference_in_polar
-from swerve.systems.region import psi_inverse
+from swerve.systems.region import mu, psi0, psi_inverse
+
+MAX_WALL_S = 120.0
+"""s: a run still going after this much wall time is stopped as failed."""
 
 REFERENCE_GRID = 1e-3
 """s: where the undeformed reference's clearance is measured for the summary."""
@@ -109,6 +114,36 @@ def time_above(t, values, limit):
     return float(total)
 
 
+def _make_monitor(swerve: SwerveDiagram, max_wall_s: float):
+    """A simulator monitor that stops a run that has failed for good: a
+    non-finite state, the arm at the singular radius of nu deep in S1
+    (r = k mu (1 - pi / (2 a2)), where psi stops being defined), or more than
+    ``max_wall_s`` of wall time."""
+    region, plant, arm = swerve.scenario.region, swerve.plant, swerve.arm
+    singular = region.k * (1.0 - math.pi / (2.0 * region.a2))
+    start = time.perf_counter()
+
+    def monitor(context):
+        state = context.get_continuous_state_vector().CopyToVector()
+        if not np.all(np.isfinite(state)):
+            return EventStatus.Failed(None, f"the state became non-finite: {state.tolist()}")
+        theta = plant.GetPositions(plant.GetMyContextFromRoot(context), arm)
+        phi, r = psi0(region, theta)
+        if r <= 1.01 * singular * mu(region, phi):
+            return EventStatus.Failed(
+                None,
+                f"the arm reached theta = {theta.round(4).tolist()}, deep inside S1 "
+                f"(r / mu = {r / mu(region, phi):.3f}; psi is singular at {singular:.3f})",
+            )
+        if time.perf_counter() - start > max_wall_s:
+            return EventStatus.Failed(
+                None, f"the run took more than {max_wall_s:g} s of wall time (max_wall_s)"
+            )
+        return EventStatus.Succeeded()
+
+    return monitor
+
+
 def configure_integrator(simulator, name=INTEGRATOR, accuracy=ACCURACY, max_step=MAX_STEP):
     """Sets the simulator's integrator: Drake's name for it (as
     ResetIntegratorFromFlags takes it), target accuracy (error-controlled
@@ -123,21 +158,28 @@ def configure_integrator(simulator, name=INTEGRATOR, accuracy=ACCURACY, max_step
 def summarize(swerve: SwerveDiagram, traces, sim_wall_s: float) -> dict:
     """The run's figures (see the CLI's --json for their meaning)."""
     scenario = swerve.scenario
+    # The reference followed exactly, posed at the run's sample times (a trace).
+    path = scenario.path()
+    traces["reference_clearance"] = clearance_along(swerve, [path.value(ti) for ti in traces["t"]])
+    # A failed run's last samples may be non-finite: the figures are of the rest.
+    finite = np.all(np.isfinite(np.column_stack([traces["theta"], traces["theta_dot"]])), axis=1)
+    traces = {name: value[finite] for name, value in traces.items()}
     t = traces["t"]
     rates = np.abs(traces["theta_dot"])
     max_rate = rates.max(axis=0)
-    path = scenario.path()
     region = scenario.region
     # The final reference: the last waypoint, deformed by psi^-1 like the rest.
     x_final, _, _ = reference_in_polar(region, path, path.end_time)
     target = psi_inverse(region, x_final)
-    # The reference followed exactly, posed at the run's sample times (a
-    # trace) and on a uniform millisecond grid (the summary's minimum, the
+    # ... and on a uniform millisecond grid, for the summary's minimum (the
     # same for every run of the scenario).
-    traces["reference_clearance"] = clearance_along(swerve, [path.value(ti) for ti in t])
     grid = np.union1d(np.arange(0.0, t[-1], REFERENCE_GRID), [t[-1], *path.times])
     reference_clearance = clearance_along(swerve, [path.value(ti) for ti in grid[grid <= t[-1]]])
     min_clearance = float(traces["clearance"].min())
+    # How deep the arm got into S1 (r / mu(phi) < 1 inside), where psi is
+    # singular and the time scales blow up.
+    polar = [psi0(region, q) for q in traces["theta"]]
+    s1_margin = min(r / mu(region, phi) for phi, r in polar)
     return {
         "variant": swerve.variant,
         "vmax": scenario.vmax,
@@ -153,6 +195,8 @@ def summarize(swerve: SwerveDiagram, traces, sim_wall_s: float) -> dict:
         "min_clearance_m": min_clearance,
         "reference_min_clearance_m": float(reference_clearance.min()),
         "collided": bool(min_clearance < 0.0),
+        "entered_s1": bool(s1_margin < 1.0),
+        "min_r_over_mu": float(s1_margin),
         "settle_time_s": settle_time(t, traces["theta"], target),
         "final_reference_rad": [float(v) for v in target],
         "final_error_rad": float(np.max(np.abs(traces["theta"][-1] - target))),
@@ -166,13 +210,14 @@ def summarize(swerve: SwerveDiagram, traces, sim_wall_s: float) -> dict:
 def simulate(
     scenario: Scenario = PAPER,
     *,
-    variant: str = "full",
+    variant: str | None = None,
     duration: float | None = None,
     log_period: float = DEFAULT_LOG_PERIOD,
     integrator: str = INTEGRATOR,
     accuracy: float = ACCURACY,
     max_step: float = MAX_STEP,
     meshcat=None,
+    max_wall_s: float = MAX_WALL_S,
 ) -> SimulationResult:
     """Builds the diagram for ``scenario`` and ``variant``, simulates it and
     returns its traces and summary. With a ``meshcat``, the run is recorded
@@ -186,12 +231,15 @@ def simulate(
     if not (math.isfinite(duration) and duration > 0):
         raise ValueError(f"duration must be a finite number > 0 (s), got {duration!r}")
     swerve = make_swerve_diagram(scenario, variant=variant, meshcat=meshcat, log_period=log_period)
+    variant = swerve.variant
+    check_start(swerve)
     simulator = Simulator(swerve.diagram)
     context = simulator.get_mutable_context()
     plant_context = swerve.plant.GetMyMutableContextFromRoot(context)
     swerve.plant.SetPositions(plant_context, swerve.arm, scenario.theta_initial())
     swerve.plant.SetVelocities(plant_context, swerve.arm, np.asarray(scenario.initial_theta_dot))
     configure_integrator(simulator, integrator, accuracy, max_step)
+    simulator.set_monitor(_make_monitor(swerve, max_wall_s))
     simulator.Initialize()
     if swerve.visualizer is not None:
         swerve.visualizer.StartRecording()
@@ -210,8 +258,9 @@ def simulate(
     ):
         failure = RuntimeError("the state became non-finite")
     result = SimulationResult(traces=traces, summary=summarize(swerve, traces, wall))
+    result.summary["failure"] = None
     if failure is not None:
-        raise SimulationError(
-            f"the {variant} run stopped at t = {context.get_time():.4f} s: {failure}", result
-        )
+        message = f"the {variant} run stopped at t = {context.get_time():.4f} s: {failure}"
+        result.summary["failure"] = message
+        raise SimulationError(message, result)
     return result

@@ -1,66 +1,81 @@
 """A scenario: the arm, the obstacle, the region, the reference and the gains.
 
-The default Scenario() is the paper's experiment (Section 4, SPEC section 7).
+The default Scenario() is the paper's experiment (Section 4, SPEC section 7);
+``scenarios/paper.toml`` is the same as a file (see swerve.diagrams.scenario_file).
+
+Every check names the value it rejects by its scenario-file key (e.g.
+``control.vmax``), so a message reads the same whether the scenario came from a
+file, the command line or Python.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 
-from swerve.systems.control import PAPER_KD, PAPER_KP, check_gains
+from swerve.systems.checks import ScenarioError, format_value, number, number_or_pair, pair
+from swerve.systems.control import PAPER_KD, PAPER_KP
 from swerve.systems.reference import PAPER_TIMES, PAPER_WAYPOINTS, PiecewiseLinearPath
-from swerve.systems.region import JointSpaceRegion
+from swerve.systems.region import JointSpaceRegion, mu, psi0
 from swerve.urdf import ARM_URL
 
 VARIANTS = ("none", "feedforward", "full")
 """The three controllers of SPEC section 7: no time scaling, eta only, eta and s1, s2."""
 
 
-def check_variant(variant: str) -> str:
+def check_variant(variant: str, key: str = "control.variant") -> str:
     if variant not in VARIANTS:
-        raise ValueError(f"variant must be one of {', '.join(VARIANTS)}; got {variant!r}")
+        raise ScenarioError(key, variant, f"must be one of {', '.join(VARIANTS)}")
     return variant
-
-
-def _finite_positive(name, value):
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValueError(f"{name} must be a number, got {value!r}")
-    if not (math.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-    return float(value)
 
 
 @dataclasses.dataclass(frozen=True)
 class Scenario:
-    """Everything a run needs besides the variant. Units: rad, rad/s, m, s.
+    """Everything a run needs. Units: rad, rad/s, m, s, N m.
 
-    Attributes:
-        region: S1 and S2 in joint space (theta0, a, b, phi0, k).
-        vmax: the joint-rate bound V_max of (19), rad/s.
-        gamma: (gamma1, gamma2) of (30)-(31).
-        kp, kd: the PD gains of (37) (scalars or one per coordinate).
+    Attributes (their scenario-file keys in brackets):
+        region: S1 and S2 in joint space (theta0, a, b, phi0, k) [region.*].
+        vmax: the joint-rate bound V_max of (19), rad/s [control.vmax].
+        gamma: (gamma1, gamma2) of (30)-(31) [control.gamma].
+        kp, kd: the PD gains of (37), scalars or one per coordinate
+            [control.kp, control.kd].
+        variant: the controller "none", "feedforward" or "full"
+            [control.variant].
+        control_period: None for the continuous-time controller; a period
+            T, s, for a digital controller sampled every T with a zero-order
+            hold on the torque, as on a real rig [control.period].
+        torque_limit: None, or the motors' saturation, N m, for both joints
+            or one per joint [control.torque_limit].
+        model_scale: the controller's model of rho1, rho2, rho3 relative to
+            the plant's (1: exact) [control.model_scale].
+        sensor_noise: None, or the standard deviations of white Gaussian
+            noise on the measured theta (rad) and theta_dot (rad/s)
+            [sensor.noise], redrawn every noise_period s [sensor.period].
         reference_times, reference_waypoints: theta_r, piecewise linear
-            through the waypoints at those times, held after the last.
+            through the waypoints at those times, held after the last
+            [reference.times, reference.waypoints].
         initial_theta, initial_theta_dot: the arm's initial state; theta
-            defaults to the first waypoint.
-        duration: simulated time, s.
-        arm_url: the arm's URDF (a package:// URL or a file path).
-        link_radius: radius of the capsules around the link centre lines, m.
+            defaults to the first waypoint [initial.theta, initial.theta_dot].
+        duration: simulated time, s [duration].
+        arm_url: the arm's URDF, a package:// URL or a file path [arm.urdf].
+        link_radius: the capsules' radius around the link centre lines, m
+            [arm.link_radius].
         obstacle_center, obstacle_radius: the cylinder's axis (x, y) and
-            radius, m.
-        control_period: None for the continuous-time controller of the
-            paper; a period T, s, for a digital controller sampled every T
-            with a zero-order hold on the torque, as on a real rig.
+            radius, m [obstacle.center, obstacle.radius].
     """
 
     region: JointSpaceRegion = JointSpaceRegion()
     vmax: float = 5.0
     gamma: tuple[float, float] = (10.0, 5.0)
-    kp: float = PAPER_KP
-    kd: float = PAPER_KD
+    kp: float | tuple[float, float] = PAPER_KP
+    kd: float | tuple[float, float] = PAPER_KD
+    variant: str = "full"
+    control_period: float | None = None
+    torque_limit: float | tuple[float, float] | None = None
+    model_scale: float = 1.0
+    sensor_noise: tuple[float, float] | None = None
+    noise_period: float = 1e-3
     reference_times: tuple[float, ...] = PAPER_TIMES
     reference_waypoints: tuple[tuple[float, float], ...] = PAPER_WAYPOINTS
     initial_theta: tuple[float, float] | None = None
@@ -70,29 +85,89 @@ class Scenario:
     link_radius: float = 0.21
     obstacle_center: tuple[float, float] = (0.0, 0.70)
     obstacle_radius: float = 0.09
-    control_period: float | None = None
 
     def __post_init__(self):
-        _finite_positive("vmax", self.vmax)
-        _finite_positive("duration", self.duration)
-        _finite_positive("link_radius", self.link_radius)
-        _finite_positive("obstacle_radius", self.obstacle_radius)
+        number("control.vmax", self.vmax, low=0, unit="rad/s")
+        number("duration", self.duration, low=0, unit="s")
+        number("arm.link_radius", self.link_radius, low=0, unit="m")
+        number("obstacle.radius", self.obstacle_radius, low=0, unit="m")
+        pair("obstacle.center", self.obstacle_center, unit="m")
+        pair("control.gamma", self.gamma, low=0, low_open=False)
+        kp = number_or_pair("control.kp", self.kp)
+        kd = number_or_pair("control.kd", self.kd)
+        for key, gains, other in (("control.kp", kp, "kd"), ("control.kd", kd, "kp")):
+            if min(gains) <= 0:
+                raise ScenarioError(
+                    key,
+                    getattr(self, key.split(".")[1]),
+                    "must be > 0 (with control." + other + " > 0) for a stable error "
+                    "equation e'' + kd e' + kp e = 0",
+                )
+        check_variant(self.variant)
         if self.control_period is not None:
-            _finite_positive("control_period", self.control_period)
-        gamma = tuple(self.gamma)
-        if len(gamma) != 2 or not all(
-            isinstance(g, (int, float)) and math.isfinite(g) and g >= 0 for g in gamma
-        ):
-            raise ValueError(f"gamma must be two finite numbers >= 0, got {self.gamma!r}")
-        check_gains(self.kp, self.kd)
-        path = self.path()  # validates the waypoints
-        for name in ("initial_theta_dot", "obstacle_center") + (
-            ("initial_theta",) if self.initial_theta is not None else ()
-        ):
-            value = np.asarray(getattr(self, name), dtype=float)
-            if value.shape != (2,) or not np.all(np.isfinite(value)):
-                raise ValueError(f"{name} must be two finite numbers, got {getattr(self, name)!r}")
-        del path
+            number("control.period", self.control_period, low=0, unit="s")
+        if self.torque_limit is not None:
+            number_or_pair("control.torque_limit", self.torque_limit, low=0, unit="N m")
+        number("control.model_scale", self.model_scale, low=0)
+        if self.sensor_noise is not None:
+            pair("sensor.noise", self.sensor_noise, low=0, low_open=False)
+        number("sensor.period", self.noise_period, low=0, unit="s")
+        if not isinstance(self.arm_url, str) or not self.arm_url:
+            raise ScenarioError("arm.urdf", self.arm_url, "must be a file path or package:// URL")
+        self._check_region()
+        self._check_reference()
+
+    def _check_region(self):
+        r = self.region
+        if not isinstance(r, JointSpaceRegion):
+            raise ScenarioError("region", r, "must be a JointSpaceRegion")
+
+    def _check_reference(self):
+        times, waypoints = self.reference_times, self.reference_waypoints
+        if not isinstance(times, (list, tuple, np.ndarray)) or len(times) == 0:
+            raise ScenarioError("reference.times", times, "must be a list of one or more times (s)")
+        for i, t in enumerate(times):
+            number(f"reference.times[{i}]", t, unit="s")
+        if any(b <= a for a, b in zip(times, times[1:], strict=False)):
+            raise ScenarioError("reference.times", times, "must be strictly increasing")
+        if not isinstance(waypoints, (list, tuple, np.ndarray)) or len(waypoints) != len(times):
+            raise ScenarioError(
+                "reference.waypoints",
+                waypoints,
+                f"must be one [theta1, theta2] per time: {len(times)} times given",
+            )
+        points = [pair(f"reference.waypoints[{i}]", w, unit="rad") for i, w in enumerate(waypoints)]
+        region = self.region
+        theta0 = np.array(region.theta0)
+        for i, p in enumerate(points):
+            if _in_s1(region, p):
+                raise ScenarioError(
+                    f"reference.waypoints[{i}]",
+                    list(p),
+                    "lies inside the obstacle region S1 (r <= mu(phi) about theta0 = "
+                    f"{format_value(list(region.theta0))}); waypoints must lie outside it",
+                )
+        for i in range(len(points) - 1):
+            a, b = np.array(points[i]), np.array(points[i + 1])
+            d = b - a
+            t = np.clip(np.dot(theta0 - a, d) / max(np.dot(d, d), 1e-300), 0.0, 1.0)
+            if np.linalg.norm(a + t * d - theta0) < 1e-9:
+                raise ScenarioError(
+                    "reference.waypoints",
+                    [list(points[i]), list(points[i + 1])],
+                    f"the segment passes through theta0 = {format_value(list(region.theta0))}, "
+                    "where phi is undefined; move it off theta0",
+                )
+        theta = self.theta_initial()
+        if self.initial_theta is not None:
+            pair("initial.theta", self.initial_theta, unit="rad")
+        pair("initial.theta_dot", self.initial_theta_dot, unit="rad/s")
+        if _in_s1(region, theta):
+            raise ScenarioError(
+                "initial.theta",
+                theta.tolist(),
+                "lies inside the obstacle region S1, where psi is not defined; start outside it",
+            )
 
     def path(self) -> PiecewiseLinearPath:
         """theta_r as a PiecewiseLinearPath."""
@@ -103,9 +178,19 @@ class Scenario:
             return np.array(self.reference_waypoints[0], dtype=float)
         return np.array(self.initial_theta, dtype=float)
 
+    def torque_limits(self) -> tuple[float, float] | None:
+        if self.torque_limit is None:
+            return None
+        return number_or_pair("control.torque_limit", self.torque_limit)
+
     def replace(self, **changes) -> Scenario:
         """A copy with some fields changed (None values are ignored)."""
         return dataclasses.replace(self, **{k: v for k, v in changes.items() if v is not None})
+
+
+def _in_s1(region: JointSpaceRegion, theta) -> bool:
+    phi, r = psi0(region, theta)
+    return r <= mu(region, phi)
 
 
 PAPER = Scenario()

@@ -5,15 +5,33 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from pydrake.geometry import Capsule, Cylinder, Role, SceneGraph
+from pydrake.common import RandomDistribution
+from pydrake.geometry import (
+    Capsule,
+    CollisionFilterDeclaration,
+    Cylinder,
+    GeometrySet,
+    Role,
+    SceneGraph,
+)
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
+from pydrake.multibody.tree import BodyIndex, SpatialInertia
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput, VectorLogSink, ZeroOrderHold
+from pydrake.systems.primitives import (
+    Adder,
+    Gain,
+    LogVectorOutput,
+    RandomSource,
+    Saturation,
+    VectorLogSink,
+    ZeroOrderHold,
+)
 
 from swerve import urdf
 from swerve.diagrams.scenario import PAPER, Scenario, check_variant
+from swerve.systems.checks import ScenarioError
 from swerve.systems.clearance import ClearanceMonitor
 from swerve.systems.control import LinearizingTorque, PdController
 from swerve.systems.reference import ReferenceGenerator
@@ -89,10 +107,27 @@ def make_controller_plant(scenario: Scenario = PAPER) -> MultibodyPlant:
     return plant
 
 
+def controller_model_context(controller_plant: MultibodyPlant, scale: float):
+    """A context of the controller plant whose masses and inertias are
+    ``scale`` times the URDF's, so its rho1, rho2, rho3 are ``scale`` times
+    the plant's (each is linear in the masses and inertias); None for 1."""
+    if scale == 1.0:
+        return None
+    context = controller_plant.CreateDefaultContext()
+    for index in range(controller_plant.num_bodies()):
+        body = controller_plant.get_body(BodyIndex(index))
+        M = body.default_spatial_inertia()
+        if M.get_mass() > 0:
+            body.SetSpatialInertiaInBodyFrame(
+                context, SpatialInertia(scale * M.get_mass(), M.get_com(), M.get_unit_inertia())
+            )
+    return context
+
+
 def make_swerve_diagram(
     scenario: Scenario = PAPER,
     *,
-    variant: str = "full",
+    variant: str | None = None,
     meshcat=None,
     log_period: float | None = DEFAULT_LOG_PERIOD,
     controller_plant: MultibodyPlant | None = None,
@@ -102,7 +137,8 @@ def make_swerve_diagram(
     Args:
         scenario: the arm, obstacle, region, reference and gains.
         variant: "none" (no time scaling), "feedforward" (eta only) or
-            "full" (eta and the feedback time scales s1, s2).
+            "full" (eta and the feedback time scales s1, s2); None takes the
+            scenario's.
         meshcat: a pydrake Meshcat to visualize in, or None.
         log_period: the loggers' sampling period, s; 0 logs every
             integrator step; None builds no loggers (e.g. for a legible
@@ -110,7 +146,7 @@ def make_swerve_diagram(
         controller_plant: the controller's model of the arm; defaults to the
             scenario's URDF (a perfect model).
     """
-    check_variant(variant)
+    variant = check_variant(scenario.variant if variant is None else variant, key="variant")
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
     plant.set_name("plant")
@@ -123,9 +159,11 @@ def make_swerve_diagram(
     plant.WeldFrames(plant.world_frame(), obstacle_body.body_frame(), RigidTransform([cx, cy, 0.0]))
     plant.Finalize()
     if plant.num_positions(arm) != 2 or plant.num_actuated_dofs(arm) != 2:
-        raise ValueError(
-            f"{scenario.arm_url}: the arm must have 2 actuated joints, got "
-            f"{plant.num_positions(arm)} positions and {plant.num_actuated_dofs(arm)} actuators"
+        raise ScenarioError(
+            "arm.urdf",
+            scenario.arm_url,
+            "the arm must have 2 actuated joints (revolute, with transmissions); it has "
+            f"{plant.num_positions(arm)} positions and {plant.num_actuated_dofs(arm)} actuators",
         )
     arm_bodies = [plant.get_body(i) for i in plant.GetBodyIndices(arm)]
     _resize(
@@ -168,19 +206,50 @@ def make_swerve_diagram(
         FeedbackTimeScaling(region, scenario.gamma, enabled=variant == "full"),
     )
     pd = builder.AddNamedSystem("pd", PdController(scenario.kp, scenario.kd))
-    torque = builder.AddNamedSystem("linearizing_torque", LinearizingTorque(controller_plant))
+    torque = builder.AddNamedSystem(
+        "linearizing_torque",
+        LinearizingTorque(
+            controller_plant,
+            model_context=controller_model_context(controller_plant, scenario.model_scale),
+        ),
+    )
     arm_geometries = [g for b in arm_bodies for g in plant.GetCollisionGeometriesForBody(b)]
+    obstacle_geometries = plant.GetCollisionGeometriesForBody(obstacle_body)
+    # The obstacle is a region to stay out of, not a body to push against: the
+    # plant computes no contact with it, so a collision is measured (negative
+    # clearance, `collided`) and reported, not resolved by stiff contact forces.
+    scene_graph.collision_filter_manager().Apply(
+        CollisionFilterDeclaration().ExcludeBetween(
+            GeometrySet(arm_geometries), GeometrySet(obstacle_geometries)
+        )
+    )
     clearance = builder.AddNamedSystem(
         "clearance",
-        ClearanceMonitor(arm_geometries, plant.GetCollisionGeometriesForBody(obstacle_body)),
+        ClearanceMonitor(arm_geometries, obstacle_geometries),
     )
 
     connect = builder.Connect
     connect(eta.GetOutputPort("tau"), reference.GetInputPort("tau"))
     connect(reference.GetOutputPort("reference"), eta.GetInputPort("reference"))
     state = plant.get_state_output_port(arm)
-    connect(state, psi.GetInputPort("state"))
-    connect(state, torque.GetInputPort("estimated_state"))
+    measured = state
+    if scenario.sensor_noise is not None:
+        # White Gaussian noise on the measured theta and theta_dot, redrawn
+        # every sensor period (deterministic: the default seed).
+        n = plant.num_multibody_states(arm)
+        sigma = np.repeat(np.asarray(scenario.sensor_noise, dtype=float), n // 2)
+        noise = builder.AddNamedSystem(
+            "sensor_noise",
+            RandomSource(RandomDistribution.kGaussian, n, scenario.noise_period),
+        )
+        scale = builder.AddNamedSystem("noise_level", Gain(sigma))
+        adder = builder.AddNamedSystem("measured_state", Adder(2, n))
+        connect(noise.get_output_port(), scale.get_input_port())
+        connect(state, adder.get_input_port(0))
+        connect(scale.get_output_port(), adder.get_input_port(1))
+        measured = adder.get_output_port()
+    connect(measured, psi.GetInputPort("state"))
+    connect(measured, torque.GetInputPort("estimated_state"))
     connect(psi.GetOutputPort("x_state"), feedback.GetInputPort("x_state"))
     connect(psi.GetOutputPort("x_state"), pd.GetInputPort("x_state"))
     connect(eta.GetOutputPort("desired_state"), pd.GetInputPort("desired_state"))
@@ -189,6 +258,13 @@ def make_swerve_diagram(
     connect(feedback.GetOutputPort("feedback_terms"), torque.GetInputPort("feedback_terms"))
     connect(psi.GetOutputPort("linearization"), torque.GetInputPort("linearization"))
     applied = torque.GetOutputPort("actuation")
+    limits = scenario.torque_limits()
+    if limits is not None:
+        saturation = builder.AddNamedSystem(
+            "torque_limit", Saturation(-np.array(limits), np.array(limits))
+        )
+        connect(applied, saturation.get_input_port())
+        applied = saturation.get_output_port()
     if scenario.control_period is not None:
         # A digital controller: the torque is sampled every period and held.
         hold = builder.AddNamedSystem(
@@ -267,3 +343,29 @@ def clearance_along(swerve: SwerveDiagram, thetas) -> np.ndarray:
         swerve.plant.SetPositions(plant_context, swerve.arm, theta)
         out[i] = port.Eval(monitor_context)[0]
     return out
+
+
+def check_start(swerve: SwerveDiagram) -> None:
+    """Raises ScenarioError if the arm starts in collision with the obstacle."""
+    theta = swerve.scenario.theta_initial()
+    clearance = clearance_along(swerve, [theta])[0]
+    if clearance < 0:
+        raise ScenarioError(
+            "initial.theta",
+            theta.tolist(),
+            f"the arm starts in collision with the obstacle (clearance {clearance:.4f} m); "
+            "start it clear of the obstacle",
+        )
+
+
+def check_scenario(scenario: Scenario) -> None:
+    """Everything about a scenario that needs the models, checked without
+    simulating: the arm's URDF loads as a 2-joint actuated arm, and the arm
+    does not start in collision. Raises ScenarioError."""
+    try:
+        swerve = make_swerve_diagram(scenario, log_period=None)
+    except ScenarioError:
+        raise
+    except (RuntimeError, ValueError) as err:
+        raise ScenarioError("arm.urdf", scenario.arm_url, f"could not be used: {err}") from None
+    check_start(swerve)

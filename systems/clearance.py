@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 from pydrake.common.value import AbstractValue
 from pydrake.geometry import QueryObject
 from pydrake.systems.framework import LeafSystem
@@ -20,7 +18,8 @@ class ClearanceMonitor(LeafSystem):
     centre lines to the cylinder's axis minus 0.30 m (SPEC section 2), to
     the tolerance of Drake's capsule-cylinder query (FCL's GJK/EPA): within
     about 5e-5 m near contact and 1e-6 m in penetration, up to about 2 % of
-    the distance far from the obstacle.
+    the distance far from the obstacle. Where FCL's solver fails on shapes
+    that touch to within round-off, the clearance is 0.
 
     .. pydrake_system::
 
@@ -48,13 +47,20 @@ class ClearanceMonitor(LeafSystem):
 
     def _calc_clearance(self, context, output):
         query = self._query.Eval(context)
-        output.SetAtIndex(
-            0,
-            min(
-                (
-                    query.ComputeSignedDistancePairClosestPoints(a, o).distance
-                    for a, o in self._pairs
-                ),
-                default=math.inf,
-            ),
-        )
+        output.SetAtIndex(0, min(pair_distance(query, a, o) for a, o in self._pairs))
+
+
+# FCL's GJK/EPA gives up on shapes that touch to within round-off, with this in
+# its message ("The origin is outside of the polytope by 1.7e-15, exceeding the
+# threshold 4.4e-16"): the distance is zero to that precision.
+_TOUCHING = "validateNearestFeatureOfPolytopeBeingEdge"
+
+
+def pair_distance(query, a, b) -> float:
+    """The signed distance of one pair, 0 where FCL reports the shapes touching."""
+    try:
+        return query.ComputeSignedDistancePairClosestPoints(a, b).distance
+    except RuntimeError as err:
+        if _TOUCHING in str(err):
+            return 0.0
+        raise

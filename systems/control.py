@@ -135,7 +135,10 @@ class LinearizingTorque(LeafSystem):
     - ``actuation`` (n): the motor torques, N m, in the plant's actuator order.
     """
 
-    def __init__(self, controller_plant: MultibodyPlant):
+    def __init__(self, controller_plant: MultibodyPlant, model_context=None):
+        """``model_context``: a context of ``controller_plant`` whose
+        parameters (e.g. masses and inertias) the controller should use;
+        the plant's defaults when None."""
         super().__init__()
         if not controller_plant.is_finalized():
             raise ValueError("the controller plant must be finalized")
@@ -158,7 +161,8 @@ class LinearizingTorque(LeafSystem):
         ]
         # The controller plant's context (and a force buffer) live in a cache
         # entry that tracks the state input, as in Drake's InverseDynamics.
-        model_context = controller_plant.CreateDefaultContext()
+        if model_context is None:
+            model_context = controller_plant.CreateDefaultContext()
         self._plant_context = self.DeclareCacheEntry(
             "controller plant context",
             ValueProducer(

@@ -29,6 +29,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from swerve.systems.checks import number, pair
+
 
 def solve_a2(k: float) -> float:
     """The root a2 in (0, pi / (2 (1 - 1/k))) of tan(a2 (1 - 1/k)) = a2.
@@ -71,21 +73,11 @@ class JointSpaceRegion:
     k: float = 2.0
 
     def __post_init__(self):
-        for name in ("a", "b", "phi0", "k"):
-            value = getattr(self, name)
-            if not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise ValueError(f"region.{name} must be a finite number, got {value!r}")
-        if not self.a > 0 or not self.b > 0:
-            raise ValueError(
-                "region.a and region.b must be > 0 (semi-axes, rad), "
-                f"got a={self.a!r}, b={self.b!r}"
-            )
-        if not self.k > 1:
-            raise ValueError(f"region.k must be > 1 (S2 must contain S1), got {self.k!r}")
-        theta0 = tuple(float(v) for v in self.theta0)
-        if len(theta0) != 2 or not all(math.isfinite(v) for v in theta0):
-            raise ValueError(f"region.theta0 must be two finite angles, got {self.theta0!r}")
-        object.__setattr__(self, "theta0", theta0)
+        number("region.a", self.a, low=0, unit="rad")
+        number("region.b", self.b, low=0, unit="rad")
+        number("region.phi0", self.phi0, unit="rad")
+        number("region.k", self.k, low=1)
+        object.__setattr__(self, "theta0", pair("region.theta0", self.theta0, unit="rad"))
         object.__setattr__(self, "_a2", solve_a2(self.k))
 
     @property

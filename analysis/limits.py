@@ -1,0 +1,100 @@
+"""Where the method stops working: the full variant under model error, torque
+saturation, sensor noise, a digital controller, another reference and other V_max.
+
+``swerve limits`` runs every case and prints the table the README shows.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from swerve.diagrams.run import SimulationError, simulate
+from swerve.diagrams.scenario import PAPER, Scenario
+
+NOISE = (1e-3, 1e-2)
+"""Sensor noise: standard deviations on theta (rad) and theta_dot (rad/s), redrawn
+every millisecond (an encoder of about 0.06 degree and a differentiated rate)."""
+
+REFERENCE_B = ((2.6, -0.5), (2.6, -0.5), (0.4, 0.6))
+"""A second reference: a diagonal across the obstacle region from its lower
+side (theta2 < 0 at the start), right to left, over the paper's times."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Case:
+    name: str
+    changes: dict
+
+    def scenario(self, base: Scenario = PAPER) -> Scenario:
+        return dataclasses.replace(base, variant="full", **self.changes)
+
+
+CASES = (
+    Case("the paper's experiment", {}),
+    Case("controller's rho +20 %", {"model_scale": 1.2}),
+    Case("controller's rho -20 %", {"model_scale": 0.8}),
+    Case("torque saturation 60 N m", {"torque_limit": 60.0}),
+    Case("torque saturation 25 N m", {"torque_limit": 25.0}),
+    Case("noise 1e-3 rad, 1e-2 rad/s", {"sensor_noise": NOISE}),
+    Case("digital controller 1 ms", {"control_period": 1e-3}),
+    Case("digital controller 5 ms", {"control_period": 5e-3}),
+    Case("reference B (diagonal, lower side)", {"reference_waypoints": REFERENCE_B}),
+    Case("V_max = 4 rad/s", {"vmax": 4.0}),
+    Case("V_max = 6 rad/s", {"vmax": 6.0}),
+)
+
+
+def verdict(summary: dict, scenario: Scenario) -> str:
+    """'holds', or what failed: collision, rate above V_max, no settling, a stop."""
+    failed = []
+    if summary.get("failure"):
+        failed.append("run stopped")
+    if summary["collided"]:
+        failed.append("collision")
+    if summary["rate_violation"] > 0:
+        failed.append("rate above V_max")
+    settle = summary["settle_time_s"]
+    if settle is None or settle > scenario.path().end_time + 0.5:
+        failed.append("late or no settling")
+    return "holds" if not failed else ", ".join(failed)
+
+
+def run_case(case: Case, base: Scenario = PAPER) -> dict:
+    scenario = case.scenario(base)
+    try:
+        summary = simulate(scenario).summary
+    except SimulationError as err:
+        summary = err.result.summary
+    return {"case": case.name, "summary": summary, "verdict": verdict(summary, scenario)}
+
+
+def run_limits(cases=CASES, base: Scenario = PAPER, progress=None) -> list[dict]:
+    rows = []
+    for i, case in enumerate(cases, 1):
+        rows.append(run_case(case, base))
+        if progress:
+            s = rows[-1]["summary"]
+            progress(
+                f"[{i}/{len(cases)}] {case.name}: {rows[-1]['verdict']} ({s['sim_wall_s']:.1f} s)"
+            )
+    return rows
+
+
+def limits_markdown(rows) -> str:
+    def num(v, fmt):
+        return "never" if v is None else format(v, fmt)
+
+    lines = [
+        "| case | peak rate θ̇1, θ̇2 (rad/s) | V_max | rate_violation (rad/s) | min clearance (m) "
+        "| collided | entered S1 | settle time (s) | verdict |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for row in rows:
+        s = row["summary"]
+        lines.append(
+            f"| {row['case']} | {s['max_joint_rate'][0]:.3f}, {s['max_joint_rate'][1]:.3f} "
+            f"| {s['vmax']:g} | {s['rate_violation']:.3f} | {s['min_clearance_m']:.4f} "
+            f"| {'yes' if s['collided'] else 'no'} | {'yes' if s['entered_s1'] else 'no'} "
+            f"| {num(s['settle_time_s'], '.3f')} | {row['verdict']} |"
+        )
+    return "\n".join(lines)

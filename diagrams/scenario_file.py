@@ -1,0 +1,135 @@
+"""Scenario files: a TOML file that holds a Scenario (docs/scenario.md lists the keys).
+
+    scenario = load_scenario("scenarios/paper.toml")
+
+Everything is checked before anything runs: a bad file raises ScenarioFileError,
+whose message names the file, the key, the value and what is accepted.
+"""
+
+from __future__ import annotations
+
+import difflib
+import os
+import sys
+from pathlib import Path
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+from swerve import urdf
+from swerve.diagrams.scenario import Scenario
+from swerve.systems.checks import ScenarioError
+from swerve.systems.region import JointSpaceRegion
+
+# table -> {key: Scenario field}; None as the table holds top-level keys.
+SCHEMA = {
+    None: {"duration": "duration"},
+    "arm": {"urdf": "arm_url", "link_radius": "link_radius"},
+    "obstacle": {"center": "obstacle_center", "radius": "obstacle_radius"},
+    "region": {"theta0": "theta0", "a": "a", "b": "b", "phi0": "phi0", "k": "k"},
+    "control": {
+        "variant": "variant",
+        "vmax": "vmax",
+        "gamma": "gamma",
+        "kp": "kp",
+        "kd": "kd",
+        "period": "control_period",
+        "torque_limit": "torque_limit",
+        "model_scale": "model_scale",
+    },
+    "sensor": {"noise": "sensor_noise", "period": "noise_period"},
+    "reference": {"times": "reference_times", "waypoints": "reference_waypoints"},
+    "initial": {"theta": "initial_theta", "theta_dot": "initial_theta_dot"},
+}
+
+
+class ScenarioFileError(ValueError):
+    """A scenario file that cannot be used; the message starts with the file's path."""
+
+
+def _unknown(key: str, allowed, where: str) -> ScenarioError:
+    close = difflib.get_close_matches(key, list(allowed), n=1)
+    hint = f"; did you mean {close[0]!r}?" if close else ""
+    known = ", ".join(sorted(allowed))
+    return ScenarioError(f"{where}{key}", "...", f"unknown key{hint} (known keys: {known})")
+
+
+def _as_tuple(value):
+    if isinstance(value, list):
+        return tuple(_as_tuple(v) for v in value)
+    return value
+
+
+def resolve_urdf(value, base_dir: Path) -> str:
+    """The arm's URDF as Drake loads it: package://swerve/... or an absolute path."""
+    if not isinstance(value, str) or not value:
+        raise ScenarioError("arm.urdf", value, "must be a file path or a package:// URL")
+    if value.startswith("package://"):
+        package, _, rest = value[len("package://") :].partition("/")
+        if package != urdf.PACKAGE_NAME:
+            raise ScenarioError(
+                "arm.urdf", value, f"unknown package {package!r}: only package://swerve/ is known"
+            )
+        if not os.path.isfile(os.path.join(urdf.MODELS_DIR, rest)):
+            raise ScenarioError("arm.urdf", value, "no such file in package://swerve/")
+        return value
+    path = Path(value)
+    if not path.is_absolute():
+        path = base_dir / path
+    if not path.is_file():
+        raise ScenarioError("arm.urdf", value, f"no such file: {path}")
+    return str(path.resolve())
+
+
+def scenario_from_dict(data: dict, base_dir: Path = Path(".")) -> Scenario:
+    """A Scenario from a parsed scenario file; paths resolve against base_dir.
+
+    Raises:
+        ScenarioError: an unknown key, a value of the wrong type or range.
+    """
+    fields, region = {}, {}
+    for key, value in data.items():
+        if isinstance(value, dict):
+            if key not in SCHEMA or key is None:
+                raise _unknown(key, [k for k in SCHEMA if k], "")
+            table = SCHEMA[key]
+            for sub, sub_value in value.items():
+                if sub not in table:
+                    raise _unknown(sub, table, f"{key}.")
+                if isinstance(sub_value, dict):
+                    raise ScenarioError(f"{key}.{sub}", "{...}", "must be a value, not a table")
+                target = region if key == "region" else fields
+                target[table[sub]] = _as_tuple(sub_value)
+        elif key in SCHEMA[None]:
+            fields[SCHEMA[None][key]] = value
+        else:
+            raise _unknown(key, list(SCHEMA[None]) + [f"[{k}]" for k in SCHEMA if k], "")
+    if "arm_url" in fields:
+        fields["arm_url"] = resolve_urdf(fields["arm_url"], base_dir)
+    if region:
+        fields["region"] = JointSpaceRegion(**region)
+    return Scenario(**fields)
+
+
+def load_scenario(path) -> Scenario:
+    """Reads and checks a scenario file.
+
+    Raises:
+        ScenarioFileError: the file is missing, not TOML, or holds a bad value.
+    """
+    path = Path(path)
+    try:
+        with open(path, "rb") as f:
+            data = tomllib.load(f)
+    except FileNotFoundError:
+        raise ScenarioFileError(f"{path}: no such scenario file") from None
+    except IsADirectoryError:
+        raise ScenarioFileError(f"{path}: is a folder, not a scenario file") from None
+    except tomllib.TOMLDecodeError as err:
+        raise ScenarioFileError(f"{path}: not valid TOML: {err}") from None
+    try:
+        return scenario_from_dict(data, path.parent)
+    except ScenarioError as err:
+        raise ScenarioFileError(f"{path}: {err}") from None
