@@ -14,6 +14,7 @@ from swerve.diagrams.scenario_file import ScenarioFileError, load_scenario
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER_TOML = (REPO / "scenarios" / "paper.toml").read_text()
+VMAX_LINE = next(i for i, line in enumerate(PAPER_TOML.splitlines(), 1) if line.startswith("vmax"))
 
 
 def test_the_paper_file_is_the_builtin_default():
@@ -32,7 +33,10 @@ def run_in(tmp_path, toml_text, *extra):
     path.write_text(toml_text)
     done = subprocess.run(
         _command() + ["simulate", "--scenario", str(path), "--traces", "out.csv", *extra],
-        capture_output=True, text=True, cwd=tmp_path, timeout=300,
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=300,
     )
     return done
 
@@ -63,30 +67,79 @@ BAD = [
     ("gamma < 0", "gamma = [10.0, 5.0]", "gamma = [10.0, -5.0]", ["control.gamma", ">= 0"]),
     ("unstable PD", "kd = 30.0", "kd = -30.0", ["control.kd = -30.0", "stable error equation"]),
     ("unstable PD kp", "kp = 200.0", "kp = [200.0, 0.0]", ["control.kp = [200.0, 0.0]", "stable"]),
-    ("times not increasing", "times = [0.0, 1.0, 4.0]", "times = [0.0, 1.0, 1.0]",
-     ["reference.times = [0.0, 1.0, 1.0]", "strictly increasing"]),
-    ("lengths differ", "times = [0.0, 1.0, 4.0]", "times = [0.0, 1.0, 4.0, 5.0]",
-     ["reference.waypoints", "one [theta1, theta2] per time: 4 times"]),
-    ("initial state in S1", "theta = [0.0, 0.1]", "theta = [1.5, 0.1]",
-     ["initial.theta = [1.5, 0.1]", "inside the obstacle region S1"]),
-    ("waypoint in S1", "[3.14, 0.4]]", "[1.6, 0.2]]",
-     ["reference.waypoints[2] = [1.6, 0.2]", "inside the obstacle region S1"]),
-    ("starts in collision", "center = [0.0, 0.70]", "center = [0.55, 0.0]",
-     ["initial.theta = [0.0, 0.1]", "starts in collision"]),
-    ("through theta0", "waypoints = [[0.0, 0.1], [0.0, 0.4], [3.14, 0.4]]",
-     "waypoints = [[0.0, 0.0], [0.0, 0.0], [3.14, 0.0]]",
-     ["reference.waypoints = [[0.0, 0.0], [3.14, 0.0]]", "passes through theta0"]),
-    ("unknown key", "vmax = 5.0", "vmx = 5.0", ["control.vmx", "unknown key; did you mean 'vmax'?"]),
+    (
+        "times not increasing",
+        "times = [0.0, 1.0, 4.0]",
+        "times = [0.0, 1.0, 1.0]",
+        ["reference.times = [0.0, 1.0, 1.0]", "strictly increasing"],
+    ),
+    (
+        "lengths differ",
+        "times = [0.0, 1.0, 4.0]",
+        "times = [0.0, 1.0, 4.0, 5.0]",
+        ["reference.waypoints", "one [theta1, theta2] per time: 4 times"],
+    ),
+    (
+        "initial state in S1",
+        "theta = [0.0, 0.1]",
+        "theta = [1.5, 0.1]",
+        ["initial.theta = [1.5, 0.1]", "inside the obstacle region S1"],
+    ),
+    (
+        "waypoint in S1",
+        "[3.14, 0.4]]",
+        "[1.6, 0.2]]",
+        ["reference.waypoints[2] = [1.6, 0.2]", "inside the obstacle region S1"],
+    ),
+    (
+        "starts in collision",
+        "center = [0.0, 0.70]",
+        "center = [0.55, 0.0]",
+        ["initial.theta = [0.0, 0.1]", "starts in collision"],
+    ),
+    (
+        "through theta0",
+        "waypoints = [[0.0, 0.1], [0.0, 0.4], [3.14, 0.4]]",
+        "waypoints = [[0.0, 0.0], [0.0, 0.0], [3.14, 0.0]]",
+        ["reference.waypoints = [[0.0, 0.0], [3.14, 0.0]]", "passes through theta0"],
+    ),
+    (
+        "unknown key",
+        "vmax = 5.0",
+        "vmx = 5.0",
+        ["control.vmx", "unknown key; did you mean 'vmax'?"],
+    ),
     ("unknown table", "[sensor]", "[sensors]", ["sensors", "did you mean 'sensor'?"]),
     ("wrong type", "vmax = 5.0", 'vmax = "fast"', ["control.vmax = 'fast'", "must be a number"]),
-    ("wrong shape", "center = [0.0, 0.70]", "center = 0.7", ["obstacle.center = 0.7", "two numbers"]),
-    ("missing URDF", 'urdf = "package://swerve/two_link_arm.urdf"', 'urdf = "my_arm.urdf"',
-     ["arm.urdf = 'my_arm.urdf'", "no such file"]),
+    (
+        "wrong shape",
+        "center = [0.0, 0.70]",
+        "center = 0.7",
+        ["obstacle.center = 0.7", "two numbers"],
+    ),
+    (
+        "missing URDF",
+        'urdf = "package://swerve/two_link_arm.urdf"',
+        'urdf = "my_arm.urdf"',
+        ["arm.urdf = 'my_arm.urdf'", "no such file"],
+    ),
     ("NaN", "vmax = 5.0", "vmax = nan", ["control.vmax = nan", "finite"]),
     ("infinity", "[3.14, 0.4]]", "[inf, 0.4]]", ["reference.waypoints[2]", "finite"]),
-    ("variant", 'variant = "full"', 'variant = "fast"', ["control.variant = 'fast'", "none, feedforward, full"]),
-    ("malformed TOML", "vmax = 5.0", "vmax = = 5.0",
-     ["not valid TOML", f"(at line {PAPER_TOML.splitlines().index('vmax = 5.0                          # V_max, rad/s') + 1}, column 8)"]),
+    (
+        "variant",
+        'variant = "full"',
+        'variant = "fast"',
+        ["control.variant = 'fast'", "none, feedforward, full"],
+    ),
+    (
+        "malformed TOML",
+        "vmax = 5.0",
+        "vmax = = 5.0",
+        [
+            "not valid TOML",
+            f"(at line {VMAX_LINE}, column 8)",
+        ],
+    ),
 ]
 
 
@@ -106,7 +159,10 @@ def test_paper_refuses_a_bad_scenario_before_writing(tmp_path):
     path.write_text(edited(PAPER_TOML, "k = 2.0", "k = 0.5"))
     done = subprocess.run(
         _command() + ["paper", "--scenario", str(path), "--out", "report"],
-        capture_output=True, text=True, cwd=tmp_path, timeout=300,
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=300,
     )
     assert done.returncode == 2
     assert "region.k = 0.5" in done.stderr
@@ -114,8 +170,13 @@ def test_paper_refuses_a_bad_scenario_before_writing(tmp_path):
 
 
 def test_a_missing_scenario_file(tmp_path):
-    done = subprocess.run(_command() + ["simulate", "--scenario", "nope.toml"],
-                          capture_output=True, text=True, cwd=tmp_path, timeout=300)
+    done = subprocess.run(
+        _command() + ["simulate", "--scenario", "nope.toml"],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=300,
+    )
     assert done.returncode == 2 and "nope.toml: no such scenario file" in done.stderr
     with pytest.raises(ScenarioFileError, match="no such scenario file"):
         load_scenario(tmp_path / "nope.toml")
@@ -123,12 +184,11 @@ def test_a_missing_scenario_file(tmp_path):
 
 def test_a_relative_urdf_resolves_against_the_scenario_file(tmp_path):
     (tmp_path / "arms").mkdir()
-    (tmp_path / "arms" / "arm.urdf").write_text(
-        (REPO / "urdf" / "two_link_arm.urdf").read_text()
-    )
+    (tmp_path / "arms" / "arm.urdf").write_text((REPO / "urdf" / "two_link_arm.urdf").read_text())
     path = tmp_path / "s.toml"
-    path.write_text(edited(PAPER_TOML, 'urdf = "package://swerve/two_link_arm.urdf"',
-                           'urdf = "arms/arm.urdf"'))
+    path.write_text(
+        edited(PAPER_TOML, 'urdf = "package://swerve/two_link_arm.urdf"', 'urdf = "arms/arm.urdf"')
+    )
     assert load_scenario(path).arm_url == str((tmp_path / "arms" / "arm.urdf").resolve())
 
 
@@ -148,8 +208,13 @@ def test_a_failed_run_stops_clearly_and_keeps_its_traces(tmp_path):
 def test_a_failed_run_without_traces_option_saves_them_anyway(tmp_path):
     path = tmp_path / "scenario.toml"
     path.write_text(edited(PAPER_TOML, "model_scale = 1.0", "model_scale = 0.05"))
-    done = subprocess.run(_command() + ["simulate", "--scenario", str(path)],
-                          capture_output=True, text=True, cwd=tmp_path, timeout=300)
+    done = subprocess.run(
+        _command() + ["simulate", "--scenario", str(path)],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=300,
+    )
     assert done.returncode == 1
     saved = list((tmp_path / "results" / "failed").iterdir())
     assert len(saved) == 1 and saved[0].suffix == ".csv"
