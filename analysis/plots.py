@@ -82,6 +82,16 @@ def _draw_obstacle(ax, scenario: Scenario):
     )
 
 
+def _finish_workspace(fig, ax, path, title) -> Path:
+    """Axes, legend and file of an (x, y) work-space figure."""
+    ax.set(xlabel="x (m)", ylabel="y (m)", aspect="equal", xlim=(-0.65, 0.65), ylim=(-0.25, 1.1))
+    ax.set_title(title)
+    ax.legend(loc="upper left", fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
 def _draw_arm(ax, segments, color, alpha=1.0, lw=2.5, label=None):
     for j, seg in enumerate(segments):
         ax.plot(
@@ -206,21 +216,11 @@ def figure4_workspace(
     _draw_arm(ax, segments[0], "0.5", alpha=0.5, lw=2, label="reference pose (38)")
     tip = link_segments(swerve, reference[:: max(1, len(t) // 400)])[:, -1, 1]
     ax.plot(tip[:, 0], tip[:, 1], ":", color="tab:purple", label="tip path")
-    ax.set(
-        xlabel="x (m)",
-        ylabel="y (m)",
-        aspect="equal",
-        xlim=(-0.65, 0.65),
-        ylim=(-0.25, 1.1),
-        title=(
-            "Figure 4: the reference followed exactly collides "
-            f"(min clearance {reference_clearance.min():.3f} m)"
-        ),
+    title = (
+        "Figure 4: the reference followed exactly collides "
+        f"(min clearance {reference_clearance.min():.3f} m)"
     )
-    ax.legend(loc="upper left", fontsize=8)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    return _save(fig, path)
+    return _finish_workspace(fig, ax, path, title)
 
 
 def _vmax_band(ax, vmax):
@@ -231,27 +231,43 @@ def _vmax_band(ax, vmax):
         ax.axhline(v, color="tab:green", lw=1, ls="--")
 
 
-def figure5_joint_rates(path, runs, vmax) -> Path:
-    """Joint rates against time, the three variants, the V_max band."""
-    fig, axes = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
+def _per_joint_figure(path, runs, trace, ylabel, title, *, peak_format, legend, figsize, band=None):
+    """One panel per joint of ``trace`` against time, the variants overlaid."""
+    fig, axes = plt.subplots(2, 1, figsize=figsize, sharex=True)
     for j, ax in enumerate(axes):
-        _vmax_band(ax, vmax)
+        if band is not None:
+            _vmax_band(ax, band)
         for variant, run in runs.items():
-            peak = np.abs(run.traces["theta_dot"][:, j]).max()
+            peak = np.abs(run.traces[trace][:, j]).max()
             ax.plot(
                 run.traces["t"],
-                run.traces["theta_dot"][:, j],
+                run.traces[trace][:, j],
                 color=COLORS[variant],
                 lw=1.3,
-                label=f"{LABELS[variant]} (peak {peak:.2f})",
+                label=f"{LABELS[variant]} (peak {peak:{peak_format}})",
             )
-        ax.set_ylabel(f"theta{j + 1} rate (rad/s)")
-        ax.legend(loc="lower left", fontsize=8)
+        ax.set_ylabel(ylabel.format(j + 1))
+        ax.legend(loc=legend, fontsize=8)
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("t (s)")
-    fig.suptitle("Figure 5: joint rates")
+    fig.suptitle(title)
     fig.tight_layout()
     return _save(fig, path)
+
+
+def figure5_joint_rates(path, runs, vmax) -> Path:
+    """Joint rates against time, the three variants, the V_max band."""
+    return _per_joint_figure(
+        path,
+        runs,
+        "theta_dot",
+        "theta{} rate (rad/s)",
+        "Figure 5: joint rates",
+        peak_format=".2f",
+        legend="lower left",
+        figsize=(10, 6.5),
+        band=vmax,
+    )
 
 
 def figure6_joint_angles(path, runs, t_ref, reference) -> Path:
@@ -378,21 +394,8 @@ def figure8_workspace(path, scenario: Scenario, swerve: SwerveDiagram, runs) -> 
     cmap = matplotlib.colors.ListedColormap([shade(n) for n in range(len(segments))])
     sm = plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(t[picks[0]], t[picks[-1]]))
     fig.colorbar(sm, ax=ax, label="snapshot time (s), full variant", shrink=0.8)
-    ax.set(
-        xlabel="x (m)",
-        ylabel="y (m)",
-        aspect="equal",
-        xlim=(-0.65, 0.65),
-        ylim=(-0.25, 1.1),
-        title=(
-            "Figure 8: the arm in the work space "
-            f"(min clearance {full.summary['min_clearance_m']:.4f} m)"
-        ),
-    )
-    ax.legend(loc="upper left", fontsize=8)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    return _save(fig, path)
+    title = f"Figure 8: the arm in the work space (min clearance {full.summary['min_clearance_m']:.4f} m)"
+    return _finish_workspace(fig, ax, path, title)
 
 
 def clearance_figure(path, runs) -> Path:
@@ -465,21 +468,13 @@ def time_scales_figure(path, runs) -> Path:
 
 def torques_figure(path, runs) -> Path:
     """Joint torques against time."""
-    fig, axes = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
-    for j, ax in enumerate(axes):
-        for variant, run in runs.items():
-            peak = np.abs(run.traces["torque"][:, j]).max()
-            ax.plot(
-                run.traces["t"],
-                run.traces["torque"][:, j],
-                color=COLORS[variant],
-                lw=1.2,
-                label=f"{LABELS[variant]} (peak {peak:.1f})",
-            )
-        ax.set_ylabel(f"tau{j + 1} (N m)")
-        ax.legend(loc="upper right", fontsize=8)
-        ax.grid(alpha=0.3)
-    axes[-1].set_xlabel("t (s)")
-    fig.suptitle("Joint torques (27)")
-    fig.tight_layout()
-    return _save(fig, path)
+    return _per_joint_figure(
+        path,
+        runs,
+        "torque",
+        "tau{} (N m)",
+        "Joint torques (27)",
+        peak_format=".1f",
+        legend="upper right",
+        figsize=(10, 6),
+    )

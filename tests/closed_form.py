@@ -47,3 +47,28 @@ def centre_line_clearance(theta, l1=0.25, l2=0.30, centre=(0.0, 0.70), pad=0.30)
         )
         - pad
     )
+
+
+def feedback_scales_independent(region, x, x_dot, gamma):
+    """s1, s2 of (28)-(32) written out again, with r's partials by central
+    differences of swerve's inverse radius (an independent check of the
+    closed-form partials and of the alpha, beta formulas)."""
+    from swerve.systems import region as R
+
+    phi, nu = x
+    e = 1e-5
+    r = lambda p, n: R.r_of_nu_derivatives(region, p, n).r  # noqa: E731
+    r_phi = (r(phi + e, nu) - r(phi - e, nu)) / (2 * e)
+    r_nu = (r(phi, nu + e) - r(phi, nu - e)) / (2 * e)
+    r_nunu = (r(phi, nu + e) - 2 * r(phi, nu) + r(phi, nu - e)) / e**2
+    m = R.mu(region, phi)
+    k = region.k
+    if nu >= k * m:
+        r_nunu = 0.0
+    alpha1 = math.exp(-1.2 * (k * m - nu) / m * math.sqrt(max(r_nunu, 0.0)))
+    alpha2 = math.exp(-(k * m - nu) / (k * m) * math.sqrt(max(r_nunu, 0.0)))
+    beta1 = gamma[0] if abs(x_dot[0]) > 1 else 0.0
+    beta2 = gamma[1] if abs(x_dot[1]) > 1 else 0.0
+    s1 = alpha1 * math.sqrt(r_phi**2 + 1) / r_nu + beta1 * (abs(x_dot[0]) - 1) ** 2
+    s2 = alpha2 / r_nu + beta2 * (abs(x_dot[1]) - 1) ** 2
+    return np.array([s1, s2])

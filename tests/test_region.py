@@ -9,6 +9,8 @@ from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
 from swerve.systems import region as R
 from swerve.systems import scaling as S
 
+from closed_form import feedback_scales_independent
+
 REGION = R.JointSpaceRegion()
 
 
@@ -176,27 +178,6 @@ def test_wrap_angle():
     assert R.wrap_angle(0.25) == 0.25
 
 
-def alpha_s_independent(x, x_dot, gamma):
-    """(28)-(32) written out again, with r's partials by central differences."""
-    phi, nu = x
-    e = 1e-5
-    r = lambda p, n: R.r_of_nu_derivatives(REGION, p, n).r  # noqa: E731
-    r_phi = (r(phi + e, nu) - r(phi - e, nu)) / (2 * e)
-    r_nu = (r(phi, nu + e) - r(phi, nu - e)) / (2 * e)
-    r_nunu = (r(phi, nu + e) - 2 * r(phi, nu) + r(phi, nu - e)) / e**2
-    m = R.mu(REGION, phi)
-    k = REGION.k
-    if nu >= k * m:
-        r_nunu = 0.0
-    alpha1 = math.exp(-1.2 * (k * m - nu) / m * math.sqrt(max(r_nunu, 0.0)))
-    alpha2 = math.exp(-(k * m - nu) / (k * m) * math.sqrt(max(r_nunu, 0.0)))
-    beta1 = gamma[0] if abs(x_dot[0]) > 1 else 0.0
-    beta2 = gamma[1] if abs(x_dot[1]) > 1 else 0.0
-    s1 = alpha1 * math.sqrt(r_phi**2 + 1) / r_nu + beta1 * (abs(x_dot[0]) - 1) ** 2
-    s2 = alpha2 / r_nu + beta2 * (abs(x_dot[1]) - 1) ** 2
-    return np.array([s1, s2])
-
-
 def test_feedback_scales_match_28_to_32_and_their_gradient():
     rng = np.random.default_rng(7)
     gamma = (10.0, 5.0)
@@ -206,7 +187,9 @@ def test_feedback_scales_match_28_to_32_and_their_gradient():
         nu = rng.uniform(0.02, 1.3) * REGION.k * R.mu(REGION, phi)
         x, x_dot = np.array([phi, nu]), rng.normal(size=2) * 2
         s, ds_dx, beta = S.feedback_scales(REGION, x, x_dot, gamma)
-        np.testing.assert_allclose(s, alpha_s_independent(x, x_dot, gamma), rtol=1e-4)
+        np.testing.assert_allclose(
+            s, feedback_scales_independent(REGION, x, x_dot, gamma), rtol=1e-4
+        )
         assert np.all(s > 0)
         fd = np.column_stack(
             [

@@ -12,7 +12,7 @@ from swerve.systems.reference import PiecewiseLinearPath, ReferenceGenerator
 from swerve.systems.time_scaling import FeedbackTimeScaling, FeedforwardTimeScaling
 from swerve.systems.transform import CoordinateTransform
 
-from closed_form import bias, mass_matrix
+from closed_form import bias, feedback_scales_independent, mass_matrix
 
 REGION = R.JointSpaceRegion()
 
@@ -158,18 +158,8 @@ def test_feedback_time_scaling(enabled):
         np.testing.assert_array_equal(a, [0, 0])
         np.testing.assert_array_equal(B, [1, 1])
         return
-    # (28)-(32) by hand, with r's partials by central differences.
-    phi, nu = x
-    e = 1e-5
-    r = lambda p, n: R.r_of_nu_derivatives(REGION, p, n).r  # noqa: E731
-    r_phi = (r(phi + e, nu) - r(phi - e, nu)) / (2 * e)
-    r_nu = (r(phi, nu + e) - r(phi, nu - e)) / (2 * e)
-    r_nunu = (r(phi, nu + e) - 2 * r(phi, nu) + r(phi, nu - e)) / e**2
-    m = R.mu(REGION, phi)
-    alpha1 = math.exp(-1.2 * (2 * m - nu) / m * math.sqrt(r_nunu))
-    alpha2 = math.exp(-(2 * m - nu) / (2 * m) * math.sqrt(r_nunu))
-    s1 = alpha1 * math.sqrt(r_phi**2 + 1) / r_nu + 10 * (1.6 - 1) ** 2
-    s2 = alpha2 / r_nu  # |nu_dot| = 0.7 <= 1: beta2 = 0
+    # (28)-(32) by hand; |phi_dot| = 1.6 > 1 (beta1 = 10), |nu_dot| = 0.7 <= 1 (beta2 = 0).
+    s1, s2 = feedback_scales_independent(REGION, x, x_rate, (10.0, 5.0))
     np.testing.assert_allclose(s, [s1, s2], rtol=1e-4)
     np.testing.assert_allclose(B, [s1**2 + 2 * s1 * 10 * 0.6 * 1.6, s2**2], rtol=1e-4)
     # a_i = s_i (d s_i/dt at fixed x_dot) x_dot_i, by a difference along x_rate.
