@@ -394,7 +394,8 @@ def figure8_workspace(path, scenario: Scenario, swerve: SwerveDiagram, runs) -> 
     cmap = matplotlib.colors.ListedColormap([shade(n) for n in range(len(segments))])
     sm = plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(t[picks[0]], t[picks[-1]]))
     fig.colorbar(sm, ax=ax, label="snapshot time (s), full variant", shrink=0.8)
-    title = f"Figure 8: the arm in the work space (min clearance {full.summary['min_clearance_m']:.4f} m)"
+    clearance = full.summary["min_clearance_m"]
+    title = f"Figure 8: the arm in the work space (min clearance {clearance:.4f} m)"
     return _finish_workspace(fig, ax, path, title)
 
 
