@@ -199,7 +199,10 @@ def figure4_workspace(
     """The reference (38) followed exactly, posed in the (x, y) work space."""
     fig, ax = plt.subplots(figsize=(7, 6))
     _draw_obstacle(ax, scenario)
-    picks = np.linspace(0, len(t) - 1, 25).astype(int)
+    # Poses evenly spaced in time (the samples crowd where the steps are short).
+    picks = np.unique(
+        np.minimum(np.searchsorted(t, np.linspace(t[0], min(t[-1], 4.0), 25)), len(t) - 1)
+    )
     segments = link_segments(swerve, reference[picks])
     for n, (i, seg) in enumerate(zip(picks, segments, strict=True)):
         hit = reference_clearance[i] < 0
