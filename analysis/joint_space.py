@@ -15,7 +15,7 @@ import numpy as np
 
 from swerve.diagrams.scenario import PAPER, Scenario
 from swerve.diagrams.swerve_diagram import clearance_along, make_swerve_diagram
-from swerve.systems.region import mu, psi0
+from swerve.systems.region import in_s1
 
 
 @dataclasses.dataclass
@@ -61,5 +61,5 @@ def measure_joint_space_obstacle(scenario: Scenario = PAPER, n: int = 240) -> Jo
     theta2 = region.theta0[1] + np.linspace(-math.pi, math.pi, n, endpoint=False)
     grid = np.stack(np.meshgrid(theta1, theta2, indexing="ij"), axis=-1).reshape(-1, 2)
     clearance = clearance_along(swerve, grid).reshape(n, n)
-    inside = np.array([psi0(region, t)[1] <= mu(region, psi0(region, t)[0]) for t in grid])
+    inside = np.array([in_s1(region, t) for t in grid])
     return JointSpaceObstacle(theta1, theta2, clearance, inside.reshape(n, n))

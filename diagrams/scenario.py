@@ -17,7 +17,7 @@ import numpy as np
 from swerve.systems.checks import ScenarioError, format_value, number, number_or_pair, pair
 from swerve.systems.control import PAPER_KD, PAPER_KP
 from swerve.systems.reference import PAPER_TIMES, PAPER_WAYPOINTS, PiecewiseLinearPath
-from swerve.systems.region import JointSpaceRegion, mu, psi0
+from swerve.systems.region import JointSpaceRegion, in_s1
 from swerve.urdf import ARM_URL
 
 VARIANTS = ("none", "feedforward", "full")
@@ -140,7 +140,7 @@ class Scenario:
         region = self.region
         theta0 = np.array(region.theta0)
         for i, p in enumerate(points):
-            if _in_s1(region, p):
+            if in_s1(region, p):
                 raise ScenarioError(
                     f"reference.waypoints[{i}]",
                     list(p),
@@ -162,7 +162,7 @@ class Scenario:
         if self.initial_theta is not None:
             pair("initial.theta", self.initial_theta, unit="rad")
         pair("initial.theta_dot", self.initial_theta_dot, unit="rad/s")
-        if _in_s1(region, theta):
+        if in_s1(region, theta):
             raise ScenarioError(
                 "initial.theta",
                 theta.tolist(),
@@ -186,11 +186,6 @@ class Scenario:
     def replace(self, **changes) -> Scenario:
         """A copy with some fields changed (None values are ignored)."""
         return dataclasses.replace(self, **{k: v for k, v in changes.items() if v is not None})
-
-
-def _in_s1(region: JointSpaceRegion, theta) -> bool:
-    phi, r = psi0(region, theta)
-    return r <= mu(region, phi)
 
 
 PAPER = Scenario()

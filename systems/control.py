@@ -16,16 +16,20 @@ PAPER_KP = 200.0
 PAPER_KD = 30.0
 
 
-def pd_law(x_ref, x_ref_rate, x, x_rate, s_feedback, kp, kd) -> np.ndarray:
+def pd_law(desired_state, x_state, s_feedback, kp, kd) -> list[float]:
     """v = Kp (x_ref - x) + Kd s (x_ref_rate - x_rate), the phi error wrapped.
 
     (37) read with the sign of (33) (SPEC section 6): the s_i turn the time
     derivatives into derivatives in the new time scales tau_i, so that in
-    tau_i the error obeys e'' + Kd e' + Kp e = 0.
+    tau_i the error obeys e'' + Kd e' + Kp e = 0. ``desired_state`` and
+    ``x_state`` are (value, rate) stacked; kp and kd are pairs.
     """
-    e = np.array([wrap_angle(x_ref[0] - x[0]), x_ref[1] - x[1]])
-    e_dot = np.asarray(x_ref_rate) - np.asarray(x_rate)
-    return kp * e + kd * np.asarray(s_feedback) * e_dot
+    return [
+        kp[0] * wrap_angle(desired_state[0] - x_state[0])
+        + kd[0] * s_feedback[0] * (desired_state[2] - x_state[2]),
+        kp[1] * (desired_state[1] - x_state[1])
+        + kd[1] * s_feedback[1] * (desired_state[3] - x_state[3]),
+    ]
 
 
 def check_gains(kp, kd) -> tuple[np.ndarray, np.ndarray]:
@@ -65,7 +69,7 @@ class PdController(LeafSystem):
     def __init__(self, kp=PAPER_KP, kd=PAPER_KD):
         super().__init__()
         self._kp, self._kd = check_gains(kp, kd)
-        self._gains = (*(float(g) for g in self._kp), *(float(g) for g in self._kd))
+        self._gains = (tuple(map(float, self._kp)), tuple(map(float, self._kd)))
         self._desired = self.DeclareVectorInputPort("desired_state", 4)
         self._x_state = self.DeclareVectorInputPort("x_state", 4)
         self._s = self.DeclareVectorInputPort("s_feedback", 2)
@@ -77,15 +81,13 @@ class PdController(LeafSystem):
         )
 
     def _calc_v(self, context, output):
-        ref = self._desired.Eval(context).tolist()
-        x = self._x_state.Eval(context).tolist()
-        s1, s2 = self._s.Eval(context).tolist()
-        kp1, kp2, kd1, kd2 = self._gains
         output.SetFromVector(
-            [
-                kp1 * wrap_angle(ref[0] - x[0]) + kd1 * s1 * (ref[2] - x[2]),
-                kp2 * (ref[1] - x[1]) + kd2 * s2 * (ref[3] - x[3]),
-            ]
+            pd_law(
+                self._desired.Eval(context).tolist(),
+                self._x_state.Eval(context).tolist(),
+                self._s.Eval(context).tolist(),
+                *self._gains,
+            )
         )
 
 

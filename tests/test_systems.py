@@ -171,6 +171,13 @@ def test_feedback_time_scaling(enabled):
     np.testing.assert_allclose(a, s * (s_plus - s_minus) / (2 * e) * x_rate, rtol=1e-5)
 
 
+def test_pd_law_alone():
+    from swerve.systems.control import pd_law
+
+    v = pd_law([0.5, 1.0, 0.1, 0.2], [0.4, 0.8, 0.0, 0.4], [2.0, 1.0], (200.0, 100.0), (30.0, 20.0))
+    assert v == pytest.approx([200 * 0.1 + 30 * 2.0 * 0.1, 100 * 0.2 + 20 * 1.0 * (-0.2)])
+
+
 def test_pd_controller():
     dut = PdController()
     assert ports(dut) == ({"desired_state": 4, "x_state": 4, "s_feedback": 2}, {"v": 2})
