@@ -18,7 +18,7 @@ from swerve.diagrams.swerve_diagram import (
     clearance_along,
     make_swerve_diagram,
 )
-from swerve.systems.reference import reference_in_polar
+from swerve.systems.reference import reference_terms
 from swerve.systems.region import mu, psi0, psi_inverse
 
 MAX_WALL_S = 120.0
@@ -155,12 +155,40 @@ def configure_integrator(simulator, name=INTEGRATOR, accuracy=ACCURACY, max_step
     return integrator
 
 
+_REFERENCE_MIN_CLEARANCE: dict = {}
+
+
+def reference_min_clearance(swerve: SwerveDiagram, t_end: float) -> float:
+    """The scenario's reference (undeformed theta_r) posed on a uniform
+    millisecond grid up to ``t_end``, its minimum clearance.
+
+    It depends only on the geometry and the reference, not on the variant or
+    the controller, so it is measured once per scenario and remembered.
+    """
+    sc = swerve.scenario
+    key = (
+        sc.arm_url,
+        sc.link_radius,
+        tuple(sc.obstacle_center),
+        sc.obstacle_radius,
+        tuple(sc.reference_times),
+        tuple(map(tuple, sc.reference_waypoints)),
+        t_end,
+    )
+    if key not in _REFERENCE_MIN_CLEARANCE:
+        path = sc.path()
+        grid = np.union1d(np.arange(0.0, t_end, REFERENCE_GRID), [t_end, *path.times])
+        poses = [path.value(ti) for ti in grid[grid <= t_end]]
+        if len(_REFERENCE_MIN_CLEARANCE) >= 64:
+            _REFERENCE_MIN_CLEARANCE.clear()
+        _REFERENCE_MIN_CLEARANCE[key] = float(clearance_along(swerve, poses).min())
+    return _REFERENCE_MIN_CLEARANCE[key]
+
+
 def summarize(swerve: SwerveDiagram, traces, sim_wall_s: float) -> dict:
     """The run's figures (see the CLI's --json for their meaning)."""
     scenario = swerve.scenario
-    # The reference followed exactly, posed at the run's sample times (a trace).
     path = scenario.path()
-    traces["reference_clearance"] = clearance_along(swerve, [path.value(ti) for ti in traces["t"]])
     # A failed run's last samples may be non-finite: the figures are of the rest.
     finite = np.all(np.isfinite(np.column_stack([traces["theta"], traces["theta_dot"]])), axis=1)
     traces = {name: value[finite] for name, value in traces.items()}
@@ -169,12 +197,7 @@ def summarize(swerve: SwerveDiagram, traces, sim_wall_s: float) -> dict:
     max_rate = rates.max(axis=0)
     region = scenario.region
     # The final reference: the last waypoint, deformed by psi^-1 like the rest.
-    x_final, _, _ = reference_in_polar(region, path, path.end_time)
-    target = psi_inverse(region, x_final)
-    # ... and on a uniform millisecond grid, for the summary's minimum (the
-    # same for every run of the scenario).
-    grid = np.union1d(np.arange(0.0, t[-1], REFERENCE_GRID), [t[-1], *path.times])
-    reference_clearance = clearance_along(swerve, [path.value(ti) for ti in grid[grid <= t[-1]]])
+    target = psi_inverse(region, reference_terms(region, path, path.end_time)[:2])
     min_clearance = float(traces["clearance"].min())
     # How deep the arm got into S1 (r / mu(phi) < 1 inside), where psi is
     # singular and the time scales blow up.
@@ -193,7 +216,7 @@ def summarize(swerve: SwerveDiagram, traces, sim_wall_s: float) -> dict:
         "rate_violation": float(max(0.0, max_rate.max() - scenario.vmax)),
         "time_above_vmax_s": time_above(t, rates, scenario.vmax),
         "min_clearance_m": min_clearance,
-        "reference_min_clearance_m": float(reference_clearance.min()),
+        "reference_min_clearance_m": reference_min_clearance(swerve, float(t[-1])),
         "collided": bool(min_clearance < 0.0),
         "entered_s1": bool(s1_margin < 1.0),
         "min_r_over_mu": float(s1_margin),
@@ -253,10 +276,9 @@ def simulate(
     if swerve.visualizer is not None:
         swerve.visualizer.PublishRecording()
     traces = _collect(swerve, context)
-    if failure is None and not np.all(
-        np.isfinite(context.get_continuous_state_vector().CopyToVector())
-    ):
-        failure = RuntimeError("the state became non-finite")
+    # The reference followed exactly, posed at the run's sample times.
+    path = scenario.path()
+    traces["reference_clearance"] = clearance_along(swerve, [path.value(ti) for ti in traces["t"]])
     result = SimulationResult(traces=traces, summary=summarize(swerve, traces, wall))
     result.summary["failure"] = None
     if failure is not None:

@@ -15,7 +15,7 @@ import dataclasses
 import numpy as np
 
 from swerve.systems.checks import ScenarioError, format_value, number, number_or_pair, pair
-from swerve.systems.control import PAPER_KD, PAPER_KP
+from swerve.systems.control import PAPER_KD, PAPER_KP, check_gains
 from swerve.systems.reference import PAPER_TIMES, PAPER_WAYPOINTS, PiecewiseLinearPath
 from swerve.systems.region import JointSpaceRegion, in_s1
 from swerve.urdf import ARM_URL
@@ -93,16 +93,7 @@ class Scenario:
         number("obstacle.radius", self.obstacle_radius, low=0, unit="m")
         pair("obstacle.center", self.obstacle_center, unit="m")
         pair("control.gamma", self.gamma, low=0, low_open=False)
-        kp = number_or_pair("control.kp", self.kp)
-        kd = number_or_pair("control.kd", self.kd)
-        for key, gains, other in (("control.kp", kp, "kd"), ("control.kd", kd, "kp")):
-            if min(gains) <= 0:
-                raise ScenarioError(
-                    key,
-                    getattr(self, key.split(".")[1]),
-                    "must be > 0 (with control." + other + " > 0) for a stable error "
-                    "equation e'' + kd e' + kp e = 0",
-                )
+        check_gains(self.kp, self.kd)
         check_variant(self.variant)
         if self.control_period is not None:
             number("control.period", self.control_period, low=0, unit="s")
@@ -158,10 +149,10 @@ class Scenario:
                     f"the segment passes through theta0 = {format_value(list(region.theta0))}, "
                     "where phi is undefined; move it off theta0",
                 )
-        theta = self.theta_initial()
         if self.initial_theta is not None:
             pair("initial.theta", self.initial_theta, unit="rad")
         pair("initial.theta_dot", self.initial_theta_dot, unit="rad/s")
+        theta = self.theta_initial()
         if in_s1(region, theta):
             raise ScenarioError(
                 "initial.theta",

@@ -10,6 +10,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import MultibodyForces
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
+from swerve.systems.checks import ScenarioError, number_or_pair
 from swerve.systems.region import wrap_angle
 
 PAPER_KP = 200.0
@@ -32,18 +33,21 @@ def pd_law(desired_state, x_state, s_feedback, kp, kd) -> list[float]:
     ]
 
 
-def check_gains(kp, kd) -> tuple[np.ndarray, np.ndarray]:
-    """The PD gains as 2-vectors; raises unless e'' + kd e' + kp e = 0 is stable."""
-    kp = np.broadcast_to(np.asarray(kp, dtype=float), (2,)).copy()
-    kd = np.broadcast_to(np.asarray(kd, dtype=float), (2,)).copy()
-    if not (np.all(np.isfinite(kp)) and np.all(np.isfinite(kd))):
-        raise ValueError(f"PD gains must be finite, got kp={kp.tolist()}, kd={kd.tolist()}")
-    if not (np.all(kp > 0) and np.all(kd > 0)):
-        raise ValueError(
-            "PD gains must be > 0 for a stable error equation e'' + kd e' + kp e = 0, "
-            f"got kp={kp.tolist()}, kd={kd.tolist()}"
-        )
-    return kp, kd
+def check_gains(kp, kd) -> tuple[tuple[float, float], tuple[float, float]]:
+    """The PD gains as pairs; raises ScenarioError (naming control.kp or
+    control.kd) unless each is finite and e'' + kd e' + kp e = 0 is stable."""
+    gains = {}
+    for key, value, other in (("control.kp", kp, "kd"), ("control.kd", kd, "kp")):
+        pair = number_or_pair(key, value)
+        if min(pair) <= 0:
+            raise ScenarioError(
+                key,
+                value,
+                f"must be > 0 (with control.{other} > 0) for a stable error equation "
+                "e'' + kd e' + kp e = 0",
+            )
+        gains[key] = pair
+    return gains["control.kp"], gains["control.kd"]
 
 
 class PdController(LeafSystem):
@@ -68,8 +72,7 @@ class PdController(LeafSystem):
 
     def __init__(self, kp=PAPER_KP, kd=PAPER_KD):
         super().__init__()
-        self._kp, self._kd = check_gains(kp, kd)
-        self._gains = (tuple(map(float, self._kp)), tuple(map(float, self._kd)))
+        self._gains = check_gains(kp, kd)
         self._desired = self.DeclareVectorInputPort("desired_state", 4)
         self._x_state = self.DeclareVectorInputPort("x_state", 4)
         self._s = self.DeclareVectorInputPort("s_feedback", 2)

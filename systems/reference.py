@@ -12,7 +12,7 @@ import math
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from swerve.systems.region import JointSpaceRegion, psi0, psi0_jacobian
+from swerve.systems.region import JointSpaceRegion
 
 # The paper's reference (38): (0, 0.1) -> (0, 0.4) over 1 s, then
 # (0, 0.4) -> (3.14, 0.4) over 3 s, then held.
@@ -78,7 +78,13 @@ class PiecewiseLinearPath:
 
 
 def reference_terms(region: JointSpaceRegion, path: PiecewiseLinearPath, tau: float) -> tuple:
-    """(phi_r, r_r, dphi_r/dtau, dr_r/dtau) at tau, as floats (hot-path form)."""
+    """x_r = psi0(theta_r(tau)) and d x_r / d tau: (phi_r, r_r, dphi_r/dtau,
+    dr_r/dtau), as floats.
+
+    The reference is taken in polar form psi0, not psi (SPEC section 3): the
+    controller drives (phi, nu) to (phi_r, r_r), so the arm follows
+    psi^-1(x_r), the reference pushed out of S1.
+    """
     q1, q2, w1, w2 = path.terms(tau)
     d1 = q1 - region.theta0[0]
     d2 = q2 - region.theta0[1]
@@ -90,19 +96,6 @@ def reference_terms(region: JointSpaceRegion, path: PiecewiseLinearPath, tau: fl
             "where phi is undefined"
         )
     return math.atan2(d2, d1), r, (d1 * w2 - d2 * w1) / r2, (d1 * w1 + d2 * w2) / r
-
-
-def reference_in_polar(region: JointSpaceRegion, path: PiecewiseLinearPath, tau: float):
-    """x_r = psi0(theta_r(tau)) and d x_r / d tau, plus theta_r(tau).
-
-    The reference is taken in polar form psi0, not psi (SPEC section 3): the
-    controller drives (phi, nu) to (phi_r, r_r), so the arm follows
-    psi^-1(x_r), the reference pushed out of S1.
-    """
-    theta_r, theta_r_rate = path.value_and_rate(tau)
-    x_r = psi0(region, theta_r)
-    x_r_rate = psi0_jacobian(region, theta_r) @ theta_r_rate
-    return x_r, x_r_rate, theta_r
 
 
 class ReferenceGenerator(LeafSystem):

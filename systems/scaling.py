@@ -29,9 +29,16 @@ import numpy as np
 
 from swerve.systems.region import (
     JointSpaceRegion,
+    psi_inverse_and_rate,
     psi_inverse_and_rate_terms,
     r_of_nu_derivatives,
 )
+
+
+def feedforward_scale_flat(region: JointSpaceRegion, phi_r, r_r, phi_rate, r_rate, vmax) -> float:
+    """s of (19) from the reference (phi_r, r_r) and its tau-rate, as floats."""
+    t = psi_inverse_and_rate_terms(region, phi_r, r_r, phi_rate, r_rate)
+    return max(1.0, max(abs(t[2]), abs(t[3])) / vmax)
 
 
 def feedforward_scale(region: JointSpaceRegion, x_r, x_r_rate_tau, vmax: float):
@@ -46,8 +53,9 @@ def feedforward_scale(region: JointSpaceRegion, x_r, x_r_rate_tau, vmax: float):
         (s, theta_d, theta_d_rate_tau): s >= 1, the deformed reference
         theta_d = psi^-1(x_r) and d theta_d / d tau.
     """
-    t = psi_inverse_and_rate_terms(region, x_r[0], x_r[1], x_r_rate_tau[0], x_r_rate_tau[1])
-    return max(1.0, max(abs(t[2]), abs(t[3])) / vmax), np.array(t[:2]), np.array(t[2:])
+    s = feedforward_scale_flat(region, x_r[0], x_r[1], x_r_rate_tau[0], x_r_rate_tau[1], vmax)
+    theta_d, theta_d_rate = psi_inverse_and_rate(region, x_r, x_r_rate_tau)
+    return s, theta_d, theta_d_rate
 
 
 def alpha_terms(region: JointSpaceRegion, phi: float, nu: float) -> tuple:

@@ -13,8 +13,8 @@ import math
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
-from swerve.systems.region import JointSpaceRegion, psi_inverse, psi_inverse_and_rate_terms
-from swerve.systems.scaling import feedback_terms_flat
+from swerve.systems.region import JointSpaceRegion, psi_inverse
+from swerve.systems.scaling import feedback_terms_flat, feedforward_scale_flat
 
 
 class FeedforwardTimeScaling(LeafSystem):
@@ -100,9 +100,8 @@ class FeedforwardTimeScaling(LeafSystem):
         if not self._enabled:
             value.set_value(1.0)
             return
-        phi, r, phi_rate, r_rate = self._reference.Eval(context).tolist()
-        t = psi_inverse_and_rate_terms(self._region, phi, r, phi_rate, r_rate)
-        value.set_value(max(1.0, max(abs(t[2]), abs(t[3])) / self._vmax))
+        reference = self._reference.Eval(context).tolist()
+        value.set_value(feedforward_scale_flat(self._region, *reference, self._vmax))
 
     def DoCalcTimeDerivatives(self, context, derivatives):
         if self._period is None:

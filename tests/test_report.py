@@ -88,9 +88,7 @@ def test_images_decode_at_their_size(report):
         "plant",
         "scene_graph",
     ):
-        assert f"name={block}<" in text or f"name={block} " in text or f"name={block}\n" in text, (
-            block
-        )
+        assert f"name={block}<" in text, block
 
 
 def test_report_links_every_file_with_a_caption(report):
