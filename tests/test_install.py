@@ -1,0 +1,50 @@
+"""The installed package imports from anywhere: the repository root (where the
+source folders sit beside the installed copy), a folder of its own, and through
+``python -m`` entry points. CI runs this from a normal (non-editable) install."""
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _python(*args, cwd, timeout=300):
+    return subprocess.run(
+        [sys.executable, *args], capture_output=True, text=True, cwd=cwd, timeout=timeout
+    )
+
+
+IMPORTS = (
+    "import swerve, swerve.cli, swerve.systems, swerve.diagrams, swerve.analysis, swerve.urdf; "
+    "from swerve.diagrams import PAPER, simulate; print(swerve.diagrams.__file__)"
+)
+
+
+@pytest.mark.parametrize("where", ["root", "elsewhere"])
+def test_every_subpackage_imports(tmp_path, where):
+    done = _python("-c", IMPORTS, cwd=REPO if where == "root" else tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip().endswith("__init__.py")
+
+
+def test_python_m_benchmarks_runs_from_the_root():
+    done = _python("-m", "benchmarks", "--help", cwd=REPO)
+    assert done.returncode == 0, done.stderr
+    assert "usage" in done.stdout
+
+
+def test_python_m_pytest_collects_from_the_root():
+    done = _python("-m", "pytest", "--collect-only", "-q", "tests/test_region.py", cwd=REPO)
+    assert done.returncode == 0, done.stdout + done.stderr
+
+
+def test_the_readme_python_example_runs_from_the_root():
+    readme = (REPO / "README.md").read_text()
+    (example,) = re.findall(r"```python\n(.*?)```", readme, flags=re.S)
+    done = _python("-c", example, cwd=REPO)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.count("\n") >= 3
