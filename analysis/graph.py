@@ -48,36 +48,76 @@ def diagram_dot(swerve: SwerveDiagram, max_depth: int = 1) -> str:
     return swerve.diagram.GetGraphvizString(max_depth=max_depth, options={"plant/split": "I/O"})
 
 
-def render_dot(dot_source: str, path: Path) -> Path:
+def _has_system_dot() -> bool:
+    return shutil.which("dot") is not None
+
+
+def _run_dot(dot_source: str, fmt: str, path: Path) -> None:
+    command = find_dot() + [f"-T{fmt}", "-Gdpi=110", "-o", str(path)]
+    try:
+        done = subprocess.run(command, input=dot_source.encode(), capture_output=True, timeout=60)
+    except subprocess.TimeoutExpired:
+        raise RuntimeError(f"{command[0]} took more than 60 s to draw {path.name}") from None
+    if done.returncode != 0 or not path.exists() or path.stat().st_size == 0:
+        error = done.stderr.decode().strip()
+        raise RuntimeError(f"{command[0]} failed to draw {path.name}: {error}")
+
+
+def _png_to_pdf(png: Path, pdf: Path) -> None:
+    """A PDF page holding the PNG, for machines whose dot (graphviz-pure) has no PDF output."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    image = plt.imread(png)
+    dpi = 110
+    height, width = image.shape[:2]
+    fig = plt.figure(figsize=(width / dpi, height / dpi), dpi=dpi)
+    fig.figimage(image, 0, 0)
+    fig.savefig(pdf, format="pdf", dpi=dpi)
+    plt.close(fig)
+
+
+def _draw(dot_source: str, fmt: str, tmp: Path) -> None:
+    if fmt == "dot":
+        tmp.write_text(dot_source)
+    elif fmt == "pdf" and not _has_system_dot():
+        png = tmp.with_name(tmp.name + ".png")
+        try:
+            _run_dot(dot_source, "png", png)
+            _png_to_pdf(png, tmp)
+        finally:
+            png.unlink(missing_ok=True)
+    else:
+        _run_dot(dot_source, fmt, tmp)
+
+
+def render_dot(dot_source: str, path: Path, *, force: bool = True) -> Path:
     """Writes ``dot_source`` to ``path`` as SVG, PNG, PDF or DOT (by suffix).
 
-    The file appears whole or not at all (written beside it, then renamed).
+    The file appears whole or not at all (written beside it, then renamed);
+    without ``force`` an existing file is never replaced. Without a system
+    Graphviz, the PDF is the PNG drawing on a page (graphviz-pure draws no PDF).
     """
+    from swerve.output import write_file
+
     path = Path(path)
     fmt = path.suffix.lstrip(".").lower()
     if fmt not in FORMATS:
         raise ValueError(f"{path}: the graph can be written as {', '.join(FORMATS)}; got {fmt!r}")
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
-        if fmt == "dot":
-            tmp.write_text(dot_source)
-        else:
-            command = find_dot() + [f"-T{fmt}", "-Gdpi=110", "-o", str(tmp)]
-            done = subprocess.run(command, input=dot_source.encode(), capture_output=True)
-            if done.returncode != 0 or not tmp.exists() or tmp.stat().st_size == 0:
-                raise RuntimeError(
-                    f"{command[0]} failed to draw {path.name}: {done.stderr.decode().strip()}"
-                )
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return path
+    return write_file(path, lambda tmp: _draw(dot_source, fmt, tmp), force=force)
 
 
 def write_diagram_graph(
-    path: Path, scenario: Scenario = PAPER, *, variant: str = "full", max_depth: int = 1
+    path: Path,
+    scenario: Scenario = PAPER,
+    *,
+    variant: str = "full",
+    max_depth: int = 1,
+    force: bool = True,
 ) -> Path:
     """Draws the diagram for ``scenario`` and ``variant`` (without its loggers,
     which would crowd the picture) into ``path``."""
     swerve = make_swerve_diagram(scenario, variant=variant, log_period=None)
-    return render_dot(diagram_dot(swerve, max_depth), path)
+    return render_dot(diagram_dot(swerve, max_depth), path, force=force)

@@ -59,19 +59,23 @@ def verdict(summary: dict, scenario: Scenario) -> str:
     return "holds" if not failed else ", ".join(failed)
 
 
-def run_case(case: Case, base: Scenario = PAPER) -> dict:
+def run_case(case: Case, base: Scenario = PAPER, on_failure=None) -> dict:
+    """One case's row; ``on_failure(case, result)`` is told of a failed run
+    (e.g. to keep its traces)."""
     scenario = case.scenario(base)
     try:
         summary = simulate(scenario).summary
     except SimulationError as err:
         summary = err.result.summary
+        if on_failure is not None:
+            on_failure(case, err.result)
     return {"case": case.name, "summary": summary, "verdict": verdict(summary, scenario)}
 
 
-def run_limits(cases=CASES, base: Scenario = PAPER, progress=None) -> list[dict]:
+def run_limits(cases=CASES, base: Scenario = PAPER, progress=None, on_failure=None) -> list[dict]:
     rows = []
     for i, case in enumerate(cases, 1):
-        rows.append(run_case(case, base))
+        rows.append(run_case(case, base, on_failure))
         if progress:
             s = rows[-1]["summary"]
             progress(

@@ -2,15 +2,14 @@
 
 The folder is written whole or not at all: everything goes into a hidden
 folder beside it, which replaces the target only at the end (and only with
-``force`` when the target exists).
+``force`` when the target exists and is a report Swerve wrote; see
+swerve.output).
 """
 
 from __future__ import annotations
 
 import csv
-import os
 import shutil
-import tempfile
 import time
 from pathlib import Path
 
@@ -19,9 +18,11 @@ import numpy as np
 from swerve.analysis import plots
 from swerve.analysis.graph import diagram_dot, render_dot
 from swerve.analysis.joint_space import measure_joint_space_obstacle
+from swerve.diagrams import budget
 from swerve.diagrams.run import SimulationResult, simulate
 from swerve.diagrams.scenario import PAPER, VARIANTS, Scenario
 from swerve.diagrams.swerve_diagram import make_swerve_diagram
+from swerve.output import check_report_folder, output_lock, place_folder, temporary_folder
 
 DEFAULT_OUT = Path("results/paper")
 
@@ -66,10 +67,6 @@ SUMMARY_COLUMNS = [
     ("peak torque joint 1", "N m", lambda s: s["peak_torque_nm"][0]),
     ("peak torque joint 2", "N m", lambda s: s["peak_torque_nm"][1]),
 ]
-
-
-class OutputExists(FileExistsError):
-    pass
 
 
 def summary_rows(runs: dict[str, SimulationResult]) -> list[list]:
@@ -225,92 +222,90 @@ def write_paper_report(
 ) -> tuple[Path, dict[str, SimulationResult]]:
     """Runs the three variants and writes the report folder ``out``.
 
+    The folder is built under a temporary name beside ``out`` and renamed into
+    place at the end, marked as Swerve's (swerve.output); it is locked for the
+    whole run, so a second writer of the same folder refuses at once.
+
     Raises:
-        OutputExists: ``out`` exists and ``force`` is false (nothing is run).
+        OutputRefused: ``out`` cannot be used (exists without ``force``, is not
+            Swerve's, is locked...); nothing is run.
+        SimulationError: a run failed; nothing is written.
     """
-    out = Path(out)
-    if out.exists() and not force:
-        raise OutputExists(f"{out} exists; pass --force to replace it")
-    if out.exists() and not out.is_dir():
-        raise OutputExists(f"{out} exists and is not a folder")
+    out = check_report_folder(out, force=force, what=str(out))
     start = time.perf_counter()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    try:
-        os.chmod(tmp, 0o755)  # mkdtemp's 0700 would make the report private
-        runs = {}
-        for i, variant in enumerate(VARIANTS, 1):
-            t0 = time.perf_counter()
-            run = simulate(scenario, variant=variant)
-            runs[variant] = run
-            s = run.summary
-            progress(
-                f"[{i}/{len(VARIANTS)}] {variant:<11} {s['duration_s']:g} s simulated in "
-                f"{time.perf_counter() - t0:.1f} s: peak rate "
-                f"{max(s['max_joint_rate']):.3f} rad/s, min clearance {s['min_clearance_m']:.4f} m"
-            )
-        t0 = time.perf_counter()
-        obstacle = measure_joint_space_obstacle(scenario)
-        progress(
-            f"joint-space obstacle measured in {time.perf_counter() - t0:.1f} s "
-            f"(S1 covers {100 * obstacle.coverage:.2f} %)"
-        )
-        swerve = make_swerve_diagram(scenario, variant="full", log_period=None)
-        files = {}
-
-        def put(key, name):
-            files[key] = name
-            return tmp / name
-
-        dot = diagram_dot(swerve)
-        render_dot(dot, put("diagram_svg", "diagram.svg"))
-        render_dot(dot, put("diagram_png", "diagram.png"))
-        path = scenario.path()
-        t_ref = next(iter(runs.values())).traces["t"]
-        reference = np.array([path.value(t) for t in t_ref])
-        reference_clearance = next(iter(runs.values())).traces["reference_clearance"]
-        plots.figure4_joint_space(
-            put("fig4_joint_space", "fig4_joint_space.png"), scenario, obstacle, reference
-        )
-        plots.figure4_workspace(
-            put("fig4_workspace", "fig4_workspace.png"),
-            scenario,
-            swerve,
-            t_ref,
-            reference,
-            reference_clearance,
-        )
-        plots.figure5_joint_rates(
-            put("fig5_joint_rates", "fig5_joint_rates.png"), runs, scenario.vmax
-        )
-        plots.figure6_joint_angles(
-            put("fig6_joint_angles", "fig6_joint_angles.png"), runs, t_ref, reference
-        )
-        plots.figure7_phi_r(put("fig7_phi_r", "fig7_phi_r.png"), scenario, runs, reference)
-        plots.figure8_workspace(put("fig8_workspace", "fig8_workspace.png"), scenario, swerve, runs)
-        plots.clearance_figure(put("clearance", "clearance.png"), runs)
-        plots.time_scales_figure(put("time_scales", "time_scales.png"), runs)
-        plots.torques_figure(put("torques", "torques.png"), runs)
-        progress(f"figures drawn in {time.perf_counter() - t0:.1f} s")
-        write_summary_csv(put("summary_csv", "summary.csv"), runs)
-        (put("summary_md", "summary.md")).write_text(summary_markdown(runs) + "\n")
-        for variant, run in runs.items():
-            write_traces_csv(put(f"traces_{variant}", f"traces_{variant}.csv"), run)
-        if animation:
-            t0 = time.perf_counter()
-            write_animation(put("animation", "animation_full.html"), scenario)
-            progress(f"animation recorded in {time.perf_counter() - t0:.1f} s")
-        (tmp / "report.md").write_text(_report_markdown(files, runs, scenario, obstacle.coverage))
-        if out.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=out.parent))
-            os.rmdir(old)
-            os.replace(out, old)
-            os.replace(tmp, out)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+    with output_lock(out, str(out)):
+        tmp = temporary_folder(out)
+        try:
+            runs, files = _write_report_files(tmp, scenario, animation, progress)
+            place_folder(tmp, out, list(files.values()) + ["report.md"], force=force, what=str(out))
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
     progress(f"wrote {out}/report.md and {len(files)} files in {time.perf_counter() - start:.1f} s")
     return out, runs
+
+
+def _write_report_files(tmp: Path, scenario: Scenario, animation: bool, progress):
+    runs = {}
+    for i, variant in enumerate(VARIANTS, 1):
+        t0 = time.perf_counter()
+        run = simulate(scenario, variant=variant)
+        runs[variant] = run
+        s = run.summary
+        progress(
+            f"[{i}/{len(VARIANTS)}] {variant:<11} {s['duration_s']:g} s simulated in "
+            f"{time.perf_counter() - t0:.1f} s: peak rate "
+            f"{max(s['max_joint_rate']):.3f} rad/s, min clearance {s['min_clearance_m']:.4f} m"
+        )
+    t0 = time.perf_counter()
+    obstacle = measure_joint_space_obstacle(scenario)
+    progress(
+        f"joint-space obstacle measured in {time.perf_counter() - t0:.1f} s "
+        f"(S1 covers {100 * obstacle.coverage:.2f} %)"
+    )
+    budget.check("swerve paper")
+    swerve = make_swerve_diagram(scenario, variant="full", log_period=None)
+    files = {}
+
+    def put(key, name):
+        files[key] = name
+        return tmp / name
+
+    dot = diagram_dot(swerve)
+    render_dot(dot, put("diagram_svg", "diagram.svg"))
+    render_dot(dot, put("diagram_png", "diagram.png"))
+    path = scenario.path()
+    t_ref = next(iter(runs.values())).traces["t"]
+    reference = np.array([path.value(t) for t in t_ref])
+    reference_clearance = next(iter(runs.values())).traces["reference_clearance"]
+    plots.figure4_joint_space(
+        put("fig4_joint_space", "fig4_joint_space.png"), scenario, obstacle, reference
+    )
+    plots.figure4_workspace(
+        put("fig4_workspace", "fig4_workspace.png"),
+        scenario,
+        swerve,
+        t_ref,
+        reference,
+        reference_clearance,
+    )
+    plots.figure5_joint_rates(put("fig5_joint_rates", "fig5_joint_rates.png"), runs, scenario.vmax)
+    plots.figure6_joint_angles(
+        put("fig6_joint_angles", "fig6_joint_angles.png"), runs, t_ref, reference
+    )
+    plots.figure7_phi_r(put("fig7_phi_r", "fig7_phi_r.png"), scenario, runs, reference)
+    plots.figure8_workspace(put("fig8_workspace", "fig8_workspace.png"), scenario, swerve, runs)
+    plots.clearance_figure(put("clearance", "clearance.png"), runs)
+    plots.time_scales_figure(put("time_scales", "time_scales.png"), runs)
+    plots.torques_figure(put("torques", "torques.png"), runs)
+    progress(f"figures drawn in {time.perf_counter() - t0:.1f} s")
+    write_summary_csv(put("summary_csv", "summary.csv"), runs)
+    (put("summary_md", "summary.md")).write_text(summary_markdown(runs) + "\n")
+    for variant, run in runs.items():
+        write_traces_csv(put(f"traces_{variant}", f"traces_{variant}.csv"), run)
+    if animation:
+        t0 = time.perf_counter()
+        write_animation(put("animation", "animation_full.html"), scenario)
+        progress(f"animation recorded in {time.perf_counter() - t0:.1f} s")
+    (tmp / "report.md").write_text(_report_markdown(files, runs, scenario, obstacle.coverage))
+    return runs, files

@@ -1,46 +1,88 @@
 """The ``swerve`` command line: simulate, paper, graph, limits.
 
-Exit codes: 0 done; 1 a run failed (its traces are saved); 2 bad input (nothing
-was run or written).
+Exit codes: 0 done; 1 a run failed (its traces are saved) or an output could
+not be written; 2 bad input (nothing was run or written); 130 interrupted
+(Ctrl-C) and 143 terminated (SIGTERM), with nothing written. No path prints a
+traceback (set SWERVE_DEBUG=1 to see one for an internal error).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
+import signal
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 from swerve.diagrams.scenario import PAPER, VARIANTS
+from swerve.systems.checks import BOUNDS, ScenarioError, number
 
 EXIT_RUN_FAILED = 1
 EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130
+EXIT_TERMINATED = 143
+
+WALL_BUDGET_S = {"simulate": 300.0, "paper": 900.0, "graph": 120.0, "limits": 1800.0}
+"""s: the default wall-time budget of each command, post-processing included
+(``--max-wall-s`` changes it)."""
+
+FAILED_DIR = Path("results", "failed")
+"""Where a failed run's traces go when no --traces file was given."""
 
 
 class BadInput(Exception):
     """Input the command refuses before running anything."""
 
 
-def _number(low: float, strict: bool):
+class Terminated(BaseException):
+    """SIGTERM: unwinds like Ctrl-C, so every temporary output is removed."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
+
+
+def _bounded(key: str, *, low=None, low_open=True):
+    """An argparse type for the number BOUNDS[key] accepts."""
+
     def parse(text: str) -> float:
         try:
             value = float(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-        if not math.isfinite(value) or not (value > low if strict else value >= low):
-            raise argparse.ArgumentTypeError(
-                f"expected a finite number {'>' if strict else '>='} {low:g}, got {text!r}"
-            )
+        try:
+            return number(key, value, low=low, low_open=low_open)
+        except ScenarioError as err:
+            raise argparse.ArgumentTypeError(f"{text}: {err.accepted}") from None
+
+    return parse
+
+
+def _bounded_int(key: str):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+        bound = BOUNDS[key]
+        if not bound.holds(value):
+            raise argparse.ArgumentTypeError(f"{text}: must be {bound.describe()}: {bound.why}")
         return value
 
     return parse
 
 
-_positive = _number(0.0, strict=True)
-_nonnegative = _number(0.0, strict=False)
+def _add_budget_option(parser, command: str) -> None:
+    parser.add_argument(
+        "--max-wall-s",
+        type=_bounded("max_wall_s"),
+        default=WALL_BUDGET_S[command],
+        metavar="S",
+        help="stop the command after S s of wall time, everything included (default: %(default)g)",
+    )
 
 
 def _add_scenario_options(parser, *, variant: bool = True) -> None:
@@ -61,23 +103,23 @@ def _add_scenario_options(parser, *, variant: bool = True) -> None:
         )
     parser.add_argument(
         "--vmax",
-        type=_positive,
+        type=_bounded("control.vmax"),
         metavar="V",
         help="joint-rate bound V_max of (19), rad/s (paper: 5)",
     )
     parser.add_argument(
         "--gamma",
-        type=_nonnegative,
+        type=_bounded("control.gamma", low=0, low_open=False),
         nargs=2,
         metavar=("G1", "G2"),
         help="gamma1 gamma2 of (30)-(31), >= 0 (paper: 10 5)",
     )
     parser.add_argument(
-        "--duration", type=_positive, metavar="T", help="simulated time, s (paper: 6)"
+        "--duration", type=_bounded("duration"), metavar="T", help="simulated time, s (paper: 6)"
     )
     parser.add_argument(
         "--control-period",
-        type=_positive,
+        type=_bounded("control.period"),
         metavar="T",
         help=(
             "run the controller as a digital one, sampled every T s with a zero-order hold on "
@@ -108,6 +150,7 @@ def _build_parser() -> argparse.ArgumentParser:
         ),
     )
     _add_scenario_options(sim)
+    _add_budget_option(sim, "simulate")
     sim.add_argument(
         "--traces",
         metavar="FILE",
@@ -135,6 +178,7 @@ def _build_parser() -> argparse.ArgumentParser:
         ),
     )
     _add_scenario_options(paper, variant=False)
+    _add_budget_option(paper, "paper")
     paper.add_argument(
         "--out",
         default="results/paper",
@@ -163,12 +207,13 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     graph.add_argument(
         "--max-depth",
-        type=int,
+        type=_bounded_int("--max-depth"),
         default=1,
         metavar="N",
         help="how deep to draw nested diagrams (default: %(default)s)",
     )
     graph.add_argument("--force", action="store_true", help="replace FILE if it exists")
+    _add_budget_option(graph, "graph")
 
     limits = commands.add_parser(
         "limits",
@@ -180,6 +225,7 @@ def _build_parser() -> argparse.ArgumentParser:
         ),
     )
     limits.add_argument("--json", action="store_true", help="print the rows as JSON instead")
+    _add_budget_option(limits, "limits")
     return parser
 
 
@@ -187,10 +233,9 @@ def _scenario(args):
     """The scenario the options describe; raises BadInput."""
     from swerve.diagrams.scenario_file import ScenarioFileError, load_scenario
     from swerve.diagrams.swerve_diagram import check_scenario
-    from swerve.systems.checks import ScenarioError
 
     try:
-        scenario = load_scenario(args.scenario) if args.scenario else PAPER
+        scenario = load_scenario(args.scenario) if args.scenario is not None else PAPER
     except ScenarioFileError as err:
         raise BadInput(str(err)) from None
     overrides = {
@@ -209,11 +254,37 @@ def _scenario(args):
     return scenario
 
 
-def _check_new_file(path: Path, force: bool, option: str) -> None:
-    if path.exists() and (path.is_dir() or not force):
-        raise BadInput(f"{option} {path}: exists; pass --force to replace it")
-    if not path.parent.is_dir():
-        raise BadInput(f"{option} {path}: no folder {path.parent}")
+def _failed_dir() -> Path:
+    """results/failed under the current folder, or the system's temporary
+    folder when the current one takes no files."""
+    from swerve.output import OutputRefused, _check_writable_folder
+
+    try:
+        FAILED_DIR.mkdir(parents=True, exist_ok=True)
+        _check_writable_folder(FAILED_DIR, str(FAILED_DIR))
+        return FAILED_DIR
+    except (OSError, OutputRefused):
+        return Path(tempfile.gettempdir(), "swerve-failed")
+
+
+def save_failed_traces(result, label: str, command: str) -> Path | None:
+    """Keeps a failed run's traces: a new, uniquely named CSV in results/failed."""
+    from swerve.analysis.report import write_traces_csv
+    from swerve.output import WriteFailed, unique_file
+
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    try:
+        path = unique_file(
+            _failed_dir(),
+            f"{stamp}-{label}-{os.getpid()}",
+            ".csv",
+            lambda tmp: write_traces_csv(tmp, result),
+        )
+    except WriteFailed as err:
+        print(f"swerve {command}: the failed run's traces were not kept: {err}", file=sys.stderr)
+        return None
+    print(f"swerve {command}: traces written to {path}", file=sys.stderr)
+    return path
 
 
 def _format_table(summary: dict) -> str:
@@ -229,20 +300,20 @@ def _format_table(summary: dict) -> str:
         return str(value)
 
     rows = [
-        ("variant", summary["variant"]),
-        ("V_max (rad/s)", summary["vmax"]),
-        ("controller", summary["controller"]),
-        ("peak joint rate (rad/s)", summary["max_joint_rate"]),
-        ("rate above V_max (rad/s)", summary["rate_violation"]),
-        ("time above V_max (s)", summary["time_above_vmax_s"]),
-        ("min clearance (m)", summary["min_clearance_m"]),
-        ("reference's min clearance (m)", summary["reference_min_clearance_m"]),
-        ("collided", summary["collided"]),
-        ("entered S1", summary["entered_s1"]),
-        ("settle time (s)", summary["settle_time_s"]),
-        ("final error (rad)", summary["final_error_rad"]),
-        ("peak torque (N m)", summary["peak_torque_nm"]),
-        ("simulation wall time (s)", summary["sim_wall_s"]),
+        ("variant", summary.get("variant")),
+        ("V_max (rad/s)", summary.get("vmax")),
+        ("controller", summary.get("controller")),
+        ("peak joint rate (rad/s)", summary.get("max_joint_rate")),
+        ("rate above V_max (rad/s)", summary.get("rate_violation")),
+        ("time above V_max (s)", summary.get("time_above_vmax_s")),
+        ("min clearance (m)", summary.get("min_clearance_m")),
+        ("reference's min clearance (m)", summary.get("reference_min_clearance_m")),
+        ("collided", summary.get("collided")),
+        ("entered S1", summary.get("entered_s1")),
+        ("settle time (s)", summary.get("settle_time_s")),
+        ("final error (rad)", summary.get("final_error_rad")),
+        ("peak torque (N m)", summary.get("peak_torque_nm")),
+        ("simulation wall time (s)", summary.get("sim_wall_s")),
     ]
     width = max(len(k) for k, _ in rows)
     return "\n".join(f"{k:<{width}}  {fmt(v)}" for k, v in rows)
@@ -251,60 +322,98 @@ def _format_table(summary: dict) -> str:
 def _simulate(args) -> int:
     from swerve.analysis.report import write_traces_csv
     from swerve.diagrams.run import SimulationError, simulate
+    from swerve.output import check_new_file, output_lock, write_file
 
+    traces_path = None
+    if args.traces is not None:
+        if str(args.traces) and Path(args.traces).suffix.lower() != ".csv":
+            raise BadInput(f"--traces {args.traces}: must be a .csv file")
+        traces_path = check_new_file(args.traces, force=args.force, what=f"--traces {args.traces}")
     scenario = _scenario(args)
-    traces_path = Path(args.traces) if args.traces else None
-    if traces_path is not None:
-        _check_new_file(traces_path, args.force, "--traces")
-        if traces_path.suffix.lower() != ".csv":
-            raise BadInput(f"--traces {traces_path}: must be a .csv file")
-    try:
-        result = simulate(scenario)
-        code = 0
-    except SimulationError as err:
-        result, code = err.result, EXIT_RUN_FAILED
-        print(f"swerve simulate: {err}", file=sys.stderr)
-        if traces_path is None:  # a failed run's traces are never lost
-            stamp = time.strftime("%Y%m%d-%H%M%S")
-            traces_path = Path("results", "failed", f"{stamp}-{result.summary['variant']}.csv")
-            os.makedirs(traces_path.parent, exist_ok=True)
-    if traces_path is not None:
-        write_traces_csv(traces_path, result)
-        print(f"swerve simulate: traces written to {traces_path}", file=sys.stderr)
+    lock = output_lock(traces_path, f"--traces {traces_path}") if traces_path else _no_lock()
+    with lock:
+        try:
+            result = simulate(scenario)
+            code = 0
+        except SimulationError as err:
+            result, code = err.result, EXIT_RUN_FAILED
+            print(f"swerve simulate: {err}", file=sys.stderr)
+        if traces_path is not None:
+            write_file(
+                traces_path,
+                lambda tmp: write_traces_csv(tmp, result),
+                force=args.force,
+                what=f"--traces {traces_path}",
+            )
+            print(f"swerve simulate: traces written to {traces_path}", file=sys.stderr)
+        elif code:
+            save_failed_traces(result, result.summary.get("variant") or "run", "simulate")
     print(json.dumps(result.summary) if args.json else _format_table(result.summary))
     return code
 
 
-def _paper(args) -> int:
-    from swerve.analysis.report import OutputExists, write_paper_report
+class _no_lock:
+    def __enter__(self):
+        return self
 
+    def __exit__(self, *exc):
+        return False
+
+
+def _paper(args) -> int:
+    from swerve.analysis.report import write_paper_report
+    from swerve.diagrams.run import SimulationError
+    from swerve.output import check_report_folder
+
+    out = check_report_folder(
+        args.out, force=args.force, what=f"--out {args.out}", protect=_inputs(args)
+    )
     scenario = _scenario(args)
     try:
         out, _ = write_paper_report(
-            args.out,
+            out,
             force=args.force,
             scenario=scenario,
             animation=not args.no_animation,
             progress=lambda line: print(line, file=sys.stderr, flush=True),
         )
-    except OutputExists as err:
-        raise BadInput(str(err)) from None
+    except SimulationError as err:
+        print(f"swerve paper: {err}; nothing written to {out}", file=sys.stderr)
+        save_failed_traces(err.result, err.result.summary.get("variant") or "run", "paper")
+        return EXIT_RUN_FAILED
     print(out / "report.md")
     return 0
 
 
+def _inputs(args) -> list:
+    """The files a command reads, which --force must never replace."""
+    from swerve.diagrams.scenario_file import ScenarioFileError, load_scenario
+
+    inputs = []
+    if getattr(args, "scenario", None):
+        inputs.append(args.scenario)
+        try:
+            url = load_scenario(args.scenario).arm_url
+            if "://" not in url:
+                inputs.append(url)
+        except ScenarioFileError:
+            pass  # reported by _scenario
+    return inputs
+
+
 def _graph(args) -> int:
     from swerve.analysis.graph import FORMATS, write_diagram_graph
+    from swerve.output import check_new_file
 
-    out = Path(args.out)
-    if out.suffix.lstrip(".").lower() not in FORMATS:
+    out = args.out
+    if str(out) and Path(out).suffix.lstrip(".").lower() not in FORMATS:
         raise BadInput(
             f"--out {args.out}: the suffix must be one of {', '.join('.' + f for f in FORMATS)}"
         )
-    _check_new_file(out, args.force, "--out")
-    if args.max_depth < 0:
-        raise BadInput(f"--max-depth {args.max_depth}: must be >= 0")
-    write_diagram_graph(out, PAPER, variant=args.variant, max_depth=args.max_depth)
+    out = check_new_file(out, force=args.force, what=f"--out {args.out}")
+    write_diagram_graph(
+        out, PAPER, variant=args.variant, max_depth=args.max_depth, force=args.force
+    )
     print(out)
     return 0
 
@@ -312,7 +421,12 @@ def _graph(args) -> int:
 def _limits(args) -> int:
     from swerve.analysis.limits import limits_markdown, run_limits
 
-    rows = run_limits(progress=lambda line: print(line, file=sys.stderr, flush=True))
+    def failed(case, result):
+        save_failed_traces(result, case.name.replace(" ", "_").replace("/", "_"), "limits")
+
+    rows = run_limits(
+        progress=lambda line: print(line, file=sys.stderr, flush=True), on_failure=failed
+    )
     print(json.dumps(rows) if args.json else limits_markdown(rows))
     return 0
 
@@ -320,11 +434,40 @@ def _limits(args) -> int:
 def main(argv=None) -> int:
     args = _build_parser().parse_args(argv)
     commands = {"simulate": _simulate, "paper": _paper, "graph": _graph, "limits": _limits}
+    from swerve.diagrams.budget import WallTimeExceeded, wall_budget
+    from swerve.output import OutputRefused, WriteFailed
+
+    name = f"swerve {args.command}"
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
-        return commands[args.command](args)
-    except BadInput as err:
-        print(f"swerve {args.command}: error: {err}", file=sys.stderr)
+        with wall_budget(args.max_wall_s):
+            return commands[args.command](args)
+    except (BadInput, OutputRefused, ScenarioError) as err:
+        print(f"{name}: error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except WriteFailed as err:
+        print(f"{name}: error: {err}", file=sys.stderr)
+        return EXIT_RUN_FAILED
+    except WallTimeExceeded as err:
+        print(f"{name}: {err} (--max-wall-s); nothing written", file=sys.stderr)
+        return EXIT_RUN_FAILED
+    except KeyboardInterrupt:
+        print(f"{name}: interrupted, nothing written", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except Terminated:
+        print(f"{name}: terminated, nothing written", file=sys.stderr)
+        return EXIT_TERMINATED
+    except Exception as err:  # a defect: one line, not a traceback
+        if os.environ.get("SWERVE_DEBUG"):
+            raise
+        print(
+            f"{name}: internal error: {type(err).__name__}: {err} (nothing written; "
+            "SWERVE_DEBUG=1 shows the traceback; please report it)",
+            file=sys.stderr,
+        )
+        return EXIT_RUN_FAILED
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

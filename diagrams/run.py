@@ -7,25 +7,34 @@ import math
 import time
 
 import numpy as np
-from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
+from pydrake.systems.analysis import GetIntegrationSchemes, ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import EventStatus
 
-from swerve.diagrams.scenario import PAPER, Scenario
+from swerve.diagrams import budget
+from swerve.diagrams.scenario import MAX_SAMPLES, PAPER, Scenario
 from swerve.diagrams.swerve_diagram import (
     DEFAULT_LOG_PERIOD,
+    ClearanceScratch,
     SwerveDiagram,
+    arm_reach,
     check_start,
     clearance_along,
     make_swerve_diagram,
 )
+from swerve.systems.checks import ScenarioError, number
 from swerve.systems.reference import reference_terms
 from swerve.systems.region import mu, psi0, psi_inverse
 
 MAX_WALL_S = 120.0
 """s: a run still going after this much wall time is stopped as failed."""
 
-REFERENCE_GRID = 1e-3
-"""s: where the undeformed reference's clearance is measured for the summary."""
+REFERENCE_RESOLUTION = 1e-3
+"""m: the undeformed reference is posed so densely that no point of the arm
+moves more than this between two poses; local minima below it are then
+refined, so a collision between poses is not missed."""
+
+DIVERGED_RATE = 1000.0
+"""rad/s: a joint rate above max(this, 10 V_max) means the run has diverged."""
 
 SETTLE_TOLERANCE = 0.01
 """rad: the arm has settled once every joint stays this close to the final reference."""
@@ -59,15 +68,16 @@ class SimulationResult:
 
 
 def _collect(swerve: SwerveDiagram, context) -> dict[str, np.ndarray]:
+    """The loggers' samples as arrays over ``t`` (cut to the samples every
+    logger has, so a run stopped mid-step gives aligned rows)."""
     traces = {}
     for name, logger in swerve.loggers.items():
         log = logger.FindLog(context)
         if "t" not in traces:
             traces["t"] = log.sample_times().copy()
         traces[name] = log.data().T.copy()
-    n = len(traces["t"])
-    for name in swerve.loggers:
-        traces[name] = traces[name][:n]
+    n = min(len(v) for v in traces.values())
+    traces = {name: value[:n] for name, value in traces.items()}
     for stacked, (value, rate) in (
         ("state", ("theta", "theta_dot")),
         ("x_state", ("x", "x_rate")),
@@ -114,34 +124,96 @@ def time_above(t, values, limit):
     return float(total)
 
 
-def _make_monitor(swerve: SwerveDiagram, max_wall_s: float):
+def _make_monitor(swerve: SwerveDiagram, max_wall_s: float, last: dict):
     """A simulator monitor that stops a run that has failed for good: a
-    non-finite state, the arm at the singular radius of nu deep in S1
+    non-finite state, joint rates that diverge (above max(DIVERGED_RATE,
+    10 V_max)), the arm at the singular radius of nu deep in S1
     (r = k mu (1 - pi / (2 a2)), where psi stops being defined), or more than
-    ``max_wall_s`` of wall time."""
+    ``max_wall_s`` of wall time (or the command's budget, if it ends sooner).
+    It records the state it stopped at in ``last`` (t, theta, theta_dot), which
+    the summary includes: the loggers may not have sampled it."""
     region, plant, arm = swerve.scenario.region, swerve.plant, swerve.arm
     singular = region.k * (1.0 - math.pi / (2.0 * region.a2))
+    diverged = max(DIVERGED_RATE, 10.0 * swerve.scenario.vmax)
     start = time.perf_counter()
+    wall = min(max_wall_s, budget.remaining())
+
+    def failed(context, theta, theta_dot, message):
+        last.update(t=context.get_time(), theta=theta, theta_dot=theta_dot)
+        return EventStatus.Failed(None, message)
 
     def monitor(context):
         state = context.get_continuous_state_vector().CopyToVector()
+        plant_context = plant.GetMyContextFromRoot(context)
+        theta = plant.GetPositions(plant_context, arm)
+        theta_dot = plant.GetVelocities(plant_context, arm)
         if not np.all(np.isfinite(state)):
-            return EventStatus.Failed(None, f"the state became non-finite: {state.tolist()}")
-        theta = plant.GetPositions(plant.GetMyContextFromRoot(context), arm)
+            return failed(
+                context, theta, theta_dot, f"the state became non-finite: {state.tolist()}"
+            )
+        if np.max(np.abs(theta_dot)) > diverged:
+            return failed(
+                context,
+                theta,
+                theta_dot,
+                f"the joint rates diverged: theta_dot = {theta_dot.round(1).tolist()} rad/s, "
+                f"above {diverged:g} rad/s",
+            )
         phi, r = psi0(region, theta)
         if r <= 1.01 * singular * mu(region, phi):
-            return EventStatus.Failed(
-                None,
+            return failed(
+                context,
+                theta,
+                theta_dot,
                 f"the arm reached theta = {theta.round(4).tolist()}, deep inside S1 "
                 f"(r / mu = {r / mu(region, phi):.3f}; psi is singular at {singular:.3f})",
             )
-        if time.perf_counter() - start > max_wall_s:
-            return EventStatus.Failed(
-                None, f"the run took more than {max_wall_s:g} s of wall time (max_wall_s)"
+        if time.perf_counter() - start > wall:
+            what = (
+                f"{wall:g} s of wall time (max_wall_s)"
+                if wall == max_wall_s
+                else f"the command's wall-time budget ({budget.limit():g} s)"
             )
+            return failed(context, theta, theta_dot, f"the run took more than {what}")
         return EventStatus.Succeeded()
 
     return monitor
+
+
+INTEGRATORS = tuple(GetIntegrationSchemes())
+"""The integrators Drake's ResetIntegratorFromFlags knows, by name."""
+
+
+def check_run_arguments(
+    scenario: Scenario,
+    *,
+    duration: float,
+    log_period: float,
+    integrator: str,
+    accuracy: float,
+    max_step: float,
+    max_wall_s: float,
+) -> float:
+    """Checks simulate()'s arguments (BOUNDS in swerve.systems.checks);
+    returns the duration. Raises ScenarioError (a ValueError) naming the one
+    that is refused."""
+    if not isinstance(scenario, Scenario):
+        raise ScenarioError("scenario", type(scenario).__name__, "must be a Scenario")
+    duration = number("duration", duration, low=0)
+    number("log_period", log_period, low=0, low_open=False)
+    if log_period > 0 and duration / log_period > MAX_SAMPLES:
+        raise ScenarioError(
+            "log_period",
+            log_period,
+            f"gives more than {MAX_SAMPLES:.0e} samples in {duration:g} s; lengthen it, or 0 "
+            "to log every step",
+        )
+    if integrator not in INTEGRATORS:
+        raise ScenarioError("integrator", integrator, f"must be one of {', '.join(INTEGRATORS)}")
+    number("accuracy", accuracy, low=0)
+    number("max_step", max_step, low=0)
+    number("max_wall_s", max_wall_s, low=0)
+    return duration
 
 
 def configure_integrator(simulator, name=INTEGRATOR, accuracy=ACCURACY, max_step=MAX_STEP):
@@ -158,12 +230,36 @@ def configure_integrator(simulator, name=INTEGRATOR, accuracy=ACCURACY, max_step
 _REFERENCE_MIN_CLEARANCE: dict = {}
 
 
-def reference_min_clearance(swerve: SwerveDiagram, t_end: float) -> float:
-    """The scenario's reference (undeformed theta_r) posed on a uniform
-    millisecond grid up to ``t_end``, its minimum clearance.
+def _golden_minimum(f, lo: float, hi: float, iterations: int = 40) -> float:
+    """The minimum of f on [lo, hi] by golden-section search (f unimodal there)."""
+    g = 0.5 * (math.sqrt(5.0) - 1.0)
+    a, b = lo, hi
+    c, d = b - g * (b - a), a + g * (b - a)
+    fc, fd = f(c), f(d)
+    best = min(f(lo), f(hi), fc, fd)
+    for _ in range(iterations):
+        if fc < fd:
+            b, d, fd = d, c, fc
+            c = b - g * (b - a)
+            fc = f(c)
+        else:
+            a, c, fc = c, d, fd
+            d = a + g * (b - a)
+            fd = f(d)
+        best = min(best, fc, fd)
+    return best
 
-    It depends only on the geometry and the reference, not on the variant or
-    the controller, so it is measured once per scenario and remembered.
+
+def reference_min_clearance(swerve: SwerveDiagram, t_end: float) -> float:
+    """The minimum clearance of the scenario's reference (undeformed theta_r)
+    over [0, t_end], to within the query's own tolerance.
+
+    Each segment of the piecewise-linear reference is posed so densely that no
+    point of the arm moves more than REFERENCE_RESOLUTION between two poses
+    (the arm's reach bounds how far a joint step moves it), and every local
+    minimum below that resolution is refined by golden-section search, so a
+    short collision between poses is not missed. It depends only on the
+    geometry and the reference, so it is measured once per scenario.
     """
     sc = swerve.scenario
     key = (
@@ -175,35 +271,68 @@ def reference_min_clearance(swerve: SwerveDiagram, t_end: float) -> float:
         tuple(map(tuple, sc.reference_waypoints)),
         t_end,
     )
-    if key not in _REFERENCE_MIN_CLEARANCE:
-        path = sc.path()
-        grid = np.union1d(np.arange(0.0, t_end, REFERENCE_GRID), [t_end, *path.times])
-        poses = [path.value(ti) for ti in grid[grid <= t_end]]
-        if len(_REFERENCE_MIN_CLEARANCE) >= 64:
-            _REFERENCE_MIN_CLEARANCE.clear()
-        _REFERENCE_MIN_CLEARANCE[key] = float(clearance_along(swerve, poses).min())
-    return _REFERENCE_MIN_CLEARANCE[key]
+    if key in _REFERENCE_MIN_CLEARANCE:
+        return _REFERENCE_MIN_CLEARANCE[key]
+    path = sc.path()
+    lipschitz = 2.0 * arm_reach(swerve)  # m of arm motion per rad of |d theta|_1
+    knots = [0.0, *[t for t in path.times if 0.0 < t < t_end], t_end]
+    best = math.inf
+    scratch = ClearanceScratch(swerve)
+    for t0, t1 in zip(knots, knots[1:], strict=False):
+        if t1 <= t0:
+            continue
+        move = float(np.abs(path.value(t1) - path.value(t0)).sum())
+        n = max(2, math.ceil(lipschitz * move / REFERENCE_RESOLUTION) + 1)
+        times = np.linspace(t0, t1, n)
+        values = np.array([scratch(path.value(t)) for t in times])
+        best = min(best, float(values.min()))
+        step = lipschitz * move / (n - 1)
+        for i in range(len(values)):
+            left, right = values[max(i - 1, 0)], values[min(i + 1, n - 1)]
+            if values[i] <= left and values[i] <= right and values[i] < best + step:
+                lo, hi = times[max(i - 1, 0)], times[min(i + 1, n - 1)]
+                best = min(best, _golden_minimum(lambda t: scratch(path.value(t)), lo, hi))
+        budget.check("measuring the reference's clearance")
+    if len(_REFERENCE_MIN_CLEARANCE) >= 64:
+        _REFERENCE_MIN_CLEARANCE.clear()
+    _REFERENCE_MIN_CLEARANCE[key] = best
+    return best
 
 
-def summarize(swerve: SwerveDiagram, traces, sim_wall_s: float) -> dict:
-    """The run's figures (see the CLI's --json for their meaning)."""
+def _finite_or_none(value):
+    """The summary as JSON takes: non-finite floats become None."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, list):
+        return [_finite_or_none(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _finite_or_none(v) for k, v in value.items()}
+    return value
+
+
+def summarize(swerve: SwerveDiagram, traces, sim_wall_s: float, last: dict | None = None) -> dict:
+    """The run's figures (see the CLI's --json for their meaning).
+
+    ``last``: the state a failed run stopped at (t, theta, theta_dot), which
+    the figures include even where no logger sampled it. Figures that a run
+    too short to have any finite sample cannot give are None.
+    """
     scenario = swerve.scenario
     path = scenario.path()
     # A failed run's last samples may be non-finite: the figures are of the rest.
     finite = np.all(np.isfinite(np.column_stack([traces["theta"], traces["theta_dot"]])), axis=1)
     traces = {name: value[finite] for name, value in traces.items()}
     t = traces["t"]
-    rates = np.abs(traces["theta_dot"])
-    max_rate = rates.max(axis=0)
+    theta, theta_dot = traces["theta"], traces["theta_dot"]
+    if last and np.all(np.isfinite(last["theta"])) and np.all(np.isfinite(last["theta_dot"])):
+        if len(t) == 0 or last["t"] > t[-1]:
+            t = np.append(t, last["t"])
+            theta = np.vstack([theta, last["theta"]])
+            theta_dot = np.vstack([theta_dot, last["theta_dot"]])
     region = scenario.region
     # The final reference: the last waypoint, deformed by psi^-1 like the rest.
     target = psi_inverse(region, reference_terms(region, path, path.end_time)[:2])
-    min_clearance = float(traces["clearance"].min())
-    # How deep the arm got into S1 (r / mu(phi) < 1 inside), where psi is
-    # singular and the time scales blow up.
-    polar = [psi0(region, q) for q in traces["theta"]]
-    s1_margin = min(r / mu(region, phi) for phi, r in polar)
-    return {
+    summary = {
         "variant": swerve.variant,
         "vmax": scenario.vmax,
         "gamma": list(scenario.gamma),
@@ -211,23 +340,65 @@ def summarize(swerve: SwerveDiagram, traces, sim_wall_s: float) -> dict:
         if scenario.control_period is None
         else f"digital, {scenario.control_period:g} s zero-order hold",
         "control_period_s": scenario.control_period,
+        "final_reference_rad": [float(v) for v in target],
+        "sim_wall_s": float(sim_wall_s),
+    }
+    if len(t) == 0:
+        return summary | dict.fromkeys(SAMPLED_FIGURES)
+    rates = np.abs(theta_dot)
+    max_rate = rates.max(axis=0)
+    clearance = traces["clearance"]
+    min_clearance = float(clearance.min()) if len(clearance) else None
+    # How deep the arm got into S1 (r / mu(phi) < 1 inside), where psi is
+    # singular and the time scales blow up.
+    polar = [psi0(region, q) for q in theta]
+    s1_margin = min(r / mu(region, phi) for phi, r in polar)
+
+    def peak(name):
+        data = traces[name]
+        return [float(v) for v in np.abs(data).max(axis=0)] if len(data) else None
+
+    summary |= {
         "duration_s": float(t[-1]),
         "max_joint_rate": [float(v) for v in max_rate],
         "rate_violation": float(max(0.0, max_rate.max() - scenario.vmax)),
         "time_above_vmax_s": time_above(t, rates, scenario.vmax),
         "min_clearance_m": min_clearance,
         "reference_min_clearance_m": reference_min_clearance(swerve, float(t[-1])),
-        "collided": bool(min_clearance < 0.0),
+        "collided": bool(min_clearance is not None and min_clearance < 0.0),
         "entered_s1": bool(s1_margin < 1.0),
         "min_r_over_mu": float(s1_margin),
-        "settle_time_s": settle_time(t, traces["theta"], target),
-        "final_reference_rad": [float(v) for v in target],
-        "final_error_rad": float(np.max(np.abs(traces["theta"][-1] - target))),
-        "max_s": float(traces["s"].max()),
-        "max_s_feedback": [float(v) for v in traces["s_feedback"].max(axis=0)],
-        "peak_torque_nm": [float(v) for v in np.abs(traces["torque"]).max(axis=0)],
-        "sim_wall_s": float(sim_wall_s),
+        "settle_time_s": settle_time(t, theta, target),
+        "final_error_rad": float(np.max(np.abs(theta[-1] - target))),
+        "max_s": float(traces["s"].max()) if len(traces["s"]) else None,
+        "max_s_feedback": peak("s_feedback"),
+        "peak_torque_nm": peak("torque"),
     }
+    return summary
+
+
+SAMPLED_FIGURES = (
+    "duration_s",
+    "max_joint_rate",
+    "rate_violation",
+    "time_above_vmax_s",
+    "min_clearance_m",
+    "reference_min_clearance_m",
+    "collided",
+    "entered_s1",
+    "min_r_over_mu",
+    "settle_time_s",
+    "final_error_rad",
+    "max_s",
+    "max_s_feedback",
+    "peak_torque_nm",
+)
+"""The summary's figures that need at least one sample of the run."""
+
+# Errors with which a run fails (Drake reports integrator and monitor failures
+# as RuntimeError; the math raises ValueError or ArithmeticError on values it
+# cannot take); anything else is a defect and propagates.
+RUN_FAILURES = (RuntimeError, ValueError, ArithmeticError)
 
 
 def simulate(
@@ -247,42 +418,70 @@ def simulate(
     and the recording published there, to replay (e.g. ``meshcat.StaticHtml()``).
 
     Raises:
-        SimulationError: the state went non-finite or the integrator failed;
-            its ``result`` holds the traces up to that point.
+        ScenarioError: an argument out of its range (BOUNDS), or a scenario
+            the models refuse (e.g. the arm starts in collision); nothing ran.
+        SimulationError: the run failed anywhere (in Initialize, while
+            advancing, or in post-processing): a non-finite or diverging
+            state, the arm deep in S1, the integrator, or the wall time. Its
+            ``result`` holds the traces up to that point and their summary.
     """
-    duration = scenario.duration if duration is None else duration
-    if not (math.isfinite(duration) and duration > 0):
-        raise ValueError(f"duration must be a finite number > 0 (s), got {duration!r}")
+    duration = check_run_arguments(
+        scenario,
+        duration=scenario.duration if duration is None else duration,
+        log_period=log_period,
+        integrator=integrator,
+        accuracy=accuracy,
+        max_step=max_step,
+        max_wall_s=max_wall_s,
+    )
     swerve = make_swerve_diagram(scenario, variant=variant, meshcat=meshcat, log_period=log_period)
     variant = swerve.variant
     check_start(swerve)
     simulator = Simulator(swerve.diagram)
     context = simulator.get_mutable_context()
-    plant_context = swerve.plant.GetMyMutableContextFromRoot(context)
-    swerve.plant.SetPositions(plant_context, swerve.arm, scenario.theta_initial())
-    swerve.plant.SetVelocities(plant_context, swerve.arm, np.asarray(scenario.initial_theta_dot))
-    configure_integrator(simulator, integrator, accuracy, max_step)
-    simulator.set_monitor(_make_monitor(swerve, max_wall_s))
-    simulator.Initialize()
-    if swerve.visualizer is not None:
-        swerve.visualizer.StartRecording()
-    start = time.perf_counter()
+    last: dict = {}
     failure = None
+    start = time.perf_counter()
     try:
+        plant_context = swerve.plant.GetMyMutableContextFromRoot(context)
+        swerve.plant.SetPositions(plant_context, swerve.arm, scenario.theta_initial())
+        swerve.plant.SetVelocities(
+            plant_context, swerve.arm, np.asarray(scenario.initial_theta_dot)
+        )
+        configure_integrator(simulator, integrator, accuracy, max_step)
+        simulator.set_monitor(_make_monitor(swerve, max_wall_s, last))
+        simulator.Initialize()
+        if swerve.visualizer is not None:
+            swerve.visualizer.StartRecording()
+        start = time.perf_counter()
         simulator.AdvanceTo(duration)
-    except RuntimeError as err:
+    except RUN_FAILURES as err:
         failure = err
     wall = time.perf_counter() - start
-    if swerve.visualizer is not None:
-        swerve.visualizer.PublishRecording()
-    traces = _collect(swerve, context)
-    # The reference followed exactly, posed at the run's sample times.
-    path = scenario.path()
-    traces["reference_clearance"] = clearance_along(swerve, [path.value(ti) for ti in traces["t"]])
-    result = SimulationResult(traces=traces, summary=summarize(swerve, traces, wall))
-    result.summary["failure"] = None
+    where = f"the {variant} run stopped at t = {context.get_time():.4f} s"
+    try:
+        if swerve.visualizer is not None:
+            swerve.visualizer.PublishRecording()
+        traces = _collect(swerve, context)
+        # The reference followed exactly, posed at the run's sample times.
+        path = scenario.path()
+        traces["reference_clearance"] = clearance_along(
+            swerve, [path.value(ti) for ti in traces["t"]]
+        )
+        summary = summarize(swerve, traces, wall, last if failure is not None else None)
+    except RUN_FAILURES as err:
+        if failure is None:
+            where = f"the {variant} run's post-processing failed"
+            failure = err
+        traces = _collect(swerve, context)
+        traces.setdefault("reference_clearance", np.full(len(traces["t"]), np.nan))
+        summary = {"variant": variant, "vmax": scenario.vmax} | dict.fromkeys(SAMPLED_FIGURES)
+    summary["failure"] = None
+    result = SimulationResult(traces=traces, summary=summary)
     if failure is not None:
-        message = f"the {variant} run stopped at t = {context.get_time():.4f} s: {failure}"
-        result.summary["failure"] = message
+        message = f"{where}: {failure}"
+        summary["failure"] = message
+        result.summary = _finite_or_none(summary)
         raise SimulationError(message, result)
+    result.summary = _finite_or_none(summary)
     return result

@@ -20,6 +20,11 @@ from swerve.systems.reference import PAPER_TIMES, PAPER_WAYPOINTS, PiecewiseLine
 from swerve.systems.region import JointSpaceRegion, in_s1
 from swerve.urdf import ARM_URL
 
+MAX_SAMPLES = 1e6
+"""The most samples a sampled part of the diagram (digital controller, sensor
+noise, periodic logging) may take in one run: each one forces an integrator
+step, and every step is kept in memory."""
+
 VARIANTS = ("none", "feedforward", "full")
 """The three controllers of SPEC section 7: no time scaling, eta only, eta and s1, s2."""
 
@@ -97,16 +102,38 @@ class Scenario:
         check_variant(self.variant)
         if self.control_period is not None:
             number("control.period", self.control_period, low=0, unit="s")
+            self._check_samples("control.period", self.control_period)
         if self.torque_limit is not None:
             number_or_pair("control.torque_limit", self.torque_limit, low=0, unit="N m")
         number("control.model_scale", self.model_scale, low=0)
         if self.sensor_noise is not None:
             pair("sensor.noise", self.sensor_noise, low=0, low_open=False)
         number("sensor.period", self.noise_period, low=0, unit="s")
+        if self.sensor_noise is not None:
+            self._check_samples("sensor.period", self.noise_period)
         if not isinstance(self.arm_url, str) or not self.arm_url:
             raise ScenarioError("arm.urdf", self.arm_url, "must be a file path or package:// URL")
         self._check_region()
         self._check_reference()
+
+    def _check_samples(self, key: str, period: float) -> None:
+        """A sampled part (digital controller, noise) needs a period shorter
+        than the run, and at most MAX_SAMPLES samples in it."""
+        if period >= self.duration:
+            raise ScenarioError(
+                key,
+                period,
+                f"must be shorter than the run (duration = {self.duration:g} s): a period at "
+                "least as long as the run samples it once",
+            )
+        if self.duration / period > MAX_SAMPLES:
+            raise ScenarioError(
+                key,
+                period,
+                f"gives {self.duration / period:.3g} samples in {self.duration:g} s; at most "
+                f"{MAX_SAMPLES:.0e} are accepted (each forces an integrator step): lengthen the "
+                "period or shorten the run",
+            )
 
     def _check_region(self):
         r = self.region

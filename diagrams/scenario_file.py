@@ -45,6 +45,10 @@ SCHEMA = {
 }
 
 
+MAX_FILE_BYTES = 1 << 20
+"""A scenario file holds a few dozen keys; anything over 1 MiB is not one."""
+
+
 class ScenarioFileError(ValueError):
     """A scenario file that cannot be used; the message starts with the file's path."""
 
@@ -91,9 +95,13 @@ def scenario_from_dict(data: dict, base_dir: Path = Path(".")) -> Scenario:
     """
     fields, region = {}, {}
     for key, value in data.items():
-        if isinstance(value, dict):
-            if key not in SCHEMA or key is None:
-                raise _unknown(key, [k for k in SCHEMA if k], "")
+        if key in SCHEMA and key is not None:
+            if not isinstance(value, dict):
+                raise ScenarioError(
+                    key,
+                    value,
+                    f"must be a table ([{key}] with keys {', '.join(sorted(SCHEMA[key]))})",
+                )
             table = SCHEMA[key]
             for sub, sub_value in value.items():
                 if sub not in table:
@@ -103,7 +111,11 @@ def scenario_from_dict(data: dict, base_dir: Path = Path(".")) -> Scenario:
                 target = region if key == "region" else fields
                 target[table[sub]] = _as_tuple(sub_value)
         elif key in SCHEMA[None]:
+            if isinstance(value, dict):
+                raise ScenarioError(key, "{...}", "must be a value, not a table")
             fields[SCHEMA[None][key]] = value
+        elif isinstance(value, dict):
+            raise _unknown(key, [k for k in SCHEMA if k], "")
         else:
             raise _unknown(key, list(SCHEMA[None]) + [f"[{k}]" for k in SCHEMA if k], "")
     if "arm_url" in fields:
@@ -120,15 +132,39 @@ def load_scenario(path) -> Scenario:
         ScenarioFileError: the file is missing, not TOML, or holds a bad value.
     """
     path = Path(path)
+    if str(path) == "":
+        raise ScenarioFileError("--scenario '': an empty path; give a scenario file (TOML)")
     try:
+        if path.is_file() and path.stat().st_size > MAX_FILE_BYTES:
+            raise ScenarioFileError(
+                f"{path}: {path.stat().st_size} bytes; a scenario file is at most "
+                f"{MAX_FILE_BYTES} bytes (it holds a few dozen keys)"
+            )
         with open(path, "rb") as f:
-            data = tomllib.load(f)
+            raw = f.read(MAX_FILE_BYTES + 1)
     except FileNotFoundError:
         raise ScenarioFileError(f"{path}: no such scenario file") from None
     except IsADirectoryError:
         raise ScenarioFileError(f"{path}: is a folder, not a scenario file") from None
+    except PermissionError:
+        raise ScenarioFileError(f"{path}: cannot be read (permission denied)") from None
+    except OSError as err:
+        raise ScenarioFileError(f"{path}: cannot be read: {err.strerror or err}") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise ScenarioFileError(
+            f"{path}: not UTF-8 text (byte {err.start} is {raw[err.start]:#04x}); a scenario "
+            "file is TOML, which is UTF-8"
+        ) from None
+    if "\x00" in text:
+        raise ScenarioFileError(f"{path}: not a text file (it holds NUL bytes); expected TOML")
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ScenarioFileError(f"{path}: not valid TOML: {err}") from None
+    except RecursionError:
+        raise ScenarioFileError(f"{path}: not valid TOML: nested too deeply") from None
     try:
         return scenario_from_dict(data, path.parent)
     except ScenarioError as err:

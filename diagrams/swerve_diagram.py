@@ -7,12 +7,15 @@ import dataclasses
 import numpy as np
 from pydrake.common import RandomDistribution
 from pydrake.geometry import (
+    Box,
     Capsule,
     CollisionFilterDeclaration,
     Cylinder,
+    Ellipsoid,
     GeometrySet,
     Role,
     SceneGraph,
+    Sphere,
 )
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
@@ -327,22 +330,70 @@ def make_swerve_diagram(
     )
 
 
-def clearance_along(swerve: SwerveDiagram, thetas) -> np.ndarray:
-    """The ClearanceMonitor's signed distance with the arm posed at each theta.
+class ClearanceScratch:
+    """The ClearanceMonitor's signed distance with the arm posed at a theta:
+    ``scratch(theta)``. Uses the diagram's own plant, SceneGraph and monitor on
+    a scratch context, so a posed path (e.g. the undeformed reference) is
+    measured with exactly the geometry query of the closed-loop run."""
 
-    Uses the diagram's own plant, SceneGraph and monitor on a scratch context,
-    so a posed path (e.g. the undeformed reference) is measured with exactly
-    the geometry query of the closed-loop run.
+    def __init__(self, swerve: SwerveDiagram):
+        self._swerve = swerve
+        self._context = swerve.diagram.CreateDefaultContext()
+        self._plant_context = swerve.plant.GetMyMutableContextFromRoot(self._context)
+        self._port = swerve.blocks["clearance"].GetOutputPort("clearance")
+        self._monitor_context = swerve.blocks["clearance"].GetMyContextFromRoot(self._context)
+
+    def __call__(self, theta) -> float:
+        self._swerve.plant.SetPositions(self._plant_context, self._swerve.arm, theta)
+        return float(self._port.Eval(self._monitor_context)[0])
+
+
+def clearance_along(swerve: SwerveDiagram, thetas) -> np.ndarray:
+    """The ClearanceMonitor's signed distance with the arm posed at each theta."""
+    scratch = ClearanceScratch(swerve)
+    return np.array([scratch(theta) for theta in thetas], dtype=float)
+
+
+def _bounding_radius(shape) -> float | None:
+    """The radius of a sphere about the shape's frame that holds it, or None."""
+    if isinstance(shape, Capsule):
+        return 0.5 * shape.length() + shape.radius()
+    if isinstance(shape, Cylinder):
+        return float(np.hypot(0.5 * shape.length(), shape.radius()))
+    if isinstance(shape, Sphere):
+        return shape.radius()
+    if isinstance(shape, Box):
+        return 0.5 * float(np.linalg.norm([shape.width(), shape.depth(), shape.height()]))
+    if isinstance(shape, Ellipsoid):
+        return max(shape.a(), shape.b(), shape.c())
+    return None
+
+
+def arm_reach(swerve: SwerveDiagram, samples: int = 73) -> float:
+    """The farthest any point of the arm's collision geometry gets from the
+    base (joint 1's axis), m, over theta2 (theta1 only turns the arm).
+
+    Read from the model, not assumed: each geometry's bounding sphere, posed
+    with the plant. A point of the arm then moves at most 2 reach |d theta|_1
+    for a joint step d theta (its distance from either axis is at most twice
+    the reach). Shapes without a closed-form bound (meshes) fall back to 2 m.
     """
-    context = swerve.diagram.CreateDefaultContext()
-    plant_context = swerve.plant.GetMyMutableContextFromRoot(context)
-    port = swerve.blocks["clearance"].GetOutputPort("clearance")
-    monitor_context = swerve.blocks["clearance"].GetMyContextFromRoot(context)
-    out = np.empty(len(thetas))
-    for i, theta in enumerate(thetas):
-        swerve.plant.SetPositions(plant_context, swerve.arm, theta)
-        out[i] = port.Eval(monitor_context)[0]
-    return out
+    plant, arm = swerve.plant, swerve.arm
+    inspector = swerve.scene_graph.model_inspector()
+    context = plant.CreateDefaultContext()
+    reach = 0.0
+    bodies = [plant.get_body(i) for i in plant.GetBodyIndices(arm)]
+    for q2 in np.linspace(-np.pi, np.pi, samples):
+        plant.SetPositions(context, arm, [0.0, q2])
+        for body in bodies:
+            X_WB = plant.EvalBodyPoseInWorld(context, body)
+            for geometry_id in plant.GetCollisionGeometriesForBody(body):
+                radius = _bounding_radius(inspector.GetShape(geometry_id))
+                if radius is None:
+                    return 2.0
+                p = (X_WB @ inspector.GetPoseInFrame(geometry_id)).translation()
+                reach = max(reach, float(np.hypot(p[0], p[1])) + radius)
+    return reach
 
 
 def check_start(swerve: SwerveDiagram) -> None:

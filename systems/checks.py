@@ -1,8 +1,16 @@
 """Checks of user input that name what they reject: the key, its value and
-what is accepted (shared by the systems and the scenario)."""
+what is accepted (shared by the systems, the scenario, the runner and the
+command line).
+
+Every number a user can give has its accepted range in BOUNDS, the one place
+where the ranges live; ``docs/scenario.md`` lists them (a test keeps the two
+the same). A value outside its range is refused before anything runs, with the
+reason for the bound in the message.
+"""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -21,42 +29,234 @@ def format_value(value) -> str:
         value = value.tolist()
     if isinstance(value, (list, tuple)):
         return "[" + ", ".join(format_value(v) for v in value) + "]"
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) > 10**15:
+        return f"{str(value)[:12]}... ({len(str(abs(value)))} digits)"
+    if isinstance(value, dict):
+        return "{...}"
     return repr(value) if isinstance(value, str) else str(value)
+
+
+@dataclasses.dataclass(frozen=True)
+class Bound:
+    """An accepted range [low, high] (open at an end where ``*_open``) and why."""
+
+    low: float | None
+    high: float | None
+    unit: str = ""
+    why: str = ""
+    low_open: bool = True
+    high_open: bool = False
+
+    def describe(self) -> str:
+        parts = []
+        if self.low is not None:
+            parts.append(f"{'>' if self.low_open else '>='} {self.low:g}")
+        if self.high is not None:
+            parts.append(f"{'<' if self.high_open else '<='} {self.high:g}")
+        unit = f" ({self.unit})" if self.unit else ""
+        return " and ".join(parts) + unit
+
+    def holds(self, value: float) -> bool:
+        if self.low is not None and not (value > self.low if self.low_open else value >= self.low):
+            return False
+        if self.high is not None and not (
+            value < self.high if self.high_open else value <= self.high
+        ):
+            return False
+        return True
+
+
+MAX_DURATION = 600.0
+"""s: the longest run; see BOUNDS["duration"]."""
+
+_ANGLE = Bound(
+    -100.0,
+    100.0,
+    "rad",
+    "a joint angle beyond 100 rad (16 turns) is a mistake, and loses precision in psi",
+    low_open=False,
+)
+
+_WRAPS = "a semi-axis longer than pi wraps the joint-space torus"
+
+BOUNDS: dict[str, Bound | tuple[Bound, ...]] = {
+    "duration": Bound(
+        0.0,
+        MAX_DURATION,
+        "s",
+        "a run keeps every integrator step in memory, and 600 s of the paper's arm take "
+        "about 20 s of wall time",
+    ),
+    "arm.link_radius": Bound(
+        0.0,
+        1.0,
+        "m",
+        "the capsules pad links well under a metre long; a larger one fills the work space",
+    ),
+    "obstacle.center": Bound(
+        -100.0,
+        100.0,
+        "m",
+        "further than 100 m from the base, no arm of this size reaches it",
+        low_open=False,
+    ),
+    "obstacle.radius": Bound(
+        0.0, 10.0, "m", "an obstacle wider than 10 m swallows the arm's whole work space"
+    ),
+    "region.theta0": _ANGLE,
+    "region.a": Bound(0.0, math.pi, "rad", _WRAPS),
+    "region.b": Bound(0.0, math.pi, "rad", _WRAPS),
+    "region.phi0": Bound(
+        -2 * math.pi, 2 * math.pi, "rad", "an axis angle is defined modulo pi", low_open=False
+    ),
+    "region.k": Bound(
+        1.0, 10.0, "", "S2 = k S1 must fit in the joint-space torus; k > 1 for S2 to contain S1"
+    ),
+    "control.vmax": Bound(
+        0.0, 1000.0, "rad/s", "no joint motor turns faster than 1000 rad/s (160 rev/s)"
+    ),
+    "control.gamma": Bound(
+        0.0,
+        1e4,
+        "",
+        "beyond 1e4 the feedback time scales stiffen the loop past what an integrator resolves",
+        low_open=False,
+    ),
+    "control.kp": Bound(None, 1e6, "1/s^2", "poles beyond 1000 rad/s cannot be tracked"),
+    "control.kd": Bound(None, 1e4, "1/s", "poles beyond 1e4 rad/s cannot be tracked"),
+    "control.period": Bound(
+        1e-5,
+        1.0,
+        "s",
+        "a digital controller faster than 100 kHz is not one; slower than 1 Hz cannot hold "
+        "the arm (the period must also be shorter than the run)",
+        low_open=False,
+    ),
+    "control.torque_limit": Bound(0.0, 1e6, "N m", "no motor gives 1e6 N m"),
+    "control.model_scale": Bound(
+        0.01, 100.0, "", "a model off by more than 100 times is no model", low_open=False
+    ),
+    "sensor.noise": (
+        Bound(
+            0.0,
+            1.0,
+            "rad",
+            "noise of more than 1 rad on an angle is no measurement",
+            low_open=False,
+        ),
+        Bound(
+            0.0,
+            100.0,
+            "rad/s",
+            "noise of more than 100 rad/s on a rate is no measurement",
+            low_open=False,
+        ),
+    ),
+    "sensor.period": Bound(
+        1e-5, 1.0, "s", "noise redrawn faster than 100 kHz or slower than 1 Hz", low_open=False
+    ),
+    "reference.times": Bound(
+        0.0, MAX_DURATION, "s", "the run starts at 0 and lasts at most 600 s", low_open=False
+    ),
+    "reference.waypoints": _ANGLE,
+    "initial.theta": _ANGLE,
+    "initial.theta_dot": Bound(
+        -100.0,
+        100.0,
+        "rad/s",
+        "a start faster than 100 rad/s is not a state this arm reaches",
+        low_open=False,
+    ),
+    # Arguments of simulate() and the command line.
+    "log_period": Bound(
+        0.0, MAX_DURATION, "s", "0 logs every step; > 0 samples uniformly", low_open=False
+    ),
+    "accuracy": Bound(0.0, 0.1, "", "the integrator's relative accuracy"),
+    "max_step": Bound(0.0, 1.0, "s", "a step longer than 1 s skips the reference's corners"),
+    "max_wall_s": Bound(0.0, 3600.0, "s", "a run that takes more than an hour has failed"),
+    "--max-depth": Bound(0, 100, "", "the diagram nests at most a few levels", low_open=False),
+}
+
+
+def _bound_for(key: str, index: int | None = None) -> Bound | None:
+    base = key.split("[", 1)[0]
+    bound = BOUNDS.get(base)
+    if isinstance(bound, tuple):
+        return bound[index or 0]
+    return bound
 
 
 def _is_number(value) -> bool:
     return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
 
 
-def number(key, value, *, low=None, low_open=True, unit="") -> float:
-    """A finite number, optionally > low (or >= low); raises ScenarioError."""
+def _to_finite(key, value, unit, whole=None) -> float:
+    """float(value) for a finite number; raises ScenarioError naming ``key``."""
+    shown = value if whole is None else whole
     unit = f" ({unit})" if unit else ""
     if not _is_number(value):
-        raise ScenarioError(key, value, f"must be a number{unit}")
-    if not math.isfinite(value):
-        raise ScenarioError(key, value, f"must be a finite number{unit}")
-    if low is not None and not (value > low if low_open else value >= low):
+        raise ScenarioError(key, shown, f"must be a number{unit}")
+    try:
+        out = float(value)
+    except OverflowError:
+        raise ScenarioError(key, shown, f"must be a finite number{unit}; it is too large") from None
+    if not math.isfinite(out):
+        raise ScenarioError(key, shown, f"must be a finite number{unit}")
+    return out
+
+
+def _check_bound(key, out, bound: Bound | None, shown) -> None:
+    if bound is not None and not bound.holds(out):
+        why = f": {bound.why}" if bound.why else ""
+        raise ScenarioError(key, shown, f"must be a number {bound.describe()}{why}")
+
+
+def number(key, value, *, low=None, low_open=True, unit="", bounded=True) -> float:
+    """A finite number in BOUNDS[key] (when listed and ``bounded``), optionally
+    > low (or >= low); raises ScenarioError."""
+    bound = _bound_for(key) if bounded else None
+    unit = unit or (bound.unit if bound else "")
+    out = _to_finite(key, value, unit)
+    if low is not None and not (out > low if low_open else out >= low):
+        unit_text = f" ({unit})" if unit else ""
         raise ScenarioError(
-            key, value, f"must be a number {'>' if low_open else '>='} {low:g}{unit}"
+            key, value, f"must be a number {'>' if low_open else '>='} {low:g}{unit_text}"
         )
-    return float(value)
+    _check_bound(key, out, bound, value)
+    return out
 
 
 def pair(key, value, *, low=None, low_open=True, unit="") -> tuple[float, float]:
-    """Two finite numbers (optionally bounded below)."""
+    """Two finite numbers, each in BOUNDS[key] when listed (optionally bounded below)."""
     if isinstance(value, np.ndarray):
         value = value.tolist()
+    bound = _bound_for(key)
+    unit = unit or (bound.unit if bound else "")
     if not isinstance(value, (list, tuple)) or len(value) != 2:
         raise ScenarioError(key, value, f"must be two numbers [a, b]{f' ({unit})' if unit else ''}")
+    out = []
     for i, v in enumerate(value):
-        if not _is_number(v) or not math.isfinite(v):
+        if not _is_number(v):
             raise ScenarioError(
                 key, value, f"must be two finite numbers; item {i + 1} is {format_value(v)}"
             )
-    out = tuple(float(v) for v in value)
+        try:
+            f = float(v)
+        except OverflowError:
+            f = math.inf
+        if not math.isfinite(f):
+            raise ScenarioError(
+                key, value, f"must be two finite numbers; item {i + 1} is {format_value(v)}"
+            )
+        out.append(f)
     if low is not None and not all(v > low if low_open else v >= low for v in out):
         raise ScenarioError(key, value, f"must be two numbers {'>' if low_open else '>='} {low:g}")
-    return out
+    for i, v in enumerate(out):
+        b = _bound_for(key, i)
+        if b is not None and not b.holds(v):
+            why = f": {b.why}" if b.why else ""
+            raise ScenarioError(key, value, f"item {i + 1} must be {b.describe()}{why}")
+    return tuple(out)
 
 
 def number_or_pair(key, value, **bounds):
@@ -65,3 +265,16 @@ def number_or_pair(key, value, **bounds):
         v = number(key, value, **bounds)
         return (v, v)
     return pair(key, value, **bounds)
+
+
+def bounds_markdown() -> str:
+    """The table of BOUNDS that docs/scenario.md shows."""
+    lines = ["| key | accepted | why |", "|---|---|---|"]
+    for key, bound in BOUNDS.items():
+        items = bound if isinstance(bound, tuple) else (bound,)
+        accepted = "; ".join(
+            (f"item {i + 1} " if len(items) > 1 else "") + b.describe() for i, b in enumerate(items)
+        )
+        why = "; ".join(b.why for b in items)
+        lines.append(f"| `{key}` | {accepted} | {why} |")
+    return "\n".join(lines)

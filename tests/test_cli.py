@@ -56,12 +56,16 @@ def test_simulate_table():
 @pytest.mark.parametrize(
     "args, message",
     [
-        (["--vmax", "0"], "--vmax: expected a finite number > 0"),
-        (["--vmax", "nan"], "--vmax: expected a finite number > 0"),
-        (["--gamma", "1", "-2"], "--gamma: expected a finite number >= 0"),
+        (["--vmax", "0"], "--vmax: 0: must be a number > 0 and <= 1000 (rad/s)"),
+        (["--vmax", "1e9"], "--vmax: 1e9: must be a number > 0 and <= 1000 (rad/s)"),
+        (["--vmax", "nan"], "--vmax: nan: must be a finite number"),
+        (["--gamma", "1", "-2"], "--gamma: -2: must be a number >= 0"),
         (["--duration", "abc"], "--duration: expected a number"),
+        (["--duration", "1e9"], "--duration: 1e9: must be a number > 0 and <= 600 (s)"),
         (["--variant", "fast"], "invalid choice: 'fast'"),
-        (["--control-period", "-0.001"], "--control-period: expected a finite number > 0"),
+        (["--control-period", "-0.001"], "--control-period: -0.001: must be a number >= 1e-05"),
+        (["--control-period", "0.5", "--duration", "0.5"], "control.period = 0.5: must be shorter"),
+        (["--max-wall-s", "0"], "--max-wall-s: 0: must be a number > 0"),
     ],
 )
 def test_bad_input_exits_2_with_a_clear_message(args, message):

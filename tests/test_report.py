@@ -58,7 +58,7 @@ def test_every_file_is_there_and_not_empty(report):
         "traces_full.csv",
         "animation_full.html",
     }
-    assert {p.name for p in out.iterdir()} == expected
+    assert {p.name for p in out.iterdir()} == expected | {".swerve-report"}
     for name in expected:
         assert (out / name).stat().st_size > 100, name
     # No hidden half-written folder is left beside it.
@@ -95,7 +95,7 @@ def test_report_links_every_file_with_a_caption(report):
     out, _ = report
     text = (out / "report.md").read_text()
     for p in out.iterdir():
-        if p.name != "report.md":
+        if p.name not in ("report.md", ".swerve-report"):
             assert f"({p.name})" in text, p.name
     assert "| variant |" in text
 
@@ -154,14 +154,26 @@ def test_a_second_run_without_force_refuses_and_keeps_the_first(report):
     assert digest(out) == before
 
 
-def test_force_replaces_the_report_whole(tmp_path):
+def test_force_replaces_a_swerve_report_whole(tmp_path):
+    out = tmp_path / "paper"
+    done = swerve("paper", "--out", str(out), "--no-animation", "--duration", "1")
+    assert done.returncode == 0, done.stderr
+    first = (out / "summary.csv").read_text()
+    done = swerve("paper", "--out", str(out), "--force", "--no-animation", "--duration", "1.5")
+    assert done.returncode == 0, done.stderr
+    assert (out / "summary.csv").read_text() != first
+    assert "animation_full.html" not in {p.name for p in out.iterdir()}
+    assert [p.name for p in tmp_path.iterdir()] == ["paper"]  # no temporaries, no lock
+
+
+def test_force_never_replaces_a_folder_swerve_did_not_write(tmp_path):
     out = tmp_path / "paper"
     out.mkdir()
-    (out / "old.txt").write_text("an earlier report")
+    (out / "old.txt").write_text("somebody's work")
     done = swerve("paper", "--out", str(out), "--force", "--no-animation")
-    assert done.returncode == 0, done.stderr
-    names = {p.name for p in out.iterdir()}
-    assert "old.txt" not in names and "report.md" in names and "animation_full.html" not in names
+    assert done.returncode == 2
+    assert "not a report folder Swerve wrote" in done.stderr
+    assert (out / "old.txt").read_text() == "somebody's work"
     assert [p.name for p in tmp_path.iterdir()] == ["paper"]
 
 

@@ -1,0 +1,361 @@
+"""Writing outputs safely: whole or not at all, never over what is not Swerve's.
+
+The rules every writer in Swerve follows:
+
+- A location is checked before anything runs (``check_new_file``,
+  ``check_report_folder``): empty paths, a folder where a file belongs (or the
+  reverse), a missing or non-folder parent, a folder that refuses a test write,
+  a symbolic link, and an existing output without ``force`` are refused with
+  OutputRefused, which names the path and what to do.
+- A file or folder is built under a temporary name in its own folder
+  (``.NAME.swerve-tmp.PID``), then renamed into place: an interrupted or
+  failed write (Ctrl-C, SIGTERM, a full disk) leaves no partial output, and
+  temporaries of earlier processes that died are removed on the next write.
+- Without ``force`` the final rename never replaces anything (a hard link, which
+  fails if the name exists); a lock file (``.NAME.swerve-lock``) makes a second
+  writer of the same output refuse while the first runs.
+- ``force`` replaces only Swerve's own output: a report folder carrying the
+  marker file that Swerve writes in it, holding nothing else; a file whose
+  content is of the kind Swerve writes there (a traces CSV, a graph).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import os
+import shutil
+from pathlib import Path
+
+TMP_TAG = ".swerve-tmp."
+LOCK_TAG = ".swerve-lock"
+MARKER = ".swerve-report"
+"""The file in a report folder that marks it as Swerve's, listing its files."""
+
+
+class OutputRefused(Exception):
+    """An output location that cannot be used; nothing was run or written."""
+
+
+class WriteFailed(Exception):
+    """Writing an output failed (e.g. the disk is full); nothing was left behind."""
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    except (OverflowError, ValueError):
+        return False
+    return True
+
+
+def _temporary(path: Path) -> Path:
+    return path.with_name(f".{path.name}{TMP_TAG}{os.getpid()}")
+
+
+def remove_stale_temporaries(path: Path) -> list[Path]:
+    """Removes the temporaries of ``path`` left by Swerve processes that died."""
+    removed = []
+    prefix = f".{path.name}{TMP_TAG}"
+    try:
+        entries = list(os.scandir(path.parent))
+    except OSError:
+        return removed
+    for entry in entries:
+        if not entry.name.startswith(prefix):
+            continue
+        pid = entry.name[len(prefix) :].split(".", 1)[0]
+        if pid.isdigit() and not _pid_alive(int(pid)):
+            target = Path(entry.path)
+            if entry.is_dir(follow_symlinks=False):
+                shutil.rmtree(target, ignore_errors=True)
+            else:
+                target.unlink(missing_ok=True)
+            removed.append(target)
+    return removed
+
+
+def _check_writable_folder(folder: Path, what: str) -> None:
+    """Refuses ``folder`` unless a file can be created in it (a real test
+    write, so read-only mounts and permissions are both caught)."""
+    probe = folder / f".swerve-probe.{os.getpid()}"
+    try:
+        fd = os.open(probe, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o600)
+    except OSError as err:
+        reason = err.strerror or str(err)
+        raise OutputRefused(f"{what}: cannot write in folder {folder} ({reason})") from None
+    os.close(fd)
+    os.unlink(probe)
+
+
+def _existing_parent(path: Path, what: str) -> Path:
+    """The folder ``path`` goes in: it must exist and be a folder."""
+    parent = path.parent
+    if not parent.exists():
+        raise OutputRefused(f"{what}: no folder {parent}; create it first")
+    if not parent.is_dir():
+        raise OutputRefused(f"{what}: {parent} is a file, not a folder")
+    return parent
+
+
+def _swerve_kind(path: Path) -> str | None:
+    """What kind of Swerve output ``path`` holds, by its content, or None."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(4096)
+    except OSError:
+        return None
+    suffix = path.suffix.lower()
+    if suffix == ".csv" and head.startswith(b"t [s],"):
+        return "traces"
+    if suffix == ".png" and head.startswith(b"\x89PNG\r\n\x1a\n"):
+        return "graph"
+    if suffix == ".pdf" and head.startswith(b"%PDF"):
+        return "graph"
+    if suffix == ".svg" and b"<svg" in head:
+        return "graph"
+    if suffix == ".dot" and b"digraph" in head:
+        return "graph"
+    return None
+
+
+def check_new_file(path, *, force: bool, what: str) -> Path:
+    """Checks that ``path`` can take a new output file; raises OutputRefused.
+
+    ``what`` names the option (e.g. ``--traces out.csv``) in messages.
+    """
+    if path is None or str(path) == "":
+        raise OutputRefused(f"{what}: an empty path; give a file name")
+    path = Path(path)
+    if path.is_symlink():
+        raise OutputRefused(
+            f"{what}: {path} is a symbolic link; Swerve does not write through links "
+            "(give the target's own path)"
+        )
+    if path.exists():
+        if path.is_dir():
+            raise OutputRefused(f"{what}: {path} is a folder; give a file name")
+        if not force:
+            raise OutputRefused(f"{what}: {path} exists; pass --force to replace it")
+        if not path.is_file() or _swerve_kind(path) is None:
+            raise OutputRefused(
+                f"{what}: {path} exists and is not a file Swerve wrote; --force replaces only "
+                "Swerve's own outputs: move it away or pick another name"
+            )
+    parent = _existing_parent(path, what)
+    _check_writable_folder(parent, what)
+    return path
+
+
+def _is_within(inner: Path, outer: Path) -> bool:
+    try:
+        inner.resolve().relative_to(outer.resolve())
+        return True
+    except ValueError:
+        return False
+
+
+def read_marker(folder: Path) -> list[str] | None:
+    """The file list of a Swerve report folder, or None if it is not one."""
+    try:
+        lines = (folder / MARKER).read_text().splitlines()
+    except (OSError, UnicodeDecodeError):
+        return None
+    if not lines or lines[0] != "swerve report":
+        return None
+    return lines[1:]
+
+
+def check_report_folder(out, *, force: bool, what: str, protect=()) -> Path:
+    """Checks that ``out`` can take a report folder; raises OutputRefused.
+
+    With ``force``, an existing ``out`` must be a report folder Swerve wrote
+    (its marker present, no other files in it), and neither the current folder,
+    one of its parents, nor a folder holding any of ``protect`` (the scenario
+    file, the arm's model).
+    """
+    if out is None or str(out) == "":
+        raise OutputRefused(f"{what}: an empty path; give a folder name")
+    out = Path(out)
+    if out.is_symlink():
+        raise OutputRefused(
+            f"{what}: {out} is a symbolic link; Swerve does not write through links "
+            "(give the target's own path)"
+        )
+    if out.exists():
+        if not out.is_dir():
+            raise OutputRefused(f"{what}: {out} exists and is not a folder")
+        if not force:
+            raise OutputRefused(f"{what}: {out} exists; pass --force to replace it")
+        if _is_within(Path.cwd(), out):
+            raise OutputRefused(
+                f"{what}: {out} is the current folder or holds it; --force never replaces that"
+            )
+        for kept in protect:
+            if kept is not None and _is_within(Path(kept), out):
+                raise OutputRefused(
+                    f"{what}: {out} holds {kept}, an input of this run; --force never replaces it"
+                )
+        files = read_marker(out)
+        if files is None:
+            raise OutputRefused(
+                f"{what}: {out} is not a report folder Swerve wrote (no {MARKER} in it); "
+                "--force replaces only Swerve's own reports: move it away or pick another name"
+            )
+        others = sorted(set(os.listdir(out)) - set(files) - {MARKER})
+        if others:
+            shown = ", ".join(others[:5]) + (", ..." if len(others) > 5 else "")
+            raise OutputRefused(
+                f"{what}: {out} holds files Swerve did not write ({shown}); --force never "
+                "deletes them: move them away first"
+            )
+    # The nearest folder that exists must be a folder we can write in.
+    ancestor = out.parent if str(out.parent) else Path(".")
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise OutputRefused(f"{what}: {ancestor} is a file, not a folder")
+    _check_writable_folder(ancestor, what)
+    return out
+
+
+_HELD: set[Path] = set()
+
+
+@contextlib.contextmanager
+def output_lock(path: Path, what: str):
+    """Holds ``.NAME.swerve-lock`` beside ``path`` while writing it; refuses
+    (OutputRefused) while another live Swerve process holds it. Re-entrant:
+    a command that locks its output for the whole run writes it under the
+    same lock."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    lock = path.with_name(f".{path.name}{LOCK_TAG}")
+    key = lock.resolve()
+    if key in _HELD:
+        yield
+        return
+    for _ in range(3):
+        try:
+            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            try:
+                pid = int(lock.read_text().strip() or "0")
+            except (OSError, ValueError):
+                pid = 0
+            if pid and _pid_alive(pid) and pid != os.getpid():
+                raise OutputRefused(
+                    f"{what}: another swerve (pid {pid}) is writing {path}; wait for it to "
+                    "finish or pick another name"
+                ) from None
+            lock.unlink(missing_ok=True)  # stale: its writer died
+            continue
+        except OSError as err:
+            raise OutputRefused(
+                f"{what}: cannot write in folder {path.parent} ({err.strerror})"
+            ) from None
+        with os.fdopen(fd, "w") as f:
+            f.write(str(os.getpid()))
+        break
+    else:
+        raise OutputRefused(f"{what}: could not lock {path}; try again")
+    _HELD.add(key)
+    try:
+        yield
+    finally:
+        _HELD.discard(key)
+        lock.unlink(missing_ok=True)
+
+
+def _place(tmp: Path, path: Path, force: bool, what: str) -> None:
+    """Moves the finished ``tmp`` to ``path``: a replace with ``force``, else a
+    no-replace link (FileExistsError if something took the name meanwhile)."""
+    if force:
+        os.replace(tmp, path)
+        return
+    try:
+        os.link(tmp, path)
+    except FileExistsError:
+        raise OutputRefused(f"{what}: {path} appeared while running; nothing replaced") from None
+    except OSError as err:
+        if err.errno not in (errno.EPERM, errno.EXDEV, errno.ENOTSUP, errno.EMLINK):
+            raise
+        if path.exists():  # a filesystem without hard links: check, then rename
+            raise OutputRefused(
+                f"{what}: {path} appeared while running; nothing replaced"
+            ) from None
+        os.replace(tmp, path)
+        return
+    tmp.unlink()
+
+
+def write_file(path, write, *, force: bool = False, what: str = "") -> Path:
+    """Writes a file whole or not at all: ``write(tmp_path)`` fills a temporary
+    beside ``path``, which then takes its name (see the module's rules).
+
+    Raises:
+        OutputRefused: ``path`` exists (without ``force``) or is locked.
+        WriteFailed: writing failed (e.g. no space left); nothing is left behind.
+    """
+    path = Path(path)
+    what = what or str(path)
+    remove_stale_temporaries(path)
+    tmp = _temporary(path)
+    with output_lock(path, what):
+        try:
+            write(tmp)
+            with open(tmp, "rb+") as f:
+                os.fsync(f.fileno())
+            _place(tmp, path, force, what)
+        except OSError as err:
+            raise WriteFailed(
+                f"{what}: could not write {path}: {err.strerror or err}; nothing written"
+            ) from None
+        finally:
+            tmp.unlink(missing_ok=True)
+    return path
+
+
+def unique_file(folder: Path, stem: str, suffix: str, write) -> Path:
+    """Writes a new file ``folder/stem[-N]suffix`` that takes no existing name."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    for n in range(1, 10000):
+        path = folder / (f"{stem}{suffix}" if n == 1 else f"{stem}-{n}{suffix}")
+        if path.exists():
+            continue
+        try:
+            return write_file(path, write, what=str(path))
+        except OutputRefused:
+            continue  # taken meanwhile by another process
+    raise WriteFailed(f"no free name for {stem}{suffix} in {folder}")
+
+
+def temporary_folder(out: Path) -> Path:
+    """A fresh temporary folder beside ``out`` to build it in."""
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    remove_stale_temporaries(out)
+    tmp = _temporary(out)
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    tmp.mkdir(mode=0o755)
+    return tmp
+
+
+def place_folder(tmp: Path, out: Path, files, *, force: bool, what: str) -> None:
+    """Marks ``tmp`` as a Swerve report (listing ``files``) and moves it to ``out``."""
+    (tmp / MARKER).write_text("\n".join(["swerve report", *sorted(files)]) + "\n")
+    if out.exists():
+        if not force:
+            raise OutputRefused(f"{what}: {out} appeared while running; nothing replaced")
+        old = out.with_name(f".{out.name}{TMP_TAG}{os.getpid()}.old")
+        os.replace(out, old)
+        os.replace(tmp, out)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        os.rename(tmp, out)

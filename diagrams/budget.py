@@ -1,0 +1,62 @@
+"""A wall-time budget for a whole command, post-processing included.
+
+The command line opens one with ``wall_budget(seconds)``: a run's own monitor
+stops it at the budget's end (keeping its traces), and a timer (SIGALRM, where
+the platform has it) raises WallTimeExceeded in whatever Python code is running
+then (figures, clearance sampling, writing), so no command runs unbounded.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import signal
+import time
+
+
+class WallTimeExceeded(RuntimeError):
+    """The command's wall-time budget is spent."""
+
+
+_deadline: float | None = None
+_limit: float | None = None
+
+
+def remaining() -> float:
+    """Seconds left in the open budget (inf when none is open)."""
+    if _deadline is None:
+        return math.inf
+    return _deadline - time.monotonic()
+
+
+def limit() -> float | None:
+    """The open budget's length, s, or None."""
+    return _limit
+
+
+def check(what: str) -> None:
+    """Raises WallTimeExceeded if the open budget is spent."""
+    if remaining() <= 0.0:
+        raise WallTimeExceeded(f"{what}: the command took more than its {_limit:g} s of wall time")
+
+
+def _on_alarm(signum, frame):
+    raise WallTimeExceeded(f"the command took more than its {_limit:g} s of wall time")
+
+
+@contextlib.contextmanager
+def wall_budget(seconds: float):
+    """Bounds the wall time of the code inside to ``seconds``."""
+    global _deadline, _limit
+    _deadline, _limit = time.monotonic() + seconds, seconds
+    timer = hasattr(signal, "setitimer")
+    if timer:
+        previous = signal.signal(signal.SIGALRM, _on_alarm)
+        signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        if timer:
+            signal.setitimer(signal.ITIMER_REAL, 0.0)
+            signal.signal(signal.SIGALRM, previous)
+        _deadline, _limit = None, None
