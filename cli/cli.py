@@ -11,7 +11,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import signal
 import sys
 import tempfile
 import time
@@ -35,14 +34,6 @@ FAILED_DIR = Path("results", "failed")
 
 class BadInput(Exception):
     """Input the command refuses before running anything."""
-
-
-class Terminated(BaseException):
-    """SIGTERM: unwinds like Ctrl-C, so every temporary output is removed."""
-
-
-def _on_sigterm(signum, frame):
-    raise Terminated()
 
 
 def _bounded(key: str, *, low=None, low_open=True):
@@ -434,31 +425,35 @@ def _limits(args) -> int:
 def main(argv=None) -> int:
     args = _build_parser().parse_args(argv)
     commands = {"simulate": _simulate, "paper": _paper, "graph": _graph, "limits": _limits}
-    from swerve.diagrams.budget import WallTimeExceeded, wall_budget
+    from swerve.diagrams import budget
     from swerve.output import OutputRefused, WriteFailed
 
     name = f"swerve {args.command}"
-    previous = signal.signal(signal.SIGTERM, _on_sigterm)
+
+    def interrupted(kind: str) -> int:
+        print(f"{name}: {kind}, nothing written", file=sys.stderr)
+        return EXIT_TERMINATED if kind == "terminated" else EXIT_INTERRUPTED
+
     try:
-        with wall_budget(args.max_wall_s):
+        with budget.handle_signals(), budget.wall_budget(args.max_wall_s):
             return commands[args.command](args)
-    except (BadInput, OutputRefused, ScenarioError) as err:
-        print(f"{name}: error: {err}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except WriteFailed as err:
-        print(f"{name}: error: {err}", file=sys.stderr)
-        return EXIT_RUN_FAILED
-    except WallTimeExceeded as err:
-        print(f"{name}: {err} (--max-wall-s); nothing written", file=sys.stderr)
-        return EXIT_RUN_FAILED
     except KeyboardInterrupt:
-        print(f"{name}: interrupted, nothing written", file=sys.stderr)
-        return EXIT_INTERRUPTED
-    except Terminated:
-        print(f"{name}: terminated, nothing written", file=sys.stderr)
-        return EXIT_TERMINATED
-    except Exception as err:  # a defect: one line, not a traceback
-        if os.environ.get("SWERVE_DEBUG"):
+        return interrupted("interrupted")
+    except budget.Terminated:
+        return interrupted("terminated")
+    except Exception as err:
+        if budget.signalled():  # an error that a signal caused (see budget.signalled)
+            return interrupted(budget.signalled())
+        if isinstance(err, (BadInput, OutputRefused, ScenarioError)):
+            print(f"{name}: error: {err}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        if isinstance(err, WriteFailed):
+            print(f"{name}: error: {err}", file=sys.stderr)
+            return EXIT_RUN_FAILED
+        if isinstance(err, budget.WallTimeExceeded):
+            print(f"{name}: {err} (--max-wall-s); nothing written", file=sys.stderr)
+            return EXIT_RUN_FAILED
+        if os.environ.get("SWERVE_DEBUG"):  # a defect: one line, not a traceback
             raise
         print(
             f"{name}: internal error: {type(err).__name__}: {err} (nothing written; "
@@ -466,8 +461,6 @@ def main(argv=None) -> int:
             file=sys.stderr,
         )
         return EXIT_RUN_FAILED
-    finally:
-        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

@@ -60,3 +60,50 @@ def wall_budget(seconds: float):
             signal.setitimer(signal.ITIMER_REAL, 0.0)
             signal.signal(signal.SIGALRM, previous)
         _deadline, _limit = None, None
+
+
+class Terminated(BaseException):
+    """SIGTERM: unwinds like Ctrl-C, so every temporary output is removed."""
+
+
+_signalled: str | None = None
+
+
+def signalled() -> str | None:
+    """ "interrupted" (SIGINT) or "terminated" (SIGTERM) once one arrived, else None.
+
+    A signal turns into an exception in whatever Python code runs next; inside
+    a pydrake callback that exception can come out changed (pybind11 reports a
+    failed argument conversion as TypeError, Drake wraps some as RuntimeError),
+    so code that catches errors asks here whether a signal caused them."""
+    return _signalled
+
+
+def raise_if_signalled() -> None:
+    """Re-raises a signal that an error may have masked."""
+    if _signalled == "terminated":
+        raise Terminated()
+    if _signalled == "interrupted":
+        raise KeyboardInterrupt()
+
+
+def _on_signal(signum, frame):
+    global _signalled
+    if signum == signal.SIGTERM:
+        _signalled = "terminated"
+        raise Terminated()
+    _signalled = "interrupted"
+    raise KeyboardInterrupt()
+
+
+@contextlib.contextmanager
+def handle_signals():
+    """SIGINT and SIGTERM raise KeyboardInterrupt and Terminated, and are remembered."""
+    global _signalled
+    _signalled = None
+    previous = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)

@@ -136,7 +136,9 @@ def _make_monitor(swerve: SwerveDiagram, max_wall_s: float, last: dict):
     singular = region.k * (1.0 - math.pi / (2.0 * region.a2))
     diverged = max(DIVERGED_RATE, 10.0 * swerve.scenario.vmax)
     start = time.perf_counter()
-    wall = min(max_wall_s, budget.remaining())
+    # Within a command's budget, leave time to summarise and write the run.
+    left = budget.remaining()
+    wall = min(max_wall_s, max(0.5 * left, left - 30.0))
 
     def failed(context, theta, theta_dot, message):
         last.update(t=context.get_time(), theta=theta, theta_dot=theta_dot)
@@ -456,6 +458,7 @@ def simulate(
         start = time.perf_counter()
         simulator.AdvanceTo(duration)
     except RUN_FAILURES as err:
+        budget.raise_if_signalled()
         failure = err
     wall = time.perf_counter() - start
     where = f"the {variant} run stopped at t = {context.get_time():.4f} s"
@@ -470,6 +473,7 @@ def simulate(
         )
         summary = summarize(swerve, traces, wall, last if failure is not None else None)
     except RUN_FAILURES as err:
+        budget.raise_if_signalled()
         if failure is None:
             where = f"the {variant} run's post-processing failed"
             failure = err

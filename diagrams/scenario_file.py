@@ -107,12 +107,12 @@ def scenario_from_dict(data: dict, base_dir: Path = Path(".")) -> Scenario:
                 if sub not in table:
                     raise _unknown(sub, table, f"{key}.")
                 if isinstance(sub_value, dict):
-                    raise ScenarioError(f"{key}.{sub}", "{...}", "must be a value, not a table")
+                    raise ScenarioError(f"{key}.{sub}", sub_value, "must be a value, not a table")
                 target = region if key == "region" else fields
                 target[table[sub]] = _as_tuple(sub_value)
         elif key in SCHEMA[None]:
             if isinstance(value, dict):
-                raise ScenarioError(key, "{...}", "must be a value, not a table")
+                raise ScenarioError(key, value, "must be a value, not a table")
             fields[SCHEMA[None][key]] = value
         elif isinstance(value, dict):
             raise _unknown(key, [k for k in SCHEMA if k], "")
@@ -131,9 +131,9 @@ def load_scenario(path) -> Scenario:
     Raises:
         ScenarioFileError: the file is missing, not TOML, or holds a bad value.
     """
-    path = Path(path)
     if str(path) == "":
         raise ScenarioFileError("--scenario '': an empty path; give a scenario file (TOML)")
+    path = Path(path)
     try:
         if path.is_file() and path.stat().st_size > MAX_FILE_BYTES:
             raise ScenarioFileError(

@@ -123,7 +123,7 @@ BOUNDS: dict[str, Bound | tuple[Bound, ...]] = {
         low_open=False,
     ),
     "control.kp": Bound(None, 1e6, "1/s^2", "poles beyond 1000 rad/s cannot be tracked"),
-    "control.kd": Bound(None, 1e4, "1/s", "poles beyond 1e4 rad/s cannot be tracked"),
+    "control.kd": Bound(None, 1e3, "1/s", "poles beyond 1000 rad/s cannot be tracked"),
     "control.period": Bound(
         1e-5,
         1.0,
