@@ -21,11 +21,20 @@ from swerve.diagrams.scenario import Scenario  # noqa: E402
 from swerve.diagrams.swerve_diagram import SwerveDiagram  # noqa: E402
 from swerve.systems.region import mu, psi0  # noqa: E402
 
-COLORS = {"none": "tab:red", "feedforward": "tab:orange", "full": "tab:blue"}
+COLORS = {
+    "none": "tab:red",
+    "feedforward": "tab:orange",
+    "full": "tab:blue",
+    "governed": "tab:purple",
+}
+LINESTYLES = {"none": "-", "feedforward": "-.", "full": "-", "governed": "--"}
+"""Variants whose lines overlap (none and feedforward, full and governed) are
+told apart by style as well as colour; the paper draws one dash-dot."""
 LABELS = {
     "none": "no time scaling",
     "feedforward": "feedforward (eta) only",
     "full": "full (eta, s1, s2)",
+    "governed": "governed (eta, rate-governed s)",
 }
 REFERENCE_COLOR = "0.35"
 AVOIDANCE_COLOR = "tab:green"
@@ -246,6 +255,7 @@ def _per_joint_figure(path, runs, trace, ylabel, title, *, peak_format, legend, 
                 run.traces["t"],
                 run.traces[trace][:, j],
                 color=COLORS[variant],
+                ls=LINESTYLES[variant],
                 lw=1.3,
                 label=f"{LABELS[variant]} (peak {peak:{peak_format}})",
             )
@@ -259,7 +269,7 @@ def _per_joint_figure(path, runs, trace, ylabel, title, *, peak_format, legend, 
 
 
 def figure5_joint_rates(path, runs, vmax) -> Path:
-    """Joint rates against time, the three variants, the V_max band."""
+    """Joint rates against time, every variant, the V_max band."""
     return _per_joint_figure(
         path,
         runs,
@@ -274,7 +284,7 @@ def figure5_joint_rates(path, runs, vmax) -> Path:
 
 
 def figure6_joint_angles(path, runs, t_ref, reference) -> Path:
-    """Joint angles against time, the three variants, the reference and the
+    """Joint angles against time, every variant, the reference and the
     avoidance trajectory of the full variant."""
     fig, axes = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
     full = runs.get("full")
@@ -294,6 +304,7 @@ def figure6_joint_angles(path, runs, t_ref, reference) -> Path:
                 run.traces["t"],
                 run.traces["theta"][:, j],
                 color=COLORS[variant],
+                ls=LINESTYLES[variant],
                 lw=1.3,
                 label=LABELS[variant],
             )
@@ -331,6 +342,7 @@ def figure7_phi_r(path, scenario: Scenario, runs, reference) -> Path:
         ax.plot(
             *_break_wraps(p[:, 0], p[:, 1]),
             color=COLORS[variant],
+            ls=LINESTYLES[variant],
             lw=1.5 if variant == "full" else 1,
             alpha=1.0 if variant == "full" else 0.6,
             label=f"arm, {LABELS[variant]}",
@@ -384,6 +396,7 @@ def figure8_workspace(path, scenario: Scenario, swerve: SwerveDiagram, runs) -> 
             tip[:, 0],
             tip[:, 1],
             color=COLORS[variant],
+            ls=LINESTYLES[variant],
             lw=1.2 if variant == "full" else 0.8,
             alpha=1.0 if variant == "full" else 0.6,
             label=f"tip, {LABELS[variant]}",
@@ -422,6 +435,7 @@ def clearance_figure(path, runs) -> Path:
             run.traces["t"],
             run.traces["clearance"],
             color=COLORS[variant],
+            ls=LINESTYLES[variant],
             lw=1.3,
             label=f"{LABELS[variant]} (min {run.traces['clearance'].min():.4f} m)",
         )
@@ -446,6 +460,7 @@ def time_scales_figure(path, runs) -> Path:
             run.traces["t"],
             run.traces["s"],
             color=COLORS[variant],
+            ls=LINESTYLES[variant],
             lw=1.3,
             label=f"s, {LABELS[variant]} (max {run.traces['s'].max():.3f})",
         )
@@ -461,6 +476,16 @@ def time_scales_figure(path, runs) -> Path:
                 lw=1.3,
                 label=f"s{j + 1}, full (max {full.traces['s_feedback'][:, j].max():.2f})",
             )
+    governed = runs.get("governed")
+    if governed is not None:
+        axes[1].plot(
+            governed.traces["t"],
+            governed.traces["s_feedback"][:, 0],
+            LINESTYLES["governed"],
+            color=COLORS["governed"],
+            lw=1.3,
+            label=f"s1 = s2, governed (max {governed.traces['s_feedback'][:, 0].max():.2f})",
+        )
     axes[1].set(ylabel="s_i = dt/dtau_i", xlabel="t (s)")
     for ax in axes:
         ax.legend(loc="upper right", fontsize=8)

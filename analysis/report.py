@@ -141,7 +141,9 @@ def _report_markdown(files: dict[str, str], runs, scenario: Scenario, coverage: 
         "",
         f"Reference (38), V_max = {scenario.vmax:g} rad/s, (gamma1, gamma2) = "
         f"({scenario.gamma[0]:g}, {scenario.gamma[1]:g}), {scenario.duration:g} s simulated, "
-        "in three variants: none (no time scaling), feedforward (eta only), full (eta and s1, s2).",
+        "in the paper's three variants, none (no time scaling), feedforward (eta only) and full "
+        "(eta and s1, s2), and Swerve's governed (eta and the rate-governed time scale, "
+        "which knows V_max).",
         "",
         "## Summary",
         "",
@@ -173,7 +175,7 @@ def _report_markdown(files: dict[str, str], runs, scenario: Scenario, coverage: 
         ),
         (
             "fig5_joint_rates",
-            "Figure 5: joint rates against time, the three variants, the V_max band.",
+            "Figure 5: joint rates against time, every variant, the V_max band.",
         ),
         (
             "fig6_joint_angles",
@@ -220,7 +222,7 @@ def write_paper_report(
     animation: bool = True,
     progress=print,
 ) -> tuple[Path, dict[str, SimulationResult]]:
-    """Runs the three variants and writes the report folder ``out``.
+    """Runs every variant (the paper's three and governed) and writes the report folder ``out``.
 
     The folder is built under a temporary name beside ``out`` and renamed into
     place at the end, marked as Swerve's (swerve.output); it is locked for the

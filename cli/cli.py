@@ -88,8 +88,9 @@ def _add_scenario_options(parser, *, variant: bool = True) -> None:
             choices=VARIANTS,
             help=(
                 "none: no time scaling; feedforward: the reference's time scaling eta only; "
-                "full: eta and the feedback time scales s1, s2 (default: the scenario's; "
-                "full for the paper)"
+                "full: eta and the paper's feedback time scales s1, s2; governed: eta and a "
+                "feedback time scale that keeps every joint rate under V_max (default: the "
+                "scenario's; full for the paper)"
             ),
         )
     parser.add_argument(
@@ -160,10 +161,11 @@ def _build_parser() -> argparse.ArgumentParser:
 
     paper = commands.add_parser(
         "paper",
-        help="run the three variants and write the paper's figures and a report",
+        help="run every variant and write the paper's figures and a report",
         description=(
-            "Run the experiment (the paper's, or a scenario file's) in all three variants (none, "
-            "feedforward, full) and write into DIR: the diagram graph, Figures 4-8, clearance, "
+            "Run the experiment (the paper's, or a scenario file's) in every variant (the paper's "
+            "none, feedforward and full, and Swerve's governed) and write into DIR: the diagram "
+            "graph, Figures 4-8, clearance, "
             "time scales and torques, a summary table (Markdown and CSV), the traces (CSV), a "
             "Meshcat animation of the full variant (HTML) and report.md linking them."
         ),

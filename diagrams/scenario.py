@@ -25,8 +25,13 @@ MAX_SAMPLES = 1e6
 noise, periodic logging) may take in one run: each one forces an integrator
 step, and every step is kept in memory."""
 
-VARIANTS = ("none", "feedforward", "full")
-"""The three controllers of SPEC section 7: no time scaling, eta only, eta and s1, s2."""
+VARIANTS = ("none", "feedforward", "full", "governed")
+"""The controllers: the paper's three (no time scaling, eta only, eta and s1, s2
+of (28)-(32)) and Swerve's `governed` (eta and the rate-governed feedback time
+scale of docs/governed.md, which knows V_max)."""
+
+PAPER_VARIANTS = VARIANTS[:3]
+"""The paper's three variants (Section 4.3), which its figures compare."""
 
 
 def check_variant(variant: str, key: str = "control.variant") -> str:

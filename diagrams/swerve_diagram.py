@@ -38,7 +38,11 @@ from swerve.systems.checks import ScenarioError
 from swerve.systems.clearance import ClearanceMonitor
 from swerve.systems.control import LinearizingTorque, PdController
 from swerve.systems.reference import ReferenceGenerator
-from swerve.systems.time_scaling import FeedbackTimeScaling, FeedforwardTimeScaling
+from swerve.systems.time_scaling import (
+    FeedbackTimeScaling,
+    FeedforwardTimeScaling,
+    RateGovernedTimeScaling,
+)
 from swerve.systems.transform import CoordinateTransform
 
 DEFAULT_LOG_PERIOD = 0.0
@@ -139,9 +143,10 @@ def make_swerve_diagram(
 
     Args:
         scenario: the arm, obstacle, region, reference and gains.
-        variant: "none" (no time scaling), "feedforward" (eta only) or
-            "full" (eta and the feedback time scales s1, s2); None takes the
-            scenario's.
+        variant: "none" (no time scaling), "feedforward" (eta only),
+            "full" (eta and the feedback time scales s1, s2 of the paper) or
+            "governed" (eta and the rate-governed feedback time scale); None
+            takes the scenario's.
         meshcat: a pydrake Meshcat to visualize in, or None.
         log_period: the loggers' sampling period, s; 0 logs every
             integrator step; None builds no loggers (e.g. for a legible
@@ -199,15 +204,20 @@ def make_swerve_diagram(
         FeedforwardTimeScaling(
             region,
             scenario.vmax,
-            enabled=variant in ("feedforward", "full"),
+            enabled=variant in ("feedforward", "full", "governed"),
             period=scenario.control_period,
         ),
     )
     psi = builder.AddNamedSystem("psi", CoordinateTransform(region, plant.num_positions(arm)))
-    feedback = builder.AddNamedSystem(
-        "feedback_time_scaling",
-        FeedbackTimeScaling(region, scenario.gamma, enabled=variant == "full"),
-    )
+    if variant == "governed":
+        feedback = builder.AddNamedSystem(
+            "feedback_time_scaling", RateGovernedTimeScaling(scenario.vmax)
+        )
+    else:
+        feedback = builder.AddNamedSystem(
+            "feedback_time_scaling",
+            FeedbackTimeScaling(region, scenario.gamma, enabled=variant == "full"),
+        )
     pd = builder.AddNamedSystem("pd", PdController(scenario.kp, scenario.kd))
     torque = builder.AddNamedSystem(
         "linearizing_torque",
@@ -260,6 +270,8 @@ def make_swerve_diagram(
     connect(pd.GetOutputPort("v"), torque.GetInputPort("v"))
     connect(feedback.GetOutputPort("feedback_terms"), torque.GetInputPort("feedback_terms"))
     connect(psi.GetOutputPort("linearization"), torque.GetInputPort("linearization"))
+    if variant == "governed":
+        connect(psi.GetOutputPort("linearization"), feedback.GetInputPort("linearization"))
     applied = torque.GetOutputPort("actuation")
     limits = scenario.torque_limits()
     if limits is not None:

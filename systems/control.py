@@ -99,13 +99,22 @@ def linearized_acceleration(v, feedback_terms, linearization) -> np.ndarray:
 
     Args:
         v: the PD law's output (2).
-        feedback_terms: (a1, a2, B11, B22).
+        feedback_terms: (a1, a2, B11, B12, B21, B22): B in full (the
+            rate-governed scale's B is not diagonal; the paper's is).
         linearization: (J11, J12, J21, J22, h1, h2).
     """
-    a1, a2, b1, b2 = feedback_terms
+    a1, a2, b11, b12, b21, b22 = feedback_terms
     J11, J12, J21, J22, h1, h2 = linearization
-    u1 = (v[0] - a1) / b1 - h1
-    u2 = (v[1] - a2) / b2 - h2
+    e1, e2 = v[0] - a1, v[1] - a2
+    if b12 == 0.0 and b21 == 0.0:  # diagonal B (the paper's (24))
+        u1, u2 = e1 / b11, e2 / b22
+    else:
+        det_b = b11 * b22 - b12 * b21
+        if not math.isfinite(det_b) or det_b == 0.0:
+            raise RuntimeError(f"the time scaling's B is singular (det B = {det_b})")
+        u1, u2 = (b22 * e1 - b12 * e2) / det_b, (b11 * e2 - b21 * e1) / det_b
+    u1 -= h1
+    u2 -= h2
     det = J11 * J22 - J12 * J21
     if not math.isfinite(det) or det == 0.0:
         raise RuntimeError(f"the Jacobian of psi is singular (det J = {det})")
@@ -135,7 +144,7 @@ class LinearizingTorque(LeafSystem):
 
     - ``estimated_state`` (2n): (theta, theta_dot) of the arm.
     - ``v`` (2): from the PD law.
-    - ``feedback_terms`` (4): (a, diagonal of B) from the feedback time scaling.
+    - ``feedback_terms`` (6): (a, B row-major) from the feedback time scaling.
     - ``linearization`` (6): (J row-major, h) from psi.
     - ``actuation`` (n): the motor torques, N m, in the plant's actuator order.
     """
@@ -162,7 +171,7 @@ class LinearizingTorque(LeafSystem):
         )
         self._inputs = [
             self.DeclareVectorInputPort(name, size)
-            for name, size in (("v", 2), ("feedback_terms", 4), ("linearization", 6))
+            for name, size in (("v", 2), ("feedback_terms", 6), ("linearization", 6))
         ]
         # The controller plant's context (and a force buffer) live in a cache
         # entry that tracks the state input, as in Drake's InverseDynamics.

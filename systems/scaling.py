@@ -135,3 +135,94 @@ def feedback_terms(region: JointSpaceRegion, x, x_dot, gamma):
     """
     t = feedback_terms_flat(region, x[0], x[1], x_dot[0], x_dot[1], gamma[0], gamma[1])
     return np.array(t[0:2]), np.array(t[2:4]), np.array(t[4:6])
+
+
+# The rate-governed feedback time scale (Swerve's `governed` variant;
+# docs/governed.md derives it, SPEC section 10 proposed its q = 1/p form).
+#
+#     sigma = ||theta_dot||_p / V_max,   s = (1 - sigma^p)^(-q)
+#
+# one common scale s1 = s2 = s. In the scaled time theta' = s theta_dot, so
+# ||theta'||_p / V_max = s sigma = s (1 - s^(-1/q))^(1/p), increasing in s from
+# 0 at s = 1 to infinity: every finite theta' has one s, and sigma < 1 there.
+# So |theta_dot_j| <= ||theta_dot||_p < V_max whatever psi, the reference or
+# V_max. With g = ds/dtheta_dot and theta_ddot = J^-1 (x_ddot - h), the chain
+# rule gives x'' = a + B x_ddot with
+#
+#     a = -s (g' J^-1 h) x_dot,    B = s^2 I + s x_dot (J^-T g)'.
+#
+# q = 1/p (SPEC) puts sigma within 1e-9 of 1 once s is about 10, where an
+# error-controlled integrator steps past the barrier; q = 1 gives the same
+# bound with sigma = 0.987 at s = 10 (docs/governed.md compares them).
+
+GOVERNOR_P = 8
+"""The p of the p-norm: ||theta_dot||_8 is within 9 % of max_j |theta_dot_j|."""
+
+GOVERNOR_Q = 1.0
+"""The barrier's exponent q of s = (1 - sigma^p)^(-q)."""
+
+GOVERNOR_SIGMA_CAP = 1.0 - 1e-9
+"""sigma is held below this; it can reach it only through model error or
+discretisation (the summary reports when it does)."""
+
+
+def governed_scale(
+    theta_dot1, theta_dot2, vmax, p=GOVERNOR_P, q=GOVERNOR_Q, cap=GOVERNOR_SIGMA_CAP
+):
+    """(s, g1, g2, capped): the rate-governed time scale and its gradient
+    g = ds/dtheta_dot, from the joint rates (floats).
+
+    ds/dsigma = q p sigma^(p-1) s^((q+1)/q) and dsigma/dtheta_dot_j =
+    sign(theta_dot_j) |theta_dot_j|^(p-1) / (V_max ||theta_dot||_p^(p-1)), so
+    g_j = q p s^((q+1)/q) sign(theta_dot_j) |theta_dot_j / V_max|^(p-1) / V_max:
+    smooth, and zero at rest. Where sigma is capped, s is constant (g = 0).
+    """
+    u1, u2 = abs(theta_dot1) / vmax, abs(theta_dot2) / vmax
+    big = max(u1, u2)
+    if big == 0.0:
+        return 1.0, 0.0, 0.0, False
+    # sigma^p without overflow: big^p ((u1/big)^p + (u2/big)^p).
+    sigma_p = big**p * ((u1 / big) ** p + (u2 / big) ** p) if big < 1e30 else math.inf
+    cap_p = cap**p
+    if sigma_p >= cap_p:
+        return (1.0 - cap_p) ** (-q), 0.0, 0.0, True
+    s = (1.0 - sigma_p) ** (-q)
+    c = q * p * s ** ((q + 1.0) / q) / vmax
+    g1 = c * math.copysign(u1 ** (p - 1), theta_dot1)
+    g2 = c * math.copysign(u2 ** (p - 1), theta_dot2)
+    return s, g1, g2, False
+
+
+def governed_capped_scale(p=GOVERNOR_P, q=GOVERNOR_Q, cap=GOVERNOR_SIGMA_CAP) -> float:
+    """The s at which sigma is capped (reached only through model error or
+    discretisation)."""
+    return (1.0 - cap**p) ** (-q)
+
+
+def governed_terms_flat(
+    x_dot1, x_dot2, J11, J12, J21, J22, h1, h2, vmax, p=GOVERNOR_P, q=GOVERNOR_Q
+) -> tuple:
+    """(s1, s2, a1, a2, B11, B12, B21, B22) of the rate-governed time scale,
+    from x_dot, J (row-major) and h of psi (floats; the hot-path form)."""
+    det = J11 * J22 - J12 * J21
+    if not math.isfinite(det) or det == 0.0:
+        raise ArithmeticError(f"the Jacobian of psi is singular (det J = {det})")
+    # theta_dot = J^-1 x_dot.
+    td1 = (J22 * x_dot1 - J12 * x_dot2) / det
+    td2 = (J11 * x_dot2 - J21 * x_dot1) / det
+    s, g1, g2, _ = governed_scale(td1, td2, vmax, p, q)
+    # w = J^-T g, so that g' J^-1 y = w' y.
+    w1 = (J22 * g1 - J21 * g2) / det
+    w2 = (J11 * g2 - J12 * g1) / det
+    gh = w1 * h1 + w2 * h2
+    s2 = s * s
+    return (
+        s,
+        s,
+        -s * gh * x_dot1,
+        -s * gh * x_dot2,
+        s2 + s * x_dot1 * w1,
+        s * x_dot1 * w2,
+        s * x_dot2 * w1,
+        s2 + s * x_dot2 * w2,
+    )

@@ -14,7 +14,13 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from swerve.systems.region import JointSpaceRegion, psi_inverse
-from swerve.systems.scaling import feedback_terms_flat, feedforward_scale_flat
+from swerve.systems.scaling import (
+    GOVERNOR_P,
+    GOVERNOR_Q,
+    feedback_terms_flat,
+    feedforward_scale_flat,
+    governed_terms_flat,
+)
 
 
 class FeedforwardTimeScaling(LeafSystem):
@@ -145,9 +151,9 @@ class FeedbackTimeScaling(LeafSystem):
 
     - ``x_state`` (4): (phi, nu) and its time derivative, rad and rad/s.
     - ``s_feedback`` (2): (s1, s2), dimensionless, > 0.
-    - ``feedback_terms`` (4): a of (23) (rad/s^2 in the new time scales),
-      then the diagonal of B (24) (> 0): what the linearizing torque needs,
-      on one wire.
+    - ``feedback_terms`` (6): a of (23) (rad/s^2 in the new time scales),
+      then B of (24) row-major (diagonal here): what the linearizing torque
+      needs, on one wire.
 
     With ``enabled=False``: s1 = s2 = 1, a = 0, B = I.
     """
@@ -167,7 +173,7 @@ class FeedbackTimeScaling(LeafSystem):
             prerequisites_of_calc={self._x_state.ticket()},
         )
         terms = {self._terms.ticket()}
-        for name, first, size in (("s_feedback", 0, 2), ("feedback_terms", 2, 4)):
+        for name, first, size in (("s_feedback", 0, 2), ("feedback_terms", 2, 6)):
             self.DeclareVectorOutputPort(
                 name, size, self._make_calc(first, size), prerequisites_of_calc=terms
             )
@@ -181,7 +187,10 @@ class FeedbackTimeScaling(LeafSystem):
             value.set_value(IDENTITY)
             return
         phi, nu, phi_dot, nu_dot = self._x_state.Eval(context).tolist()
-        value.set_value(feedback_terms_flat(self._region, phi, nu, phi_dot, nu_dot, *self._gamma))
+        s1, s2, a1, a2, b11, b22 = feedback_terms_flat(
+            self._region, phi, nu, phi_dot, nu_dot, *self._gamma
+        )
+        value.set_value((s1, s2, a1, a2, b11, 0.0, 0.0, b22))
 
     def _make_calc(self, first, size):
         def calc(context, output):
@@ -190,5 +199,79 @@ class FeedbackTimeScaling(LeafSystem):
         return calc
 
 
-IDENTITY = (1.0, 1.0, 0.0, 0.0, 1.0, 1.0)
-"""(s1, s2, a1, a2, B11, B22) with no feedback time scaling."""
+class RateGovernedTimeScaling(LeafSystem):
+    """The `governed` variant's feedback time scaling: one common time scale
+    s1 = s2 = s that is a barrier on the joint rates (docs/governed.md):
+
+        theta_dot = J^-1 x_dot,  sigma = ||theta_dot||_p / V_max,
+        s = (1 - sigma^p)^(-1/p)
+
+    a state-dependent time-scale transformation in the sense of (20)-(22),
+    s >= 1, with a and B from the chain rule for this s (the dots of
+    (23)-(24) restored, as for the paper's scales):
+
+        a = -s (g' J^-1 h) x_dot,   B = s^2 I + s x_dot (J^-T g)',
+        g = ds/dtheta_dot.
+
+    B is not diagonal. Under exact linearization |theta_dot_j| < V_max for
+    every finite state, for any psi (it needs only J and h of psi), any
+    reference and any V_max.
+
+    .. pydrake_system::
+
+        name: RateGovernedTimeScaling
+        input_ports:
+        - x_state
+        - linearization
+        output_ports:
+        - s_feedback
+        - feedback_terms
+
+    - ``x_state`` (4): x and its rate, from psi.
+    - ``linearization`` (6): J row-major and h, from psi.
+    - ``s_feedback`` (2): (s, s), dimensionless, >= 1.
+    - ``feedback_terms`` (6): a (2), then B (2x2) row-major.
+    """
+
+    def __init__(self, vmax: float, p: int = GOVERNOR_P, q: float = GOVERNOR_Q):
+        super().__init__()
+        if not (vmax > 0 and math.isfinite(vmax)):
+            raise ValueError(f"vmax must be a finite number > 0 (rad/s), got {vmax!r}")
+        if not (isinstance(p, int) and p >= 2):
+            raise ValueError(f"p must be an integer >= 2, got {p!r}")
+        self._vmax, self._p, self._q = float(vmax), p, float(q)
+        self._x_state = self.DeclareVectorInputPort("x_state", 4)
+        self._linearization = self.DeclareVectorInputPort("linearization", 6)
+        self._terms = self.DeclareCacheEntry(
+            "s, a, B",
+            ValueProducer(allocate=lambda: AbstractValue.Make(IDENTITY), calc=self._calc_terms),
+            prerequisites_of_calc={self._x_state.ticket(), self._linearization.ticket()},
+        )
+        terms = {self._terms.ticket()}
+        for name, first, size in (("s_feedback", 0, 2), ("feedback_terms", 2, 6)):
+            self.DeclareVectorOutputPort(
+                name, size, self._make_calc(first, size), prerequisites_of_calc=terms
+            )
+
+    def _calc_terms(self, context, value):
+        _, _, x_dot1, x_dot2 = self._x_state.Eval(context).tolist()
+        value.set_value(
+            governed_terms_flat(
+                x_dot1,
+                x_dot2,
+                *self._linearization.Eval(context).tolist(),
+                self._vmax,
+                self._p,
+                self._q,
+            )
+        )
+
+    def _make_calc(self, first, size):
+        def calc(context, output):
+            output.SetFromVector(self._terms.Eval(context)[first : first + size])
+
+        return calc
+
+
+IDENTITY = (1.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0)
+"""(s1, s2, a1, a2, B11, B12, B21, B22) with no feedback time scaling."""

@@ -40,7 +40,14 @@ def report(tmp_path_factory):
 
 def test_progress_is_shown(report):
     _, done = report
-    for line in ("[1/3] none", "[2/3] feedforward", "[3/3] full", "animation recorded", "wrote"):
+    for line in (
+        "[1/4] none",
+        "[2/4] feedforward",
+        "[3/4] full",
+        "[4/4] governed",
+        "animation recorded",
+        "wrote",
+    ):
         assert line in done.stderr
     assert done.stdout.strip().endswith("report.md")
 
@@ -56,6 +63,7 @@ def test_every_file_is_there_and_not_empty(report):
         "traces_none.csv",
         "traces_feedforward.csv",
         "traces_full.csv",
+        "traces_governed.csv",
         "animation_full.html",
     }
     assert {p.name for p in out.iterdir()} == expected | {".swerve-report"}

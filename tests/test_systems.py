@@ -147,12 +147,15 @@ def test_coordinate_transform():
 @pytest.mark.parametrize("enabled", [True, False])
 def test_feedback_time_scaling(enabled):
     dut = FeedbackTimeScaling(REGION, (10.0, 5.0), enabled=enabled)
-    assert ports(dut) == ({"x_state": 4}, {"s_feedback": 2, "feedback_terms": 4})
+    assert ports(dut) == ({"x_state": 4}, {"s_feedback": 2, "feedback_terms": 6})
     context = dut.CreateDefaultContext()
     x, x_rate = np.array([2.0, 0.4]), np.array([-1.6, 0.7])
     fix(dut, context, x_state=np.concatenate((x, x_rate)))
     s = out(dut, context, "s_feedback")
-    a, B = np.split(out(dut, context, "feedback_terms"), 2)
+    terms = out(dut, context, "feedback_terms")
+    a, B_full = terms[:2], terms[2:].reshape(2, 2)
+    assert B_full[0, 1] == 0.0 and B_full[1, 0] == 0.0  # the paper's B is diagonal
+    B = np.diag(B_full)
     if not enabled:
         np.testing.assert_array_equal(s, [1, 1])
         np.testing.assert_array_equal(a, [0, 0])
@@ -201,7 +204,7 @@ def test_linearizing_torque_is_27():
     plant = make_controller_plant()
     dut = LinearizingTorque(plant)
     assert ports(dut) == (
-        {"estimated_state": 4, "v": 2, "feedback_terms": 4, "linearization": 6},
+        {"estimated_state": 4, "v": 2, "feedback_terms": 6, "linearization": 6},
         {"actuation": 2},
     )
     context = dut.CreateDefaultContext()
@@ -209,17 +212,18 @@ def test_linearizing_torque_is_27():
     for _ in range(20):
         theta, theta_dot = rng.uniform(-3, 3, 2), rng.uniform(-5, 5, 2)
         v, a, h = rng.normal(size=2), rng.normal(size=2), rng.normal(size=2)
-        B = rng.uniform(0.5, 3, 2)
+        # Diagonal (the paper's) and full (the governed variant's) B.
+        B = np.diag(rng.uniform(0.5, 3, 2)) + (_ % 2) * rng.normal(scale=0.3, size=(2, 2))
         J = rng.normal(size=(2, 2)) + 2 * np.eye(2)
         fix(
             dut,
             context,
             estimated_state=np.concatenate((theta, theta_dot)),
             v=v,
-            feedback_terms=np.concatenate((a, B)),
+            feedback_terms=np.concatenate((a, B.ravel())),
             linearization=np.concatenate((J.ravel(), h)),
         )
         # (27) with the paper's closed-form M and k (SPEC section 1).
-        u_theta = np.linalg.solve(J, -h + (v - a) / B)
+        u_theta = np.linalg.solve(J, -h + np.linalg.solve(B, v - a))
         expected = bias(theta, theta_dot) + mass_matrix(theta) @ u_theta
         np.testing.assert_allclose(out(dut, context, "actuation"), expected, rtol=1e-9, atol=1e-9)
