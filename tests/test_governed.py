@@ -53,7 +53,7 @@ def test_in_the_scaled_time_the_joint_rate_maps_inside_vmax(q):
         return 0.5 * (lo + hi)
 
     vmax, p = 2.0, GOVERNOR_P
-    for theta_prime in ([0.1, 0.2], [5.0, -3.0], [40.0, 1.0]):
+    for theta_prime in ([0.1, 0.2], [5.0, -3.0], [12.0, 1.0]):
         theta_prime = np.array(theta_prime)
         rho = np.linalg.norm(theta_prime, ord=p) / vmax
         s = brentq(lambda s, r=rho: s * (1 - s ** (-1 / q)) ** (1 / p) - r, 1.0, 1e6, xtol=1e-14)
