@@ -275,3 +275,78 @@ def sweep_figure(path: Path, rows) -> Path:
     ax.grid(alpha=0.3)
     fig.tight_layout()
     return _save(fig, path)
+
+
+GRID_KEYS = ("vmax", "references", "random", "seed", "variants")
+
+
+def grid_from_dict(data: dict, where: str = "") -> SweepGrid:
+    """A SweepGrid from a grid file's table (keys GRID_KEYS); raises ScenarioError."""
+    from swerve.diagrams.scenario import VARIANTS
+    from swerve.systems.checks import ScenarioError, number
+
+    unknown = sorted(set(data) - set(GRID_KEYS))
+    if unknown:
+        raise ScenarioError(
+            f"{where}{unknown[0]}", "...", f"unknown key (known keys: {', '.join(GRID_KEYS)})"
+        )
+    fields = {}
+    if "vmax" in data:
+        values = data["vmax"]
+        if not isinstance(values, list) or not values:
+            raise ScenarioError(f"{where}vmax", values, "must be a list of one or more V_max")
+        fields["vmaxes"] = tuple(
+            number(f"control.vmax[{i}]", v, low=0) for i, v in enumerate(values)
+        )
+    if "references" in data:
+        refs = data["references"]
+        known = (*NAMED_REFERENCES, "random")
+        if not isinstance(refs, list) or not refs or any(r not in known for r in refs):
+            raise ScenarioError(
+                f"{where}references", refs, f"must be a list of names from {', '.join(known)}"
+            )
+        fields["references"] = tuple(refs)
+    for key, high in (("random", 100), ("seed", 2**32 - 1)):
+        if key in data:
+            value = data[key]
+            if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= high:
+                raise ScenarioError(f"{where}{key}", value, f"must be a whole number 0..{high}")
+            fields[key] = value
+    if "variants" in data:
+        variants = data["variants"]
+        if (
+            not isinstance(variants, list)
+            or not variants
+            or any(v not in VARIANTS for v in variants)
+        ):
+            raise ScenarioError(
+                f"{where}variants", variants, f"must be a list of names from {', '.join(VARIANTS)}"
+            )
+        fields["variants"] = tuple(variants)
+    return SweepGrid(**fields)
+
+
+def write_sweep(out: Path, rows, *, force: bool) -> Path:
+    """The sweep's folder, whole or not at all: sweep.csv (one row a run),
+    sweep.md (the table) and sweep_peak_rate.png."""
+    import shutil
+
+    from swerve.output import output_lock, place_folder, temporary_folder
+
+    with output_lock(out, str(out)):
+        tmp = temporary_folder(out)
+        try:
+            write_sweep_csv(tmp / "sweep.csv", rows)
+            (tmp / "sweep.md").write_text(sweep_markdown(rows) + "\n")
+            sweep_figure(tmp / "sweep_peak_rate.png", rows)
+            place_folder(
+                tmp,
+                out,
+                ["sweep.csv", "sweep.md", "sweep_peak_rate.png"],
+                force=force,
+                what=str(out),
+            )
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
+    return out

@@ -24,7 +24,13 @@ EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
 EXIT_TERMINATED = 143
 
-WALL_BUDGET_S = {"simulate": 300.0, "paper": 900.0, "graph": 120.0, "limits": 1800.0}
+WALL_BUDGET_S = {
+    "simulate": 300.0,
+    "paper": 900.0,
+    "graph": 120.0,
+    "limits": 1800.0,
+    "sweep": 3600.0,
+}
 """s: the default wall-time budget of each command, post-processing included
 (``--max-wall-s`` changes it)."""
 
@@ -219,6 +225,60 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     limits.add_argument("--json", action="store_true", help="print the rows as JSON instead")
     _add_budget_option(limits, "limits")
+
+    sweep = commands.add_parser(
+        "sweep",
+        help="run V_max x reference x variant; print the table, write CSV and a figure",
+        description=(
+            "Run every V_max x reference x variant of the grid (the options, or a grid file) on "
+            "the scenario (the paper's, or --scenario), each run long enough to settle, and "
+            "write into DIR: sweep.csv (one row per run), sweep.md (per variant and V_max: the "
+            "worst peak rate / V_max, collisions, unsettled runs, the worst settle delay after "
+            "the reference ends) and sweep_peak_rate.png. The table is printed too."
+        ),
+    )
+    sweep.add_argument("--scenario", metavar="FILE", help="the scenario (default: the paper's)")
+    sweep.add_argument(
+        "--grid",
+        metavar="FILE",
+        help="a grid file (TOML): vmax = [...], references = [...], random = N, seed = S, "
+        "variants = [...]; options given as well override it",
+    )
+    sweep.add_argument(
+        "--vmax",
+        type=_bounded("control.vmax"),
+        nargs="+",
+        metavar="V",
+        help="the V_max values, rad/s (default: 1 1.5 2 3 4 5 6 8)",
+    )
+    sweep.add_argument(
+        "--references",
+        nargs="+",
+        choices=("paper", "reverse", "B", "random"),
+        help="paper: (38); reverse: (38) backwards; B: the Limits table's diagonal; random: "
+        "references across S1 (default: all four)",
+    )
+    sweep.add_argument(
+        "--random",
+        type=_bounded_int("--random"),
+        metavar="N",
+        help="how many random references (default: 10)",
+    )
+    sweep.add_argument(
+        "--seed", type=_bounded_int("--seed"), metavar="S", help="their seed (default: 0)"
+    )
+    sweep.add_argument(
+        "--variants",
+        nargs="+",
+        choices=VARIANTS,
+        help="which variants (default: full governed)",
+    )
+    sweep.add_argument(
+        "--out", default="results/sweep", metavar="DIR", help="output folder (default: %(default)s)"
+    )
+    sweep.add_argument("--force", action="store_true", help="replace DIR if Swerve wrote it")
+    sweep.add_argument("--json", action="store_true", help="print the rows as JSON instead")
+    _add_budget_option(sweep, "sweep")
     return parser
 
 
@@ -424,9 +484,55 @@ def _limits(args) -> int:
     return 0
 
 
+def _sweep(args) -> int:
+    import dataclasses
+
+    from swerve.analysis.sweep import grid_from_dict, run_sweep, sweep_markdown, write_sweep
+    from swerve.diagrams.scenario_file import ScenarioFileError, load_scenario, read_toml
+    from swerve.output import check_report_folder
+
+    out = check_report_folder(
+        args.out, force=args.force, what=f"--out {args.out}", protect=_inputs(args)
+    )
+    try:
+        base = load_scenario(args.scenario) if args.scenario is not None else PAPER
+        grid = grid_from_dict(read_toml(args.grid), "") if args.grid is not None else None
+    except ScenarioFileError as err:
+        raise BadInput(str(err)) from None
+    except ScenarioError as err:
+        raise BadInput(f"{args.grid}: {err}") from None
+    from swerve.analysis.sweep import SweepGrid
+
+    grid = grid or SweepGrid()
+    overrides = {
+        "vmaxes": tuple(args.vmax) if args.vmax else None,
+        "references": tuple(args.references) if args.references else None,
+        "random": args.random,
+        "seed": args.seed,
+        "variants": tuple(args.variants) if args.variants else None,
+    }
+    grid = dataclasses.replace(grid, **{k: v for k, v in overrides.items() if v is not None})
+    rows = run_sweep(
+        grid,
+        base,
+        progress=lambda line: print(line, file=sys.stderr, flush=True),
+        on_failure=lambda label, result: save_failed_traces(result, label, "sweep"),
+    )
+    write_sweep(out, rows, force=args.force)
+    print(json.dumps(rows) if args.json else sweep_markdown(rows))
+    print(f"swerve sweep: wrote {out}/sweep.csv, sweep.md and sweep_peak_rate.png", file=sys.stderr)
+    return 0
+
+
 def main(argv=None) -> int:
     args = _build_parser().parse_args(argv)
-    commands = {"simulate": _simulate, "paper": _paper, "graph": _graph, "limits": _limits}
+    commands = {
+        "simulate": _simulate,
+        "paper": _paper,
+        "graph": _graph,
+        "limits": _limits,
+        "sweep": _sweep,
+    }
     from swerve.diagrams import budget
     from swerve.output import OutputRefused, WriteFailed
 

@@ -125,27 +125,27 @@ def scenario_from_dict(data: dict, base_dir: Path = Path(".")) -> Scenario:
     return Scenario(**fields)
 
 
-def load_scenario(path) -> Scenario:
-    """Reads and checks a scenario file.
+def read_toml(path, what: str = "scenario file") -> dict:
+    """A TOML file's table, checked as text first (size, UTF-8, NUL bytes).
 
     Raises:
-        ScenarioFileError: the file is missing, not TOML, or holds a bad value.
+        ScenarioFileError: the file is missing, unreadable, not text or not TOML.
     """
     if str(path) == "":
-        raise ScenarioFileError("--scenario '': an empty path; give a scenario file (TOML)")
+        raise ScenarioFileError(f"an empty path; give a {what} (TOML)")
     path = Path(path)
     try:
         if path.is_file() and path.stat().st_size > MAX_FILE_BYTES:
             raise ScenarioFileError(
-                f"{path}: {path.stat().st_size} bytes; a scenario file is at most "
+                f"{path}: {path.stat().st_size} bytes; a {what} is at most "
                 f"{MAX_FILE_BYTES} bytes (it holds a few dozen keys)"
             )
         with open(path, "rb") as f:
             raw = f.read(MAX_FILE_BYTES + 1)
     except FileNotFoundError:
-        raise ScenarioFileError(f"{path}: no such scenario file") from None
+        raise ScenarioFileError(f"{path}: no such {what}") from None
     except IsADirectoryError:
-        raise ScenarioFileError(f"{path}: is a folder, not a scenario file") from None
+        raise ScenarioFileError(f"{path}: is a folder, not a {what}") from None
     except PermissionError:
         raise ScenarioFileError(f"{path}: cannot be read (permission denied)") from None
     except OSError as err:
@@ -154,17 +154,27 @@ def load_scenario(path) -> Scenario:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as err:
         raise ScenarioFileError(
-            f"{path}: not UTF-8 text (byte {err.start} is {raw[err.start]:#04x}); a scenario "
-            "file is TOML, which is UTF-8"
+            f"{path}: not UTF-8 text (byte {err.start} is {raw[err.start]:#04x}); a {what} "
+            "is TOML, which is UTF-8"
         ) from None
     if "\x00" in text:
         raise ScenarioFileError(f"{path}: not a text file (it holds NUL bytes); expected TOML")
     try:
-        data = tomllib.loads(text)
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ScenarioFileError(f"{path}: not valid TOML: {err}") from None
     except RecursionError:
         raise ScenarioFileError(f"{path}: not valid TOML: nested too deeply") from None
+
+
+def load_scenario(path) -> Scenario:
+    """Reads and checks a scenario file.
+
+    Raises:
+        ScenarioFileError: the file is missing, not TOML, or holds a bad value.
+    """
+    data = read_toml(path)
+    path = Path(path)
     try:
         return scenario_from_dict(data, path.parent)
     except ScenarioError as err:

@@ -175,6 +175,10 @@ BOUNDS: dict[str, Bound | tuple[Bound, ...]] = {
     "max_step": Bound(0.0, 1.0, "s", "a step longer than 1 s skips the reference's corners"),
     "max_wall_s": Bound(0.0, 3600.0, "s", "a run that takes more than an hour has failed"),
     "--max-depth": Bound(0, 100, "", "the diagram nests at most a few levels", low_open=False),
+    "--random": Bound(
+        0, 100, "", "each random reference costs a run per V_max and variant", low_open=False
+    ),
+    "--seed": Bound(0, 2**32 - 1, "", "numpy's seeds are 32-bit", low_open=False),
 }
 
 
