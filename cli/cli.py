@@ -30,6 +30,7 @@ WALL_BUDGET_S = {
     "graph": 120.0,
     "limits": 1800.0,
     "sweep": 3600.0,
+    "fit": 600.0,
 }
 """s: the default wall-time budget of each command, post-processing included
 (``--max-wall-s`` changes it)."""
@@ -279,6 +280,38 @@ def _build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--force", action="store_true", help="replace DIR if Swerve wrote it")
     sweep.add_argument("--json", action="store_true", help="print the rows as JSON instead")
     _add_budget_option(sweep, "sweep")
+
+    fit = commands.add_parser(
+        "fit",
+        help="fit the joint-space region to the scenario's geometry; print it as TOML",
+        description=(
+            "Pose the arm on a grid over the joint-space torus, measure the clearance with the "
+            "scenario's SceneGraph geometry, and fit S1 (the minimum-area ellipse around the "
+            "colliding configurations, grown by one grid cell) and k (the largest k <= 2 with "
+            "S2 inside its 2 pi square and the start and goal outside S2). Prints a [region] "
+            "table ready to paste, with the coverage, the area, the free share inside S1, k and "
+            "what bound k."
+        ),
+    )
+    fit.add_argument("--scenario", metavar="FILE", help="the scenario (default: the paper's)")
+    fit.add_argument(
+        "--grid",
+        type=_bounded_int("region.grid"),
+        default=400,
+        metavar="N",
+        help="the torus sampled N x N (default: %(default)s)",
+    )
+    fit.add_argument(
+        "--margin",
+        type=_bounded("region.margin", low=0, low_open=False),
+        default=0.0,
+        metavar="M",
+        help="count configurations closer than M m to the obstacle as colliding (default: 0)",
+    )
+    fit.add_argument("--out", metavar="FILE.toml", help="also write the [region] table there")
+    fit.add_argument("--force", action="store_true", help="replace FILE.toml if Swerve wrote it")
+    fit.add_argument("--json", action="store_true", help="print one JSON object instead")
+    _add_budget_option(fit, "fit")
     return parser
 
 
@@ -524,6 +557,39 @@ def _sweep(args) -> int:
     return 0
 
 
+def _fit(args) -> int:
+    from swerve.diagrams.region_fit import fit_region
+    from swerve.diagrams.scenario_file import ScenarioFileError, load_scenario
+    from swerve.output import check_new_file, write_file
+
+    out = None
+    if args.out is not None:
+        if str(args.out) and Path(args.out).suffix.lower() != ".toml":
+            raise BadInput(f"--out {args.out}: must be a .toml file")
+        out = check_new_file(args.out, force=args.force, what=f"--out {args.out}")
+    try:
+        scenario = load_scenario(args.scenario) if args.scenario is not None else PAPER
+    except ScenarioFileError as err:
+        raise BadInput(str(err)) from None
+    try:
+        fitted = fit_region(scenario, grid=args.grid, margin=args.margin)
+    except ScenarioError as err:
+        where = f"{args.scenario}: " if args.scenario else ""
+        raise BadInput(f"{where}{err}") from None
+    d = fitted.as_dict()
+    notes = (
+        f"# S1 covers {100 * d['coverage']:.2f} % of the {d['colliding_points']} colliding grid "
+        f"points ({d['grid']} x {d['grid']} grid, margin {d['margin_m']:g} m);\n"
+        f"# area {d['area_rad2']:.4f} rad^2; {100 * d['s1_free_share']:.1f} % of S1 is free;\n"
+        f"# k = {d['k']:.4f} (a2 = {d['a2']:.5f}), limited by {d['k_bound']}.\n"
+    )
+    text = notes + fitted.toml()
+    if out is not None:
+        write_file(out, lambda tmp: tmp.write_text(text), force=args.force, what=f"--out {out}")
+    print(json.dumps(d) if args.json else text, end="" if not args.json else "\n")
+    return 0
+
+
 def main(argv=None) -> int:
     args = _build_parser().parse_args(argv)
     commands = {
@@ -532,6 +598,7 @@ def main(argv=None) -> int:
         "graph": _graph,
         "limits": _limits,
         "sweep": _sweep,
+        "fit": _fit,
     }
     from swerve.diagrams import budget
     from swerve.output import OutputRefused, WriteFailed

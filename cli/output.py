@@ -120,6 +120,8 @@ def _swerve_kind(path: Path) -> str | None:
         return "graph"
     if suffix == ".dot" and b"digraph" in head:
         return "graph"
+    if suffix == ".toml" and head.startswith(b"# S1 covers"):
+        return "fit"
     return None
 
 

@@ -20,7 +20,7 @@ else:  # pragma: no cover - Python 3.10
 
 from swerve import urdf
 from swerve.diagrams.scenario import Scenario
-from swerve.systems.checks import ScenarioError
+from swerve.systems.checks import ScenarioError, number
 from swerve.systems.region import JointSpaceRegion
 
 # table -> {key: Scenario field}; None as the table holds top-level keys.
@@ -28,7 +28,16 @@ SCHEMA = {
     None: {"duration": "duration"},
     "arm": {"urdf": "arm_url", "link_radius": "link_radius"},
     "obstacle": {"center": "obstacle_center", "radius": "obstacle_radius"},
-    "region": {"theta0": "theta0", "a": "a", "b": "b", "phi0": "phi0", "k": "k"},
+    "region": {
+        "theta0": "theta0",
+        "a": "a",
+        "b": "b",
+        "phi0": "phi0",
+        "k": "k",
+        "fit": "fit",
+        "margin": "margin",
+        "grid": "grid",
+    },
     "control": {
         "variant": "variant",
         "vmax": "vmax",
@@ -120,9 +129,40 @@ def scenario_from_dict(data: dict, base_dir: Path = Path(".")) -> Scenario:
             raise _unknown(key, list(SCHEMA[None]) + [f"[{k}]" for k in SCHEMA if k], "")
     if "arm_url" in fields:
         fields["arm_url"] = resolve_urdf(fields["arm_url"], base_dir)
+    fitting = {key: region.pop(key) for key in ("fit", "margin", "grid") if key in region}
+    if fitting.get("fit", False) is not False or set(fitting) - {"fit"}:
+        return _fitted_scenario(fields, region, fitting)
     if region:
         fields["region"] = JointSpaceRegion(**region)
     return Scenario(**fields)
+
+
+def _fitted_scenario(fields: dict, region: dict, fitting: dict) -> Scenario:
+    """The scenario with its region fitted from its geometry ([region] fit = true)."""
+    from swerve.diagrams.region_fit import _NOWHERE, DEFAULT_GRID, fit_region
+
+    if fitting.get("fit") is not True:
+        raise ScenarioError(
+            "region.fit",
+            fitting.get("fit", "absent"),
+            "must be true for region.margin and region.grid to apply (or leave all three out)",
+        )
+    given = sorted(set(region) - {"k"})
+    if given:
+        raise ScenarioError(
+            f"region.{given[0]}",
+            region[given[0]],
+            "must be absent with region.fit = true (the fit chooses theta0, a, b and phi0)",
+        )
+    margin = number("region.margin", fitting.get("margin", 0.0), low=0, low_open=False)
+    grid = fitting.get("grid", DEFAULT_GRID)
+    if isinstance(grid, bool) or not isinstance(grid, int):
+        raise ScenarioError("region.grid", grid, "must be a whole number")
+    number("region.grid", grid)
+    k = number("region.k", region["k"], low=1) if "k" in region else None
+    provisional = Scenario(**fields, region=_NOWHERE)
+    fitted = fit_region(provisional, grid=grid, margin=margin, k=k)
+    return Scenario(**fields, region=fitted.region)
 
 
 def read_toml(path, what: str = "scenario file") -> dict:

@@ -109,6 +109,13 @@ BOUNDS: dict[str, Bound | tuple[Bound, ...]] = {
     "region.phi0": Bound(
         -2 * math.pi, 2 * math.pi, "rad", "an axis angle is defined modulo pi", low_open=False
     ),
+    "region.margin": Bound(
+        0.0,
+        0.5,
+        "m",
+        "a margin beyond half a metre swallows this arm's work space",
+        low_open=False,
+    ),
     "region.k": Bound(
         1.0, 10.0, "", "S2 = k S1 must fit in the joint-space torus; k > 1 for S2 to contain S1"
     ),
@@ -177,6 +184,9 @@ BOUNDS: dict[str, Bound | tuple[Bound, ...]] = {
     "--max-depth": Bound(0, 100, "", "the diagram nests at most a few levels", low_open=False),
     "--random": Bound(
         0, 100, "", "each random reference costs a run per V_max and variant", low_open=False
+    ),
+    "region.grid": Bound(
+        50, 2000, "", "the fit poses the arm grid^2 times (2000^2 takes minutes)", low_open=False
     ),
     "--seed": Bound(0, 2**32 - 1, "", "numpy's seeds are 32-bit", low_open=False),
 }

@@ -1,0 +1,223 @@
+"""The region fitted from the scenario's own geometry (SPEC section 8).
+
+The arm is posed on an N x N grid over the joint-space torus and measured with
+the diagram's own SceneGraph query (ClearanceMonitor's); the math of the fit
+is in swerve.systems.fit. The grid is cached per geometry, in memory and on
+disk (``$XDG_CACHE_HOME/swerve``, or ``~/.cache/swerve``), so a repeated run
+does not pay for it again.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+from swerve.diagrams.scenario import Scenario
+from swerve.systems import fit
+from swerve.systems.checks import ScenarioError
+from swerve.systems.region import JointSpaceRegion
+
+DEFAULT_GRID = 400
+COVERAGE_MIN = 0.99
+"""The share of colliding configurations S1 must cover (SPEC section 8; the
+paper's hand fit covers 99.6 %)."""
+
+_GRIDS: dict = {}
+
+# A region far from anything, so that a scenario can be built for its geometry
+# before its own region is known.
+_NOWHERE = JointSpaceRegion(theta0=(90.0, 90.0), a=0.01, b=0.01, phi0=0.0, k=2.0)
+
+
+def _geometry_key(scenario: Scenario, n: int) -> str:
+    url = scenario.arm_url
+    if "://" in url:
+        from swerve import urdf
+
+        path = os.path.join(urdf.MODELS_DIR, url.split("/", 3)[-1])
+    else:
+        path = url
+    content = Path(path).read_bytes()
+    h = hashlib.sha256(content)
+    h.update(
+        repr(
+            (scenario.link_radius, tuple(scenario.obstacle_center), scenario.obstacle_radius, n)
+        ).encode()
+    )
+    return h.hexdigest()[:24]
+
+
+def _cache_dir() -> Path:
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base, "swerve", "grids")
+
+
+def torus_clearance(scenario: Scenario, n: int = DEFAULT_GRID) -> tuple[np.ndarray, np.ndarray]:
+    """(axis, clearance): the grid axis (cell centres (i + 1/2) 2 pi / n, rad,
+    for both joints) and the signed distance, m, at every (theta1, theta2),
+    shape (n, n). Cached per geometry."""
+    from swerve.diagrams.swerve_diagram import clearance_along, make_swerve_diagram
+
+    key = _geometry_key(scenario, n)
+    axis = (np.arange(n) + 0.5) * (2 * math.pi / n)
+    if key in _GRIDS:
+        return axis, _GRIDS[key]
+    path = _cache_dir() / f"{key}.npy"
+    try:
+        clearance = np.load(path)
+        if clearance.shape == (n, n):
+            _GRIDS[key] = clearance
+            return axis, clearance
+    except (OSError, ValueError):
+        pass
+    swerve = make_swerve_diagram(dataclasses.replace(scenario, region=_NOWHERE), log_period=None)
+    grid = np.stack(np.meshgrid(axis, axis, indexing="ij"), axis=-1).reshape(-1, 2)
+    clearance = clearance_along(swerve, grid).reshape(n, n)
+    _GRIDS[key] = clearance
+    try:  # a cache that cannot be written is no error
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.npy")
+        np.save(tmp, clearance)
+        os.replace(tmp, path)
+    except OSError:
+        pass
+    return axis, clearance
+
+
+@dataclasses.dataclass(frozen=True)
+class RegionFit:
+    """A fitted region and how it was found."""
+
+    region: JointSpaceRegion
+    k_bound: str
+    grid: int
+    margin: float
+    coverage: float
+    free_share: float
+    colliding_points: int
+
+    @property
+    def area(self) -> float:
+        return math.pi * self.region.a * self.region.b
+
+    def toml(self) -> str:
+        r = self.region
+        return (
+            "[region]\n"
+            f"theta0 = [{r.theta0[0]!r}, {r.theta0[1]!r}]\n"
+            f"a = {r.a!r}\n"
+            f"b = {r.b!r}\n"
+            f"phi0 = {r.phi0!r}\n"
+            f"k = {r.k!r}                       # limited by {self.k_bound}\n"
+        )
+
+    def as_dict(self) -> dict:
+        r = self.region
+        return {
+            "theta0": list(r.theta0),
+            "a": r.a,
+            "b": r.b,
+            "phi0": r.phi0,
+            "k": r.k,
+            "a2": r.a2,
+            "k_bound": self.k_bound,
+            "area_rad2": self.area,
+            "coverage": self.coverage,
+            "s1_free_share": self.free_share,
+            "colliding_points": self.colliding_points,
+            "grid": self.grid,
+            "margin_m": self.margin,
+        }
+
+
+def _in_ellipse(ellipse, points) -> np.ndarray:
+    d = np.asarray(points) - np.asarray(ellipse.theta0)
+    r = np.hypot(d[:, 0], d[:, 1])
+    return r <= fit.mu_of(ellipse, np.arctan2(d[:, 1], d[:, 0]))
+
+
+def fit_region(
+    scenario: Scenario,
+    *,
+    grid: int = DEFAULT_GRID,
+    margin: float = 0.0,
+    k: float | None = None,
+) -> RegionFit:
+    """Fits S1 and k to the scenario's geometry (see the module and
+    swerve.systems.fit). Raises ScenarioError, naming the region key, when the
+    joint-space obstacle is empty, wraps around the torus or has several
+    components, or when no k > 1 fits."""
+    axis, clearance = torus_clearance(scenario, grid)
+    colliding = clearance < margin
+    h = 2 * math.pi / grid
+    if not colliding.any():
+        raise ScenarioError(
+            "region.fit",
+            True,
+            "the arm touches the obstacle nowhere (no configuration comes within region.margin "
+            f"= {margin:g} m of it): there is nothing to avoid; give no region or move the "
+            "obstacle within reach",
+        )
+    labels, count = fit.torus_components(colliding)
+    if count > 1:
+        raise ScenarioError(
+            "region.fit",
+            True,
+            f"the joint-space obstacle has {count} separate components; one region covers one "
+            "component (several obstacles are not supported yet)",
+        )
+    cells = fit.unwrap_component(labels, 1)
+    if cells is None:
+        raise ScenarioError(
+            "region.fit",
+            True,
+            "the joint-space obstacle wraps around the torus (link 1 can touch the obstacle, so "
+            "every theta2 collides for some theta1): no region star-shaped about one theta0 "
+            "covers it, and the method does not apply; move the obstacle beyond link 1's reach",
+        )
+    points = (cells + 0.5) * h
+    ellipse = fit.fit_ellipse(points, grow=h)
+    # theta0 within the first 2 pi square, the points moved with it.
+    shift = np.floor(np.asarray(ellipse.theta0) / (2 * math.pi)) * 2 * math.pi
+    ellipse = dataclasses.replace(ellipse, theta0=tuple(np.asarray(ellipse.theta0) - shift))
+    points = points - shift
+    named = {
+        "the initial state": scenario.theta_initial(),
+        "the final waypoint": np.asarray(scenario.reference_waypoints[-1], dtype=float),
+    }
+    if k is None:
+        k_value, bound = fit.choose_k(ellipse, named)
+    else:
+        k_value, bound = float(k), "region.k (given)"
+    if not k_value > 1.0:
+        raise ScenarioError(
+            "region.k",
+            round(k_value, 4),
+            f"no k > 1 fits: {bound} allows at most {k_value:.3f}; move the start or the goal "
+            "away from the obstacle in joint space",
+        )
+    region = JointSpaceRegion(
+        theta0=ellipse.theta0, a=ellipse.a, b=ellipse.b, phi0=ellipse.phi0, k=k_value
+    )
+    inside = _in_ellipse(ellipse, points)
+    # The free share: S1's grid points that do not collide.
+    grid_points = np.stack(np.meshgrid(axis, axis, indexing="ij"), axis=-1).reshape(-1, 2)
+    unwrapped = ellipse.theta0 + (
+        (grid_points - ellipse.theta0 + math.pi) % (2 * math.pi) - math.pi
+    )
+    in_s1 = _in_ellipse(ellipse, unwrapped).reshape(grid, grid)
+    free = float(np.count_nonzero(in_s1 & ~colliding) / max(1, np.count_nonzero(in_s1)))
+    return RegionFit(
+        region=region,
+        k_bound=bound,
+        grid=grid,
+        margin=margin,
+        coverage=float(inside.mean()),
+        free_share=free,
+        colliding_points=int(len(points)),
+    )

@@ -1,0 +1,167 @@
+"""The region fitted from geometry (SPEC section 8), as plain functions.
+
+From a boolean grid of colliding configurations on the joint-space torus:
+
+1. ``torus_components``: its connected components, with wrap-around neighbours
+   (8-connected, scipy.ndimage.label plus a union across the seams).
+2. ``unwrap_component``: a component's points unwrapped about itself, or None
+   when it wraps around the torus (no region star-shaped about one theta0 can
+   cover it: the method does not apply).
+3. ``fit_ellipse``: the minimum-area ellipse enclosing the points' convex hull
+   (Drake's Hyperellipsoid.MinimumVolumeCircumscribedEllipsoid, given the hull's
+   vertices), grown by one grid cell: theta0, a >= b, phi0 in (-pi/2, pi/2].
+4. ``choose_k``: the largest k <= 2 with S2 inside the 2 pi square about theta0
+   and the initial state and the final waypoint outside S2, and what bound it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+K_DEFAULT_MAX = 2.0
+"""The largest k the fit chooses (the paper's)."""
+
+K_OUTSIDE_MARGIN = 0.95
+"""Start and goal must lie beyond k mu / this: S2 stays 5 % short of them."""
+
+
+def torus_components(colliding: np.ndarray) -> tuple[np.ndarray, int]:
+    """Labels (0: free, 1..m) of the 8-connected components of an N x N
+    boolean grid on the torus (row and column indices wrap)."""
+    from scipy import ndimage
+
+    labels, count = ndimage.label(colliding, structure=np.ones((3, 3), dtype=int))
+    parent = list(range(count + 1))
+
+    def find(i):
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    def union(a, b):
+        if a and b:
+            ra, rb = find(a), find(b)
+            if ra != rb:
+                parent[max(ra, rb)] = min(ra, rb)
+
+    n0, n1 = labels.shape
+    for shift in (-1, 0, 1):  # the seams, with their diagonal neighbours
+        for j in range(n1):
+            union(labels[0, j], labels[n0 - 1, (j + shift) % n1])
+        for i in range(n0):
+            union(labels[i, 0], labels[(i + shift) % n0, n1 - 1])
+    roots = sorted({find(i) for i in range(1, count + 1)})
+    renumber = {r: k + 1 for k, r in enumerate(roots)}
+    lookup = np.array([0] + [renumber[find(i)] for i in range(1, count + 1)])
+    return lookup[labels], len(roots)
+
+
+def unwrap_component(labels: np.ndarray, label: int) -> np.ndarray | None:
+    """The cells of one component as unwrapped (i, j) indices (they may leave
+    0..N-1), so that neighbours stay neighbours; None if it wraps around the
+    torus (a cell reached twice with different 2 pi offsets)."""
+    n0, n1 = labels.shape
+    cells = np.argwhere(labels == label)
+    if len(cells) == 0:
+        return np.zeros((0, 2), dtype=int)
+    offset = {}
+    start = (int(cells[0][0]), int(cells[0][1]))
+    offset[start] = (0, 0)
+    stack = [start]
+    while stack:
+        i, j = stack.pop()
+        oi, oj = offset[(i, j)]
+        for di in (-1, 0, 1):
+            for dj in (-1, 0, 1):
+                ui, uj = i + di + oi * n0, j + dj + oj * n1  # unwrapped neighbour
+                ci, cj = ui % n0, uj % n1
+                if labels[ci, cj] != label:
+                    continue
+                o = ((ui - ci) // n0, (uj - cj) // n1)
+                if (ci, cj) not in offset:
+                    offset[(ci, cj)] = o
+                    stack.append((ci, cj))
+                elif offset[(ci, cj)] != o:
+                    return None
+    return np.array([(i + oi * n0, j + oj * n1) for (i, j), (oi, oj) in offset.items()])
+
+
+@dataclasses.dataclass(frozen=True)
+class Ellipse:
+    theta0: tuple[float, float]
+    a: float
+    b: float
+    phi0: float
+
+    @property
+    def area(self) -> float:
+        return math.pi * self.a * self.b
+
+
+def fit_ellipse(points: np.ndarray, grow: float) -> Ellipse:
+    """The minimum-area ellipse enclosing ``points`` (k x 2, rad), each
+    semi-axis grown by ``grow`` (rad): theta0, a >= b, phi0 in (-pi/2, pi/2]."""
+    from pydrake.geometry.optimization import Hyperellipsoid
+    from scipy.spatial import ConvexHull
+
+    points = np.asarray(points, dtype=float)
+    if len(points) < 3:
+        raise ValueError(f"fitting an ellipse needs at least 3 points, got {len(points)}")
+    vertices = points[ConvexHull(points).vertices]
+    ellipsoid = Hyperellipsoid.MinimumVolumeCircumscribedEllipsoid(vertices.T)
+    A, center = ellipsoid.A(), ellipsoid.center()
+    # {x : |A (x - c)| <= 1}: the semi-axes are 1 / sqrt of the eigenvalues of A'A.
+    eigenvalues, eigenvectors = np.linalg.eigh(A.T @ A)
+    axes = 1.0 / np.sqrt(eigenvalues)  # eigh sorts ascending: axes[0] is the major one
+    major = eigenvectors[:, 0]
+    phi0 = math.atan2(major[1], major[0])
+    if phi0 <= -math.pi / 2:
+        phi0 += math.pi
+    elif phi0 > math.pi / 2:
+        phi0 -= math.pi
+    return Ellipse(
+        (float(center[0]), float(center[1])), float(axes[0] + grow), float(axes[1] + grow), phi0
+    )
+
+
+def mu_of(ellipse, phi):
+    """mu(phi) of (35) for an ellipse (vectorised over phi)."""
+    d = np.asarray(phi) - ellipse.phi0
+    return (
+        ellipse.a * ellipse.b / np.sqrt((ellipse.a * np.sin(d)) ** 2 + (ellipse.b * np.cos(d)) ** 2)
+    )
+
+
+def k_square_limit(ellipse, samples: int = 3600) -> float:
+    """The largest k with k mu(phi) (cos phi, sin phi) inside (-pi, pi)^2 for
+    every phi: S2 does not meet its own 2 pi copies."""
+    phi = np.linspace(-math.pi, math.pi, samples, endpoint=False)
+    reach = mu_of(ellipse, phi) * np.maximum(np.abs(np.cos(phi)), np.abs(np.sin(phi)))
+    return float(math.pi / reach.max())
+
+
+def k_outside_limit(ellipse, theta) -> float:
+    """The largest k that keeps ``theta`` outside S2 with K_OUTSIDE_MARGIN,
+    the nearest 2 pi copy of theta counted (angles compare modulo 2 pi)."""
+    d = np.asarray(theta, dtype=float) - np.asarray(ellipse.theta0)
+    d = (d + math.pi) % (2 * math.pi) - math.pi
+    r = float(np.hypot(*d))
+    if r == 0.0:
+        return 0.0
+    return K_OUTSIDE_MARGIN * r / float(mu_of(ellipse, math.atan2(d[1], d[0])))
+
+
+def choose_k(ellipse, named_points: dict, k_max: float = K_DEFAULT_MAX) -> tuple[float, str]:
+    """The largest k <= k_max that keeps S2 inside its 2 pi square and every
+    named point (e.g. the initial state, the final waypoint) outside S2, and
+    what bound it ("the default k <= 2", "the 2 pi square", or the point's
+    name). k <= 1 means no region fits; the caller refuses it."""
+    bounds = {f"the default k <= {k_max:g}": k_max, "the 2 pi square": k_square_limit(ellipse)}
+    for name, theta in named_points.items():
+        bounds[name] = k_outside_limit(ellipse, theta)
+    name = min(bounds, key=bounds.get)
+    return bounds[name], name
