@@ -206,6 +206,7 @@ def make_swerve_diagram(
             scenario.vmax,
             enabled=variant in ("feedforward", "full", "governed"),
             period=scenario.control_period,
+            feedback_clock=variant == "governed",
         ),
     )
     psi = builder.AddNamedSystem("psi", CoordinateTransform(region, plant.num_positions(arm)))
@@ -272,6 +273,7 @@ def make_swerve_diagram(
     connect(psi.GetOutputPort("linearization"), torque.GetInputPort("linearization"))
     if variant == "governed":
         connect(psi.GetOutputPort("linearization"), feedback.GetInputPort("linearization"))
+        connect(feedback.GetOutputPort("s_feedback"), eta.GetInputPort("s_feedback"))
     applied = torque.GetOutputPort("actuation")
     limits = scenario.torque_limits()
     if limits is not None:

@@ -55,6 +55,13 @@ class FeedforwardTimeScaling(LeafSystem):
     With ``enabled=False``, s = 1 and tau = t. With a ``period`` T, tau is a
     discrete state sampled like a digital controller's clock:
     tau[k+1] = tau[k] + T / s[k] (the forward-Euler form of (16)).
+
+    With ``feedback_clock=True`` (the governed variant) an input port
+    ``s_feedback`` (2) takes the common feedback time scale s_f, and the
+    clock runs at dtau/dt = 1/(s s_f), the reference rate with it: the
+    reference waits for the arm whenever the feedback scaling slows the arm,
+    so that in the arm's scaled time the reference's derivatives stay those
+    of eta (docs/governed.md).
     """
 
     def __init__(
@@ -64,6 +71,7 @@ class FeedforwardTimeScaling(LeafSystem):
         *,
         enabled: bool = True,
         period: float | None = None,
+        feedback_clock: bool = False,
     ):
         super().__init__()
         if not (vmax > 0 and math.isfinite(vmax)):
@@ -75,6 +83,7 @@ class FeedforwardTimeScaling(LeafSystem):
         self._enabled = bool(enabled)
         self._period = period
         self._reference = self.DeclareVectorInputPort("reference", 4)
+        self._feedback = self.DeclareVectorInputPort("s_feedback", 2) if feedback_clock else None
         if period is None:
             self._tau_state = self.DeclareContinuousState(1)
         else:
@@ -89,6 +98,8 @@ class FeedforwardTimeScaling(LeafSystem):
             prerequisites_of_calc=reference,
         )
         scale = {self._scale.ticket()}
+        if feedback_clock:
+            scale.add(self._feedback.ticket())
         self.DeclareStateOutputPort("tau", self._tau_state)
         self.DeclareVectorOutputPort(
             "desired_state", 4, self._calc_desired_state, prerequisites_of_calc=scale
@@ -109,19 +120,27 @@ class FeedforwardTimeScaling(LeafSystem):
         reference = self._reference.Eval(context).tolist()
         value.set_value(feedforward_scale_flat(self._region, *reference, self._vmax))
 
+    def _clock_scale(self, context) -> float:
+        """dt/dtau of the reference clock: s, times the feedback time scale
+        when the clock follows it (the governed variant)."""
+        s = self._scale.Eval(context)
+        if self._feedback is not None:
+            s *= self._feedback.Eval(context)[0]
+        return s
+
     def DoCalcTimeDerivatives(self, context, derivatives):
         if self._period is None:
-            derivatives.get_mutable_vector().SetAtIndex(0, 1.0 / self._scale.Eval(context))
+            derivatives.get_mutable_vector().SetAtIndex(0, 1.0 / self._clock_scale(context))
 
     def _advance_clock(self, context, discrete_state):
         tau = context.get_discrete_state(self._tau_state).GetAtIndex(0)
         discrete_state.get_mutable_vector(self._tau_state).SetAtIndex(
-            0, tau + self._period / self._scale.Eval(context)
+            0, tau + self._period / self._clock_scale(context)
         )
 
     def _calc_desired_state(self, context, output):
         reference = self._reference.Eval(context).tolist()
-        s = self._scale.Eval(context)
+        s = self._clock_scale(context)
         output.SetFromVector([reference[0], reference[1], reference[2] / s, reference[3] / s])
 
     def _calc_s(self, context, output):
