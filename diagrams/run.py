@@ -24,6 +24,7 @@ from swerve.diagrams.swerve_diagram import (
 from swerve.systems.checks import ScenarioError, number
 from swerve.systems.reference import reference_terms
 from swerve.systems.region import mu, psi0, psi_inverse
+from swerve.systems.scaling import governed_capped_scale
 
 MAX_WALL_S = 120.0
 """s: a run still going after this much wall time is stopped as failed."""
@@ -376,6 +377,12 @@ def summarize(swerve: SwerveDiagram, traces, sim_wall_s: float, last: dict | Non
         "max_s_feedback": peak("s_feedback"),
         "peak_torque_nm": peak("torque"),
     }
+    if swerve.variant == "governed":
+        # sigma reaches its cap only through model error or discretisation.
+        capped = governed_capped_scale()
+        summary["governor_capped"] = bool(
+            len(traces["s_feedback"]) and traces["s_feedback"][:, 0].max() >= capped * (1 - 1e-9)
+        )
     return summary
 
 
