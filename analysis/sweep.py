@@ -65,7 +65,11 @@ def reference_scenario(base: Scenario, vmax: float) -> Scenario:
     move_start = times[1] if len(times) > 2 else times[0]
     slowest = move_start + 1.5 * deformed_path_length(base) / vmax
     duration = min(MAX_DURATION, max(times[-1], slowest) + SETTLE_MARGIN)
-    return base.replace(vmax=vmax, duration=duration, initial_theta=None)
+    # The arm starts at rest on the reference's first waypoint (replace()
+    # ignores None, so the initial state is cleared with dataclasses.replace).
+    return dataclasses.replace(
+        base.replace(vmax=vmax, duration=duration), initial_theta=None, initial_theta_dot=(0, 0)
+    )
 
 
 def random_references(scenario: Scenario = PAPER, n: int = 10, seed: int = 0):

@@ -104,6 +104,13 @@ def test_random_references_cross_s1_from_clear_starts_and_goals():
         assert clearance_along(swerve_diagram, [start, goal]).min() > 0
 
 
+def test_a_sweep_run_starts_on_its_reference():
+    base = PAPER.replace(initial_theta=(0.0, 0.1), initial_theta_dot=(1.0, 0.0))
+    reverse = reference_scenario(base.replace(reference_waypoints=((3.14, 0.4),) * 3), 2.0)
+    assert reverse.theta_initial().tolist() == [3.14, 0.4]
+    assert tuple(reverse.initial_theta_dot) == (0, 0)
+
+
 def test_runs_last_long_enough_at_low_vmax():
     assert reference_scenario(PAPER, 1.0).duration > reference_scenario(PAPER, 5.0).duration >= 6
     assert SweepGrid().vmaxes == (1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0)
