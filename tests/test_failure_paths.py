@@ -217,12 +217,29 @@ def test_the_command_budget_stops_a_long_run_and_keeps_its_traces(tmp_path):
     assert saved.stat().st_size > 0
 
 
-def test_the_command_budget_bounds_post_processing(tmp_path):
+def test_the_command_budget_bounds_paper(tmp_path):
+    # Wherever the budget runs out (in a run, or drawing), the command stops.
     done = swerve("paper", "--out", "rep", "--max-wall-s", "2", cwd=tmp_path, timeout=120)
     assert done.returncode == 1 and no_traceback(done)
-    assert "wall time" in done.stderr and "nothing written" in done.stderr
+    assert ("wall time" in done.stderr or "wall-time budget" in done.stderr), done.stderr
+    assert "nothing written" in done.stderr
     assert not (tmp_path / "rep").exists()
     assert [n for n in names(tmp_path) if n.startswith(".")] == []
+
+
+def test_the_command_budget_bounds_post_processing(tmp_path):
+    from swerve.analysis import report
+    from swerve.diagrams.budget import WallTimeExceeded, wall_budget
+
+    def slow(*args, **kwargs):
+        time.sleep(30)
+
+    t0 = time.perf_counter()
+    with mock.patch.object(report, "measure_joint_space_obstacle", slow):
+        with pytest.raises(WallTimeExceeded), wall_budget(8.0):
+            report.write_paper_report(tmp_path / "rep", animation=False, progress=lambda _: None)
+    assert time.perf_counter() - t0 < 25
+    assert names(tmp_path) == []
 
 
 # 4. Whole or nothing, signals included.
