@@ -221,7 +221,7 @@ def test_the_command_budget_bounds_paper(tmp_path):
     # Wherever the budget runs out (in a run, or drawing), the command stops.
     done = swerve("paper", "--out", "rep", "--max-wall-s", "2", cwd=tmp_path, timeout=120)
     assert done.returncode == 1 and no_traceback(done)
-    assert ("wall time" in done.stderr or "wall-time budget" in done.stderr), done.stderr
+    assert "wall time" in done.stderr or "wall-time budget" in done.stderr, done.stderr
     assert "nothing written" in done.stderr
     assert not (tmp_path / "rep").exists()
     assert [n for n in names(tmp_path) if n.startswith(".")] == []
