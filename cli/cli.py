@@ -412,9 +412,9 @@ def _simulate(args) -> int:
 
     traces_path = None
     if args.traces is not None:
-        if str(args.traces) and Path(args.traces).suffix.lower() != ".csv":
-            raise BadInput(f"--traces {args.traces}: must be a .csv file")
-        traces_path = check_new_file(args.traces, force=args.force, what=f"--traces {args.traces}")
+        traces_path = check_new_file(
+            args.traces, force=args.force, what=f"--traces {args.traces}", suffixes=(".csv",)
+        )
     scenario = _scenario(args)
     lock = output_lock(traces_path, f"--traces {traces_path}") if traces_path else _no_lock()
     with lock:
@@ -564,9 +564,9 @@ def _fit(args) -> int:
 
     out = None
     if args.out is not None:
-        if str(args.out) and Path(args.out).suffix.lower() != ".toml":
-            raise BadInput(f"--out {args.out}: must be a .toml file")
-        out = check_new_file(args.out, force=args.force, what=f"--out {args.out}")
+        out = check_new_file(
+            args.out, force=args.force, what=f"--out {args.out}", suffixes=(".toml",)
+        )
     try:
         scenario = load_scenario(args.scenario) if args.scenario is not None else PAPER
     except ScenarioFileError as err:

@@ -125,19 +125,28 @@ def _swerve_kind(path: Path) -> str | None:
     return None
 
 
-def check_new_file(path, *, force: bool, what: str) -> Path:
-    """Checks that ``path`` can take a new output file; raises OutputRefused.
-
-    ``what`` names the option (e.g. ``--traces out.csv``) in messages.
-    """
+def _given_path(path, what: str, kind: str) -> Path:
+    """``path`` as a Path; refuses an empty one and a symbolic link."""
     if path is None or str(path) == "":
-        raise OutputRefused(f"{what}: an empty path; give a file name")
+        raise OutputRefused(f"{what}: an empty path; give a {kind} name")
     path = Path(path)
     if path.is_symlink():
         raise OutputRefused(
             f"{what}: {path} is a symbolic link; Swerve does not write through links "
             "(give the target's own path)"
         )
+    return path
+
+
+def check_new_file(path, *, force: bool, what: str, suffixes=()) -> Path:
+    """Checks that ``path`` can take a new output file; raises OutputRefused.
+
+    ``what`` names the option (e.g. ``--traces out.csv``) in messages;
+    ``suffixes``, when given, are the accepted file suffixes.
+    """
+    path = _given_path(path, what, "file")
+    if suffixes and path.suffix.lower() not in suffixes:
+        raise OutputRefused(f"{what}: must be a {' or '.join(suffixes)} file")
     if path.exists():
         if path.is_dir():
             raise OutputRefused(f"{what}: {path} is a folder; give a file name")
@@ -180,14 +189,7 @@ def check_report_folder(out, *, force: bool, what: str, protect=()) -> Path:
     one of its parents, nor a folder holding any of ``protect`` (the scenario
     file, the arm's model).
     """
-    if out is None or str(out) == "":
-        raise OutputRefused(f"{what}: an empty path; give a folder name")
-    out = Path(out)
-    if out.is_symlink():
-        raise OutputRefused(
-            f"{what}: {out} is a symbolic link; Swerve does not write through links "
-            "(give the target's own path)"
-        )
+    out = _given_path(out, what, "folder")
     if out.exists():
         if not out.is_dir():
             raise OutputRefused(f"{what}: {out} exists and is not a folder")
