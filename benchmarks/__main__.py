@@ -186,7 +186,7 @@ def measure_advance(runs: int, duration: float = 6.0) -> dict:
     from swerve.diagrams.run import ACCURACY, INTEGRATOR, MAX_STEP
 
     cases = {"baseline": None}
-    for variant in ("none", "feedforward", "full"):
+    for variant in ("none", "feedforward", "full", "governed"):
         cases[variant] = (PAPER, variant)
     cases["full, digital 1 ms"] = (PAPER.replace(control_period=1e-3), "full")
     cases["full, digital 5 ms"] = (PAPER.replace(control_period=5e-3), "full")
@@ -303,7 +303,7 @@ def measure_controller(n: int = 5000) -> dict:
         {
             "estimated_state": ([0.6, 0.45, 1.0, 0.5], [0.6001, 0.45, 1.0, 0.5]),
             "v": ([1.0, 2.0],) * 2,
-            "feedback_terms": ([0.1, 0.2, 2.0, 1.5],) * 2,
+            "feedback_terms": ([0.1, 0.2, 2.0, 0.0, 0.0, 1.5],) * 2,
             "linearization": ([1.0, 0.2, 0.3, 1.5, 0.1, -0.2],) * 2,
         },
         "actuation",
@@ -316,7 +316,7 @@ def measure_accuracy() -> dict:
     from swerve.diagrams.run import simulate
 
     out = {}
-    for variant in ("none", "feedforward", "full"):
+    for variant in ("none", "feedforward", "full", "governed"):
         fast = simulate(variant=variant).summary
         tight = simulate(variant=variant, accuracy=1e-8, max_step=1e-3).summary
         rows = {}

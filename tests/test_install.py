@@ -48,3 +48,14 @@ def test_the_readme_python_example_runs_from_the_root():
     done = _python("-c", example, cwd=REPO)
     assert done.returncode == 0, done.stderr
     assert done.stdout.count("\n") >= 3
+
+
+def test_the_benchmark_drives_every_block():
+    """The benchmark's per-block timings feed each block its real port sizes."""
+    code = (
+        "from benchmarks.__main__ import measure_controller; "
+        "r = measure_controller(20); print(sorted(r['blocks_us']))"
+    )
+    done = _python("-c", code, cwd=REPO)
+    assert done.returncode == 0, done.stderr
+    assert "linearizing_torque" in done.stdout and "feedback_time_scaling" in done.stdout
