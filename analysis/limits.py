@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 
+from swerve.diagrams.region_fit import k_for_reference
 from swerve.diagrams.run import SimulationError, simulate
 from swerve.diagrams.scenario import PAPER, Scenario
 
@@ -26,7 +27,9 @@ class Case:
     changes: dict
 
     def scenario(self, base: Scenario = PAPER) -> Scenario:
-        return dataclasses.replace(base, variant="full", **self.changes)
+        """The case's scenario; k is lowered where the case's reference starts
+        or ends inside S2 (SPEC section 8's rule; reference B's start does)."""
+        return k_for_reference(dataclasses.replace(base, variant="full", **self.changes))
 
 
 CASES = (

@@ -18,6 +18,7 @@ import numpy as np
 
 from swerve.analysis.limits import REFERENCE_B
 from swerve.diagrams import budget
+from swerve.diagrams.region_fit import k_for_reference
 from swerve.diagrams.run import SimulationError, simulate
 from swerve.diagrams.scenario import PAPER, Scenario
 from swerve.diagrams.swerve_diagram import clearance_along, make_swerve_diagram
@@ -66,9 +67,14 @@ def reference_scenario(base: Scenario, vmax: float) -> Scenario:
     slowest = move_start + 1.5 * deformed_path_length(base) / vmax
     duration = min(MAX_DURATION, max(times[-1], slowest) + SETTLE_MARGIN)
     # The arm starts at rest on the reference's first waypoint (replace()
-    # ignores None, so the initial state is cleared with dataclasses.replace).
-    return dataclasses.replace(
-        base.replace(vmax=vmax, duration=duration), initial_theta=None, initial_theta_dot=(0, 0)
+    # ignores None, so the initial state is cleared with dataclasses.replace),
+    # and k is lowered where that start or the goal lies inside S2.
+    return k_for_reference(
+        dataclasses.replace(
+            base.replace(vmax=vmax, duration=duration),
+            initial_theta=None,
+            initial_theta_dot=(0, 0),
+        )
     )
 
 

@@ -221,3 +221,125 @@ def fit_region(
         free_share=free,
         colliding_points=int(len(points)),
     )
+
+
+def _wrapped_polar(region: JointSpaceRegion, theta) -> tuple[float, float]:
+    """(phi, r) of theta's 2 pi copy nearest theta0 (joint angles are periodic)."""
+    d = np.asarray(theta, dtype=float) - np.asarray(region.theta0)
+    d = (d + math.pi) % (2 * math.pi) - math.pi
+    return math.atan2(d[1], d[0]), float(math.hypot(d[0], d[1]))
+
+
+def _ellipse(region: JointSpaceRegion) -> fit.Ellipse:
+    return fit.Ellipse(tuple(region.theta0), region.a, region.b, region.phi0)
+
+
+def check_region(scenario: Scenario, *, grid: int = DEFAULT_GRID) -> None:
+    """The checks every run passes before it starts (SPEC section 8), for a
+    fitted or a hand-given region. Raises ScenarioError, whose message says
+    what is wrong and what to do:
+
+    (b) the joint-space obstacle is one bounded component that does not wrap;
+    (a) S1 covers at least COVERAGE_MIN of it;
+    (c) S2 lies inside its 2 pi square;
+    (d) the initial state and the final waypoint lie outside S2;
+    (e) no waypoint and not the initial state lies in a 2 pi copy of S1.
+    """
+    region = scenario.region
+    ellipse = _ellipse(region)
+    # (e) and (d) need no geometry: check them first.
+    points = [("initial.theta", scenario.theta_initial())] + [
+        (f"reference.waypoints[{i}]", np.asarray(w, dtype=float))
+        for i, w in enumerate(scenario.reference_waypoints)
+    ]
+    for key, theta in points:
+        phi, r = _wrapped_polar(region, theta)
+        if r <= fit.mu_of(ellipse, phi):
+            raise ScenarioError(
+                key,
+                [round(float(v), 6) for v in theta],
+                "lies in a 2 pi copy of the obstacle region S1 (joint angles are periodic: "
+                "it is S1 about theta0 + 2 pi n); move it out of S1",
+            )
+    for key, theta, what in (
+        ("initial.theta", scenario.theta_initial(), "the arm would start"),
+        (
+            f"reference.waypoints[{len(scenario.reference_waypoints) - 1}]",
+            np.asarray(scenario.reference_waypoints[-1], dtype=float),
+            "the arm would settle at psi^-1(psi0(goal)), not at the goal",
+        ),
+    ):
+        phi, r = _wrapped_polar(region, theta)
+        limit = region.k * float(fit.mu_of(ellipse, phi))
+        if r < limit:
+            raise ScenarioError(
+                key,
+                [round(float(v), 6) for v in theta],
+                f"lies inside S2 (r = {r:.3f} < k mu = {limit:.3f}), where psi deforms the "
+                f"reference and {what} off it; move it further from the obstacle in joint "
+                f"space, or lower region.k below {r / (limit / region.k):.3f}",
+            )
+    # (c)
+    square = fit.k_square_limit(ellipse)
+    if region.k >= square:
+        raise ScenarioError(
+            "region.k",
+            region.k,
+            f"S2 = k S1 reaches beyond the 2 pi square about theta0 (and meets its own 2 pi "
+            f"copies) for k >= {square:.3f}; lower region.k or shrink the region",
+        )
+    # (b) and (a) from the geometry.
+    _, clearance = torus_clearance(scenario, grid)
+    colliding = clearance < 0.0
+    if not colliding.any():
+        return  # the arm cannot touch the obstacle: nothing to cover
+    labels, count = fit.torus_components(colliding)
+    if count > 1:
+        raise ScenarioError(
+            "obstacle",
+            f"{count} components",
+            f"the joint-space obstacle has {count} separate components; one region covers one "
+            "component (several obstacles are not supported yet)",
+        )
+    cells = fit.unwrap_component(labels, 1)
+    if cells is None:
+        raise ScenarioError(
+            "obstacle",
+            list(scenario.obstacle_center),
+            "the joint-space obstacle wraps around the torus (link 1 can touch the obstacle, so "
+            "every theta2 collides for some theta1): no region star-shaped about one theta0 "
+            "covers it, and the method does not apply; move the obstacle beyond link 1's reach",
+        )
+    h = 2 * math.pi / grid
+    pts = (cells + 0.5) * h
+    d = pts - np.asarray(region.theta0)
+    d = (d + math.pi) % (2 * math.pi) - math.pi
+    inside = np.hypot(d[:, 0], d[:, 1]) <= fit.mu_of(ellipse, np.arctan2(d[:, 1], d[:, 0]))
+    coverage = float(inside.mean())
+    if coverage < COVERAGE_MIN:
+        raise ScenarioError(
+            "region",
+            f"coverage {100 * coverage:.2f} %",
+            f"S1 covers only {100 * coverage:.2f} % of the configurations where the arm hits "
+            f"the obstacle (at least {100 * COVERAGE_MIN:g} % is needed, or the arm collides "
+            "where S1 does not reach): set [region] fit = true to fit it to the geometry, or "
+            "run `swerve fit` and paste its [region] table",
+        )
+
+
+def k_for_reference(scenario: Scenario) -> Scenario:
+    """``scenario`` with k lowered, where needed, so that its initial state and
+    final waypoint lie outside S2 (SPEC section 8's rule, as the fit chooses
+    k): for runs that swap the reference under one region (sweep, limits)."""
+    region = scenario.region
+    k, _ = fit.choose_k(
+        _ellipse(region),
+        {
+            "start": scenario.theta_initial(),
+            "goal": np.asarray(scenario.reference_waypoints[-1], dtype=float),
+        },
+        k_max=region.k,
+    )
+    if k >= region.k or k <= 1.0:
+        return scenario  # unchanged; check_region says why when k cannot be lowered
+    return scenario.replace(region=dataclasses.replace(region, k=k))

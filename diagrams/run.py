@@ -11,6 +11,7 @@ from pydrake.systems.analysis import GetIntegrationSchemes, ResetIntegratorFromF
 from pydrake.systems.framework import EventStatus
 
 from swerve.diagrams import budget
+from swerve.diagrams.region_fit import check_region
 from swerve.diagrams.scenario import MAX_SAMPLES, PAPER, Scenario
 from swerve.diagrams.swerve_diagram import (
     DEFAULT_LOG_PERIOD,
@@ -446,6 +447,7 @@ def simulate(
     swerve = make_swerve_diagram(scenario, variant=variant, meshcat=meshcat, log_period=log_period)
     variant = swerve.variant
     check_start(swerve)
+    check_region(scenario)
     simulator = Simulator(swerve.diagram)
     context = simulator.get_mutable_context()
     last: dict = {}

@@ -173,6 +173,7 @@ def make_swerve_diagram(
             "the arm must have 2 actuated joints (revolute, with transmissions); it has "
             f"{plant.num_positions(arm)} positions and {plant.num_actuated_dofs(arm)} actuators",
         )
+    check_planar_arm(plant, arm, scenario.arm_url)
     arm_bodies = [plant.get_body(i) for i in plant.GetBodyIndices(arm)]
     _resize(
         scene_graph,
@@ -425,8 +426,12 @@ def check_start(swerve: SwerveDiagram) -> None:
 
 def check_scenario(scenario: Scenario) -> None:
     """Everything about a scenario that needs the models, checked without
-    simulating: the arm's URDF loads as a 2-joint actuated arm, and the arm
-    does not start in collision. Raises ScenarioError."""
+    simulating: the arm's URDF loads as a 2-joint actuated arm of revolute
+    joints about the plane's normal, the arm does not start in collision, and
+    the region passes the checks of SPEC section 8 (region_fit.check_region).
+    Raises ScenarioError."""
+    from swerve.diagrams.region_fit import check_region
+
     try:
         swerve = make_swerve_diagram(scenario, log_period=None)
     except ScenarioError:
@@ -434,3 +439,32 @@ def check_scenario(scenario: Scenario) -> None:
     except (RuntimeError, ValueError) as err:
         raise ScenarioError("arm.urdf", scenario.arm_url, f"could not be used: {err}") from None
     check_start(swerve)
+    check_region(scenario)
+
+
+def check_planar_arm(plant: MultibodyPlant, arm, url: str) -> None:
+    """Refuses an arm whose joints are not revolute about the plane's normal
+    (the world z axis): psi and the clearance live in the plane of theta."""
+    from pydrake.multibody.tree import JointIndex
+
+    context = plant.CreateDefaultContext()
+    for index in plant.GetJointIndices(arm):
+        joint = plant.get_joint(JointIndex(index))
+        if joint.num_velocities() == 0:
+            continue  # welds
+        if joint.type_name() != "revolute":
+            raise ScenarioError(
+                "arm.urdf",
+                url,
+                f"joint {joint.name()!r} is {joint.type_name()}: the method needs revolute "
+                "joints about the plane's normal",
+            )
+        R_WF = joint.frame_on_parent().CalcPoseInWorld(context).rotation().matrix()
+        axis = R_WF @ np.asarray(joint.revolute_axis())
+        if abs(abs(axis[2]) - 1.0) > 1e-9:
+            raise ScenarioError(
+                "arm.urdf",
+                url,
+                f"joint {joint.name()!r} turns about {np.round(axis, 4).tolist()} in the world, "
+                "not about the plane's normal (0, 0, 1): the arm must move in the x-y plane",
+            )

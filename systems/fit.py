@@ -160,7 +160,11 @@ def choose_k(ellipse, named_points: dict, k_max: float = K_DEFAULT_MAX) -> tuple
     named point (e.g. the initial state, the final waypoint) outside S2, and
     what bound it ("the default k <= 2", "the 2 pi square", or the point's
     name). k <= 1 means no region fits; the caller refuses it."""
-    bounds = {f"the default k <= {k_max:g}": k_max, "the 2 pi square": k_square_limit(ellipse)}
+    # 0.1 % inside the square's limit: S2's closure stays off its copies.
+    bounds = {
+        f"the default k <= {k_max:g}": k_max,
+        "the 2 pi square": 0.999 * k_square_limit(ellipse),
+    }
     for name, theta in named_points.items():
         bounds[name] = k_outside_limit(ellipse, theta)
     name = min(bounds, key=bounds.get)

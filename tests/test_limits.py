@@ -61,12 +61,15 @@ def test_a_digital_controller_holds(rows, case):
     assert rows[case]["summary"]["control_period_s"] in (1e-3, 5e-3)
 
 
-def test_a_second_reference_exceeds_vmax_without_colliding(rows):
+def test_a_second_reference_grazes_the_tip_the_hand_fit_leaves_out(rows):
+    # Reference B starts inside the hand region's S2 for k = 2, so k is lowered
+    # (to 1.50) to start outside it; it then passes the ellipse's lower tip,
+    # where the hand fit leaves part of the obstacle outside S1.
     row = rows["reference B (diagonal, lower side)"]
     s = row["summary"]
     assert s["reference_min_clearance_m"] < 0  # it does cross the obstacle
-    assert s["collided"] is False
-    assert s["rate_violation"] > 0.1 and "rate above V_max" in row["verdict"]
+    assert -0.005 < s["min_clearance_m"] < 0.0 and "collision" in row["verdict"]
+    assert s["rate_violation"] == 0.0
 
 
 @pytest.mark.parametrize("case, vmax", [("V_max = 4 rad/s", 4.0), ("V_max = 6 rad/s", 6.0)])

@@ -1,0 +1,175 @@
+"""The checks every run passes before it starts (SPEC section 8), for a fitted or
+a hand-given region: each refuses with its message, exit 2 and nothing written;
+and the region fitted from the geometry on the paper's obstacle."""
+
+import math
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from swerve.diagrams import PAPER, simulate
+from swerve.diagrams.region_fit import check_region, fit_region, k_for_reference, torus_clearance
+from swerve.systems.checks import ScenarioError
+from swerve.systems.region import in_s1
+
+REPO = Path(__file__).resolve().parents[1]
+PAPER_TOML = (REPO / "scenarios" / "paper.toml").read_text()
+ARM = (REPO / "urdf" / "two_link_arm.urdf").read_text()
+
+
+def swerve(*args, cwd):
+    exe = shutil.which("swerve", path=os.path.dirname(sys.executable)) or shutil.which("swerve")
+    command = [exe] if exe else [sys.executable, "-m", "swerve.cli"]
+    return subprocess.run(
+        command + list(args), capture_output=True, text=True, cwd=cwd, timeout=300
+    )
+
+
+def edited(*pairs, text=PAPER_TOML):
+    for old, new in pairs:
+        assert old in text, old
+        text = text.replace(old, new, 1)
+    return text
+
+
+CASES = [
+    # (check, edits of scenarios/paper.toml, words of the message)
+    ("(a) coverage", [("a = 1.78", "a = 1.5")], ["S1 covers only", "fit = true"]),
+    (
+        "(b) wraps",
+        [
+            ("center = [0.0, 0.70]", "center = [0.0, 0.40]"),
+            ("theta = [0.0, 0.1]", "theta = [-1.5, 0.1]"),
+            (
+                "waypoints = [[0.0, 0.1], [0.0, 0.4], [3.14, 0.4]]",
+                "waypoints = [[-1.5, 0.1], [-1.5, 0.4], [-1.4, 0.4]]",
+            ),
+        ],
+        ["wraps around the torus", "does not apply"],
+    ),
+    ("(c) 2 pi square", [("k = 2.0", "k = 3.0")], ["beyond the 2 pi square"]),
+    (
+        "(d) start in S2",
+        [
+            ("theta = [0.0, 0.1]", "theta = [2.6, -0.5]"),
+            ("waypoints = [[0.0, 0.1],", "waypoints = [[2.6, -0.5],"),
+        ],
+        ["initial.theta = [2.6, -0.5]", "lies inside S2", "lower region.k below 1.58"],
+    ),
+    (
+        "(d) goal in S2",
+        [("[3.14, 0.4]]", "[2.6, -0.5]]")],
+        ["reference.waypoints[2] = [2.6, -0.5]", "lies inside S2", "psi^-1(psi0(goal))"],
+    ),
+    (
+        "(e) a 2 pi copy",
+        [("[3.14, 0.4]]", f"[{math.pi / 2 + 2 * math.pi}, 0.1]]")],
+        ["reference.waypoints[2]", "2 pi copy of the obstacle region S1"],
+    ),
+]
+
+
+@pytest.mark.parametrize("what, edits, words", CASES, ids=[c[0] for c in CASES])
+def test_each_check_refuses_with_exit_2_and_nothing_written(tmp_path, what, edits, words):
+    (tmp_path / "s.toml").write_text(edited(*edits))
+    done = swerve("simulate", "--scenario", "s.toml", "--traces", "t.csv", cwd=tmp_path)
+    assert done.returncode == 2, (what, done.stderr)
+    for word in words:
+        assert word in done.stderr, (what, done.stderr)
+    assert "Traceback" not in done.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
+
+
+@pytest.mark.parametrize(
+    "joint2, words",
+    [
+        ('<joint name="joint2" type="prismatic">', "is prismatic"),
+        ('<axis xyz="0 0 1"/>\n  </joint>\n\n  <transmission', None),
+    ],
+    ids=["prismatic", "tilted"],
+)
+def test_f_a_non_planar_arm_is_refused(tmp_path, joint2, words):
+    urdf = ARM
+    if "prismatic" in joint2:
+        urdf = urdf.replace('<joint name="joint2" type="revolute">', joint2)
+        urdf = urdf.replace('<axis xyz="0 0 1"/>\n    <limit', '<axis xyz="0 0 1"/>\n    <limit', 1)
+    else:
+        head, tail = urdf.split('<joint name="joint2"', 1)
+        urdf = (
+            head
+            + '<joint name="joint2"'
+            + tail.replace('<axis xyz="0 0 1"/>', '<axis xyz="1 0 0"/>', 1)
+        )
+        words = "not about the plane's normal"
+    (tmp_path / "arm.urdf").write_text(urdf)
+    (tmp_path / "s.toml").write_text(
+        edited(('urdf = "package://swerve/two_link_arm.urdf"', 'urdf = "arm.urdf"'))
+    )
+    done = swerve("simulate", "--scenario", "s.toml", cwd=tmp_path)
+    assert done.returncode == 2, done.stderr
+    assert words in done.stderr, done.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["arm.urdf", "s.toml"]
+
+
+def test_the_python_simulate_checks_too():
+    with pytest.raises(ScenarioError, match="beyond the 2 pi square"):
+        simulate(PAPER.replace(region=PAPER.region.__class__(k=3.0)), duration=0.1)
+
+
+def test_the_papers_hand_region_passes():
+    check_region(PAPER)
+
+
+def test_k_is_lowered_for_a_reference_that_starts_in_s2():
+    b = PAPER.replace(reference_waypoints=((2.6, -0.5), (2.6, -0.5), (0.4, 0.6)))
+    with pytest.raises(ScenarioError, match="lies inside S2"):
+        check_region(b)
+    lowered = k_for_reference(b)
+    assert 1.0 < lowered.region.k < 1.6
+    check_region(lowered)
+
+
+def test_the_fit_on_the_papers_obstacle():
+    fitted = fit_region(PAPER)
+    region = fitted.region
+    assert np.allclose(region.theta0, (math.pi / 2, 0.0), atol=0.02)
+    assert region.a >= region.b and -math.pi / 2 < region.phi0 <= math.pi / 2
+    assert fitted.area <= 1.10 * 2.349
+    assert fitted.coverage == 1.0 and 1.0 < region.k <= 2.0
+    # Coverage on an independent, finer, offset grid: every colliding pose is in S1.
+    axis, clearance = torus_clearance(PAPER, 601)
+    grid = np.stack(np.meshgrid(axis, axis, indexing="ij"), axis=-1).reshape(-1, 2)
+    theta0 = np.asarray(region.theta0)
+    colliding = theta0 + (grid[clearance.ravel() < 0] - theta0 + math.pi) % (2 * math.pi) - math.pi
+    assert len(colliding) > 1000
+    assert all(in_s1(region, q) for q in colliding)
+
+
+def test_a_fitted_scenario_file_runs(tmp_path):
+    done = swerve(
+        "simulate",
+        "--scenario",
+        str(REPO / "scenarios" / "paper_fitted.toml"),
+        "--json",
+        cwd=tmp_path,
+    )
+    assert done.returncode == 0, done.stderr
+    import json
+
+    s = json.loads(done.stdout)
+    assert not s["collided"] and s["settle_time_s"] < 4.5
+
+
+def test_fit_prints_a_region_table_ready_to_paste(tmp_path):
+    done = swerve("fit", "--out", "region.toml", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert "[region]" in done.stdout and "limited by" in done.stdout
+    import tomllib
+
+    table = tomllib.loads((tmp_path / "region.toml").read_text())["region"]
+    assert set(table) == {"theta0", "a", "b", "phi0", "k"}
