@@ -1,7 +1,8 @@
 """The ``swerve`` command line: simulate, paper, graph, limits.
 
 Exit codes: 0 done; 1 a run failed (its traces are saved) or an output could
-not be written; 2 bad input (nothing was run or written); 130 interrupted
+not be written; 2 bad input (nothing was run or written); 3 (simulate
+--check) the run collided or exceeded V_max; 130 interrupted
 (Ctrl-C) and 143 terminated (SIGTERM), with nothing written. No path prints a
 traceback (set SWERVE_DEBUG=1 to see one for an internal error).
 """
@@ -21,6 +22,7 @@ from swerve.systems.checks import BOUNDS, ScenarioError, number
 
 EXIT_RUN_FAILED = 1
 EXIT_BAD_INPUT = 2
+EXIT_CHECK_FAILED = 3
 EXIT_INTERRUPTED = 130
 EXIT_TERMINATED = 143
 
@@ -156,6 +158,12 @@ def _build_parser() -> argparse.ArgumentParser:
         help="also write the run's traces as CSV (one column per signal, units in the header)",
     )
     sim.add_argument("--force", action="store_true", help="replace the --traces file if it exists")
+    sim.add_argument(
+        "--check",
+        action="store_true",
+        help="exit with code 3 when the run collides with the obstacle or a joint rate exceeds "
+        "V_max (a warning line on stderr says which, with or without --check)",
+    )
     sim.add_argument(
         "--json",
         action="store_true",
@@ -435,7 +443,32 @@ def _simulate(args) -> int:
         elif code:
             save_failed_traces(result, result.summary.get("variant") or "run", "simulate")
     print(json.dumps(result.summary) if args.json else _format_table(result.summary))
+    warnings = run_warnings(result)
+    for line in warnings:
+        print(f"swerve simulate: warning: {line}", file=sys.stderr)
+    if code == 0 and warnings and args.check:
+        return EXIT_CHECK_FAILED
     return code
+
+
+def run_warnings(result) -> list[str]:
+    """What a finished run did that the method promises it would not."""
+    s, traces = result.summary, result.traces
+    out = []
+    if s.get("collided"):
+        i = int(traces["clearance"].argmin())
+        out.append(
+            f"the arm collided with the obstacle: clearance {s['min_clearance_m']:.4f} m at "
+            f"t = {traces['t'][i]:.3f} s"
+        )
+    if s.get("rate_violation"):
+        rates = s["max_joint_rate"]
+        out.append(
+            f"a joint rate exceeded V_max = {s['vmax']:g} rad/s: peak "
+            f"{max(rates):.3f} rad/s (joint {rates.index(max(rates)) + 1}), "
+            f"{s['time_above_vmax_s']:.3f} s above it"
+        )
+    return out
 
 
 class _no_lock:

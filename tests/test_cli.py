@@ -80,3 +80,24 @@ def test_help_explains_every_option():
     assert done.returncode == 0
     for option in ("--variant", "--vmax", "--gamma", "--duration", "--json"):
         assert option in done.stdout
+
+
+def test_a_run_over_vmax_warns_and_check_makes_it_exit_3(tmp_path):
+    done = swerve("simulate", "--variant", "none", "--json")
+    assert done.returncode == 0
+    assert "warning: a joint rate exceeded V_max = 5 rad/s: peak 5.722" in done.stderr
+    done = swerve("simulate", "--variant", "none", "--check", "--json")
+    assert done.returncode == 3 and json.loads(done.stdout)["rate_violation"] > 0
+    done = swerve("simulate", "--variant", "full", "--check")
+    assert done.returncode == 0 and "warning" not in done.stderr
+
+
+def test_a_colliding_run_warns(tmp_path):
+    # The controller's model 20 % heavy carries the arm into the obstacle (Limits).
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "scenarios" / "paper.toml").read_text()
+    (tmp_path / "s.toml").write_text(text.replace("model_scale = 1.0", "model_scale = 1.2"))
+    done = swerve("simulate", "--scenario", str(tmp_path / "s.toml"), "--check")
+    assert done.returncode == 3
+    assert "warning: the arm collided with the obstacle: clearance -0.05" in done.stderr
