@@ -9,6 +9,7 @@ swerve.output).
 from __future__ import annotations
 
 import csv
+import logging
 import shutil
 import time
 from pathlib import Path
@@ -117,7 +118,15 @@ def write_animation(path: Path, scenario: Scenario) -> Path:
     from pydrake.geometry import StartMeshcat
     from pydrake.math import RigidTransform, RotationMatrix
 
-    meshcat = StartMeshcat()
+    # Drake logs "Meshcat listening for connections at ..." at INFO: a server
+    # nobody connects to (the replay is saved as a file), so not in the progress.
+    drake_log = logging.getLogger("drake")
+    level = drake_log.level
+    drake_log.setLevel(logging.WARNING)
+    try:
+        meshcat = StartMeshcat()
+    finally:
+        drake_log.setLevel(level)
     try:
         # Look down on the arm's plane from above: +x right, +y up.
         meshcat.Set2dRenderMode(
