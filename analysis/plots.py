@@ -14,7 +14,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from matplotlib.patches import Circle  # noqa: E402
+from matplotlib.patches import Polygon  # noqa: E402
 
 from swerve.analysis.joint_space import JointSpaceObstacle  # noqa: E402
 from swerve.diagrams.scenario import Scenario  # noqa: E402
@@ -42,7 +42,7 @@ DPI = 110
 
 
 def _save(fig, path: Path) -> Path:
-    fig.savefig(path, dpi=DPI)
+    fig.savefig(path, dpi=DPI, bbox_inches="tight")  # legends placed outside stay in
     plt.close(fig)
     return path
 
@@ -74,28 +74,59 @@ def link_segments(swerve: SwerveDiagram, thetas) -> np.ndarray:
     return out
 
 
+def obstacle_outline(scenario: Scenario, pad: float = 0.0, n: int = 720) -> np.ndarray:
+    """The obstacle's outline in the plane, grown by ``pad`` (the links'
+    capsule radius gives the padded region (34) the link centre lines must
+    stay out of), as an (n, 2) closed polygon."""
+    c = np.asarray(scenario.obstacle_center, dtype=float)
+    angles = np.linspace(0.0, 2 * math.pi, n)
+    if scenario.obstacle_shape == "cylinder":
+        radius = scenario.obstacle_radius + pad
+        return c + radius * np.column_stack([np.cos(angles), np.sin(angles)])
+    # A box grown by pad: its corners joined by quarter circles of radius pad.
+    hx, hy = 0.5 * np.asarray(scenario.obstacle_size, dtype=float)
+    yaw = scenario.obstacle_yaw
+    R = np.array([[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]])
+    points = []
+    for k, (sx, sy) in enumerate(((1, 1), (-1, 1), (-1, -1), (1, -1))):
+        arc = np.linspace(k * math.pi / 2, (k + 1) * math.pi / 2, max(2, n // 4))
+        corner = np.array([sx * hx, sy * hy])
+        points.append(corner + pad * np.column_stack([np.cos(arc), np.sin(arc)]))
+    polygon = np.vstack(points + [points[0][:1]])
+    return c + polygon @ R.T
+
+
 def _draw_obstacle(ax, scenario: Scenario):
-    c = scenario.obstacle_center
-    pad = scenario.obstacle_radius + scenario.link_radius
-    ax.add_patch(Circle(c, scenario.obstacle_radius, color="0.2", zorder=3, label="obstacle"))
+    pad = scenario.link_radius
     ax.add_patch(
-        Circle(
-            c,
-            pad,
-            fill=False,
-            ls="--",
-            color="0.2",
-            zorder=3,
-            label=f"padded region (34), r = {pad:.2f} m",
-        )
+        Polygon(obstacle_outline(scenario), closed=True, color="0.2", zorder=3, label="obstacle")
+    )
+    outline = obstacle_outline(scenario, pad)
+    ax.plot(
+        outline[:, 0],
+        outline[:, 1],
+        "--",
+        color="0.2",
+        zorder=3,
+        label=f"padded region (34): the obstacle grown by {pad:.2f} m",
     )
 
 
-def _finish_workspace(fig, ax, path, title) -> Path:
-    """Axes, legend and file of an (x, y) work-space figure."""
-    ax.set(xlabel="x (m)", ylabel="y (m)", aspect="equal", xlim=(-0.65, 0.65), ylim=(-0.25, 1.1))
+def _finish_workspace(fig, ax, path, title, swerve: SwerveDiagram | None = None) -> Path:
+    """Axes, legend and file of an (x, y) work-space figure: the limits hold
+    the arm's reach (read from the model) and the padded obstacle."""
+    if swerve is not None:
+        from swerve.diagrams.swerve_diagram import arm_reach
+
+        reach = arm_reach(swerve)
+        outline = obstacle_outline(swerve.scenario, swerve.scenario.link_radius)
+        lo = np.minimum(outline.min(axis=0), -reach) - 0.05
+        hi = np.maximum(outline.max(axis=0), reach) + 0.05
+        ax.set(xlim=(lo[0], hi[0]), ylim=(lo[1], hi[1]))
+    ax.set(xlabel="x (m)", ylabel="y (m)", aspect="equal")
     ax.set_title(title)
-    ax.legend(loc="upper left", fontsize=8)
+    # Below the axes, so that no legend covers data.
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2, fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
     return _save(fig, path)
@@ -206,11 +237,14 @@ def figure4_workspace(
     path, scenario: Scenario, swerve: SwerveDiagram, t, reference, reference_clearance
 ) -> Path:
     """The reference (38) followed exactly, posed in the (x, y) work space."""
-    fig, ax = plt.subplots(figsize=(7, 6))
+    fig, ax = plt.subplots(figsize=(7, 7.5))
     _draw_obstacle(ax, scenario)
     # Poses evenly spaced in time (the samples crowd where the steps are short).
     picks = np.unique(
-        np.minimum(np.searchsorted(t, np.linspace(t[0], min(t[-1], 4.0), 25)), len(t) - 1)
+        np.minimum(
+            np.searchsorted(t, np.linspace(t[0], min(t[-1], scenario.path().end_time), 25)),
+            len(t) - 1,
+        )
     )
     segments = link_segments(swerve, reference[picks])
     for n, (i, seg) in enumerate(zip(picks, segments, strict=True)):
@@ -232,7 +266,7 @@ def figure4_workspace(
         "Figure 4: the reference followed exactly collides "
         f"(min clearance {reference_clearance.min():.3f} m)"
     )
-    return _finish_workspace(fig, ax, path, title)
+    return _finish_workspace(fig, ax, path, title, swerve)
 
 
 def _vmax_band(ax, vmax):
@@ -378,7 +412,7 @@ def figure8_workspace(path, scenario: Scenario, swerve: SwerveDiagram, runs) -> 
     motion, its tip path against the avoidance trajectory's."""
     full = runs["full"]
     t = full.traces["t"]
-    fig, ax = plt.subplots(figsize=(7, 6))
+    fig, ax = plt.subplots(figsize=(7.5, 7.5))
     _draw_obstacle(ax, scenario)
     every = max(1, len(t) // 600)
     tip_d = link_segments(swerve, full.traces["theta_d"][::every])[:, -1, 1]
@@ -401,7 +435,8 @@ def figure8_workspace(path, scenario: Scenario, swerve: SwerveDiagram, runs) -> 
             alpha=1.0 if variant == "full" else 0.6,
             label=f"tip, {LABELS[variant]}",
         )
-    picks = [int(np.searchsorted(t, ti)) for ti in np.arange(0.0, min(t[-1], 4.5) + 1e-9, 0.25)]
+    end = min(t[-1], scenario.path().end_time + 0.5)
+    picks = [int(np.searchsorted(t, ti)) for ti in np.linspace(0.0, end, 19)]
     segments = link_segments(swerve, full.traces["theta"][picks])
     cmap = plt.get_cmap("viridis")
     shade = lambda n: cmap(0.85 * n / max(1, len(segments) - 1))  # noqa: E731 (no pale yellow)
@@ -412,7 +447,7 @@ def figure8_workspace(path, scenario: Scenario, swerve: SwerveDiagram, runs) -> 
     fig.colorbar(sm, ax=ax, label="snapshot time (s), full variant", shrink=0.8)
     clearance = full.summary["min_clearance_m"]
     title = f"Figure 8: the arm in the work space (min clearance {clearance:.4f} m)"
-    return _finish_workspace(fig, ax, path, title)
+    return _finish_workspace(fig, ax, path, title, swerve)
 
 
 def clearance_figure(path, runs) -> Path:

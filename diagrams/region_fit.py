@@ -46,7 +46,15 @@ def _geometry_key(scenario: Scenario, n: int) -> str:
     h = hashlib.sha256(content)
     h.update(
         repr(
-            (scenario.link_radius, tuple(scenario.obstacle_center), scenario.obstacle_radius, n)
+            (
+                scenario.link_radius,
+                tuple(scenario.obstacle_center),
+                scenario.obstacle_radius,
+                scenario.obstacle_shape,
+                None if scenario.obstacle_size is None else tuple(scenario.obstacle_size),
+                scenario.obstacle_yaw,
+                n,
+            )
         ).encode()
     )
     return h.hexdigest()[:24]
@@ -182,8 +190,13 @@ def fit_region(
         )
     points = (cells + 0.5) * h
     ellipse = fit.fit_ellipse(points, grow=h)
-    # theta0 within the first 2 pi square, the points moved with it.
-    shift = np.floor(np.asarray(ellipse.theta0) / (2 * math.pi)) * 2 * math.pi
+    # theta0: the 2 pi copy nearest the reference (psi is defined on the plane
+    # of theta, so it must squeeze the copy the reference passes), the points
+    # moved with it.
+    anchor = np.mean(
+        [scenario.theta_initial(), *np.asarray(scenario.reference_waypoints, dtype=float)], axis=0
+    )
+    shift = np.round((np.asarray(ellipse.theta0) - anchor) / (2 * math.pi)) * 2 * math.pi
     ellipse = dataclasses.replace(ellipse, theta0=tuple(np.asarray(ellipse.theta0) - shift))
     points = points - shift
     named = {
@@ -261,6 +274,27 @@ def check_region(scenario: Scenario, *, grid: int = DEFAULT_GRID) -> None:
                 "lies in a 2 pi copy of the obstacle region S1 (joint angles are periodic: "
                 "it is S1 about theta0 + 2 pi n); move it out of S1",
             )
+    # The reference must not pass through a 2 pi copy of S1: psi squeezes the
+    # one about theta0 only, and the arm would follow the reference into the
+    # copy's obstacle.
+    path = scenario.path()
+    for i, (a, b) in enumerate(zip(path.waypoints, path.waypoints[1:], strict=False)):
+        n = max(2, int(np.abs(b - a).max() / 0.01) + 1)
+        for u in np.linspace(0.0, 1.0, n):
+            q = a + u * (b - a)
+            d = q - np.asarray(region.theta0)
+            phi_plane = math.atan2(d[1], d[0])
+            in_plane = math.hypot(*d) <= fit.mu_of(ellipse, phi_plane)
+            phi, r = _wrapped_polar(region, q)
+            if r <= fit.mu_of(ellipse, phi) and not in_plane:
+                raise ScenarioError(
+                    "reference.waypoints",
+                    [a.tolist(), b.tolist()],
+                    f"segment {i + 1} passes through a 2 pi copy of S1 at theta = "
+                    f"{np.round(q, 3).tolist()}; psi squeezes only the copy about theta0 = "
+                    f"{np.round(region.theta0, 4).tolist()}, so the arm would follow the "
+                    "reference into the obstacle there: shift theta0 by 2 pi, or the reference",
+                )
     for key, theta, what in (
         ("initial.theta", scenario.theta_initial(), "the arm would start"),
         (

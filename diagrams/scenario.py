@@ -20,6 +20,9 @@ from swerve.systems.reference import PAPER_TIMES, PAPER_WAYPOINTS, PiecewiseLine
 from swerve.systems.region import JointSpaceRegion, in_s1
 from swerve.urdf import ARM_URL
 
+OBSTACLE_SHAPES = ("cylinder", "box")
+"""The obstacle shapes: a vertical cylinder (radius) or a vertical box (size, yaw)."""
+
 MAX_SAMPLES = 1e6
 """The most samples a sampled part of the diagram (digital controller, sensor
 noise, periodic logging) may take in one run: each one forces an integrator
@@ -71,8 +74,11 @@ class Scenario:
         arm_url: the arm's URDF, a package:// URL or a file path [arm.urdf].
         link_radius: the capsules' radius around the link centre lines, m
             [arm.link_radius].
-        obstacle_center, obstacle_radius: the cylinder's axis (x, y) and
-            radius, m [obstacle.center, obstacle.radius].
+        obstacle_center, obstacle_radius: the obstacle's axis (x, y) and,
+            for a cylinder, its radius, m [obstacle.center, obstacle.radius].
+        obstacle_shape: "cylinder" or "box" [obstacle.shape].
+        obstacle_size, obstacle_yaw: a box's sides (sx, sy), m, and its
+            turn about the vertical axis, rad [obstacle.size, obstacle.yaw].
     """
 
     region: JointSpaceRegion = JointSpaceRegion()
@@ -95,6 +101,9 @@ class Scenario:
     link_radius: float = 0.21
     obstacle_center: tuple[float, float] = (0.0, 0.70)
     obstacle_radius: float = 0.09
+    obstacle_shape: str = "cylinder"
+    obstacle_size: tuple[float, float] | None = None
+    obstacle_yaw: float = 0.0
 
     def __post_init__(self):
         number("control.vmax", self.vmax, low=0, unit="rad/s")
@@ -102,6 +111,23 @@ class Scenario:
         number("arm.link_radius", self.link_radius, low=0, unit="m")
         number("obstacle.radius", self.obstacle_radius, low=0, unit="m")
         pair("obstacle.center", self.obstacle_center, unit="m")
+        if self.obstacle_shape not in OBSTACLE_SHAPES:
+            raise ScenarioError(
+                "obstacle.shape",
+                self.obstacle_shape,
+                f"must be one of {', '.join(OBSTACLE_SHAPES)}",
+            )
+        if self.obstacle_shape == "box":
+            if self.obstacle_size is None:
+                raise ScenarioError(
+                    "obstacle.size", None, "a box needs its sides: size = [sx, sy] (m)"
+                )
+            pair("obstacle.size", self.obstacle_size, low=0, unit="m")
+        elif self.obstacle_size is not None:
+            raise ScenarioError(
+                "obstacle.size", self.obstacle_size, 'applies to shape = "box" only'
+            )
+        number("obstacle.yaw", self.obstacle_yaw, unit="rad")
         pair("control.gamma", self.gamma, low=0, low_open=False)
         check_gains(self.kp, self.kd)
         check_variant(self.variant)

@@ -27,7 +27,13 @@ from swerve.systems.region import JointSpaceRegion
 SCHEMA = {
     None: {"duration": "duration"},
     "arm": {"urdf": "arm_url", "link_radius": "link_radius"},
-    "obstacle": {"center": "obstacle_center", "radius": "obstacle_radius"},
+    "obstacle": {
+        "shape": "obstacle_shape",
+        "center": "obstacle_center",
+        "radius": "obstacle_radius",
+        "size": "obstacle_size",
+        "yaw": "obstacle_yaw",
+    },
     "region": {
         "theta0": "theta0",
         "a": "a",
@@ -129,6 +135,10 @@ def scenario_from_dict(data: dict, base_dir: Path = Path(".")) -> Scenario:
             raise _unknown(key, list(SCHEMA[None]) + [f"[{k}]" for k in SCHEMA if k], "")
     if "arm_url" in fields:
         fields["arm_url"] = resolve_urdf(fields["arm_url"], base_dir)
+    if fields.get("obstacle_shape") == "box" and "obstacle_radius" in fields:
+        raise ScenarioError(
+            "obstacle.radius", fields["obstacle_radius"], 'applies to shape = "cylinder" only'
+        )
     fitting = {key: region.pop(key) for key in ("fit", "margin", "grid") if key in region}
     if fitting.get("fit", False) is not False or set(fitting) - {"fit"}:
         return _fitted_scenario(fields, region, fitting)

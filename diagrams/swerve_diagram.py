@@ -17,7 +17,7 @@ from pydrake.geometry import (
     SceneGraph,
     Sphere,
 )
-from pydrake.math import RigidTransform
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.multibody.tree import BodyIndex, SpatialInertia
@@ -106,6 +106,27 @@ def _resize(scene_graph, plant, bodies, make_shape):
                 scene_graph.ChangeShape(plant.get_source_id(), geometry_id, shape)
 
 
+def _shape_obstacle(scene_graph, plant, body, scenario: Scenario) -> None:
+    """Gives the obstacle's collision and visual geometry the scenario's shape:
+    the URDF's cylinder resized, or a box of the scenario's sides and yaw (the
+    same height, 1 m, centred on the arm's plane)."""
+    inspector = scene_graph.model_inspector()
+    geometries = list(plant.GetCollisionGeometriesForBody(body)) + list(
+        plant.GetVisualGeometriesForBody(body)
+    )
+    for geometry_id in geometries:
+        old = inspector.GetShape(geometry_id)
+        height = old.length() if isinstance(old, Cylinder) else 1.0
+        if scenario.obstacle_shape == "box":
+            sx, sy = scenario.obstacle_size
+            X_FG = RigidTransform(RotationMatrix.MakeZRotation(scenario.obstacle_yaw))
+            scene_graph.ChangeShape(plant.get_source_id(), geometry_id, Box(sx, sy, height), X_FG)
+        elif not isinstance(old, Cylinder) or old.radius() != scenario.obstacle_radius:
+            scene_graph.ChangeShape(
+                plant.get_source_id(), geometry_id, Cylinder(scenario.obstacle_radius, height)
+            )
+
+
 def make_controller_plant(scenario: Scenario = PAPER) -> MultibodyPlant:
     """The controller-side model of the arm: the same URDF, alone, finalized."""
     plant = MultibodyPlant(time_step=0.0)
@@ -185,16 +206,7 @@ def make_swerve_diagram(
             else None
         ),
     )
-    _resize(
-        scene_graph,
-        plant,
-        [obstacle_body],
-        lambda shape: (
-            Cylinder(scenario.obstacle_radius, shape.length())
-            if isinstance(shape, Cylinder) and shape.radius() != scenario.obstacle_radius
-            else None
-        ),
-    )
+    _shape_obstacle(scene_graph, plant, obstacle_body, scenario)
 
     if controller_plant is None:
         controller_plant = make_controller_plant(scenario)

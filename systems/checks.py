@@ -103,6 +103,12 @@ BOUNDS: dict[str, Bound | tuple[Bound, ...]] = {
     "obstacle.radius": Bound(
         0.0, 10.0, "m", "an obstacle wider than 10 m swallows the arm's whole work space"
     ),
+    "obstacle.size": Bound(
+        0.0, 10.0, "m", "an obstacle wider than 10 m swallows the arm's whole work space"
+    ),
+    "obstacle.yaw": Bound(
+        -2 * math.pi, 2 * math.pi, "rad", "a box's turn is defined modulo pi/2", low_open=False
+    ),
     "region.theta0": _ANGLE,
     "region.a": Bound(0.0, math.pi, "rad", _WRAPS),
     "region.b": Bound(0.0, math.pi, "rad", _WRAPS),

@@ -173,3 +173,32 @@ def test_fit_prints_a_region_table_ready_to_paste(tmp_path):
 
     table = tomllib.loads((tmp_path / "region.toml").read_text())["region"]
     assert set(table) == {"theta0", "a", "b", "phi0", "k"}
+
+
+FITTED = {
+    "cylinder at (0.35, 0.60)": (
+        "paper_fitted.toml",
+        [("center = [0.0, 0.70]", "center = [0.35, 0.60]")],
+    ),
+    "cylinder r 0.12 at (-0.3, 0.55)": (
+        "paper_fitted.toml",
+        [("center = [0.0, 0.70]", "center = [-0.3, 0.55]"), ("radius = 0.09", "radius = 0.12")],
+    ),
+    "box": ("own_obstacle.toml", []),
+    "the second arm": ("arm_b.toml", []),
+}
+
+
+@pytest.mark.parametrize("name", list(FITTED))
+def test_fitted_scenarios_beyond_the_paper_avoid_and_settle(tmp_path, name):
+    from swerve.diagrams.scenario_file import load_scenario
+
+    file, edits = FITTED[name]
+    path = tmp_path / file
+    path.write_text(edited(*edits, text=(REPO / "scenarios" / file).read_text()))
+    scenario = load_scenario(path)
+    s = simulate(scenario, variant="full").summary
+    assert s["reference_min_clearance_m"] < 0  # the reference itself would collide
+    assert not s["collided"] and s["min_clearance_m"] > 0
+    assert s["settle_time_s"] is not None
+    assert s["settle_time_s"] <= scenario.path().end_time + 1.0
