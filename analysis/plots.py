@@ -165,9 +165,22 @@ def _break_wraps(phi, r):
     return np.insert(phi, jumps, np.nan), np.insert(r, jumps, np.nan)
 
 
-def figure4_joint_space(path, scenario: Scenario, obstacle: JointSpaceObstacle, reference) -> Path:
-    """S1, S2, the exact joint-space obstacle and the reference, in (theta1,
-    theta2) and in (phi, r)."""
+def _colliding_at(obstacle: JointSpaceObstacle, thetas) -> np.ndarray:
+    """Whether each theta collides, read off the measured grid (periodic)."""
+    h1 = obstacle.theta1[1] - obstacle.theta1[0]
+    h2 = obstacle.theta2[1] - obstacle.theta2[0]
+    n1, n2 = obstacle.colliding.shape
+    i = np.round((thetas[..., 0] - obstacle.theta1[0]) / h1).astype(int) % n1
+    j = np.round((thetas[..., 1] - obstacle.theta2[0]) / h2).astype(int) % n2
+    return obstacle.colliding[i, j]
+
+
+def figure4_joint_space(
+    path, scenario: Scenario, obstacle: JointSpaceObstacle, reference, other_region=None
+) -> Path:
+    """S1, S2, the exact joint-space obstacle (filled) and the reference, in
+    (theta1, theta2) and in (phi, r); ``other_region`` (e.g. the region fitted
+    from the geometry, beside a hand-given one) drawn too."""
     region = scenario.region
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 5.2))
     phi, m, km = _region_curves(scenario)
@@ -193,6 +206,18 @@ def figure4_joint_space(path, scenario: Scenario, obstacle: JointSpaceObstacle, 
     ax1.plot(
         reference[:, 0], reference[:, 1], "-", color="tab:purple", lw=2, label="reference (38)"
     )
+    if other_region is not None:
+        po = np.linspace(-math.pi, math.pi, 721)
+        mo = np.array([mu(other_region, p) for p in po])
+        to = np.array(other_region.theta0)
+        ax1.plot(
+            to[0] + mo * np.cos(po),
+            to[1] + mo * np.sin(po),
+            "-",
+            color="tab:green",
+            lw=1.2,
+            label="S1 fitted from the geometry",
+        )
     ax1.plot(*t0, "k+", ms=10, label="theta0")
     ax1.set(
         xlabel="theta1 (rad)",
@@ -202,14 +227,36 @@ def figure4_joint_space(path, scenario: Scenario, obstacle: JointSpaceObstacle, 
         xlim=(obstacle.theta1[0], obstacle.theta1[-1]),
         ylim=(obstacle.theta2[0], obstacle.theta2[-1]),
     )
-    ax1.legend(loc="lower left", fontsize=8)
+    ax1.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2, fontsize=8)
 
-    grid = np.stack(np.meshgrid(obstacle.theta1, obstacle.theta2, indexing="ij"), -1)[
-        obstacle.colliding
-    ]
-    polar = _polar(scenario, grid)
-    ax2.plot(polar[:, 0], polar[:, 1], ".", color="0.55", ms=1.5)
+    # The obstacle filled in (phi, r): a polar grid about theta0, each point
+    # looked up in the measured torus grid.
+    r_max = max(3.6, 1.05 * km.max())
+    phis = np.linspace(-math.pi, math.pi, 721)
+    radii = np.linspace(0.0, r_max, 400)
+    P, Rr = np.meshgrid(phis, radii, indexing="ij")
+    thetas = np.stack([t0[0] + Rr * np.cos(P), t0[1] + Rr * np.sin(P)], axis=-1)
+    ax2.contourf(
+        P, Rr, _colliding_at(obstacle, thetas).astype(float), levels=[0.5, 1.5], colors=["0.55"]
+    )
     ax2.plot([], [], "s", color="0.55", ms=10, label="exact obstacle (geometry query)")
+    if other_region is not None:
+        po_rel = [
+            psi0(
+                region, np.array(other_region.theta0) + m_ * np.array([math.cos(p_), math.sin(p_)])
+            )
+            for p_, m_ in zip(po, mo, strict=True)
+        ]
+        po_rel = np.array(po_rel)
+        order = np.argsort(po_rel[:, 0])
+        ax2.plot(
+            po_rel[order, 0],
+            po_rel[order, 1],
+            "-",
+            color="tab:green",
+            lw=1.2,
+            label="S1 fitted from the geometry",
+        )
     ax2.plot(phi, m, "k-", lw=1.5, label="mu(phi): S1")
     ax2.plot(phi, km, "k--", lw=1, label="k mu(phi): S2")
     ref = _polar(scenario, reference)
@@ -225,9 +272,9 @@ def figure4_joint_space(path, scenario: Scenario, obstacle: JointSpaceObstacle, 
         ylabel="r (rad)",
         title="(phi, r) coordinate",
         xlim=(-math.pi, math.pi),
-        ylim=(0, max(3.6, 1.05 * km.max())),
+        ylim=(0, r_max),
     )
-    ax2.legend(loc="upper right", fontsize=8)
+    ax2.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2, fontsize=8)
     fig.suptitle("Figure 4: the obstacle region and the reference trajectory")
     fig.tight_layout()
     return _save(fig, path)

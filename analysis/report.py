@@ -20,10 +20,12 @@ from swerve.analysis import plots
 from swerve.analysis.graph import diagram_dot, render_dot
 from swerve.analysis.joint_space import measure_joint_space_obstacle
 from swerve.diagrams import budget
+from swerve.diagrams.region_fit import fit_region
 from swerve.diagrams.run import SimulationResult, simulate
 from swerve.diagrams.scenario import PAPER, VARIANTS, Scenario
 from swerve.diagrams.swerve_diagram import make_swerve_diagram
 from swerve.output import check_report_folder, output_lock, place_folder, temporary_folder
+from swerve.systems.checks import ScenarioError
 
 DEFAULT_OUT = Path("results/paper")
 
@@ -128,13 +130,21 @@ def write_animation(path: Path, scenario: Scenario) -> Path:
     finally:
         drake_log.setLevel(level)
     try:
-        # Look down on the arm's plane from above: +x right, +y up.
+        # Look down on the arm's plane from above (+x right, +y up), framing the
+        # arm's reach and the padded obstacle, read from the model.
+        from swerve.analysis.plots import obstacle_outline
+        from swerve.diagrams.swerve_diagram import arm_reach
+
+        reach = arm_reach(make_swerve_diagram(scenario, log_period=None))
+        outline = obstacle_outline(scenario, scenario.link_radius)
+        lo = np.minimum(outline.min(axis=0), -reach) - 0.05
+        hi = np.maximum(outline.max(axis=0), reach) + 0.05
         meshcat.Set2dRenderMode(
             X_WC=RigidTransform(RotationMatrix.MakeXRotation(-np.pi / 2), [0.0, 0.0, 2.0]),
-            xmin=-0.8,
-            xmax=0.8,
-            ymin=-0.4,
-            ymax=1.1,
+            xmin=float(lo[0]),
+            xmax=float(hi[0]),
+            ymin=float(lo[1]),
+            ymax=float(hi[1]),
         )
         simulate(scenario, variant="full", meshcat=meshcat)
         path.write_text(meshcat.StaticHtml())
@@ -289,8 +299,13 @@ def _write_report_files(tmp: Path, scenario: Scenario, animation: bool, progress
     t_ref = next(iter(runs.values())).traces["t"]
     reference = np.array([path.value(t) for t in t_ref])
     reference_clearance = next(iter(runs.values())).traces["reference_clearance"]
+    try:  # the region fitted from the geometry, beside a hand-given one
+        fitted = fit_region(scenario).region
+        fitted = None if fitted == scenario.region else fitted
+    except ScenarioError:
+        fitted = None
     plots.figure4_joint_space(
-        put("fig4_joint_space", "fig4_joint_space.png"), scenario, obstacle, reference
+        put("fig4_joint_space", "fig4_joint_space.png"), scenario, obstacle, reference, fitted
     )
     plots.figure4_workspace(
         put("fig4_workspace", "fig4_workspace.png"),

@@ -465,8 +465,8 @@ def simulate(
         configure_integrator(simulator, integrator, accuracy, max_step)
         simulator.set_monitor(_make_monitor(swerve, max_wall_s, last))
         simulator.Initialize()
-        if swerve.visualizer is not None:
-            swerve.visualizer.StartRecording()
+        for visualizer in swerve.visualizers:
+            visualizer.StartRecording()
         start = time.perf_counter()
         simulator.AdvanceTo(duration)
     except RUN_FAILURES as err:
@@ -475,8 +475,8 @@ def simulate(
     wall = time.perf_counter() - start
     where = f"the {variant} run stopped at t = {context.get_time():.4f} s"
     try:
-        if swerve.visualizer is not None:
-            swerve.visualizer.PublishRecording()
+        for visualizer in swerve.visualizers:
+            visualizer.PublishRecording()
         traces = _collect(swerve, context)
         # The reference followed exactly, posed at the run's sample times.
         path = scenario.path()

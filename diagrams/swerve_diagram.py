@@ -67,7 +67,9 @@ class SwerveDiagram:
             x_state, desired_state, s, s_feedback, clearance, tau, theta_d,
             theta_r).
         scenario, variant: what it was built for.
-        visualizer: the MeshcatVisualizer, when built with a meshcat.
+        visualizer: the MeshcatVisualizer of the illustration geometry, when
+            built with a meshcat; visualizers: it and the one of the collision
+            geometry.
     """
 
     diagram: Diagram
@@ -80,6 +82,7 @@ class SwerveDiagram:
     scenario: Scenario
     variant: str
     visualizer: object = None
+    visualizers: list = dataclasses.field(default_factory=list)
 
 
 def _make_parser(plant: MultibodyPlant) -> Parser:
@@ -324,12 +327,29 @@ def make_swerve_diagram(
         logger.set_name(f"log_{name}")
         loggers[name] = logger
 
-    visualizer = None
+    visualizers = []
     if meshcat is not None:
-        from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
+        from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, Rgba
 
-        visualizer = MeshcatVisualizer.AddToBuilder(
-            builder, scene_graph, meshcat, MeshcatVisualizerParams(role=Role.kIllustration)
+        # The model's own look, and the collision geometry the clearance is
+        # measured on (the capsules at their true radius, translucent), so a
+        # 1 cm clearance looks like 1 cm.
+        visualizers.append(
+            MeshcatVisualizer.AddToBuilder(
+                builder, scene_graph, meshcat, MeshcatVisualizerParams(role=Role.kIllustration)
+            )
+        )
+        visualizers.append(
+            MeshcatVisualizer.AddToBuilder(
+                builder,
+                scene_graph,
+                meshcat,
+                MeshcatVisualizerParams(
+                    role=Role.kProximity,
+                    prefix="collision",
+                    default_color=Rgba(0.3, 0.5, 0.9, 0.35),
+                ),
+            )
         )
 
     diagram = builder.Build()
@@ -353,7 +373,8 @@ def make_swerve_diagram(
         loggers=loggers,
         scenario=scenario,
         variant=variant,
-        visualizer=visualizer,
+        visualizer=visualizers[0] if visualizers else None,
+        visualizers=visualizers,
     )
 
 
