@@ -202,3 +202,26 @@ def test_fitted_scenarios_beyond_the_paper_avoid_and_settle(tmp_path, name):
     assert not s["collided"] and s["min_clearance_m"] > 0
     assert s["settle_time_s"] is not None
     assert s["settle_time_s"] <= scenario.path().end_time + 1.0
+
+
+def test_torus_components_join_across_the_seams_and_detect_wrapping():
+    from swerve.systems.fit import torus_components, unwrap_component
+
+    grid = np.zeros((20, 20), dtype=bool)
+    grid[0:2, 5:8] = grid[18:20, 5:8] = True  # one blob across the theta1 seam
+    grid[10:12, 19] = grid[10:12, 0] = True  # one across the theta2 seam
+    labels, count = torus_components(grid)
+    assert count == 2
+    cells = unwrap_component(labels, labels[0, 5])
+    assert cells is not None and np.ptp(cells[:, 0]) == 3  # contiguous once unwrapped
+    band = np.zeros((20, 20), dtype=bool)
+    band[:, 7] = True  # every theta1 at one theta2: wraps around the torus
+    labels, count = torus_components(band)
+    assert count == 1 and unwrap_component(labels, 1) is None
+
+
+def test_the_issues_moved_obstacle_is_refused_with_the_way_out(tmp_path):
+    (tmp_path / "s.toml").write_text(edited(("center = [0.0, 0.70]", "center = [0.35, 0.60]")))
+    done = swerve("simulate", "--scenario", "s.toml", cwd=tmp_path)
+    assert done.returncode == 2
+    assert "S1 covers only" in done.stderr and "fit = true" in done.stderr
