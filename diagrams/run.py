@@ -306,6 +306,48 @@ def reference_min_clearance(swerve: SwerveDiagram, t_end: float) -> float:
     return best
 
 
+def _hermite(t0, t1, q0, q1, v0, v1, t):
+    """The cubic Hermite interpolant of positions q with rates v at t in [t0, t1]."""
+    h = t1 - t0
+    u = (t - t0) / h
+    h00, h10 = 2 * u**3 - 3 * u**2 + 1, u**3 - 2 * u**2 + u
+    h01, h11 = -2 * u**3 + 3 * u**2, u**3 - u**2
+    return h00 * q0 + h10 * h * v0 + h01 * q1 + h11 * h * v1
+
+
+def refined_min_clearance(swerve: SwerveDiagram, t, theta, theta_dot, clearance) -> float:
+    """The run's minimum clearance between its samples, not only at them.
+
+    The loggers sample at the integrator's step ends, and a minimum between
+    two steps is missed by up to the clearance's curvature times the step
+    squared. Around each sampled local minimum within 1 mm of the lowest, the
+    pose is interpolated (cubic Hermite in theta, theta_dot: the steps' own
+    accuracy) and the clearance minimised by golden section.
+    """
+    if len(t) < 3:
+        return float(clearance.min())
+    scratch = ClearanceScratch(swerve)
+    best = float(clearance.min())
+    candidates = [
+        i
+        for i in range(len(t))
+        if clearance[i] <= best + 1e-3
+        and clearance[i] <= clearance[max(i - 1, 0)]
+        and clearance[i] <= clearance[min(i + 1, len(t) - 1)]
+    ]
+    for i in candidates[:50]:
+        for a, b in ((max(i - 1, 0), i), (i, min(i + 1, len(t) - 1))):
+            if t[b] <= t[a]:
+                continue
+
+            def at(ti, a=a, b=b):
+                q = _hermite(t[a], t[b], theta[a], theta[b], theta_dot[a], theta_dot[b], ti)
+                return scratch(q)
+
+            best = min(best, _golden_minimum(at, t[a], t[b], iterations=30))
+    return best
+
+
 def _finite_or_none(value):
     """The summary as JSON takes: non-finite floats become None."""
     if isinstance(value, float):
@@ -355,7 +397,11 @@ def summarize(swerve: SwerveDiagram, traces, sim_wall_s: float, last: dict | Non
     rates = np.abs(theta_dot)
     max_rate = rates.max(axis=0)
     clearance = traces["clearance"]
-    min_clearance = float(clearance.min()) if len(clearance) else None
+    min_clearance = (
+        refined_min_clearance(swerve, traces["t"], traces["theta"], traces["theta_dot"], clearance)
+        if len(clearance)
+        else None
+    )
     # How deep the arm got into S1 (r / mu(phi) < 1 inside), where psi is
     # singular and the time scales blow up.
     polar = [psi0(region, q) for q in theta]

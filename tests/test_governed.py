@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from swerve.analysis.sweep import REVERSE, reference_scenario
-from swerve.diagrams import PAPER, simulate
+from swerve.diagrams import PAPER, make_swerve_diagram, simulate
 from swerve.systems import region as R
 from swerve.systems.scaling import GOVERNOR_P, GOVERNOR_Q, governed_scale, governed_terms_flat
 from swerve.systems.time_scaling import RateGovernedTimeScaling
@@ -134,3 +134,24 @@ def test_full_keeps_the_papers_figures(paper_runs):
     assert s["min_clearance_m"] == pytest.approx(0.008916, abs=2e-6)
     assert s["settle_time_s"] == pytest.approx(4.233, abs=1e-3)
     assert s["max_s_feedback"] == pytest.approx([10.82, 3.981], abs=1e-2)
+
+
+def test_the_minimum_clearance_is_found_between_steps():
+    from swerve.diagrams.run import refined_min_clearance
+
+    run = simulate(PAPER.replace(duration=3.0), variant="governed")
+    t, c = run.traces["t"], run.traces["clearance"]
+    refined = run.summary["min_clearance_m"]
+    assert refined <= c.min()  # between the samples, never above them
+    swerve_diagram = make_swerve_diagram(PAPER.replace(duration=3.0), variant="governed")
+    assert refined == refined_min_clearance(
+        swerve_diagram,
+        t,
+        run.traces["theta"],
+        run.traces["theta_dot"],
+        c,
+    )
+    tight = simulate(
+        PAPER.replace(duration=3.0), variant="governed", accuracy=1e-7, max_step=1e-3
+    ).summary["min_clearance_m"]
+    assert refined == pytest.approx(tight, abs=2e-5)
