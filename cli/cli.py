@@ -555,14 +555,16 @@ def _sweep(args) -> int:
 
     from swerve.analysis.sweep import grid_from_dict, run_sweep, sweep_markdown, write_sweep
     from swerve.diagrams.scenario_file import ScenarioFileError, load_scenario, read_toml
-    from swerve.output import check_report_folder
+    from swerve.output import check_report_folder, output_lock
 
     out = check_report_folder(
         args.out, force=args.force, what=f"--out {args.out}", protect=_inputs(args)
     )
     try:
         base = load_scenario(args.scenario) if args.scenario is not None else PAPER
-        grid = grid_from_dict(read_toml(args.grid), "") if args.grid is not None else None
+        grid = (
+            grid_from_dict(read_toml(args.grid, "grid file"), "") if args.grid is not None else None
+        )
     except ScenarioFileError as err:
         raise BadInput(str(err)) from None
     except ScenarioError as err:
@@ -578,13 +580,14 @@ def _sweep(args) -> int:
         "variants": tuple(args.variants) if args.variants else None,
     }
     grid = dataclasses.replace(grid, **{k: v for k, v in overrides.items() if v is not None})
-    rows = run_sweep(
-        grid,
-        base,
-        progress=lambda line: print(line, file=sys.stderr, flush=True),
-        on_failure=lambda label, result: save_failed_traces(result, label, "sweep"),
-    )
-    write_sweep(out, rows, force=args.force)
+    with output_lock(out, f"--out {out}"):  # a second sweep into DIR refuses at once
+        rows = run_sweep(
+            grid,
+            base,
+            progress=lambda line: print(line, file=sys.stderr, flush=True),
+            on_failure=lambda label, result: save_failed_traces(result, label, "sweep"),
+        )
+        write_sweep(out, rows, force=args.force)
     print(json.dumps(rows) if args.json else sweep_markdown(rows))
     print(f"swerve sweep: wrote {out}/sweep.csv, sweep.md and sweep_peak_rate.png", file=sys.stderr)
     return 0

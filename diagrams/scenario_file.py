@@ -151,11 +151,16 @@ def _fitted_scenario(fields: dict, region: dict, fitting: dict) -> Scenario:
     """The scenario with its region fitted from its geometry ([region] fit = true)."""
     from swerve.diagrams.region_fit import _NOWHERE, DEFAULT_GRID, fit_region
 
-    if fitting.get("fit") is not True:
+    if "fit" not in fitting:
+        key = sorted(set(fitting) - {"fit"})[0]
         raise ScenarioError(
-            "region.fit",
-            fitting.get("fit", "absent"),
-            "must be true for region.margin and region.grid to apply (or leave all three out)",
+            f"region.{key}",
+            fitting[key],
+            f"applies with region.fit = true only; add it, or drop region.{key}",
+        )
+    if fitting["fit"] is not True:
+        raise ScenarioError(
+            "region.fit", fitting["fit"], "must be true or false (true: fit S1 to the geometry)"
         )
     given = sorted(set(region) - {"k"})
     if given:
