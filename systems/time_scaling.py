@@ -37,6 +37,7 @@ class FeedforwardTimeScaling(LeafSystem):
         name: FeedforwardTimeScaling
         input_ports:
         - reference
+        - s_feedback (feedback_clock only)
         output_ports:
         - tau
         - desired_state
@@ -45,6 +46,8 @@ class FeedforwardTimeScaling(LeafSystem):
 
     - ``reference`` (4): x_r at tau and d x_r / d tau, from ReferenceGenerator
       (which reads ``tau``).
+    - ``s_feedback`` (2): with ``feedback_clock``, the feedback time scales
+      (s, s) of the governed variant, which slow the clock as well.
     - ``tau`` (1): the reference clock, s. Depends on the state only.
     - ``desired_state`` (4): (x_ref, d x_ref / dt), the reference of the
       closed loop, rad and rad/s.
