@@ -26,10 +26,10 @@ class Case:
     name: str
     changes: dict
 
-    def scenario(self, base: Scenario = PAPER) -> Scenario:
+    def scenario(self, base: Scenario = PAPER, variant: str = "full") -> Scenario:
         """The case's scenario; k is lowered where the case's reference starts
         or ends inside S2 (SPEC section 8's rule; reference B's start does)."""
-        return k_for_reference(dataclasses.replace(base, variant="full", **self.changes))
+        return k_for_reference(dataclasses.replace(base, variant=variant, **self.changes))
 
 
 CASES = (
@@ -62,10 +62,10 @@ def verdict(summary: dict, scenario: Scenario) -> str:
     return "holds" if not failed else ", ".join(failed)
 
 
-def run_case(case: Case, base: Scenario = PAPER, on_failure=None) -> dict:
+def run_case(case: Case, base: Scenario = PAPER, on_failure=None, variant: str = "full") -> dict:
     """One case's row; ``on_failure(case, result)`` is told of a failed run
     (e.g. to keep its traces)."""
-    scenario = case.scenario(base)
+    scenario = case.scenario(base, variant)
     try:
         summary = simulate(scenario).summary
     except SimulationError as err:
@@ -75,10 +75,12 @@ def run_case(case: Case, base: Scenario = PAPER, on_failure=None) -> dict:
     return {"case": case.name, "summary": summary, "verdict": verdict(summary, scenario)}
 
 
-def run_limits(cases=CASES, base: Scenario = PAPER, progress=None, on_failure=None) -> list[dict]:
+def run_limits(
+    cases=CASES, base: Scenario = PAPER, progress=None, on_failure=None, variant: str = "full"
+) -> list[dict]:
     rows = []
     for i, case in enumerate(cases, 1):
-        rows.append(run_case(case, base, on_failure))
+        rows.append(run_case(case, base, on_failure, variant))
         if progress:
             s = rows[-1]["summary"]
             progress(

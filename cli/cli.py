@@ -233,6 +233,12 @@ def _build_parser() -> argparse.ArgumentParser:
         ),
     )
     limits.add_argument("--json", action="store_true", help="print the rows as JSON instead")
+    limits.add_argument(
+        "--variant",
+        choices=VARIANTS,
+        default="full",
+        help="which variant to push to its limits (default: full, the paper's)",
+    )
     _add_budget_option(limits, "limits")
 
     sweep = commands.add_parser(
@@ -544,7 +550,9 @@ def _limits(args) -> int:
         save_failed_traces(result, case.name.replace(" ", "_").replace("/", "_"), "limits")
 
     rows = run_limits(
-        progress=lambda line: print(line, file=sys.stderr, flush=True), on_failure=failed
+        progress=lambda line: print(line, file=sys.stderr, flush=True),
+        on_failure=failed,
+        variant=args.variant,
     )
     print(json.dumps(rows) if args.json else limits_markdown(rows))
     return 0

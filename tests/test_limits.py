@@ -76,3 +76,14 @@ def test_a_second_reference_grazes_the_tip_the_hand_fit_leaves_out(rows):
 def test_other_vmax_hold(rows, case, vmax):
     holds(rows[case], vmax)
     assert rows[case]["summary"]["vmax"] == vmax
+
+
+@pytest.mark.parametrize("case", ["controller's rho +20 %", "controller's rho -20 %"])
+def test_governed_holds_under_model_error_where_full_does_not(case):
+    from swerve.analysis.limits import CASES, run_case
+
+    (this,) = [c for c in CASES if c.name == case]
+    row = run_case(this, variant="governed")
+    s = row["summary"]
+    assert s["variant"] == "governed" and row["verdict"] == "holds"
+    assert not s["collided"] and s["rate_violation"] == 0.0
