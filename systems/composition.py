@@ -83,3 +83,29 @@ def composed_terms(regions, theta, theta_dot, output: str = "polar"):
         return y, J_D, h_D
     x, J_P, h_P = _polar_terms(regions[0].theta0, y, J_D @ theta_dot)
     return x, J_P @ J_D, J_P @ h_D + h_P
+
+
+def composed_inverse(regions, x, output: str = "polar"):
+    """theta = psi^-1(x) = D^-1(P^-1(x)): D_i^-1 where P^-1(x) lies in the
+    squeezed S2_i (D_i maps S2_i minus S1_i onto S2_i minus theta0_i), the
+    identity elsewhere."""
+    from swerve.systems.region import r_of_nu_derivatives
+
+    if output not in OUTPUT_MAPS:
+        raise ValueError(f"output must be one of {', '.join(OUTPUT_MAPS)}, got {output!r}")
+    x = np.asarray(x, dtype=float)
+    if output == "polar":
+        c = regions[0].theta0
+        y = np.array([c[0] + x[1] * math.cos(x[0]), c[1] + x[1] * math.sin(x[0])])
+    else:
+        y = x
+    for region in regions:
+        # D_i keeps S2_i (it maps r in [mu, k mu) onto nu in [0, k mu)).
+        if in_s2(region, y):
+            d1, d2 = y[0] - region.theta0[0], y[1] - region.theta0[1]
+            phi = math.atan2(d2, d1)
+            r = r_of_nu_derivatives(region, phi, math.hypot(d1, d2)).r
+            return np.array(
+                [region.theta0[0] + r * math.cos(phi), region.theta0[1] + r * math.sin(phi)]
+            )
+    return y

@@ -57,3 +57,18 @@ def test_j_and_h_of_the_composition_against_differences(output):
         e = 1e-4
         h_fd = (x_of(theta + e * theta_dot) - 2 * x + x_of(theta - e * theta_dot)) / e**2
         np.testing.assert_allclose(h, h_fd, rtol=1e-4, atol=1e-4)
+
+
+@pytest.mark.parametrize("output", ["polar", "identity"])
+def test_the_inverse_undoes_psi_outside_every_s1(output):
+    from swerve.systems.composition import composed_inverse
+
+    rng = np.random.default_rng(2)
+    regions = [PAPER, SECOND]
+    for theta in (
+        _samples(rng, PAPER, True) + _samples(rng, SECOND, True) + _samples(rng, PAPER, False)
+    ):
+        if R.in_s1(SECOND, theta):
+            continue
+        x = composed_terms(regions, theta, np.zeros(2), output)[0]
+        np.testing.assert_allclose(composed_inverse(regions, x, output), theta, atol=1e-9)
