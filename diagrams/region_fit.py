@@ -29,6 +29,10 @@ paper's hand fit covers 99.6 %)."""
 
 _GRIDS: dict = {}
 
+GRID_CACHE_VERSION = 1
+"""Part of every cached grid's key: raise it when the clearance or the grid's
+layout changes, so no grid measured by older code is read back."""
+
 # A region far from anything, so that a scenario can be built for its geometry
 # before its own region is known.
 _NOWHERE = JointSpaceRegion(theta0=(90.0, 90.0), a=0.01, b=0.01, phi0=0.0, k=2.0)
@@ -44,6 +48,7 @@ def _geometry_key(scenario: Scenario, n: int) -> str:
         path = url
     content = Path(path).read_bytes()
     h = hashlib.sha256(content)
+    h.update(f"v{GRID_CACHE_VERSION}".encode())
     h.update(
         repr(
             (
