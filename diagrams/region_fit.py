@@ -148,10 +148,33 @@ class RegionFit:
         }
 
 
-def _in_ellipse(ellipse, points) -> np.ndarray:
-    d = np.asarray(points) - np.asarray(ellipse.theta0)
-    r = np.hypot(d[:, 0], d[:, 1])
-    return r <= fit.mu_of(ellipse, np.arctan2(d[:, 1], d[:, 0]))
+def _obstacle_cells(scenario: Scenario, grid: int, margin: float, key: str, value):
+    """(axis, colliding, points): the grid axis, the colliding grid mask and
+    the colliding points unwrapped about their one component, rad; points is
+    None when nothing collides. Raises ScenarioError (naming ``key``) when the
+    joint-space obstacle has several components or wraps around the torus."""
+    axis, clearance = torus_clearance(scenario, grid)
+    colliding = clearance < margin
+    if not colliding.any():
+        return axis, colliding, None
+    labels, count = fit.torus_components(colliding)
+    if count > 1:
+        raise ScenarioError(
+            key,
+            value,
+            f"the joint-space obstacle has {count} separate components; one region covers one "
+            "component (several obstacles are not supported yet)",
+        )
+    cells = fit.unwrap_component(labels, 1)
+    if cells is None:
+        raise ScenarioError(
+            key,
+            value,
+            "the joint-space obstacle wraps around the torus (link 1 can touch the obstacle, so "
+            "every theta2 collides for some theta1): no region star-shaped about one theta0 "
+            "covers it, and the method does not apply; move the obstacle beyond link 1's reach",
+        )
+    return axis, colliding, (cells + 0.5) * (2 * math.pi / grid)
 
 
 def fit_region(
@@ -165,10 +188,8 @@ def fit_region(
     swerve.systems.fit). Raises ScenarioError, naming the region key, when the
     joint-space obstacle is empty, wraps around the torus or has several
     components, or when no k > 1 fits."""
-    axis, clearance = torus_clearance(scenario, grid)
-    colliding = clearance < margin
-    h = 2 * math.pi / grid
-    if not colliding.any():
+    axis, colliding, points = _obstacle_cells(scenario, grid, margin, "region.fit", True)
+    if points is None:
         raise ScenarioError(
             "region.fit",
             True,
@@ -176,34 +197,14 @@ def fit_region(
             f"= {margin:g} m of it): there is nothing to avoid; give no region or move the "
             "obstacle within reach",
         )
-    labels, count = fit.torus_components(colliding)
-    if count > 1:
-        raise ScenarioError(
-            "region.fit",
-            True,
-            f"the joint-space obstacle has {count} separate components; one region covers one "
-            "component (several obstacles are not supported yet)",
-        )
-    cells = fit.unwrap_component(labels, 1)
-    if cells is None:
-        raise ScenarioError(
-            "region.fit",
-            True,
-            "the joint-space obstacle wraps around the torus (link 1 can touch the obstacle, so "
-            "every theta2 collides for some theta1): no region star-shaped about one theta0 "
-            "covers it, and the method does not apply; move the obstacle beyond link 1's reach",
-        )
-    points = (cells + 0.5) * h
-    ellipse = fit.fit_ellipse(points, grow=h)
+    ellipse = fit.fit_ellipse(points, grow=2 * math.pi / grid)
     # theta0: the 2 pi copy nearest the reference (psi is defined on the plane
-    # of theta, so it must squeeze the copy the reference passes), the points
-    # moved with it.
+    # of theta, so it must squeeze the copy the reference passes).
     anchor = np.mean(
         [scenario.theta_initial(), *np.asarray(scenario.reference_waypoints, dtype=float)], axis=0
     )
     shift = np.round((np.asarray(ellipse.theta0) - anchor) / (2 * math.pi)) * 2 * math.pi
     ellipse = dataclasses.replace(ellipse, theta0=tuple(np.asarray(ellipse.theta0) - shift))
-    points = points - shift
     named = {
         "the initial state": scenario.theta_initial(),
         "the final waypoint": np.asarray(scenario.reference_waypoints[-1], dtype=float),
@@ -222,34 +223,32 @@ def fit_region(
     region = JointSpaceRegion(
         theta0=ellipse.theta0, a=ellipse.a, b=ellipse.b, phi0=ellipse.phi0, k=k_value
     )
-    inside = _in_ellipse(ellipse, points)
     # The free share: S1's grid points that do not collide.
-    grid_points = np.stack(np.meshgrid(axis, axis, indexing="ij"), axis=-1).reshape(-1, 2)
-    unwrapped = ellipse.theta0 + (
-        (grid_points - ellipse.theta0 + math.pi) % (2 * math.pi) - math.pi
-    )
-    in_s1 = _in_ellipse(ellipse, unwrapped).reshape(grid, grid)
+    grid_points = np.stack(np.meshgrid(axis, axis, indexing="ij"), axis=-1)
+    in_s1 = fit.inside(ellipse, grid_points)
     free = float(np.count_nonzero(in_s1 & ~colliding) / max(1, np.count_nonzero(in_s1)))
     return RegionFit(
         region=region,
         k_bound=bound,
         grid=grid,
         margin=margin,
-        coverage=float(inside.mean()),
+        coverage=float(fit.inside(ellipse, points).mean()),
         free_share=free,
         colliding_points=int(len(points)),
     )
 
 
-def _wrapped_polar(region: JointSpaceRegion, theta) -> tuple[float, float]:
-    """(phi, r) of theta's 2 pi copy nearest theta0 (joint angles are periodic)."""
-    d = np.asarray(theta, dtype=float) - np.asarray(region.theta0)
-    d = (d + math.pi) % (2 * math.pi) - math.pi
-    return math.atan2(d[1], d[0]), float(math.hypot(d[0], d[1]))
+def coverage(scenario: Scenario, region: JointSpaceRegion, *, grid: int = DEFAULT_GRID) -> float:
+    """The share of the scenario's colliding configurations (on a grid x grid
+    sampling of the torus) that ``region``'s S1 covers, 2 pi copies counted;
+    1.0 when nothing collides. Raises ScenarioError as check_region's (b)."""
+    _, _, points = _obstacle_cells(scenario, grid, 0.0, "obstacle", "the joint-space image")
+    return 1.0 if points is None else float(fit.inside(region, points).mean())
 
 
-def _ellipse(region: JointSpaceRegion) -> fit.Ellipse:
-    return fit.Ellipse(tuple(region.theta0), region.a, region.b, region.phi0)
+def _in_s1_copy(region: JointSpaceRegion, points) -> np.ndarray:
+    """Whether each point lies in a 2 pi copy of S1 other than the one about theta0."""
+    return fit.inside(region, points) & ~fit.inside(region, points, wrapped=False)
 
 
 def check_region(scenario: Scenario, *, grid: int = DEFAULT_GRID) -> None:
@@ -257,69 +256,60 @@ def check_region(scenario: Scenario, *, grid: int = DEFAULT_GRID) -> None:
     fitted or a hand-given region. Raises ScenarioError, whose message says
     what is wrong and what to do:
 
-    (b) the joint-space obstacle is one bounded component that does not wrap;
-    (a) S1 covers at least COVERAGE_MIN of it;
-    (c) S2 lies inside its 2 pi square;
+    (e) no waypoint, not the initial state and no reference segment lies in a
+        2 pi copy of S1 (psi squeezes the copy about theta0 only);
     (d) the initial state and the final waypoint lie outside S2;
-    (e) no waypoint and not the initial state lies in a 2 pi copy of S1.
+    (c) S2 lies inside its 2 pi square;
+    (b) the joint-space obstacle is one bounded component that does not wrap;
+    (a) S1 covers at least COVERAGE_MIN of it.
     """
     region = scenario.region
-    ellipse = _ellipse(region)
+    start = scenario.theta_initial()
+    waypoints = np.asarray(scenario.reference_waypoints, dtype=float)
     # (e) and (d) need no geometry: check them first.
-    points = [("initial.theta", scenario.theta_initial())] + [
-        (f"reference.waypoints[{i}]", np.asarray(w, dtype=float))
-        for i, w in enumerate(scenario.reference_waypoints)
-    ]
-    for key, theta in points:
-        phi, r = _wrapped_polar(region, theta)
-        if r <= fit.mu_of(ellipse, phi):
+    for key, theta in [("initial.theta", start)] + [
+        (f"reference.waypoints[{i}]", w) for i, w in enumerate(waypoints)
+    ]:
+        if _in_s1_copy(region, theta):
             raise ScenarioError(
                 key,
                 [round(float(v), 6) for v in theta],
                 "lies in a 2 pi copy of the obstacle region S1 (joint angles are periodic: "
                 "it is S1 about theta0 + 2 pi n); move it out of S1",
             )
-    # The reference must not pass through a 2 pi copy of S1: psi squeezes the
-    # one about theta0 only, and the arm would follow the reference into the
-    # copy's obstacle.
-    path = scenario.path()
-    for i, (a, b) in enumerate(zip(path.waypoints, path.waypoints[1:], strict=False)):
+    for i, (a, b) in enumerate(zip(waypoints, waypoints[1:], strict=False)):
         n = max(2, int(np.abs(b - a).max() / 0.01) + 1)
-        for u in np.linspace(0.0, 1.0, n):
-            q = a + u * (b - a)
-            d = q - np.asarray(region.theta0)
-            phi_plane = math.atan2(d[1], d[0])
-            in_plane = math.hypot(*d) <= fit.mu_of(ellipse, phi_plane)
-            phi, r = _wrapped_polar(region, q)
-            if r <= fit.mu_of(ellipse, phi) and not in_plane:
-                raise ScenarioError(
-                    "reference.waypoints",
-                    [a.tolist(), b.tolist()],
-                    f"segment {i + 1} passes through a 2 pi copy of S1 at theta = "
-                    f"{np.round(q, 3).tolist()}; psi squeezes only the copy about theta0 = "
-                    f"{np.round(region.theta0, 4).tolist()}, so the arm would follow the "
-                    "reference into the obstacle there: shift theta0 by 2 pi, or the reference",
-                )
+        samples = a + np.outer(np.linspace(0.0, 1.0, n), b - a)
+        hits = np.nonzero(_in_s1_copy(region, samples))[0]
+        if len(hits):
+            raise ScenarioError(
+                "reference.waypoints",
+                [a.tolist(), b.tolist()],
+                f"segment {i + 1} passes through a 2 pi copy of S1 at theta = "
+                f"{np.round(samples[hits[0]], 3).tolist()}; psi squeezes only the copy about "
+                f"theta0 = {np.round(region.theta0, 4).tolist()}, so the arm would follow the "
+                "reference into the obstacle there: shift theta0 by 2 pi, or the reference",
+            )
     for key, theta, what in (
-        ("initial.theta", scenario.theta_initial(), "the arm would start"),
+        ("initial.theta", start, "the arm would start"),
         (
-            f"reference.waypoints[{len(scenario.reference_waypoints) - 1}]",
-            np.asarray(scenario.reference_waypoints[-1], dtype=float),
+            f"reference.waypoints[{len(waypoints) - 1}]",
+            waypoints[-1],
             "the arm would settle at psi^-1(psi0(goal)), not at the goal",
         ),
     ):
-        phi, r = _wrapped_polar(region, theta)
-        limit = region.k * float(fit.mu_of(ellipse, phi))
-        if r < limit:
+        phi, r = fit.polar_about(region, theta)
+        m = float(fit.mu_of(region, phi))
+        if r < region.k * m:
             raise ScenarioError(
                 key,
                 [round(float(v), 6) for v in theta],
-                f"lies inside S2 (r = {r:.3f} < k mu = {limit:.3f}), where psi deforms the "
+                f"lies inside S2 (r = {r:.3f} < k mu = {region.k * m:.3f}), where psi deforms the "
                 f"reference and {what} off it; move it further from the obstacle in joint "
-                f"space, or lower region.k below {r / (limit / region.k):.3f}",
+                f"space, or lower region.k below {r / m:.3f}",
             )
     # (c)
-    square = fit.k_square_limit(ellipse)
+    square = fit.k_square_limit(region)
     if region.k >= square:
         raise ScenarioError(
             "region.k",
@@ -328,38 +318,12 @@ def check_region(scenario: Scenario, *, grid: int = DEFAULT_GRID) -> None:
             f"copies) for k >= {square:.3f}; lower region.k or shrink the region",
         )
     # (b) and (a) from the geometry.
-    _, clearance = torus_clearance(scenario, grid)
-    colliding = clearance < 0.0
-    if not colliding.any():
-        return  # the arm cannot touch the obstacle: nothing to cover
-    labels, count = fit.torus_components(colliding)
-    if count > 1:
-        raise ScenarioError(
-            "obstacle",
-            f"{count} components",
-            f"the joint-space obstacle has {count} separate components; one region covers one "
-            "component (several obstacles are not supported yet)",
-        )
-    cells = fit.unwrap_component(labels, 1)
-    if cells is None:
-        raise ScenarioError(
-            "obstacle",
-            list(scenario.obstacle_center),
-            "the joint-space obstacle wraps around the torus (link 1 can touch the obstacle, so "
-            "every theta2 collides for some theta1): no region star-shaped about one theta0 "
-            "covers it, and the method does not apply; move the obstacle beyond link 1's reach",
-        )
-    h = 2 * math.pi / grid
-    pts = (cells + 0.5) * h
-    d = pts - np.asarray(region.theta0)
-    d = (d + math.pi) % (2 * math.pi) - math.pi
-    inside = np.hypot(d[:, 0], d[:, 1]) <= fit.mu_of(ellipse, np.arctan2(d[:, 1], d[:, 0]))
-    coverage = float(inside.mean())
-    if coverage < COVERAGE_MIN:
+    covered = coverage(scenario, region, grid=grid)
+    if covered < COVERAGE_MIN:
         raise ScenarioError(
             "region",
-            f"coverage {100 * coverage:.2f} %",
-            f"S1 covers only {100 * coverage:.2f} % of the configurations where the arm hits "
+            f"coverage {100 * covered:.2f} %",
+            f"S1 covers only {100 * covered:.2f} % of the configurations where the arm hits "
             f"the obstacle (at least {100 * COVERAGE_MIN:g} % is needed, or the arm collides "
             "where S1 does not reach): set [region] fit = true to fit it to the geometry, or "
             "run `swerve fit` and paste its [region] table",
@@ -372,7 +336,7 @@ def k_for_reference(scenario: Scenario) -> Scenario:
     k): for runs that swap the reference under one region (sweep, limits)."""
     region = scenario.region
     k, _ = fit.choose_k(
-        _ellipse(region),
+        region,
         {
             "start": scenario.theta_initial(),
             "goal": np.asarray(scenario.reference_waypoints[-1], dtype=float),

@@ -97,10 +97,6 @@ class Ellipse:
     b: float
     phi0: float
 
-    @property
-    def area(self) -> float:
-        return math.pi * self.a * self.b
-
 
 def fit_ellipse(points: np.ndarray, grow: float) -> Ellipse:
     """The minimum-area ellipse enclosing ``points`` (k x 2, rad), each
@@ -128,8 +124,26 @@ def fit_ellipse(points: np.ndarray, grow: float) -> Ellipse:
     )
 
 
+def polar_about(ellipse, points, *, wrapped: bool = True):
+    """(phi, r) of ``points`` (..., 2) about the ellipse's theta0, each point's
+    2 pi copy nearest theta0 when ``wrapped`` (joint angles are periodic),
+    the point itself in the plane of theta otherwise."""
+    d = np.asarray(points, dtype=float) - np.asarray(ellipse.theta0)
+    if wrapped:
+        d = (d + math.pi) % (2 * math.pi) - math.pi
+    return np.arctan2(d[..., 1], d[..., 0]), np.hypot(d[..., 0], d[..., 1])
+
+
+def inside(ellipse, points, *, wrapped: bool = True, scale: float = 1.0) -> np.ndarray:
+    """Whether each point lies in the ellipse (r <= scale mu(phi)); scale k
+    asks for S2 instead of S1. See polar_about for ``wrapped``."""
+    phi, r = polar_about(ellipse, points, wrapped=wrapped)
+    return r <= scale * mu_of(ellipse, phi)
+
+
 def mu_of(ellipse, phi):
-    """mu(phi) of (35) for an ellipse (vectorised over phi)."""
+    """mu(phi) of (35) for an ellipse, or any region with theta0, a, b and
+    phi0 (vectorised over phi)."""
     d = np.asarray(phi) - ellipse.phi0
     return (
         ellipse.a * ellipse.b / np.sqrt((ellipse.a * np.sin(d)) ** 2 + (ellipse.b * np.cos(d)) ** 2)
@@ -147,12 +161,10 @@ def k_square_limit(ellipse, samples: int = 3600) -> float:
 def k_outside_limit(ellipse, theta) -> float:
     """The largest k that keeps ``theta`` outside S2 with K_OUTSIDE_MARGIN,
     the nearest 2 pi copy of theta counted (angles compare modulo 2 pi)."""
-    d = np.asarray(theta, dtype=float) - np.asarray(ellipse.theta0)
-    d = (d + math.pi) % (2 * math.pi) - math.pi
-    r = float(np.hypot(*d))
+    phi, r = polar_about(ellipse, theta)
     if r == 0.0:
         return 0.0
-    return K_OUTSIDE_MARGIN * r / float(mu_of(ellipse, math.atan2(d[1], d[0])))
+    return K_OUTSIDE_MARGIN * float(r) / float(mu_of(ellipse, phi))
 
 
 def choose_k(ellipse, named_points: dict, k_max: float = K_DEFAULT_MAX) -> tuple[float, str]:
