@@ -153,7 +153,39 @@ class FeedforwardTimeScaling(LeafSystem):
         output.SetFromVector(psi_inverse(self._region, self._reference.Eval(context)[:2]))
 
 
-class FeedbackTimeScaling(LeafSystem):
+class _FeedbackTerms(LeafSystem):
+    """What both feedback time scalings share: (s1, s2, a, B) computed once
+    per input change into a cache entry, and the two output ports that slice
+    it, ``s_feedback`` (2) and ``feedback_terms`` (6: a, then B row-major).
+    Subclasses declare their input ports, then call _declare_outputs with
+    them, and compute the 8-tuple in _terms_of(context)."""
+
+    def _declare_outputs(self, inputs) -> None:
+        self._terms = self.DeclareCacheEntry(
+            "s, a, B",
+            ValueProducer(
+                allocate=lambda: AbstractValue.Make(IDENTITY),
+                calc=lambda context, value: value.set_value(self._terms_of(context)),
+            ),
+            prerequisites_of_calc={port.ticket() for port in inputs},
+        )
+        terms = {self._terms.ticket()}
+        for name, first, size in (("s_feedback", 0, 2), ("feedback_terms", 2, 6)):
+            self.DeclareVectorOutputPort(
+                name, size, self._make_calc(first, size), prerequisites_of_calc=terms
+            )
+
+    def _terms_of(self, context) -> tuple:
+        raise NotImplementedError
+
+    def _make_calc(self, first, size):
+        def calc(context, output):
+            output.SetFromVector(self._terms.Eval(context)[first : first + size])
+
+        return calc
+
+
+class FeedbackTimeScaling(_FeedbackTerms):
     """The feedback time scaling of Section 3.2, (20)-(32).
 
     From the transformed state (x, x_dot) = ((phi, nu), its rate), computes
@@ -189,44 +221,28 @@ class FeedbackTimeScaling(LeafSystem):
         self._gamma = gamma
         self._enabled = bool(enabled)
         self._x_state = self.DeclareVectorInputPort("x_state", 4)
-        self._terms = self.DeclareCacheEntry(
-            "s, a, B",
-            ValueProducer(allocate=lambda: AbstractValue.Make(IDENTITY), calc=self._calc_terms),
-            prerequisites_of_calc={self._x_state.ticket()},
-        )
-        terms = {self._terms.ticket()}
-        for name, first, size in (("s_feedback", 0, 2), ("feedback_terms", 2, 6)):
-            self.DeclareVectorOutputPort(
-                name, size, self._make_calc(first, size), prerequisites_of_calc=terms
-            )
+        self._declare_outputs([self._x_state])
 
     @property
     def enabled(self) -> bool:
         return self._enabled
 
-    def _calc_terms(self, context, value):
+    def _terms_of(self, context) -> tuple:
         if not self._enabled:
-            value.set_value(IDENTITY)
-            return
+            return IDENTITY
         phi, nu, phi_dot, nu_dot = self._x_state.Eval(context).tolist()
         s1, s2, a1, a2, b11, b22 = feedback_terms_flat(
             self._region, phi, nu, phi_dot, nu_dot, *self._gamma
         )
-        value.set_value((s1, s2, a1, a2, b11, 0.0, 0.0, b22))
-
-    def _make_calc(self, first, size):
-        def calc(context, output):
-            output.SetFromVector(self._terms.Eval(context)[first : first + size])
-
-        return calc
+        return (s1, s2, a1, a2, b11, 0.0, 0.0, b22)
 
 
-class RateGovernedTimeScaling(LeafSystem):
+class RateGovernedTimeScaling(_FeedbackTerms):
     """The `governed` variant's feedback time scaling: one common time scale
     s1 = s2 = s that is a barrier on the joint rates (docs/governed.md):
 
         theta_dot = J^-1 x_dot,  sigma = ||theta_dot||_p / V_max,
-        s = (1 - sigma^p)^(-1/p)
+        s = (1 - sigma^p)^(-q)   (p = 8, q = 1 by default)
 
     a state-dependent time-scale transformation in the sense of (20)-(22),
     s >= 1, with a and B from the chain rule for this s (the dots of
@@ -264,35 +280,12 @@ class RateGovernedTimeScaling(LeafSystem):
         self._vmax, self._p, self._q = float(vmax), p, float(q)
         self._x_state = self.DeclareVectorInputPort("x_state", 4)
         self._linearization = self.DeclareVectorInputPort("linearization", 6)
-        self._terms = self.DeclareCacheEntry(
-            "s, a, B",
-            ValueProducer(allocate=lambda: AbstractValue.Make(IDENTITY), calc=self._calc_terms),
-            prerequisites_of_calc={self._x_state.ticket(), self._linearization.ticket()},
-        )
-        terms = {self._terms.ticket()}
-        for name, first, size in (("s_feedback", 0, 2), ("feedback_terms", 2, 6)):
-            self.DeclareVectorOutputPort(
-                name, size, self._make_calc(first, size), prerequisites_of_calc=terms
-            )
+        self._declare_outputs([self._x_state, self._linearization])
 
-    def _calc_terms(self, context, value):
+    def _terms_of(self, context) -> tuple:
         _, _, x_dot1, x_dot2 = self._x_state.Eval(context).tolist()
-        value.set_value(
-            governed_terms_flat(
-                x_dot1,
-                x_dot2,
-                *self._linearization.Eval(context).tolist(),
-                self._vmax,
-                self._p,
-                self._q,
-            )
-        )
-
-    def _make_calc(self, first, size):
-        def calc(context, output):
-            output.SetFromVector(self._terms.Eval(context)[first : first + size])
-
-        return calc
+        linearization = self._linearization.Eval(context).tolist()
+        return governed_terms_flat(x_dot1, x_dot2, *linearization, self._vmax, self._p, self._q)
 
 
 IDENTITY = (1.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0)
