@@ -106,7 +106,10 @@ def linearized_acceleration(v, feedback_terms, linearization) -> np.ndarray:
     a1, a2, b11, b12, b21, b22 = feedback_terms
     J11, J12, J21, J22, h1, h2 = linearization
     e1, e2 = v[0] - a1, v[1] - a2
-    if b12 == 0.0 and b21 == 0.0:  # diagonal B (the paper's (24))
+    # Diagonal B (the paper's (24)) is divided as before the wire carried a full
+    # B: the general solve differs in the last bit, which moves the
+    # error-controlled steps and the paper's figures in their fourth digit.
+    if b12 == 0.0 and b21 == 0.0:
         u1, u2 = e1 / b11, e2 / b22
     else:
         det_b = b11 * b22 - b12 * b21
