@@ -40,6 +40,9 @@ NAMED_REFERENCES = {
     "B": REFERENCE_B,
 }
 
+REFERENCE_NAMES = (*NAMED_REFERENCES, "random")
+"""What a sweep's references can be: the named ones, and "random"."""
+
 SETTLE_MARGIN = 3.0
 """s: time given after the slowest traversal to settle."""
 
@@ -310,10 +313,11 @@ def grid_from_dict(data: dict, where: str = "") -> SweepGrid:
         )
     if "references" in data:
         refs = data["references"]
-        known = (*NAMED_REFERENCES, "random")
-        if not isinstance(refs, list) or not refs or any(r not in known for r in refs):
+        if not isinstance(refs, list) or not refs or any(r not in REFERENCE_NAMES for r in refs):
             raise ScenarioError(
-                f"{where}references", refs, f"must be a list of names from {', '.join(known)}"
+                f"{where}references",
+                refs,
+                f"must be a list of names from {', '.join(REFERENCE_NAMES)}",
             )
         fields["references"] = tuple(refs)
     for key, high in (("random", 100), ("seed", 2**32 - 1)):

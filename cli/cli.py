@@ -15,10 +15,12 @@ import os
 import sys
 import tempfile
 import time
+from contextlib import nullcontext
 from pathlib import Path
 
+from swerve.analysis.sweep import REFERENCE_NAMES
 from swerve.diagrams.scenario import PAPER, VARIANTS
-from swerve.systems.checks import BOUNDS, ScenarioError, number
+from swerve.systems.checks import ScenarioError, number
 
 EXIT_RUN_FAILED = 1
 EXIT_BAD_INPUT = 2
@@ -62,14 +64,15 @@ def _bounded(key: str, *, low=None, low_open=True):
 
 
 def _bounded_int(key: str):
+    """An argparse type for a whole number BOUNDS[key] accepts."""
+    check = _bounded(key, low_open=False)
+
     def parse(text: str) -> int:
         try:
             value = int(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-        bound = BOUNDS[key]
-        if not bound.holds(value):
-            raise argparse.ArgumentTypeError(f"{text}: must be {bound.describe()}: {bound.why}")
+        check(text)
         return value
 
     return parse
@@ -269,7 +272,7 @@ def _build_parser() -> argparse.ArgumentParser:
     sweep.add_argument(
         "--references",
         nargs="+",
-        choices=("paper", "reverse", "B", "random"),
+        choices=REFERENCE_NAMES,
         help="paper: (38); reverse: (38) backwards; B: the Limits table's diagonal; random: "
         "references across S1 (default: all four)",
     )
@@ -430,7 +433,7 @@ def _simulate(args) -> int:
             args.traces, force=args.force, what=f"--traces {args.traces}", suffixes=(".csv",)
         )
     scenario = _scenario(args)
-    lock = output_lock(traces_path, f"--traces {traces_path}") if traces_path else _no_lock()
+    lock = output_lock(traces_path, f"--traces {traces_path}") if traces_path else nullcontext()
     with lock:
         try:
             result = simulate(scenario)
@@ -475,14 +478,6 @@ def run_warnings(result) -> list[str]:
             f"{s['time_above_vmax_s']:.3f} s above it"
         )
     return out
-
-
-class _no_lock:
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        return False
 
 
 def _paper(args) -> int:

@@ -234,24 +234,12 @@ def configure_integrator(simulator, name=INTEGRATOR, accuracy=ACCURACY, max_step
 _REFERENCE_MIN_CLEARANCE: dict = {}
 
 
-def _golden_minimum(f, lo: float, hi: float, iterations: int = 40) -> float:
-    """The minimum of f on [lo, hi] by golden-section search (f unimodal there)."""
-    g = 0.5 * (math.sqrt(5.0) - 1.0)
-    a, b = lo, hi
-    c, d = b - g * (b - a), a + g * (b - a)
-    fc, fd = f(c), f(d)
-    best = min(f(lo), f(hi), fc, fd)
-    for _ in range(iterations):
-        if fc < fd:
-            b, d, fd = d, c, fc
-            c = b - g * (b - a)
-            fc = f(c)
-        else:
-            a, c, fc = c, d, fd
-            d = a + g * (b - a)
-            fd = f(d)
-        best = min(best, fc, fd)
-    return best
+def _minimum_on(f, lo: float, hi: float) -> float:
+    """The minimum of f on [lo, hi] (bounded Brent search, the ends counted)."""
+    from scipy.optimize import minimize_scalar
+
+    found = minimize_scalar(f, bounds=(lo, hi), method="bounded", options={"xatol": 1e-9})
+    return min(f(lo), f(hi), float(found.fun))
 
 
 def reference_min_clearance(swerve: SwerveDiagram, t_end: float) -> float:
@@ -261,7 +249,7 @@ def reference_min_clearance(swerve: SwerveDiagram, t_end: float) -> float:
     Each segment of the piecewise-linear reference is posed so densely that no
     point of the arm moves more than REFERENCE_RESOLUTION between two poses
     (the arm's reach bounds how far a joint step moves it), and every local
-    minimum below that resolution is refined by golden-section search, so a
+    minimum below that resolution is refined by a bounded search, so a
     short collision between poses is not missed. It depends only on the
     geometry and the reference, so it is measured once per scenario.
     """
@@ -298,7 +286,7 @@ def reference_min_clearance(swerve: SwerveDiagram, t_end: float) -> float:
             left, right = values[max(i - 1, 0)], values[min(i + 1, n - 1)]
             if values[i] <= left and values[i] <= right and values[i] < best + step:
                 lo, hi = times[max(i - 1, 0)], times[min(i + 1, n - 1)]
-                best = min(best, _golden_minimum(lambda t: scratch(path.value(t)), lo, hi))
+                best = min(best, _minimum_on(lambda t: scratch(path.value(t)), lo, hi))
         budget.check("measuring the reference's clearance")
     if len(_REFERENCE_MIN_CLEARANCE) >= 64:
         _REFERENCE_MIN_CLEARANCE.clear()
@@ -322,7 +310,7 @@ def refined_min_clearance(swerve: SwerveDiagram, t, theta, theta_dot, clearance)
     two steps is missed by up to the clearance's curvature times the step
     squared. Around each sampled local minimum within 1 mm of the lowest, the
     pose is interpolated (cubic Hermite in theta, theta_dot: the steps' own
-    accuracy) and the clearance minimised by golden section.
+    accuracy) and the clearance minimised by a bounded search.
     """
     if len(t) < 3:
         return float(clearance.min())
@@ -344,7 +332,7 @@ def refined_min_clearance(swerve: SwerveDiagram, t, theta, theta_dot, clearance)
                 q = _hermite(t[a], t[b], theta[a], theta[b], theta_dot[a], theta_dot[b], ti)
                 return scratch(q)
 
-            best = min(best, _golden_minimum(at, t[a], t[b], iterations=30))
+            best = min(best, _minimum_on(at, t[a], t[b]))
     return best
 
 
@@ -538,12 +526,10 @@ def simulate(
         traces = _collect(swerve, context)
         traces.setdefault("reference_clearance", np.full(len(traces["t"]), np.nan))
         summary = {"variant": variant, "vmax": scenario.vmax} | dict.fromkeys(SAMPLED_FIGURES)
-    summary["failure"] = None
-    result = SimulationResult(traces=traces, summary=summary)
-    if failure is not None:
-        message = f"{where}: {failure}"
-        summary["failure"] = message
-        result.summary = _finite_or_none(summary)
+    message = None if failure is None else f"{where}: {failure}"
+    result = SimulationResult(
+        traces=traces, summary=_finite_or_none(summary | {"failure": message})
+    )
+    if message is not None:
         raise SimulationError(message, result)
-    result.summary = _finite_or_none(summary)
     return result

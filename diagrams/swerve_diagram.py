@@ -67,9 +67,8 @@ class SwerveDiagram:
             x_state, desired_state, s, s_feedback, clearance, tau, theta_d,
             theta_r).
         scenario, variant: what it was built for.
-        visualizer: the MeshcatVisualizer of the illustration geometry, when
-            built with a meshcat; visualizers: it and the one of the collision
-            geometry.
+        visualizers: with a meshcat, the MeshcatVisualizers of the
+            illustration geometry and of the collision geometry; else empty.
     """
 
     diagram: Diagram
@@ -81,7 +80,6 @@ class SwerveDiagram:
     loggers: dict[str, VectorLogSink]
     scenario: Scenario
     variant: str
-    visualizer: object = None
     visualizers: list = dataclasses.field(default_factory=list)
 
 
@@ -373,7 +371,6 @@ def make_swerve_diagram(
         loggers=loggers,
         scenario=scenario,
         variant=variant,
-        visualizer=visualizers[0] if visualizers else None,
         visualizers=visualizers,
     )
 
