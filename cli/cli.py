@@ -325,6 +325,13 @@ def _build_parser() -> argparse.ArgumentParser:
         metavar="M",
         help="count configurations closer than M m to the obstacle as colliding (default: 0)",
     )
+    fit.add_argument(
+        "--verify",
+        type=_bounded_int("region.grid"),
+        metavar="N",
+        help="also measure, on an independent N x N grid, the share of colliding configurations "
+        "the fitted S1 and the scenario's own S1 cover",
+    )
     fit.add_argument("--out", metavar="FILE.toml", help="also write the [region] table there")
     fit.add_argument("--force", action="store_true", help="replace FILE.toml if Swerve wrote it")
     fit.add_argument("--json", action="store_true", help="print one JSON object instead")
@@ -597,7 +604,7 @@ def _sweep(args) -> int:
 
 
 def _fit(args) -> int:
-    from swerve.diagrams.region_fit import fit_region
+    from swerve.diagrams.region_fit import coverage, fit_region
     from swerve.diagrams.scenario_file import ScenarioFileError, load_scenario
     from swerve.output import check_new_file, write_file
 
@@ -616,11 +623,22 @@ def _fit(args) -> int:
         where = f"{args.scenario}: " if args.scenario else ""
         raise BadInput(f"{where}{err}") from None
     d = fitted.as_dict()
+    verified = ""
+    if args.verify is not None:
+        d["verify_grid"] = args.verify
+        d["verify_coverage"] = coverage(scenario, fitted.region, grid=args.verify)
+        d["verify_coverage_own_region"] = coverage(scenario, scenario.region, grid=args.verify)
+        verified = (
+            f"# on an independent {args.verify} x {args.verify} grid: the fitted S1 covers "
+            f"{100 * d['verify_coverage']:.2f} %, the scenario's own S1 "
+            f"{100 * d['verify_coverage_own_region']:.2f} %.\n"
+        )
     notes = (
         f"# S1 covers {100 * d['coverage']:.2f} % of the {d['colliding_points']} colliding grid "
         f"points ({d['grid']} x {d['grid']} grid, margin {d['margin_m']:g} m);\n"
         f"# area {d['area_rad2']:.4f} rad^2; {100 * d['s1_free_share']:.1f} % of S1 is free;\n"
         f"# k = {d['k']:.4f} (a2 = {d['a2']:.5f}), limited by {d['k_bound']}.\n"
+        f"{verified}"
     )
     text = notes + fitted.toml()
     if out is not None:

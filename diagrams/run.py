@@ -417,7 +417,7 @@ def summarize(swerve: SwerveDiagram, traces, sim_wall_s: float, last: dict | Non
     }
     if swerve.variant == "governed":
         # sigma reaches its cap only through model error or discretisation.
-        capped = governed_capped_scale()
+        capped = governed_capped_scale(q=scenario.governor_q)
         summary["governor_capped"] = bool(
             len(traces["s_feedback"]) and traces["s_feedback"][:, 0].max() >= capped * (1 - 1e-9)
         )

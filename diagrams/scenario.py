@@ -18,6 +18,7 @@ from swerve.systems.checks import ScenarioError, format_value, number, number_or
 from swerve.systems.control import PAPER_KD, PAPER_KP, check_gains
 from swerve.systems.reference import PAPER_TIMES, PAPER_WAYPOINTS, PiecewiseLinearPath
 from swerve.systems.region import JointSpaceRegion, in_s1
+from swerve.systems.scaling import GOVERNOR_Q
 from swerve.urdf import ARM_URL
 
 OBSTACLE_SHAPES = ("cylinder", "box")
@@ -62,6 +63,8 @@ class Scenario:
             or one per joint [control.torque_limit].
         model_scale: the controller's model of rho1, rho2, rho3 relative to
             the plant's (1: exact) [control.model_scale].
+        governor_q: the exponent q of the governed variant's barrier
+            s = (1 - sigma^8)^(-q) [control.governor_q].
         sensor_noise: None, or the standard deviations of white Gaussian
             noise on the measured theta (rad) and theta_dot (rad/s)
             [sensor.noise], redrawn every noise_period s [sensor.period].
@@ -90,6 +93,7 @@ class Scenario:
     control_period: float | None = None
     torque_limit: float | tuple[float, float] | None = None
     model_scale: float = 1.0
+    governor_q: float = GOVERNOR_Q
     sensor_noise: tuple[float, float] | None = None
     noise_period: float = 1e-3
     reference_times: tuple[float, ...] = PAPER_TIMES
@@ -137,6 +141,7 @@ class Scenario:
         if self.torque_limit is not None:
             number_or_pair("control.torque_limit", self.torque_limit, low=0, unit="N m")
         number("control.model_scale", self.model_scale, low=0)
+        number("control.governor_q", self.governor_q, low=0)
         if self.sensor_noise is not None:
             pair("sensor.noise", self.sensor_noise, low=0, low_open=False)
         number("sensor.period", self.noise_period, low=0, unit="s")

@@ -53,6 +53,7 @@ SCHEMA = {
         "period": "control_period",
         "torque_limit": "torque_limit",
         "model_scale": "model_scale",
+        "governor_q": "governor_q",
     },
     "sensor": {"noise": "sensor_noise", "period": "noise_period"},
     "reference": {"times": "reference_times", "waypoints": "reference_waypoints"},

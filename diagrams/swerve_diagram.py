@@ -226,7 +226,8 @@ def make_swerve_diagram(
     psi = builder.AddNamedSystem("psi", CoordinateTransform(region, plant.num_positions(arm)))
     if variant == "governed":
         feedback = builder.AddNamedSystem(
-            "feedback_time_scaling", RateGovernedTimeScaling(scenario.vmax)
+            "feedback_time_scaling",
+            RateGovernedTimeScaling(scenario.vmax, q=scenario.governor_q),
         )
     else:
         feedback = builder.AddNamedSystem(

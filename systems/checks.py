@@ -146,6 +146,9 @@ BOUNDS: dict[str, Bound | tuple[Bound, ...]] = {
         low_open=False,
     ),
     "control.torque_limit": Bound(0.0, 1e6, "N m", "no motor gives 1e6 N m"),
+    "control.governor_q": Bound(
+        0.0, 4.0, "", "q of the governed barrier (1 - sigma^8)^-q; beyond 4 it brakes from rest"
+    ),
     "control.model_scale": Bound(
         0.01, 100.0, "", "a model off by more than 100 times is no model", low_open=False
     ),

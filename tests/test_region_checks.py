@@ -166,9 +166,11 @@ def test_a_fitted_scenario_file_runs(tmp_path):
 
 
 def test_fit_prints_a_region_table_ready_to_paste(tmp_path):
-    done = swerve("fit", "--out", "region.toml", cwd=tmp_path)
+    done = swerve("fit", "--out", "region.toml", "--verify", "450", cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     assert "[region]" in done.stdout and "limited by" in done.stdout
+    # The hand region misses some of the obstacle at its tips; the fitted one none.
+    assert "the fitted S1 covers 100.00 %, the scenario's own S1 99." in done.stdout
     import tomllib
 
     table = tomllib.loads((tmp_path / "region.toml").read_text())["region"]
