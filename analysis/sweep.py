@@ -22,8 +22,9 @@ from swerve.diagrams.region_fit import k_for_reference
 from swerve.diagrams.run import SimulationError, simulate
 from swerve.diagrams.scenario import PAPER, Scenario
 from swerve.diagrams.swerve_diagram import clearance_along, make_swerve_diagram
+from swerve.systems import fit
 from swerve.systems.checks import MAX_DURATION
-from swerve.systems.region import mu, psi0, psi_inverse
+from swerve.systems.region import psi0, psi_inverse
 
 VMAXES = (1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0)
 """rad/s: the V_max of the issue's sweep."""
@@ -98,17 +99,13 @@ def random_references(scenario: Scenario = PAPER, n: int = 10, seed: int = 0):
         if len(out) == n:
             break
         start, goal = theta0 + rng.uniform(-np.pi + 0.1, np.pi - 0.1, (2, 2))
-        if any(
-            r < 1.1 * region.k * mu(region, phi)
-            for phi, r in map(lambda q: psi0(region, q), (start, goal))
-        ):
-            continue
+        if fit.inside(region, [start, goal], wrapped=False, scale=1.1 * region.k).any():
+            continue  # start and goal outside S2, with a 10 % margin
         u = np.linspace(0.0, 1.0, 401)
         segment = start + np.outer(u, goal - start)
-        ratios = [r / mu(region, phi) for phi, r in (psi0(region, q) for q in segment)]
-        distance = min(np.linalg.norm(q - theta0) for q in segment)
-        if min(ratios) >= 0.9 or distance < 0.05:
-            continue
+        crosses = fit.inside(region, segment, wrapped=False, scale=0.9).any()
+        if not crosses or np.linalg.norm(segment - theta0, axis=1).min() < 0.05:
+            continue  # must pass S1 (deeper than 10 %), not through theta0
         if clearance_along(swerve, [start, goal]).min() <= 0.01:
             continue
         waypoint = (tuple(float(v) for v in start),) * 2 + (tuple(float(v) for v in goal),)

@@ -367,11 +367,11 @@ def _scenario(args):
 def _failed_dir() -> Path:
     """results/failed under the current folder, or the system's temporary
     folder when the current one takes no files."""
-    from swerve.output import OutputRefused, _check_writable_folder
+    from swerve.output import OutputRefused, check_writable_folder
 
     try:
         FAILED_DIR.mkdir(parents=True, exist_ok=True)
-        _check_writable_folder(FAILED_DIR, str(FAILED_DIR))
+        check_writable_folder(FAILED_DIR, str(FAILED_DIR))
         return FAILED_DIR
     except (OSError, OutputRefused):
         return Path(tempfile.gettempdir(), "swerve-failed")

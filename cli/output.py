@@ -79,7 +79,7 @@ def remove_stale_temporaries(path: Path) -> list[Path]:
     return removed
 
 
-def _check_writable_folder(folder: Path, what: str) -> None:
+def check_writable_folder(folder: Path, what: str) -> None:
     """Refuses ``folder`` unless a file can be created in it (a real test
     write, so read-only mounts and permissions are both caught)."""
     probe = folder / f".swerve-probe.{os.getpid()}"
@@ -158,7 +158,7 @@ def check_new_file(path, *, force: bool, what: str, suffixes=()) -> Path:
                 "Swerve's own outputs: move it away or pick another name"
             )
     parent = _existing_parent(path, what)
-    _check_writable_folder(parent, what)
+    check_writable_folder(parent, what)
     return path
 
 
@@ -223,7 +223,7 @@ def check_report_folder(out, *, force: bool, what: str, protect=()) -> Path:
         ancestor = ancestor.parent
     if not ancestor.is_dir():
         raise OutputRefused(f"{what}: {ancestor} is a file, not a folder")
-    _check_writable_folder(ancestor, what)
+    check_writable_folder(ancestor, what)
     return out
 
 

@@ -88,23 +88,19 @@ def test_limits_cases_that_fail_keep_their_traces(tmp_path):
 
 
 def test_a_failure_inside_initialize_is_a_simulation_error_with_its_traces():
-    calls = {"n": 0}
-
     from swerve.systems import control
 
-    real = control.linearized_acceleration
-
     def broken(*args):
-        calls["n"] += 1
         raise RuntimeError("the controller broke")
 
+    # Initialize publishes the per-step loggers, which evaluate the torque.
     with mock.patch.object(control, "linearized_acceleration", broken):
         with pytest.raises(SimulationError, match="the controller broke") as caught:
             simulate(PAPER.replace(duration=0.5))
-    assert calls["n"] >= 1
-    assert caught.value.result.summary["failure"]
-    assert "t" in caught.value.result.traces
-    assert control.linearized_acceleration is real
+    assert "stopped at t = 0.0000 s" in str(caught.value)  # before any step: in Initialize
+    assert caught.value.result.summary["failure"] == str(caught.value)
+    assert len(caught.value.result.traces["t"]) == 0
+    assert caught.value.result.summary["max_joint_rate"] is None
 
 
 def test_a_failure_in_post_processing_is_a_simulation_error_with_its_traces():
