@@ -15,6 +15,7 @@ import dataclasses
 import numpy as np
 
 from swerve.systems.checks import ScenarioError, format_value, number, number_or_pair, pair
+from swerve.systems.composition import OUTPUT_MAPS, Transform
 from swerve.systems.control import PAPER_KD, PAPER_KP, check_gains
 from swerve.systems.reference import PAPER_TIMES, PAPER_WAYPOINTS, PiecewiseLinearPath
 from swerve.systems.region import JointSpaceRegion, in_s1
@@ -37,6 +38,12 @@ scale of docs/governed.md, which knows V_max)."""
 PAPER_VARIANTS = VARIANTS[:3]
 """The paper's three variants (Section 4.3), which its figures compare."""
 
+ANY_PSI_VARIANTS = ("none", "feedforward", "governed")
+"""The variants that work for any psi = P o D (several regions, or the
+identity output map): eta needs only psi^-1, the governed scale only J and h.
+The paper's feedback scales (28)-(32) use one region's polar coordinates and
+are defined for one region with the polar output map only (SPEC section 9)."""
+
 
 def check_variant(variant: str, key: str = "control.variant") -> str:
     if variant not in VARIANTS:
@@ -44,12 +51,88 @@ def check_variant(variant: str, key: str = "control.variant") -> str:
     return variant
 
 
+def supported_variants(scenario: Scenario) -> tuple[str, ...]:
+    """The variants that can run the scenario: all of them for the paper's
+    psi (one region, polar output), ANY_PSI_VARIANTS otherwise."""
+    return VARIANTS if scenario.transform().is_paper else ANY_PSI_VARIANTS
+
+
+def check_variant_supported(scenario: Scenario, variant: str, key: str = "control.variant") -> str:
+    """Refuses a variant the scenario's psi does not support, saying why."""
+    check_variant(variant, key)
+    if variant not in supported_variants(scenario):
+        n = len(scenario.regions)
+        why = f"{n} regions" if n > 1 else f"the {scenario.output_map!r} output map"
+        raise ScenarioError(
+            key,
+            variant,
+            "the paper's feedback time scales (28)-(32) are defined for one region with the "
+            f"polar output map (SPEC section 9), and this scenario has {why}: use one of "
+            f"{', '.join(ANY_PSI_VARIANTS)} (governed keeps the rate bound for any psi)",
+        )
+    return variant
+
+
+@dataclasses.dataclass(frozen=True)
+class Obstacle:
+    """One obstacle, a vertical prism through the arm's plane. Units: m, rad.
+
+    Attributes (the keys of an [obstacle] or [[obstacles]] table):
+        center: its axis (x, y).
+        radius: a cylinder's radius.
+        shape: "cylinder" or "box".
+        size: a box's sides (sx, sy).
+        yaw: a box's turn about the vertical axis.
+    """
+
+    center: tuple[float, float] = (0.0, 0.70)
+    radius: float = 0.09
+    shape: str = "cylinder"
+    size: tuple[float, float] | None = None
+    yaw: float = 0.0
+
+    def check(self, key: str = "obstacle") -> Obstacle:
+        """Raises ScenarioError naming ``key``.field for a bad value."""
+        number(f"{key}.radius", self.radius, low=0, unit="m")
+        pair(f"{key}.center", self.center, unit="m")
+        if self.shape not in OBSTACLE_SHAPES:
+            raise ScenarioError(
+                f"{key}.shape", self.shape, f"must be one of {', '.join(OBSTACLE_SHAPES)}"
+            )
+        if self.shape == "box":
+            if self.size is None:
+                raise ScenarioError(
+                    f"{key}.size", None, "a box needs its sides: size = [sx, sy] (m)"
+                )
+            pair(f"{key}.size", self.size, low=0, unit="m")
+        elif self.size is not None:
+            raise ScenarioError(f"{key}.size", self.size, 'applies to shape = "box" only')
+        number(f"{key}.yaw", self.yaw, unit="rad")
+        return self
+
+    def key(self) -> tuple:
+        """A hashable description of the geometry (for caches)."""
+        return (
+            tuple(self.center),
+            self.radius,
+            self.shape,
+            None if self.size is None else tuple(self.size),
+            self.yaw,
+        )
+
+
 @dataclasses.dataclass(frozen=True)
 class Scenario:
     """Everything a run needs. Units: rad, rad/s, m, s, N m.
 
     Attributes (their scenario-file keys in brackets):
-        region: S1 and S2 in joint space (theta0, a, b, phi0, k) [region.*].
+        region: S1 and S2 in joint space (theta0, a, b, phi0, k) [region.*];
+            with several regions, the first [regions[0].*].
+        more_regions: the other regions, one per joint-space obstacle
+            component, their S2 closures pairwise disjoint [regions[1:]].
+        output_map: psi's output map P of psi = P o D, "polar" (psi0 about
+            the first region's theta0: the paper) or "identity" (x = D(theta))
+            [control.output_map]. ``transform()`` gives psi.
         vmax: the joint-rate bound V_max of (19), rad/s [control.vmax].
         gamma: (gamma1, gamma2) of (30)-(31) [control.gamma].
         kp, kd: the PD gains of (37), scalars or one per coordinate
@@ -82,6 +165,11 @@ class Scenario:
         obstacle_shape: "cylinder" or "box" [obstacle.shape].
         obstacle_size, obstacle_yaw: a box's sides (sx, sy), m, and its
             turn about the vertical axis, rad [obstacle.size, obstacle.yaw].
+        more_obstacles: the other obstacles, as Obstacles [obstacles[1:]].
+
+    ``obstacles`` and ``regions`` give them all (the obstacle_* fields and
+    ``region`` are the first); ``replace(obstacles=..., regions=...)`` sets
+    them all.
     """
 
     region: JointSpaceRegion = JointSpaceRegion()
@@ -108,30 +196,25 @@ class Scenario:
     obstacle_shape: str = "cylinder"
     obstacle_size: tuple[float, float] | None = None
     obstacle_yaw: float = 0.0
+    more_obstacles: tuple[Obstacle, ...] = ()
+    more_regions: tuple[JointSpaceRegion, ...] = ()
+    output_map: str = "polar"
 
     def __post_init__(self):
         number("control.vmax", self.vmax, low=0, unit="rad/s")
         number("duration", self.duration, low=0, unit="s")
         number("arm.link_radius", self.link_radius, low=0, unit="m")
-        number("obstacle.radius", self.obstacle_radius, low=0, unit="m")
-        pair("obstacle.center", self.obstacle_center, unit="m")
-        if self.obstacle_shape not in OBSTACLE_SHAPES:
+        object.__setattr__(self, "more_obstacles", tuple(self.more_obstacles))
+        object.__setattr__(self, "more_regions", tuple(self.more_regions))
+        several = bool(self.more_obstacles)
+        for i, obstacle in enumerate(self.obstacles):
+            if not isinstance(obstacle, Obstacle):
+                raise ScenarioError(f"obstacles[{i}]", obstacle, "must be an Obstacle")
+            obstacle.check(f"obstacles[{i}]" if several else "obstacle")
+        if self.output_map not in OUTPUT_MAPS:
             raise ScenarioError(
-                "obstacle.shape",
-                self.obstacle_shape,
-                f"must be one of {', '.join(OBSTACLE_SHAPES)}",
+                "control.output_map", self.output_map, f"must be one of {', '.join(OUTPUT_MAPS)}"
             )
-        if self.obstacle_shape == "box":
-            if self.obstacle_size is None:
-                raise ScenarioError(
-                    "obstacle.size", None, "a box needs its sides: size = [sx, sy] (m)"
-                )
-            pair("obstacle.size", self.obstacle_size, low=0, unit="m")
-        elif self.obstacle_size is not None:
-            raise ScenarioError(
-                "obstacle.size", self.obstacle_size, 'applies to shape = "box" only'
-            )
-        number("obstacle.yaw", self.obstacle_yaw, unit="rad")
         pair("control.gamma", self.gamma, low=0, low_open=False)
         check_gains(self.kp, self.kd)
         check_variant(self.variant)
@@ -151,6 +234,7 @@ class Scenario:
             raise ScenarioError("arm.urdf", self.arm_url, "must be a file path or package:// URL")
         self._check_region()
         self._check_reference()
+        check_variant_supported(self, self.variant)
 
     def _check_samples(self, key: str, period: float) -> None:
         """A sampled part (digital controller, noise) needs a period shorter
@@ -172,9 +256,32 @@ class Scenario:
             )
 
     def _check_region(self):
-        r = self.region
-        if not isinstance(r, JointSpaceRegion):
-            raise ScenarioError("region", r, "must be a JointSpaceRegion")
+        for i, r in enumerate(self.regions):
+            if not isinstance(r, JointSpaceRegion):
+                raise ScenarioError(
+                    f"regions[{i}]" if i else "region", r, "must be a JointSpaceRegion"
+                )
+
+    @property
+    def obstacles(self) -> tuple[Obstacle, ...]:
+        """Every obstacle: the first (the obstacle_* fields), then more_obstacles."""
+        first = Obstacle(
+            center=self.obstacle_center,
+            radius=self.obstacle_radius,
+            shape=self.obstacle_shape,
+            size=self.obstacle_size,
+            yaw=self.obstacle_yaw,
+        )
+        return (first, *self.more_obstacles)
+
+    @property
+    def regions(self) -> tuple[JointSpaceRegion, ...]:
+        """Every region: ``region``, then more_regions."""
+        return (self.region, *self.more_regions)
+
+    def transform(self) -> Transform:
+        """psi = P o D of the scenario's regions and output map."""
+        return Transform(self.regions, self.output_map)
 
     def _check_reference(self):
         times, waypoints = self.reference_times, self.reference_waypoints
@@ -191,37 +298,44 @@ class Scenario:
                 f"must be one [theta1, theta2] per time: {len(times)} times given",
             )
         points = [pair(f"reference.waypoints[{i}]", w, unit="rad") for i, w in enumerate(waypoints)]
-        region = self.region
-        theta0 = np.array(region.theta0)
-        for i, p in enumerate(points):
-            if in_s1(region, p):
-                raise ScenarioError(
-                    f"reference.waypoints[{i}]",
-                    list(p),
-                    "lies inside the obstacle region S1 (r <= mu(phi) about theta0 = "
-                    f"{format_value(list(region.theta0))}); waypoints must lie outside it",
-                )
-        for i in range(len(points) - 1):
-            a, b = np.array(points[i]), np.array(points[i + 1])
-            d = b - a
-            t = np.clip(np.dot(theta0 - a, d) / max(np.dot(d, d), 1e-300), 0.0, 1.0)
-            if np.linalg.norm(a + t * d - theta0) < 1e-9:
-                raise ScenarioError(
-                    "reference.waypoints",
-                    [list(points[i]), list(points[i + 1])],
-                    f"the segment passes through theta0 = {format_value(list(region.theta0))}, "
-                    "where phi is undefined; move it off theta0",
-                )
+        several = len(self.regions) > 1
+        for n, region in enumerate(self.regions):
+            name = (
+                f"the obstacle region S1 of regions[{n}]" if several else "the obstacle region S1"
+            )
+            theta0 = np.array(region.theta0)
+            for i, p in enumerate(points):
+                if in_s1(region, p):
+                    raise ScenarioError(
+                        f"reference.waypoints[{i}]",
+                        list(p),
+                        f"lies inside {name} (r <= mu(phi) about theta0 = "
+                        f"{format_value(list(region.theta0))}); waypoints must lie outside it",
+                    )
+            for i in range(len(points) - 1):
+                a, b = np.array(points[i]), np.array(points[i + 1])
+                d = b - a
+                t = np.clip(np.dot(theta0 - a, d) / max(np.dot(d, d), 1e-300), 0.0, 1.0)
+                if np.linalg.norm(a + t * d - theta0) < 1e-9:
+                    raise ScenarioError(
+                        "reference.waypoints",
+                        [list(points[i]), list(points[i + 1])],
+                        f"the segment passes through theta0 = {format_value(list(region.theta0))}"
+                        ", where phi is undefined; move it off theta0",
+                    )
         if self.initial_theta is not None:
             pair("initial.theta", self.initial_theta, unit="rad")
         pair("initial.theta_dot", self.initial_theta_dot, unit="rad/s")
         theta = self.theta_initial()
-        if in_s1(region, theta):
-            raise ScenarioError(
-                "initial.theta",
-                theta.tolist(),
-                "lies inside the obstacle region S1, where psi is not defined; start outside it",
-            )
+        for region in self.regions:
+            if in_s1(region, theta):
+                raise ScenarioError(
+                    "initial.theta",
+                    theta.tolist(),
+                    "lies inside the obstacle region S1 about theta0 = "
+                    f"{format_value(list(region.theta0))}, where psi is not defined; start "
+                    "outside it",
+                )
 
     def path(self) -> PiecewiseLinearPath:
         """theta_r as a PiecewiseLinearPath."""
@@ -238,8 +352,27 @@ class Scenario:
         return number_or_pair("control.torque_limit", self.torque_limit)
 
     def replace(self, **changes) -> Scenario:
-        """A copy with some fields changed (None values are ignored)."""
-        return dataclasses.replace(self, **{k: v for k, v in changes.items() if v is not None})
+        """A copy with some fields changed (None values are ignored).
+
+        ``obstacles`` (Obstacles) and ``regions`` (JointSpaceRegions) set all
+        of them: the first into the obstacle_* fields and ``region``, the
+        rest into more_obstacles and more_regions.
+        """
+        changes = {k: v for k, v in changes.items() if v is not None}
+        if "obstacles" in changes:
+            first, *rest = changes.pop("obstacles")
+            changes |= dict(
+                obstacle_center=first.center,
+                obstacle_radius=first.radius,
+                obstacle_shape=first.shape,
+                obstacle_size=first.size,
+                obstacle_yaw=first.yaw,
+                more_obstacles=tuple(rest),
+            )
+        if "regions" in changes:
+            first, *rest = changes.pop("regions")
+            changes |= dict(region=first, more_regions=tuple(rest))
+        return dataclasses.replace(self, **changes)
 
 
 PAPER = Scenario()

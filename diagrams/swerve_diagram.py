@@ -33,7 +33,7 @@ from pydrake.systems.primitives import (
 )
 
 from swerve import urdf
-from swerve.diagrams.scenario import PAPER, Scenario, check_variant
+from swerve.diagrams.scenario import PAPER, Obstacle, Scenario, check_variant_supported
 from swerve.systems.checks import ScenarioError
 from swerve.systems.clearance import ClearanceMonitor
 from swerve.systems.control import LinearizingTorque, PdController
@@ -107,10 +107,10 @@ def _resize(scene_graph, plant, bodies, make_shape):
                 scene_graph.ChangeShape(plant.get_source_id(), geometry_id, shape)
 
 
-def _shape_obstacle(scene_graph, plant, body, scenario: Scenario) -> None:
-    """Gives the obstacle's collision and visual geometry the scenario's shape:
-    the URDF's cylinder resized, or a box of the scenario's sides and yaw (the
-    same height, 1 m, centred on the arm's plane)."""
+def _shape_obstacle(scene_graph, plant, body, obstacle: Obstacle) -> None:
+    """Gives the obstacle's collision and visual geometry its shape: the
+    URDF's cylinder resized, or a box of the given sides and yaw (the same
+    height, 1 m, centred on the arm's plane)."""
     inspector = scene_graph.model_inspector()
     geometries = list(plant.GetCollisionGeometriesForBody(body)) + list(
         plant.GetVisualGeometriesForBody(body)
@@ -118,13 +118,13 @@ def _shape_obstacle(scene_graph, plant, body, scenario: Scenario) -> None:
     for geometry_id in geometries:
         old = inspector.GetShape(geometry_id)
         height = old.length() if isinstance(old, Cylinder) else 1.0
-        if scenario.obstacle_shape == "box":
-            sx, sy = scenario.obstacle_size
-            X_FG = RigidTransform(RotationMatrix.MakeZRotation(scenario.obstacle_yaw))
+        if obstacle.shape == "box":
+            sx, sy = obstacle.size
+            X_FG = RigidTransform(RotationMatrix.MakeZRotation(obstacle.yaw))
             scene_graph.ChangeShape(plant.get_source_id(), geometry_id, Box(sx, sy, height), X_FG)
-        elif not isinstance(old, Cylinder) or old.radius() != scenario.obstacle_radius:
+        elif not isinstance(old, Cylinder) or old.radius() != obstacle.radius:
             scene_graph.ChangeShape(
-                plant.get_source_id(), geometry_id, Cylinder(scenario.obstacle_radius, height)
+                plant.get_source_id(), geometry_id, Cylinder(obstacle.radius, height)
             )
 
 
@@ -176,17 +176,24 @@ def make_swerve_diagram(
         controller_plant: the controller's model of the arm; defaults to the
             scenario's URDF (a perfect model).
     """
-    variant = check_variant(scenario.variant if variant is None else variant, key="variant")
+    variant = check_variant_supported(
+        scenario, scenario.variant if variant is None else variant, key="variant"
+    )
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
     plant.set_name("plant")
     scene_graph.set_name("scene_graph")
     parser = _make_parser(plant)
     arm = _load_arm(parser, scenario.arm_url)
-    (obstacle,) = parser.AddModelsFromUrl(urdf.OBSTACLE_URL)
-    obstacle_body = plant.GetBodyByName("obstacle", obstacle)
-    cx, cy = scenario.obstacle_center
-    plant.WeldFrames(plant.world_frame(), obstacle_body.body_frame(), RigidTransform([cx, cy, 0.0]))
+    # One model instance per obstacle: "obstacle", then "obstacle_1", ...
+    parser.SetAutoRenaming(True)
+    obstacle_bodies = []
+    for obstacle in scenario.obstacles:
+        (model,) = parser.AddModelsFromUrl(urdf.OBSTACLE_URL)
+        body = plant.GetBodyByName("obstacle", model)
+        cx, cy = obstacle.center
+        plant.WeldFrames(plant.world_frame(), body.body_frame(), RigidTransform([cx, cy, 0.0]))
+        obstacle_bodies.append(body)
     plant.Finalize()
     if plant.num_positions(arm) != 2 or plant.num_actuated_dofs(arm) != 2:
         raise ScenarioError(
@@ -207,23 +214,24 @@ def make_swerve_diagram(
             else None
         ),
     )
-    _shape_obstacle(scene_graph, plant, obstacle_body, scenario)
+    for body, obstacle in zip(obstacle_bodies, scenario.obstacles, strict=True):
+        _shape_obstacle(scene_graph, plant, body, obstacle)
 
     if controller_plant is None:
         controller_plant = make_controller_plant(scenario)
-    region = scenario.region
-    reference = builder.AddNamedSystem("reference", ReferenceGenerator(region, scenario.path()))
+    transform = scenario.transform()
+    reference = builder.AddNamedSystem("reference", ReferenceGenerator(transform, scenario.path()))
     eta = builder.AddNamedSystem(
         "eta",
         FeedforwardTimeScaling(
-            region,
+            transform,
             scenario.vmax,
             enabled=variant in ("feedforward", "full", "governed"),
             period=scenario.control_period,
             feedback_clock=variant == "governed",
         ),
     )
-    psi = builder.AddNamedSystem("psi", CoordinateTransform(region, plant.num_positions(arm)))
+    psi = builder.AddNamedSystem("psi", CoordinateTransform(transform, plant.num_positions(arm)))
     if variant == "governed":
         feedback = builder.AddNamedSystem(
             "feedback_time_scaling",
@@ -232,7 +240,8 @@ def make_swerve_diagram(
     else:
         feedback = builder.AddNamedSystem(
             "feedback_time_scaling",
-            FeedbackTimeScaling(region, scenario.gamma, enabled=variant == "full"),
+            # The paper's scales: one region, polar output (check_variant_supported).
+            FeedbackTimeScaling(scenario.region, scenario.gamma, enabled=variant == "full"),
         )
     pd = builder.AddNamedSystem("pd", PdController(scenario.kp, scenario.kd))
     torque = builder.AddNamedSystem(
@@ -243,7 +252,9 @@ def make_swerve_diagram(
         ),
     )
     arm_geometries = [g for b in arm_bodies for g in plant.GetCollisionGeometriesForBody(b)]
-    obstacle_geometries = plant.GetCollisionGeometriesForBody(obstacle_body)
+    obstacle_geometries = [
+        g for b in obstacle_bodies for g in plant.GetCollisionGeometriesForBody(b)
+    ]
     # The obstacle is a region to stay out of, not a body to push against: the
     # plant computes no contact with it, so a collision is measured (negative
     # clearance, `collided`) and reported, not resolved by stiff contact forces.
@@ -443,7 +454,7 @@ def arm_reach(swerve: SwerveDiagram, samples: int = 73) -> float:
 
 
 def check_start(swerve: SwerveDiagram) -> None:
-    """Raises ScenarioError if the arm starts in collision with the obstacle."""
+    """Raises ScenarioError if the arm starts in collision with an obstacle."""
     theta = swerve.scenario.theta_initial()
     clearance = clearance_along(swerve, [theta])[0]
     if clearance < 0:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 
 import numpy as np
 
@@ -201,8 +202,15 @@ BOUNDS: dict[str, Bound | tuple[Bound, ...]] = {
 }
 
 
+_PLURAL = {"obstacles.": "obstacle.", "regions.": "region."}
+"""An item of an array of tables (obstacles[1].radius) has its table's bounds."""
+
+
 def _bound_for(key: str, index: int | None = None) -> Bound | None:
-    base = key.split("[", 1)[0]
+    base = re.sub(r"\[\d+\]", "", key)
+    for plural, singular in _PLURAL.items():
+        if base.startswith(plural):
+            base = singular + base[len(plural) :]
     bound = BOUNDS.get(base)
     if isinstance(bound, tuple):
         return bound[index or 0]

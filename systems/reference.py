@@ -12,6 +12,7 @@ import math
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
+from swerve.systems.composition import Transform, as_transform
 from swerve.systems.region import JointSpaceRegion
 
 # The paper's reference (38): (0, 0.1) -> (0, 0.4) over 1 s, then
@@ -77,33 +78,36 @@ class PiecewiseLinearPath:
         return self.times[-1]
 
 
-def reference_terms(region: JointSpaceRegion, path: PiecewiseLinearPath, tau: float) -> tuple:
-    """x_r = psi0(theta_r(tau)) and d x_r / d tau: (phi_r, r_r, dphi_r/dtau,
-    dr_r/dtau), as floats.
+def reference_terms(
+    transform: Transform | JointSpaceRegion, path: PiecewiseLinearPath, tau: float
+) -> tuple:
+    """x_r = P(theta_r(tau)) and d x_r / d tau: (x_r1, x_r2, and their tau-rates),
+    as floats. With one region and the polar output map P = psi0, x_r =
+    (phi_r, r_r), the paper's reference (10), (15).
 
-    The reference is taken in polar form psi0, not psi (SPEC section 3): the
-    controller drives (phi, nu) to (phi_r, r_r), so the arm follows
-    psi^-1(x_r), the reference pushed out of S1.
+    The reference is taken through the output map P, not psi (SPEC sections 3
+    and 9): the controller drives x = psi(theta) to x_r, so the arm follows
+    psi^-1(x_r) = D^-1(theta_r), the reference pushed out of every S1.
     """
+    transform = as_transform(transform)
     q1, q2, w1, w2 = path.terms(tau)
-    d1 = q1 - region.theta0[0]
-    d2 = q2 - region.theta0[1]
-    r2 = d1 * d1 + d2 * d2
-    r = math.sqrt(r2)
-    if r == 0.0:
+    try:
+        return transform.output_terms(q1, q2, w1, w2)
+    except ValueError:
         raise ValueError(
-            f"the reference passes through theta0 = {region.theta0} at tau = {tau}, "
+            f"the reference passes through theta0 = {transform.center} at tau = {tau}, "
             "where phi is undefined"
-        )
-    return math.atan2(d2, d1), r, (d1 * w2 - d2 * w1) / r2, (d1 * w1 + d2 * w2) / r
+        ) from None
 
 
 class ReferenceGenerator(LeafSystem):
     """The reference of Figure 2, read at the clock tau on its input.
 
-    Outputs x_r = psi0(theta_r(tau)) (the reference in the (phi, r)
-    coordinate, (10) and (15)) with its derivative in tau, for a theta_r that
-    follows waypoints piecewise linearly (the default is the paper's (38)).
+    Outputs x_r = P(theta_r(tau)) with its derivative in tau, for a theta_r
+    that follows waypoints piecewise linearly (the default is the paper's
+    (38)). P is psi's output map (swerve.systems.composition): for the
+    paper, the polar map psi0, so x_r is the reference in the (phi, r)
+    coordinate, (10) and (15).
 
     .. pydrake_system::
 
@@ -115,16 +119,21 @@ class ReferenceGenerator(LeafSystem):
         - theta_r
 
     - ``tau`` (1): the reference clock, s (the state of FeedforwardTimeScaling).
-    - ``reference`` (4): (phi_r, r_r, dphi_r/dtau, dr_r/dtau), rad and rad/s:
-      x_r and its tau-rate, stacked as Drake stacks a state.
+    - ``reference`` (4): x_r and its tau-rate, stacked as Drake stacks a
+      state: (phi_r, r_r, dphi_r/dtau, dr_r/dtau) for the polar output map,
+      rad and rad/s.
     - ``theta_r`` (2): the undeformed joint-space reference theta_r(tau), rad.
 
-    The reference must not pass through theta0, where phi is undefined.
+    ``transform`` is psi (a Transform) or, for the paper's psi, its one
+    JointSpaceRegion. With the polar output map the reference must not pass
+    through theta0, where phi is undefined.
     """
 
-    def __init__(self, region: JointSpaceRegion, path: PiecewiseLinearPath | None = None):
+    def __init__(
+        self, transform: Transform | JointSpaceRegion, path: PiecewiseLinearPath | None = None
+    ):
         super().__init__()
-        self._region = region
+        self._transform = as_transform(transform)
         self._path = path if path is not None else PiecewiseLinearPath(PAPER_TIMES, PAPER_WAYPOINTS)
         self._tau = self.DeclareVectorInputPort("tau", 1)
         ticket = {self._tau.ticket()}
@@ -139,7 +148,7 @@ class ReferenceGenerator(LeafSystem):
 
     def _calc_reference(self, context, output):
         tau = float(self._tau.Eval(context)[0])
-        output.SetFromVector(reference_terms(self._region, self._path, tau))
+        output.SetFromVector(reference_terms(self._transform, self._path, tau))
 
     def _calc_theta_r(self, context, output):
         tau = float(self._tau.Eval(context)[0])

@@ -27,25 +27,29 @@ import math
 
 import numpy as np
 
-from swerve.systems.region import (
-    JointSpaceRegion,
-    psi_inverse_and_rate,
-    psi_inverse_and_rate_terms,
-    r_of_nu_derivatives,
-)
+from swerve.systems.composition import Transform, as_transform
+from swerve.systems.region import JointSpaceRegion, r_of_nu_derivatives
 
 
-def feedforward_scale_flat(region: JointSpaceRegion, phi_r, r_r, phi_rate, r_rate, vmax) -> float:
-    """s of (19) from the reference (phi_r, r_r) and its tau-rate, as floats."""
-    t = psi_inverse_and_rate_terms(region, phi_r, r_r, phi_rate, r_rate)
+def feedforward_scale_flat(
+    transform: Transform | JointSpaceRegion, x_r1, x_r2, x_rate1, x_rate2, vmax
+) -> float:
+    """s of (19) from the reference x_r and its tau-rate, as floats.
+
+    It needs only psi^-1 and its rate, so it holds for any psi = P o D
+    (SPEC section 9): ``transform`` is a Transform or, for the paper's psi,
+    its one region.
+    """
+    t = as_transform(transform).inverse_terms(x_r1, x_r2, x_rate1, x_rate2)
     return max(1.0, max(abs(t[2]), abs(t[3])) / vmax)
 
 
-def feedforward_scale(region: JointSpaceRegion, x_r, x_r_rate_tau, vmax: float):
+def feedforward_scale(transform: Transform | JointSpaceRegion, x_r, x_r_rate_tau, vmax: float):
     """The feedforward time scale s of (19).
 
     Args:
-        x_r: the reference (phi_r, r_r) at the current tau.
+        transform: psi (a Transform) or, for the paper's psi, its region.
+        x_r: the reference (phi_r, r_r for the paper's psi) at the current tau.
         x_r_rate_tau: d x_r / d tau.
         vmax: the joint-rate bound V_max, rad/s (> 0).
 
@@ -53,9 +57,10 @@ def feedforward_scale(region: JointSpaceRegion, x_r, x_r_rate_tau, vmax: float):
         (s, theta_d, theta_d_rate_tau): s >= 1, the deformed reference
         theta_d = psi^-1(x_r) and d theta_d / d tau.
     """
-    s = feedforward_scale_flat(region, x_r[0], x_r[1], x_r_rate_tau[0], x_r_rate_tau[1], vmax)
-    theta_d, theta_d_rate = psi_inverse_and_rate(region, x_r, x_r_rate_tau)
-    return s, theta_d, theta_d_rate
+    transform = as_transform(transform)
+    s = feedforward_scale_flat(transform, x_r[0], x_r[1], x_r_rate_tau[0], x_r_rate_tau[1], vmax)
+    t = transform.inverse_terms(x_r[0], x_r[1], x_r_rate_tau[0], x_r_rate_tau[1])
+    return s, np.array(t[:2]), np.array(t[2:])
 
 
 def alpha_terms(region: JointSpaceRegion, phi: float, nu: float) -> tuple:

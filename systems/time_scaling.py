@@ -13,7 +13,8 @@ import math
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
-from swerve.systems.region import JointSpaceRegion, psi_inverse
+from swerve.systems.composition import Transform, as_transform
+from swerve.systems.region import JointSpaceRegion
 from swerve.systems.scaling import (
     GOVERNOR_P,
     GOVERNOR_Q,
@@ -55,6 +56,11 @@ class FeedforwardTimeScaling(LeafSystem):
     - ``theta_d`` (2): psi^-1(x_ref), the obstacle-avoidance trajectory in
       joint space (Figures 7-8), rad.
 
+    ``transform`` is psi (a swerve.systems.composition.Transform: one squeeze
+    per region and an output map) or, for the paper's psi, its one
+    JointSpaceRegion. eta needs only psi^-1 and its rate, so it works for any
+    psi (SPEC section 9).
+
     With ``enabled=False``, s = 1 and tau = t. With a ``period`` T, tau is a
     discrete state sampled like a digital controller's clock:
     tau[k+1] = tau[k] + T / s[k] (the forward-Euler form of (16)).
@@ -69,7 +75,7 @@ class FeedforwardTimeScaling(LeafSystem):
 
     def __init__(
         self,
-        region: JointSpaceRegion,
+        transform: Transform | JointSpaceRegion,
         vmax: float,
         *,
         enabled: bool = True,
@@ -81,7 +87,7 @@ class FeedforwardTimeScaling(LeafSystem):
             raise ValueError(f"vmax must be a finite number > 0 (rad/s), got {vmax!r}")
         if period is not None and not (period > 0 and math.isfinite(period)):
             raise ValueError(f"period must be a finite number > 0 (s) or None, got {period!r}")
-        self._region = region
+        self._transform = as_transform(transform)
         self._vmax = float(vmax)
         self._enabled = bool(enabled)
         self._period = period
@@ -121,7 +127,7 @@ class FeedforwardTimeScaling(LeafSystem):
             value.set_value(1.0)
             return
         reference = self._reference.Eval(context).tolist()
-        value.set_value(feedforward_scale_flat(self._region, *reference, self._vmax))
+        value.set_value(feedforward_scale_flat(self._transform, *reference, self._vmax))
 
     def _clock_scale(self, context) -> float:
         """dt/dtau of the reference clock: s, times the feedback time scale
@@ -150,7 +156,7 @@ class FeedforwardTimeScaling(LeafSystem):
         output.SetAtIndex(0, self._scale.Eval(context))
 
     def _calc_theta_d(self, context, output):
-        output.SetFromVector(psi_inverse(self._region, self._reference.Eval(context)[:2]))
+        output.SetFromVector(self._transform.inverse(self._reference.Eval(context)[:2]))
 
 
 class _FeedbackTerms(LeafSystem):

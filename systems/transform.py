@@ -5,17 +5,21 @@ from __future__ import annotations
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
-from swerve.systems.region import JointSpaceRegion, psi_terms
+from swerve.systems.composition import Transform, as_transform
+from swerve.systems.region import JointSpaceRegion
 
 
 class CoordinateTransform(LeafSystem):
     """x = psi(theta) (14), its rate J theta_dot, J and h of (5)-(6).
 
-    psi maps the joint angles to the modified polar coordinate (phi, nu)
-    about theta0, squeezing the obstacle region S1 to the point nu = 0 (SPEC
-    section 3); outside S2 it is the polar map psi0 (10). J = d psi/d theta
-    and h_i = theta_dot' H_i theta_dot (6) are what the linearizing torque
-    (27) needs.
+    For the paper (one region), psi maps the joint angles to the modified
+    polar coordinate (phi, nu) about theta0, squeezing the obstacle region S1
+    to the point nu = 0 (SPEC section 3); outside S2 it is the polar map
+    psi0 (10). For several regions psi = P o D (SPEC section 9): D squeezes
+    each region's S1 into its theta0 on that region's S2 and is the identity
+    elsewhere; P is the polar map about the first theta0 or the identity.
+    J = d psi/d theta and h_i = theta_dot' H_i theta_dot (6), in closed form,
+    are what the linearizing torque (27) needs.
 
     .. pydrake_system::
 
@@ -27,16 +31,17 @@ class CoordinateTransform(LeafSystem):
         - linearization
 
     - ``state`` (4): the plant state (theta1, theta2, theta1_dot, theta2_dot).
-    - ``x_state`` (4): x = (phi, nu) and its rate J theta_dot, rad and rad/s.
+    - ``x_state`` (4): x = psi(theta) ((phi, nu) for the paper) and its rate
+      J theta_dot, rad and rad/s.
     - ``linearization`` (6): J row-major (J11, J12, J21, J22), then h of
       (6), rad/s^2: what the linearizing torque needs of psi, on one wire.
     """
 
-    def __init__(self, region: JointSpaceRegion, num_positions: int = 2):
+    def __init__(self, transform: Transform | JointSpaceRegion, num_positions: int = 2):
         super().__init__()
         if num_positions != 2:
             raise ValueError(f"psi is defined for a 2-joint arm, got {num_positions} positions")
-        self._region = region
+        self._terms = as_transform(transform).terms
         self._state = self.DeclareVectorInputPort("state", 2 * num_positions)
         self._psi = self.DeclareCacheEntry(
             "x, x_rate, J, h",
@@ -50,7 +55,7 @@ class CoordinateTransform(LeafSystem):
             )
 
     def _calc_psi(self, context, value):
-        value.set_value(psi_terms(self._region, *self._state.Eval(context).tolist()))
+        value.set_value(self._terms(*self._state.Eval(context).tolist()))
 
     def _make_calc(self, first, size):
         def calc(context, output):
