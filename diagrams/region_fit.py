@@ -38,7 +38,7 @@ layout changes, so no grid measured by older code is read back."""
 _NOWHERE = JointSpaceRegion(theta0=(90.0, 90.0), a=0.01, b=0.01, phi0=0.0, k=2.0)
 
 
-def _geometry_key(scenario: Scenario, n: int) -> str:
+def _geometry_key(scenario: Scenario, obstacle, n: int) -> str:
     url = scenario.arm_url
     if "://" in url:
         from swerve import urdf
@@ -49,19 +49,7 @@ def _geometry_key(scenario: Scenario, n: int) -> str:
     content = Path(path).read_bytes()
     h = hashlib.sha256(content)
     h.update(f"v{GRID_CACHE_VERSION}".encode())
-    h.update(
-        repr(
-            (
-                scenario.link_radius,
-                tuple(scenario.obstacle_center),
-                scenario.obstacle_radius,
-                scenario.obstacle_shape,
-                None if scenario.obstacle_size is None else tuple(scenario.obstacle_size),
-                scenario.obstacle_yaw,
-                n,
-            )
-        ).encode()
-    )
+    h.update(repr((scenario.link_radius, *obstacle.key(), n)).encode())
     return h.hexdigest()[:24]
 
 
@@ -70,41 +58,67 @@ def _cache_dir() -> Path:
     return Path(base, "swerve", "grids")
 
 
-def torus_clearance(scenario: Scenario, n: int = DEFAULT_GRID) -> tuple[np.ndarray, np.ndarray]:
-    """(axis, clearance): the grid axis (cell centres (i + 1/2) 2 pi / n, rad,
-    for both joints) and the signed distance, m, at every (theta1, theta2),
-    shape (n, n). Cached per geometry."""
+def obstacle_clearances(scenario: Scenario, n: int = DEFAULT_GRID) -> tuple[np.ndarray, list]:
+    """(axis, [clearance]): the grid axis (cell centres (i + 1/2) 2 pi / n,
+    rad, for both joints) and, per obstacle, the signed distance, m, from the
+    arm at every (theta1, theta2) to that obstacle alone, shape (n, n). Each
+    is cached per geometry (the arm and that obstacle)."""
     from swerve.diagrams.swerve_diagram import clearance_along, make_swerve_diagram
 
-    key = _geometry_key(scenario, n)
     axis = (np.arange(n) + 0.5) * (2 * math.pi / n)
-    if key in _GRIDS:
-        return axis, _GRIDS[key]
-    path = _cache_dir() / f"{key}.npy"
-    try:
-        clearance = np.load(path)
-        if clearance.shape == (n, n):
+    grids = []
+    for obstacle in scenario.obstacles:
+        key = _geometry_key(scenario, obstacle, n)
+        if key not in _GRIDS:
+            path = _cache_dir() / f"{key}.npy"
+            try:
+                clearance = np.load(path)
+                if clearance.shape == (n, n):
+                    _GRIDS[key] = clearance
+            except (OSError, ValueError):
+                pass
+        if key not in _GRIDS:
+            alone = scenario.replace(
+                obstacles=[obstacle], regions=[_NOWHERE], output_map="polar", variant="none"
+            )
+            swerve = make_swerve_diagram(alone, log_period=None)
+            grid = np.stack(np.meshgrid(axis, axis, indexing="ij"), axis=-1).reshape(-1, 2)
+            clearance = clearance_along(swerve, grid).reshape(n, n)
             _GRIDS[key] = clearance
-            return axis, clearance
-    except (OSError, ValueError):
-        pass
-    swerve = make_swerve_diagram(dataclasses.replace(scenario, region=_NOWHERE), log_period=None)
-    grid = np.stack(np.meshgrid(axis, axis, indexing="ij"), axis=-1).reshape(-1, 2)
-    clearance = clearance_along(swerve, grid).reshape(n, n)
-    _GRIDS[key] = clearance
-    try:  # a cache that cannot be written is no error
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.npy")
-        np.save(tmp, clearance)
-        os.replace(tmp, path)
-    except OSError:
-        pass
-    return axis, clearance
+            try:  # a cache that cannot be written is no error
+                path.parent.mkdir(parents=True, exist_ok=True)
+                tmp = path.with_name(f".{path.name}.{os.getpid()}.npy")
+                np.save(tmp, clearance)
+                os.replace(tmp, path)
+            except OSError:
+                pass
+        grids.append(_GRIDS[key])
+    return axis, grids
+
+
+def torus_clearance(scenario: Scenario, n: int = DEFAULT_GRID) -> tuple[np.ndarray, np.ndarray]:
+    """(axis, clearance): the grid axis and the signed distance from the arm
+    to the nearest obstacle, m, at every (theta1, theta2), shape (n, n)
+    (see obstacle_clearances)."""
+    axis, grids = obstacle_clearances(scenario, n)
+    return axis, np.minimum.reduce(grids)
 
 
 @dataclasses.dataclass(frozen=True)
 class RegionFit:
-    """A fitted region and how it was found."""
+    """A fitted region and how it was found.
+
+    Attributes:
+        region: the fitted JointSpaceRegion.
+        k_bound: what limited k (the default, the 2 pi square, the start or
+            the goal, "region.k (given)", or another region).
+        grid, margin: the sampling and margin it was fitted with.
+        coverage: the share of its component's colliding samples inside S1.
+        free_share: the share of S1's samples that do not collide.
+        colliding_points: the samples of its component.
+        obstacles: the indices of the obstacles whose joint-space images
+            make up its component.
+    """
 
     region: JointSpaceRegion
     k_bound: str
@@ -113,15 +127,18 @@ class RegionFit:
     coverage: float
     free_share: float
     colliding_points: int
+    obstacles: tuple[int, ...] = (0,)
 
     @property
     def area(self) -> float:
         return math.pi * self.region.a * self.region.b
 
-    def toml(self) -> str:
+    def toml(self, table: str = "[region]") -> str:
+        """The region as a scenario-file table: ``[region]`` for one region,
+        ``[[regions]]`` for each of several."""
         r = self.region
         return (
-            "[region]\n"
+            f"{table}\n"
             f"theta0 = [{r.theta0[0]!r}, {r.theta0[1]!r}]\n"
             f"a = {r.a!r}\n"
             f"b = {r.b!r}\n"
@@ -143,38 +160,159 @@ class RegionFit:
             "coverage": self.coverage,
             "s1_free_share": self.free_share,
             "colliding_points": self.colliding_points,
+            "obstacles": list(self.obstacles),
             "grid": self.grid,
             "margin_m": self.margin,
         }
 
 
+def regions_toml(fits: list[RegionFit]) -> str:
+    """Fitted regions as scenario-file tables: one [region], or [[regions]]."""
+    if len(fits) == 1:
+        return fits[0].toml()
+    return "\n".join(f.toml("[[regions]]") for f in fits)
+
+
+@dataclasses.dataclass(frozen=True)
+class _Component:
+    points: np.ndarray  # unwrapped about the component, rad
+    obstacles: tuple[int, ...]  # the obstacles whose images it holds
+
+
+def _obstacle_names(scenario: Scenario, indices) -> str:
+    if len(scenario.obstacles) == 1:
+        return "the obstacle"
+    return " and ".join(f"obstacles[{i}]" for i in indices)
+
+
 def _obstacle_cells(scenario: Scenario, grid: int, margin: float, key: str, value):
-    """(axis, colliding, points): the grid axis, the colliding grid mask and
-    the colliding points unwrapped about their one component, rad; points is
-    None when nothing collides. Raises ScenarioError (naming ``key``) when the
-    joint-space obstacle has several components or wraps around the torus."""
-    axis, clearance = torus_clearance(scenario, grid)
-    colliding = clearance < margin
+    """(axis, colliding, components): the grid axis, the colliding grid mask
+    (closer than ``margin`` to any obstacle) and its connected components on
+    the torus, each with its points unwrapped about itself, rad, and the
+    obstacles it holds. Raises ScenarioError (naming ``key``) when a
+    component wraps around the torus."""
+    axis, grids = obstacle_clearances(scenario, grid)
+    own = [g < margin for g in grids]
+    colliding = np.logical_or.reduce(own)
+    components = []
     if not colliding.any():
-        return axis, colliding, None
+        return axis, colliding, components
     labels, count = fit.torus_components(colliding)
-    if count > 1:
+    for label in range(1, count + 1):
+        cells = fit.unwrap_component(labels, label)
+        mask = labels == label
+        obstacles = tuple(i for i, o in enumerate(own) if (o & mask).any())
+        if cells is None:
+            raise ScenarioError(
+                key,
+                value,
+                f"the joint-space image of {_obstacle_names(scenario, obstacles)} wraps around "
+                "the torus (link 1 can touch it, so every theta2 collides for some theta1): no "
+                "region star-shaped about one theta0 covers it, and the method does not apply; "
+                "move it beyond link 1's reach",
+            )
+        components.append(_Component((cells + 0.5) * (2 * math.pi / grid), obstacles))
+    return axis, colliding, components
+
+
+def _nearest_copy(ellipse: fit.Ellipse, scenario: Scenario) -> fit.Ellipse:
+    """The ellipse moved by 2 pi n to the copy nearest the reference (psi is
+    defined on the plane of theta, so it must squeeze the copy the reference
+    passes)."""
+    anchor = np.mean(
+        [scenario.theta_initial(), *np.asarray(scenario.reference_waypoints, dtype=float)], axis=0
+    )
+    shift = np.round((np.asarray(ellipse.theta0) - anchor) / (2 * math.pi)) * 2 * math.pi
+    return dataclasses.replace(ellipse, theta0=tuple(np.asarray(ellipse.theta0) - shift))
+
+
+def fit_regions(
+    scenario: Scenario,
+    *,
+    grid: int = DEFAULT_GRID,
+    margin: float = 0.0,
+    k: float | None = None,
+) -> list[RegionFit]:
+    """One region per component of the joint-space obstacle, each fitted to
+    its component with its own k (see the module and swerve.systems.fit),
+    ordered by their obstacles. Each k is the largest that SPEC section 8
+    allows the region alone; where two S2 would meet, fit.separate_k lowers
+    both. Raises ScenarioError, naming the region key, when nothing
+    collides, a component wraps around the torus, two regions cannot be
+    separated, or no k > 1 fits."""
+    axis, colliding, components = _obstacle_cells(scenario, grid, margin, "region.fit", True)
+    if not components:
         raise ScenarioError(
-            key,
-            value,
-            f"the joint-space obstacle has {count} separate components; one region covers one "
-            "component (several obstacles are not supported yet)",
+            "region.fit",
+            True,
+            "the arm touches no obstacle anywhere (no configuration comes within region.margin "
+            f"= {margin:g} m of one): there is nothing to avoid; give no region or move the "
+            "obstacles within reach",
         )
-    cells = fit.unwrap_component(labels, 1)
-    if cells is None:
-        raise ScenarioError(
-            key,
-            value,
-            "the joint-space obstacle wraps around the torus (link 1 can touch the obstacle, so "
-            "every theta2 collides for some theta1): no region star-shaped about one theta0 "
-            "covers it, and the method does not apply; move the obstacle beyond link 1's reach",
+    components.sort(key=lambda c: c.obstacles)
+    named = {
+        "the initial state": scenario.theta_initial(),
+        "the final waypoint": np.asarray(scenario.reference_waypoints[-1], dtype=float),
+    }
+    ellipses, ks, bounds = [], [], []
+    for component in components:
+        points = component.points
+        if len(points) < 3:  # a sliver: fit its cells' corners instead
+            h = math.pi / grid
+            points = np.vstack([points + [dx, dy] for dx in (-h, h) for dy in (-h, h)])
+        ellipse = fit.fit_ellipse(points, grow=2 * math.pi / grid)
+        ellipse = _nearest_copy(ellipse, scenario)
+        if k is None:
+            k_value, bound = fit.choose_k(ellipse, named)
+        else:
+            k_value, bound = float(k), "region.k (given)"
+        if not k_value > 1.0:
+            raise ScenarioError(
+                "region.k",
+                round(k_value, 4),
+                f"no k > 1 fits the region of {_obstacle_names(scenario, component.obstacles)}: "
+                f"{bound} allows at most {k_value:.3f}; move the start or the goal away from it "
+                "in joint space",
+            )
+        ellipses.append(ellipse)
+        ks.append(k_value)
+        bounds.append(bound)
+    if k is None and len(ellipses) > 1:
+        try:
+            ks, shrunk = fit.separate_k(ellipses, ks)
+        except ValueError as err:
+            i, j = err.args
+            raise ScenarioError(
+                "region.fit",
+                True,
+                f"{_obstacle_names(scenario, components[i].obstacles)} and "
+                f"{_obstacle_names(scenario, components[j].obstacles)} are too close in joint "
+                f"space: their regions S1 come so close that no k >= {fit.K_SEPARATED_MIN:g} "
+                "keeps their S2 apart (each region needs S2 of its own); move them apart",
+            ) from None
+        for i, j in shrunk:
+            bounds[i] = bounds[j] = f"regions {i} and {j} kept apart"
+    grid_points = np.stack(np.meshgrid(axis, axis, indexing="ij"), axis=-1)
+    fits = []
+    for component, ellipse, k_value, bound in zip(components, ellipses, ks, bounds, strict=True):
+        # The free share: S1's grid points that do not collide.
+        in_s1 = fit.inside(ellipse, grid_points)
+        free = float(np.count_nonzero(in_s1 & ~colliding) / max(1, np.count_nonzero(in_s1)))
+        fits.append(
+            RegionFit(
+                region=JointSpaceRegion(
+                    theta0=ellipse.theta0, a=ellipse.a, b=ellipse.b, phi0=ellipse.phi0, k=k_value
+                ),
+                k_bound=bound,
+                grid=grid,
+                margin=margin,
+                coverage=float(fit.inside(ellipse, component.points).mean()),
+                free_share=free,
+                colliding_points=int(len(component.points)),
+                obstacles=component.obstacles,
+            )
         )
-    return axis, colliding, (cells + 0.5) * (2 * math.pi / grid)
+    return fits
 
 
 def fit_region(
@@ -184,66 +322,33 @@ def fit_region(
     margin: float = 0.0,
     k: float | None = None,
 ) -> RegionFit:
-    """Fits S1 and k to the scenario's geometry (see the module and
-    swerve.systems.fit). Raises ScenarioError, naming the region key, when the
-    joint-space obstacle is empty, wraps around the torus or has several
-    components, or when no k > 1 fits."""
-    axis, colliding, points = _obstacle_cells(scenario, grid, margin, "region.fit", True)
-    if points is None:
+    """The one fitted region of a scenario whose joint-space obstacle is one
+    component (fit_regions, which this calls, fits several)."""
+    fits = fit_regions(scenario, grid=grid, margin=margin, k=k)
+    if len(fits) > 1:
         raise ScenarioError(
             "region.fit",
             True,
-            "the arm touches the obstacle nowhere (no configuration comes within region.margin "
-            f"= {margin:g} m of it): there is nothing to avoid; give no region or move the "
-            "obstacle within reach",
+            f"the joint-space obstacle has {len(fits)} components, one region each: use "
+            "fit_regions",
         )
-    ellipse = fit.fit_ellipse(points, grow=2 * math.pi / grid)
-    # theta0: the 2 pi copy nearest the reference (psi is defined on the plane
-    # of theta, so it must squeeze the copy the reference passes).
-    anchor = np.mean(
-        [scenario.theta_initial(), *np.asarray(scenario.reference_waypoints, dtype=float)], axis=0
-    )
-    shift = np.round((np.asarray(ellipse.theta0) - anchor) / (2 * math.pi)) * 2 * math.pi
-    ellipse = dataclasses.replace(ellipse, theta0=tuple(np.asarray(ellipse.theta0) - shift))
-    named = {
-        "the initial state": scenario.theta_initial(),
-        "the final waypoint": np.asarray(scenario.reference_waypoints[-1], dtype=float),
-    }
-    if k is None:
-        k_value, bound = fit.choose_k(ellipse, named)
-    else:
-        k_value, bound = float(k), "region.k (given)"
-    if not k_value > 1.0:
-        raise ScenarioError(
-            "region.k",
-            round(k_value, 4),
-            f"no k > 1 fits: {bound} allows at most {k_value:.3f}; move the start or the goal "
-            "away from the obstacle in joint space",
-        )
-    region = JointSpaceRegion(
-        theta0=ellipse.theta0, a=ellipse.a, b=ellipse.b, phi0=ellipse.phi0, k=k_value
-    )
-    # The free share: S1's grid points that do not collide.
-    grid_points = np.stack(np.meshgrid(axis, axis, indexing="ij"), axis=-1)
-    in_s1 = fit.inside(ellipse, grid_points)
-    free = float(np.count_nonzero(in_s1 & ~colliding) / max(1, np.count_nonzero(in_s1)))
-    return RegionFit(
-        region=region,
-        k_bound=bound,
-        grid=grid,
-        margin=margin,
-        coverage=float(fit.inside(ellipse, points).mean()),
-        free_share=free,
-        colliding_points=int(len(points)),
-    )
+    return fits[0]
 
 
-def coverage(scenario: Scenario, region: JointSpaceRegion, *, grid: int = DEFAULT_GRID) -> float:
+def coverage(scenario: Scenario, regions=None, *, grid: int = DEFAULT_GRID) -> float:
     """The share of the scenario's colliding configurations (on a grid x grid
-    sampling of the torus) that ``region``'s S1 covers, 2 pi copies counted;
-    1.0 when nothing collides. Raises ScenarioError as check_region's (b)."""
-    _, _, points = _obstacle_cells(scenario, grid, 0.0, "obstacle", "the joint-space image")
-    return 1.0 if points is None else float(fit.inside(region, points).mean())
+    sampling of the torus) that the S1 of ``regions`` (a region or several;
+    the scenario's own by default) cover, 2 pi copies counted; 1.0 when
+    nothing collides. Raises ScenarioError as check_region's (b)."""
+    if regions is None:
+        regions = scenario.regions
+    elif isinstance(regions, JointSpaceRegion):
+        regions = (regions,)
+    _, _, components = _obstacle_cells(scenario, grid, 0.0, "obstacle", "the joint-space image")
+    if not components:
+        return 1.0
+    points = np.vstack([c.points for c in components])
+    return float(np.logical_or.reduce([fit.inside(r, points) for r in regions]).mean())
 
 
 def _in_s1_copy(region: JointSpaceRegion, points) -> np.ndarray:
@@ -252,97 +357,120 @@ def _in_s1_copy(region: JointSpaceRegion, points) -> np.ndarray:
 
 
 def check_region(scenario: Scenario, *, grid: int = DEFAULT_GRID) -> None:
-    """The checks every run passes before it starts (SPEC section 8), for a
-    fitted or a hand-given region. Raises ScenarioError, whose message says
-    what is wrong and what to do:
+    """The checks every run passes before it starts (SPEC sections 8 and 9),
+    for fitted or hand-given regions, each region in turn. Raises
+    ScenarioError, whose message says what is wrong and what to do:
 
     (e) no waypoint, not the initial state and no reference segment lies in a
-        2 pi copy of S1 (psi squeezes the copy about theta0 only);
-    (d) the initial state and the final waypoint lie outside S2;
-    (c) S2 lies inside its 2 pi square;
-    (b) the joint-space obstacle is one bounded component that does not wrap;
-    (a) S1 covers at least COVERAGE_MIN of it.
+        2 pi copy of an S1 (psi squeezes the copy about theta0 only);
+    (d) the initial state and the final waypoint lie outside every S2;
+    (c) each S2 lies inside its 2 pi square, and the S2 closures are
+        pairwise disjoint, 2 pi copies counted;
+    (b) no component of the joint-space obstacle wraps around the torus;
+    (a) the S1 cover at least COVERAGE_MIN of it.
     """
-    region = scenario.region
+    regions = scenario.regions
+    several = len(regions) > 1
     start = scenario.theta_initial()
     waypoints = np.asarray(scenario.reference_waypoints, dtype=float)
-    # (e) and (d) need no geometry: check them first.
-    for key, theta in [("initial.theta", start)] + [
-        (f"reference.waypoints[{i}]", w) for i, w in enumerate(waypoints)
-    ]:
-        if _in_s1_copy(region, theta):
+    # (e), (d) and (c) need no geometry: check them first.
+    for n, region in enumerate(regions):
+        key_k = f"regions[{n}].k" if several else "region.k"
+        s1 = f"S1 of regions[{n}]" if several else "S1"
+        for key, theta in [("initial.theta", start)] + [
+            (f"reference.waypoints[{i}]", w) for i, w in enumerate(waypoints)
+        ]:
+            if _in_s1_copy(region, theta):
+                raise ScenarioError(
+                    key,
+                    [round(float(v), 6) for v in theta],
+                    f"lies in a 2 pi copy of the obstacle region {s1} (joint angles are "
+                    "periodic: it is S1 about theta0 + 2 pi n); move it out of S1",
+                )
+        for i, (a, b) in enumerate(zip(waypoints, waypoints[1:], strict=False)):
+            m = max(2, int(np.abs(b - a).max() / 0.01) + 1)
+            samples = a + np.outer(np.linspace(0.0, 1.0, m), b - a)
+            hits = np.nonzero(_in_s1_copy(region, samples))[0]
+            if len(hits):
+                raise ScenarioError(
+                    "reference.waypoints",
+                    [a.tolist(), b.tolist()],
+                    f"segment {i + 1} passes through a 2 pi copy of {s1} at theta = "
+                    f"{np.round(samples[hits[0]], 3).tolist()}; psi squeezes only the copy about "
+                    f"theta0 = {np.round(region.theta0, 4).tolist()}, so the arm would follow the "
+                    "reference into the obstacle there: shift theta0 by 2 pi, or the reference",
+                )
+        for key, theta, what in (
+            ("initial.theta", start, "the arm would start"),
+            (
+                f"reference.waypoints[{len(waypoints) - 1}]",
+                waypoints[-1],
+                "the arm would settle at psi^-1(P(goal)), not at the goal",
+            ),
+        ):
+            phi, r = fit.polar_about(region, theta)
+            m = float(fit.mu_of(region, phi))
+            if r < region.k * m:
+                raise ScenarioError(
+                    key,
+                    [round(float(v), 6) for v in theta],
+                    f"lies inside {s1.replace('S1', 'S2')} (r = {r:.3f} < k mu = "
+                    f"{region.k * m:.3f}), where psi deforms the reference and {what} off it; "
+                    "move it further from the obstacle in joint space, or lower "
+                    f"{key_k} below {r / m:.3f}",
+                )
+        square = fit.k_square_limit(region)
+        if region.k >= square:
             raise ScenarioError(
-                key,
-                [round(float(v), 6) for v in theta],
-                "lies in a 2 pi copy of the obstacle region S1 (joint angles are periodic: "
-                "it is S1 about theta0 + 2 pi n); move it out of S1",
+                key_k,
+                region.k,
+                f"S2 = k S1 reaches beyond the 2 pi square about theta0 (and meets its own 2 pi "
+                f"copies) for k >= {square:.3f}; lower {key_k} or shrink the region",
             )
-    for i, (a, b) in enumerate(zip(waypoints, waypoints[1:], strict=False)):
-        n = max(2, int(np.abs(b - a).max() / 0.01) + 1)
-        samples = a + np.outer(np.linspace(0.0, 1.0, n), b - a)
-        hits = np.nonzero(_in_s1_copy(region, samples))[0]
-        if len(hits):
-            raise ScenarioError(
-                "reference.waypoints",
-                [a.tolist(), b.tolist()],
-                f"segment {i + 1} passes through a 2 pi copy of S1 at theta = "
-                f"{np.round(samples[hits[0]], 3).tolist()}; psi squeezes only the copy about "
-                f"theta0 = {np.round(region.theta0, 4).tolist()}, so the arm would follow the "
-                "reference into the obstacle there: shift theta0 by 2 pi, or the reference",
-            )
-    for key, theta, what in (
-        ("initial.theta", start, "the arm would start"),
-        (
-            f"reference.waypoints[{len(waypoints) - 1}]",
-            waypoints[-1],
-            "the arm would settle at psi^-1(psi0(goal)), not at the goal",
-        ),
-    ):
-        phi, r = fit.polar_about(region, theta)
-        m = float(fit.mu_of(region, phi))
-        if r < region.k * m:
-            raise ScenarioError(
-                key,
-                [round(float(v), 6) for v in theta],
-                f"lies inside S2 (r = {r:.3f} < k mu = {region.k * m:.3f}), where psi deforms the "
-                f"reference and {what} off it; move it further from the obstacle in joint "
-                f"space, or lower region.k below {r / m:.3f}",
-            )
-    # (c)
-    square = fit.k_square_limit(region)
-    if region.k >= square:
-        raise ScenarioError(
-            "region.k",
-            region.k,
-            f"S2 = k S1 reaches beyond the 2 pi square about theta0 (and meets its own 2 pi "
-            f"copies) for k >= {square:.3f}; lower region.k or shrink the region",
-        )
+    for i in range(len(regions)):
+        for j in range(i + 1, len(regions)):
+            if fit.overlap(regions[i], regions[i].k, regions[j], regions[j].k):
+                touching = fit.overlap(regions[i], 1.0, regions[j], 1.0)
+                raise ScenarioError(
+                    "regions",
+                    f"regions[{i}] and regions[{j}]",
+                    "their S2 meet (2 pi copies counted); each squeeze needs an S2 of its own "
+                    "(SPEC section 9): "
+                    + (
+                        "their S1 meet too, so no k separates them: these obstacles are too "
+                        "close in joint space for one region each; fit one region to both, or "
+                        "move them apart"
+                        if touching
+                        else f"lower regions[{i}].k or regions[{j}].k (or set [region] fit = "
+                        "true, which chooses them)"
+                    ),
+                )
     # (b) and (a) from the geometry.
-    covered = coverage(scenario, region, grid=grid)
+    covered = coverage(scenario, grid=grid)
     if covered < COVERAGE_MIN:
         raise ScenarioError(
-            "region",
+            "regions" if several else "region",
             f"coverage {100 * covered:.2f} %",
             f"S1 covers only {100 * covered:.2f} % of the configurations where the arm hits "
-            f"the obstacle (at least {100 * COVERAGE_MIN:g} % is needed, or the arm collides "
+            f"an obstacle (at least {100 * COVERAGE_MIN:g} % is needed, or the arm collides "
             "where S1 does not reach): set [region] fit = true to fit it to the geometry, or "
-            "run `swerve fit` and paste its [region] table",
+            "run `swerve fit` and paste its tables",
         )
 
 
 def k_for_reference(scenario: Scenario) -> Scenario:
-    """``scenario`` with k lowered, where needed, so that its initial state and
-    final waypoint lie outside S2 (SPEC section 8's rule, as the fit chooses
-    k): for runs that swap the reference under one region (sweep, limits)."""
-    region = scenario.region
-    k, _ = fit.choose_k(
-        region,
-        {
-            "start": scenario.theta_initial(),
-            "goal": np.asarray(scenario.reference_waypoints[-1], dtype=float),
-        },
-        k_max=region.k,
-    )
-    if k >= region.k or k <= 1.0:
-        return scenario  # unchanged; check_region says why when k cannot be lowered
-    return scenario.replace(region=dataclasses.replace(region, k=k))
+    """``scenario`` with each k lowered, where needed, so that its initial
+    state and final waypoint lie outside every S2 (SPEC section 8's rule, as
+    the fit chooses k): for runs that swap the reference under the same
+    regions (sweep, limits)."""
+    named = {
+        "start": scenario.theta_initial(),
+        "goal": np.asarray(scenario.reference_waypoints[-1], dtype=float),
+    }
+    regions = []
+    for region in scenario.regions:
+        k, _ = fit.choose_k(region, named, k_max=region.k)
+        # unchanged where k cannot be lowered: check_region says why
+        lowered = k < region.k and k > 1.0
+        regions.append(dataclasses.replace(region, k=k) if lowered else region)
+    return scenario.replace(regions=regions)

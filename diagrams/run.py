@@ -24,7 +24,6 @@ from swerve.diagrams.swerve_diagram import (
 )
 from swerve.systems.checks import ScenarioError, number
 from swerve.systems.reference import reference_terms
-from swerve.systems.region import mu, psi0, psi_inverse
 from swerve.systems.scaling import governed_capped_scale
 
 MAX_WALL_S = 120.0
@@ -134,8 +133,10 @@ def _make_monitor(swerve: SwerveDiagram, max_wall_s: float, last: dict):
     ``max_wall_s`` of wall time (or the command's budget, if it ends sooner).
     It records the state it stopped at in ``last`` (t, theta, theta_dot), which
     the summary includes: the loggers may not have sampled it."""
-    region, plant, arm = swerve.scenario.region, swerve.plant, swerve.arm
-    singular = region.k * (1.0 - math.pi / (2.0 * region.a2))
+    plant, arm = swerve.plant, swerve.arm
+    transform = swerve.scenario.transform()
+    # Each region's singular radius of nu, r / mu = k (1 - pi / (2 a2)).
+    singular = [r.k * (1.0 - math.pi / (2.0 * r.a2)) for r in transform.regions]
     diverged = max(DIVERGED_RATE, 10.0 * swerve.scenario.vmax)
     start = time.perf_counter()
     # Within a command's budget, leave time to summarise and write the run.
@@ -163,14 +164,15 @@ def _make_monitor(swerve: SwerveDiagram, max_wall_s: float, last: dict):
                 f"the joint rates diverged: theta_dot = {theta_dot.round(1).tolist()} rad/s, "
                 f"above {diverged:g} rad/s",
             )
-        phi, r = psi0(region, theta)
-        if r <= 1.01 * singular * mu(region, phi):
+        ratio, i = transform.s1_ratio(theta)
+        if ratio <= 1.01 * singular[i]:
+            where = f"S1 of regions[{i}]" if len(singular) > 1 else "S1"
             return failed(
                 context,
                 theta,
                 theta_dot,
-                f"the arm reached theta = {theta.round(4).tolist()}, deep inside S1 "
-                f"(r / mu = {r / mu(region, phi):.3f}; psi is singular at {singular:.3f})",
+                f"the arm reached theta = {theta.round(4).tolist()}, deep inside {where} "
+                f"(r / mu = {ratio:.3f}; psi is singular at {singular[i]:.3f})",
             )
         if time.perf_counter() - start > wall:
             what = (
@@ -257,11 +259,7 @@ def reference_min_clearance(swerve: SwerveDiagram, t_end: float) -> float:
     key = (
         sc.arm_url,
         sc.link_radius,
-        tuple(sc.obstacle_center),
-        sc.obstacle_radius,
-        sc.obstacle_shape,
-        sc.obstacle_size,
-        sc.obstacle_yaw,
+        tuple(o.key() for o in sc.obstacles),
         tuple(sc.reference_times),
         tuple(map(tuple, sc.reference_waypoints)),
         t_end,
@@ -366,9 +364,9 @@ def summarize(swerve: SwerveDiagram, traces, sim_wall_s: float, last: dict | Non
             t = np.append(t, last["t"])
             theta = np.vstack([theta, last["theta"]])
             theta_dot = np.vstack([theta_dot, last["theta_dot"]])
-    region = scenario.region
+    transform = scenario.transform()
     # The final reference: the last waypoint, deformed by psi^-1 like the rest.
-    target = psi_inverse(region, reference_terms(region, path, path.end_time)[:2])
+    target = transform.inverse(reference_terms(transform, path, path.end_time)[:2])
     summary = {
         "variant": swerve.variant,
         "vmax": scenario.vmax,
@@ -392,8 +390,7 @@ def summarize(swerve: SwerveDiagram, traces, sim_wall_s: float, last: dict | Non
     )
     # How deep the arm got into S1 (r / mu(phi) < 1 inside), where psi is
     # singular and the time scales blow up.
-    polar = [psi0(region, q) for q in theta]
-    s1_margin = min(r / mu(region, phi) for phi, r in polar)
+    s1_margin = min(transform.s1_ratio(q)[0] for q in theta)
 
     def peak(name):
         data = traces[name]

@@ -360,19 +360,30 @@ class Scenario:
         """
         changes = {k: v for k, v in changes.items() if v is not None}
         if "obstacles" in changes:
-            first, *rest = changes.pop("obstacles")
-            changes |= dict(
-                obstacle_center=first.center,
-                obstacle_radius=first.radius,
-                obstacle_shape=first.shape,
-                obstacle_size=first.size,
-                obstacle_yaw=first.yaw,
-                more_obstacles=tuple(rest),
-            )
+            changes |= obstacle_fields(changes.pop("obstacles"))
         if "regions" in changes:
-            first, *rest = changes.pop("regions")
-            changes |= dict(region=first, more_regions=tuple(rest))
+            changes |= region_fields(changes.pop("regions"))
         return dataclasses.replace(self, **changes)
+
+
+def obstacle_fields(obstacles) -> dict:
+    """The Scenario fields that hold these Obstacles (the first in the
+    obstacle_* fields, the rest in more_obstacles)."""
+    first, *rest = obstacles
+    return dict(
+        obstacle_center=first.center,
+        obstacle_radius=first.radius,
+        obstacle_shape=first.shape,
+        obstacle_size=first.size,
+        obstacle_yaw=first.yaw,
+        more_obstacles=tuple(rest),
+    )
+
+
+def region_fields(regions) -> dict:
+    """The Scenario fields that hold these regions (region, more_regions)."""
+    first, *rest = regions
+    return dict(region=first, more_regions=tuple(rest))
 
 
 PAPER = Scenario()

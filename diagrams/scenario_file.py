@@ -19,7 +19,7 @@ else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
 from swerve import urdf
-from swerve.diagrams.scenario import Scenario
+from swerve.diagrams.scenario import Obstacle, Scenario, obstacle_fields, region_fields
 from swerve.systems.checks import ScenarioError, number
 from swerve.systems.region import JointSpaceRegion
 
@@ -54,12 +54,24 @@ SCHEMA = {
         "torque_limit": "torque_limit",
         "model_scale": "model_scale",
         "governor_q": "governor_q",
+        "output_map": "output_map",
     },
     "sensor": {"noise": "sensor_noise", "period": "noise_period"},
     "reference": {"times": "reference_times", "waypoints": "reference_waypoints"},
     "initial": {"theta": "initial_theta", "theta_dot": "initial_theta_dot"},
 }
 
+
+ARRAYS = {"obstacles": "obstacle", "regions": "region"}
+"""Arrays of tables ([[obstacles]], [[regions]]): one table each, with the keys
+of the single table ([obstacle], [region]) it stands for."""
+
+REGION_KEYS = ("theta0", "a", "b", "phi0", "k")
+"""The keys of a hand-given region (of [region] or each [[regions]] table)."""
+
+MAX_OBSTACLES = 8
+"""The most obstacles a scenario may hold: each costs a joint-space grid of
+geometry queries, and every region a squeeze on every psi evaluation."""
 
 MAX_FILE_BYTES = 1 << 20
 """A scenario file holds a few dozen keys; anything over 1 MiB is not one."""
@@ -103,15 +115,66 @@ def resolve_urdf(value, base_dir: Path) -> str:
     return str(path.resolve())
 
 
+def _array_of_tables(key: str, value) -> list[dict]:
+    """The tables of [[key]], each checked against its single table's keys."""
+    single = ARRAYS[key]
+    allowed = SCHEMA[single] if key == "obstacles" else dict.fromkeys(REGION_KEYS)
+    if not isinstance(value, list) or not value or not all(isinstance(v, dict) for v in value):
+        raise ScenarioError(
+            key, value, f"must be an array of tables: one [[{key}]] table per {single}"
+        )
+    if key == "obstacles" and len(value) > MAX_OBSTACLES:
+        raise ScenarioError(
+            key,
+            f"{len(value)} tables",
+            f"at most {MAX_OBSTACLES} obstacles are accepted (each costs a joint-space grid of "
+            "geometry queries, and a squeeze in every evaluation of psi)",
+        )
+    tables = []
+    for i, table in enumerate(value):
+        for sub, sub_value in table.items():
+            if sub not in allowed:
+                raise _unknown(sub, allowed, f"{key}[{i}].")
+            if isinstance(sub_value, dict):
+                raise ScenarioError(f"{key}[{i}].{sub}", sub_value, "must be a value, not a table")
+        tables.append({sub: _as_tuple(v) for sub, v in table.items()})
+    return tables
+
+
+def _obstacle(table: dict, key: str) -> Obstacle:
+    """An Obstacle from an [obstacle] or [[obstacles]] table."""
+    if table.get("shape") == "box" and "radius" in table:
+        raise ScenarioError(f"{key}.radius", table["radius"], 'applies to shape = "cylinder" only')
+    return Obstacle(**table)
+
+
+def _region(table: dict, key: str) -> JointSpaceRegion:
+    """A JointSpaceRegion from a [region] or [[regions]] table; errors name ``key``."""
+    try:
+        return JointSpaceRegion(**table)
+    except ScenarioError as err:
+        raise ScenarioError(
+            err.key.replace("region.", f"{key}.", 1), err.value, err.accepted
+        ) from None
+
+
 def scenario_from_dict(data: dict, base_dir: Path = Path(".")) -> Scenario:
     """A Scenario from a parsed scenario file; paths resolve against base_dir.
 
     Raises:
         ScenarioError: an unknown key, a value of the wrong type or range.
     """
-    fields, region = {}, {}
+    fields, region, arrays = {}, {}, {}
     for key, value in data.items():
-        if key in SCHEMA and key is not None:
+        if key in ARRAYS:
+            if ARRAYS[key] in data:
+                raise ScenarioError(
+                    key,
+                    "...",
+                    f"give either one [{ARRAYS[key]}] table or [[{key}]] tables, not both",
+                )
+            arrays[key] = _array_of_tables(key, value)
+        elif key in SCHEMA and key is not None:
             if not isinstance(value, dict):
                 raise ScenarioError(
                     key,
@@ -131,26 +194,42 @@ def scenario_from_dict(data: dict, base_dir: Path = Path(".")) -> Scenario:
                 raise ScenarioError(key, value, "must be a value, not a table")
             fields[SCHEMA[None][key]] = value
         elif isinstance(value, dict):
-            raise _unknown(key, [k for k in SCHEMA if k], "")
+            raise _unknown(key, [k for k in SCHEMA if k] + list(ARRAYS), "")
         else:
             raise _unknown(key, list(SCHEMA[None]) + [f"[{k}]" for k in SCHEMA if k], "")
     if "arm_url" in fields:
         fields["arm_url"] = resolve_urdf(fields["arm_url"], base_dir)
-    if fields.get("obstacle_shape") == "box" and "obstacle_radius" in fields:
-        raise ScenarioError(
-            "obstacle.radius", fields["obstacle_radius"], 'applies to shape = "cylinder" only'
-        )
+    obstacle_keys = ("center", "radius", "shape", "size", "yaw")
+    single = {k: fields.pop(f"obstacle_{k}") for k in obstacle_keys if f"obstacle_{k}" in fields}
+    if "obstacles" in arrays:
+        obstacles = [_obstacle(t, f"obstacles[{i}]") for i, t in enumerate(arrays["obstacles"])]
+    else:
+        obstacles = [_obstacle(single, "obstacle")]
     fitting = {key: region.pop(key) for key in ("fit", "margin", "grid") if key in region}
     if fitting.get("fit", False) is not False or set(fitting) - {"fit"}:
-        return _fitted_scenario(fields, region, fitting)
-    if region:
-        fields["region"] = JointSpaceRegion(**region)
+        if "regions" in arrays:
+            raise ScenarioError(
+                "regions",
+                "...",
+                "must be absent with region.fit = true (the fit gives each obstacle component "
+                "its region)",
+            )
+        return _fitted_scenario(fields, obstacles, region, fitting)
+    if "regions" in arrays:
+        regions = [_region(t, f"regions[{i}]") for i, t in enumerate(arrays["regions"])]
+    elif region:
+        regions = [_region(region, "region")]
+    else:
+        regions = None
+    fields |= obstacle_fields(obstacles)
+    if regions is not None:
+        fields |= region_fields(regions)
     return Scenario(**fields)
 
 
-def _fitted_scenario(fields: dict, region: dict, fitting: dict) -> Scenario:
-    """The scenario with its region fitted from its geometry ([region] fit = true)."""
-    from swerve.diagrams.region_fit import _NOWHERE, DEFAULT_GRID, fit_region
+def _fitted_scenario(fields: dict, obstacles, region: dict, fitting: dict) -> Scenario:
+    """The scenario with its regions fitted from its geometry ([region] fit = true)."""
+    from swerve.diagrams.region_fit import _NOWHERE, DEFAULT_GRID, fit_regions
 
     if "fit" not in fitting:
         key = sorted(set(fitting) - {"fit"})[0]
@@ -176,9 +255,11 @@ def _fitted_scenario(fields: dict, region: dict, fitting: dict) -> Scenario:
         raise ScenarioError("region.grid", grid, "must be a whole number")
     number("region.grid", grid)
     k = number("region.k", region["k"], low=1) if "k" in region else None
-    provisional = Scenario(**fields, region=_NOWHERE)
-    fitted = fit_region(provisional, grid=grid, margin=margin, k=k)
-    return Scenario(**fields, region=fitted.region)
+    # The variant is checked against the fitted regions, once they are known.
+    fields |= obstacle_fields(obstacles)
+    provisional = Scenario(**(fields | {"variant": "none"}), region=_NOWHERE)
+    fits = fit_regions(provisional, grid=grid, margin=margin, k=k)
+    return Scenario(**fields, **region_fields([f.region for f in fits]))
 
 
 def read_toml(path, what: str = "scenario file") -> dict:

@@ -181,3 +181,80 @@ def choose_k(ellipse, named_points: dict, k_max: float = K_DEFAULT_MAX) -> tuple
         bounds[name] = k_outside_limit(ellipse, theta)
     name = min(bounds, key=bounds.get)
     return bounds[name], name
+
+
+def hyperellipsoid(ellipse, scale: float = 1.0, shift=(0.0, 0.0)):
+    """The ellipse grown by ``scale`` about its theta0 (scale k: S2's
+    closure), moved by ``shift``, as Drake's Hyperellipsoid
+    {x : |A (x - c)| <= 1}."""
+    from pydrake.geometry.optimization import Hyperellipsoid
+
+    c, s = math.cos(ellipse.phi0), math.sin(ellipse.phi0)
+    A = np.diag([1.0 / (scale * ellipse.a), 1.0 / (scale * ellipse.b)]) @ np.array(
+        [[c, s], [-s, c]]
+    )
+    return Hyperellipsoid(A, np.asarray(ellipse.theta0, dtype=float) + np.asarray(shift))
+
+
+def overlap(first, k_first: float, second, k_second: float) -> bool:
+    """Whether the closed ellipses k_first S1 and k_second S1' (e.g. two S2
+    closures) meet, on the torus: the second's 2 pi copies counted. Exact up
+    to the solver's tolerance (Drake's ConvexSet.IntersectsWith)."""
+    reach = k_first * max(first.a, first.b) + k_second * max(second.a, second.b)
+    a = hyperellipsoid(first, k_first)
+    offset = np.asarray(second.theta0) - np.asarray(first.theta0)
+    for n1 in (-1, 0, 1):
+        for n2 in (-1, 0, 1):
+            shift = 2 * math.pi * np.array([n1, n2])
+            if np.linalg.norm(offset + shift) > reach:
+                continue  # their bounding discs are apart
+            if a.IntersectsWith(hyperellipsoid(second, k_second, shift)):
+                return True
+    return False
+
+
+SEPARATION_STEPS = 8
+"""Bisection steps of separate_k: k found to within 0.4 % of its range."""
+
+K_SEPARATED_MIN = 1.2
+"""The smallest k separate_k gives a region. Near k = 1, nu is steep at the
+boundary of S1: d nu / d r there is 1 + a2^2, 6.4 at k = 2, 37 at k = 1.2 and
+300 at k = 1.1, so the tracking error in x and the torques near S1 grow with
+it. Two regions that only a smaller k would separate are refused as too
+close."""
+
+
+def separate_k(ellipses, ks, k_min: float = K_SEPARATED_MIN):
+    """k per region so that the S2 closures are pairwise disjoint on the
+    torus (SPEC section 9), from the k each would have alone.
+
+    Where two S2 meet, both k shrink toward k_min by the same fraction of
+    their range, k = k_min + t (k_alone - k_min), t the largest (by
+    bisection) at which they are disjoint: the same rule for every pair, and
+    k only ever falls, so one pass over the pairs separates them all.
+    Returns (the k's, the pairs that had to shrink).
+
+    Raises:
+        ValueError: with (i, j) as its args, when the closures of k_min S1_i
+            and k_min S1_j meet (S1_i and S1_j themselves, for k_min = 1).
+    """
+    ks = [float(k) for k in ks]
+    shrunk = []
+    for i in range(len(ellipses)):
+        for j in range(i + 1, len(ellipses)):
+            if not overlap(ellipses[i], ks[i], ellipses[j], ks[j]):
+                continue
+            low_i, low_j = min(k_min, ks[i]), min(k_min, ks[j])
+            if overlap(ellipses[i], low_i, ellipses[j], low_j):
+                raise ValueError(i, j)
+            lo, hi = 0.0, 1.0  # disjoint at t = lo, overlapping at t = hi
+            for _ in range(SEPARATION_STEPS):
+                t = 0.5 * (lo + hi)
+                k_i, k_j = low_i + t * (ks[i] - low_i), low_j + t * (ks[j] - low_j)
+                if overlap(ellipses[i], k_i, ellipses[j], k_j):
+                    hi = t
+                else:
+                    lo = t
+            ks[i], ks[j] = low_i + lo * (ks[i] - low_i), low_j + lo * (ks[j] - low_j)
+            shrunk.append((i, j))
+    return ks, shrunk
