@@ -24,7 +24,6 @@ from swerve.diagrams.scenario import PAPER, Scenario
 from swerve.diagrams.swerve_diagram import clearance_along, make_swerve_diagram
 from swerve.systems import fit
 from swerve.systems.checks import MAX_DURATION
-from swerve.systems.region import psi0, psi_inverse
 
 VMAXES = (1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0)
 """rad/s: the V_max of the issue's sweep."""
@@ -49,15 +48,19 @@ SETTLE_MARGIN = 3.0
 
 
 def deformed_path_length(scenario: Scenario, samples_per_rad: int = 200) -> float:
-    """The deformed reference psi^-1(psi0(theta_r))'s length in the max-norm, rad:
+    """The deformed reference psi^-1(P(theta_r))'s length in the max-norm, rad:
     the least time any controller within V_max needs to follow it is this / V_max."""
-    region = scenario.region
+    transform = scenario.transform()
+
+    def deformed(theta):
+        return transform.inverse(transform.output_terms(*theta.tolist(), 0.0, 0.0)[:2])
+
     total = 0.0
     points = scenario.reference_waypoints
     for a, b in zip(points, points[1:], strict=False):
         a, b = np.asarray(a), np.asarray(b)
         n = max(2, int(np.abs(b - a).max() * samples_per_rad) + 1)
-        path = [psi_inverse(region, psi0(region, a + (b - a) * u)) for u in np.linspace(0, 1, n)]
+        path = [deformed(a + (b - a) * u) for u in np.linspace(0, 1, n)]
         total += float(np.abs(np.diff(path, axis=0)).max(axis=1).sum())
     return total
 
@@ -82,30 +85,37 @@ def reference_scenario(base: Scenario, vmax: float) -> Scenario:
     )
 
 
-def random_references(scenario: Scenario = PAPER, n: int = 10, seed: int = 0):
-    """``n`` references that cross S1 (seeded, deterministic): start and goal
-    drawn in the 2 pi square about theta0, outside S2 with a 10 % margin, the
-    arm clear of the obstacle at both, joined by a straight segment that passes
-    through S1 (not through theta0), held 1 s then moved over 3 s as in (38).
+def random_references(
+    scenario: Scenario = PAPER, n: int = 10, seed: int = 0, *, rng=None, regions=None
+):
+    """``n`` references that cross an S1 (seeded, deterministic): start and
+    goal drawn in the 2 pi square about the first theta0, outside every S2
+    with a 10 % margin, the arm clear of the obstacles at both, joined by a
+    straight segment that passes through at least one S1 (not through any
+    theta0), held 1 s then moved over 3 s as in (38). ``rng`` (a numpy
+    Generator) replaces ``seed`` where the caller draws more from one stream;
+    ``regions`` replace the scenario's (whose geometry is still used).
 
     Returns a list of waypoint tuples for the paper's times (0, 1, 4).
     """
-    region = scenario.region
-    rng = np.random.default_rng(seed)
+    regions = scenario.regions if regions is None else tuple(regions)
+    rng = np.random.default_rng(seed) if rng is None else rng
     swerve = make_swerve_diagram(scenario, log_period=None)
-    theta0 = np.array(region.theta0)
+    theta0 = np.array(regions[0].theta0)
+    centres = np.array([r.theta0 for r in regions])
     out = []
     for _ in range(100000):
         if len(out) == n:
             break
         start, goal = theta0 + rng.uniform(-np.pi + 0.1, np.pi - 0.1, (2, 2))
-        if fit.inside(region, [start, goal], wrapped=False, scale=1.1 * region.k).any():
-            continue  # start and goal outside S2, with a 10 % margin
+        if any(fit.inside(r, [start, goal], wrapped=False, scale=1.1 * r.k).any() for r in regions):
+            continue  # start and goal outside every S2, with a 10 % margin
         u = np.linspace(0.0, 1.0, 401)
         segment = start + np.outer(u, goal - start)
-        crosses = fit.inside(region, segment, wrapped=False, scale=0.9).any()
-        if not crosses or np.linalg.norm(segment - theta0, axis=1).min() < 0.05:
-            continue  # must pass S1 (deeper than 10 %), not through theta0
+        crosses = any(fit.inside(r, segment, wrapped=False, scale=0.9).any() for r in regions)
+        near = np.linalg.norm(segment[:, None, :] - centres[None], axis=2).min()
+        if not crosses or near < 0.05:
+            continue  # must pass an S1 (deeper than 10 %), not through a theta0
         if clearance_along(swerve, [start, goal]).min() <= 0.01:
             continue
         waypoint = (tuple(float(v) for v in start),) * 2 + (tuple(float(v) for v in goal),)

@@ -19,8 +19,9 @@ from contextlib import nullcontext
 from pathlib import Path
 
 from swerve.analysis.sweep import REFERENCE_NAMES
-from swerve.diagrams.scenario import PAPER, VARIANTS
+from swerve.diagrams.scenario import ANY_PSI_VARIANTS, PAPER, VARIANTS
 from swerve.systems.checks import ScenarioError, number
+from swerve.systems.composition import OUTPUT_MAPS
 
 EXIT_RUN_FAILED = 1
 EXIT_BAD_INPUT = 2
@@ -35,6 +36,7 @@ WALL_BUDGET_S = {
     "limits": 1800.0,
     "sweep": 3600.0,
     "fit": 600.0,
+    "scenes": 7200.0,
 }
 """s: the default wall-time budget of each command, post-processing included
 (``--max-wall-s`` changes it)."""
@@ -297,6 +299,71 @@ def _build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--force", action="store_true", help="replace DIR if Swerve wrote it")
     sweep.add_argument("--json", action="store_true", help="print the rows as JSON instead")
     _add_budget_option(sweep, "sweep")
+
+    scenes = commands.add_parser(
+        "scenes",
+        help="run random scenes of several cylinders (seeded); print the table, write CSV",
+        description=(
+            "Draw COUNT random scenes of 2 or 3 cylinders (--obstacles) with their regions "
+            "fitted from the geometry and a random reference that crosses an S1 "
+            "(swerve.analysis.scenes gives the ranges), refuse the scenes whose regions cannot "
+            "be kept apart, run the others with each variant and output map, and write into "
+            "DIR: scenes.csv (one row per run), scenes.md (collisions, peak rate / V_max, the "
+            "share settled within 0.05 rad, the share refused) and scene-NNN.toml, each a "
+            "scenario file that `swerve simulate --scenario` reruns."
+        ),
+    )
+    scenes.add_argument(
+        "--count",
+        type=_bounded_int("--count"),
+        default=200,
+        metavar="N",
+        help="how many scenes (default: %(default)s)",
+    )
+    scenes.add_argument(
+        "--seed",
+        type=_bounded_int("--seed"),
+        default=0,
+        metavar="S",
+        help="the seed (default: %(default)s); scene i of seed S is the same in any run",
+    )
+    scenes.add_argument(
+        "--obstacles",
+        type=_bounded_int("--obstacles"),
+        nargs="+",
+        default=[2, 3],
+        metavar="N",
+        help="the numbers of cylinders a scene draws from (default: 2 3)",
+    )
+    scenes.add_argument(
+        "--variants",
+        nargs="+",
+        choices=ANY_PSI_VARIANTS,
+        default=["governed"],
+        help="which variants (default: governed; full needs one region)",
+    )
+    scenes.add_argument(
+        "--output-maps",
+        nargs="+",
+        choices=OUTPUT_MAPS,
+        default=["polar"],
+        help="psi's output maps P to run (default: polar)",
+    )
+    scenes.add_argument(
+        "--grid",
+        type=_bounded_int("region.grid"),
+        default=200,
+        metavar="N",
+        help="the fit's grid (default: %(default)s)",
+    )
+    scenes.add_argument(
+        "--out",
+        default="results/scenes",
+        metavar="DIR",
+        help="output folder (default: %(default)s)",
+    )
+    scenes.add_argument("--force", action="store_true", help="replace DIR if Swerve wrote it")
+    _add_budget_option(scenes, "scenes")
 
     fit = commands.add_parser(
         "fit",
@@ -647,6 +714,27 @@ def _fit(args) -> int:
     return 0
 
 
+def _scenes(args) -> int:
+    from swerve.analysis.scenes import run_scenes, scenes_markdown, summarize_scenes, write_scenes
+    from swerve.output import check_report_folder, output_lock
+
+    out = check_report_folder(args.out, force=args.force, what=f"--out {args.out}")
+    with output_lock(out, f"--out {out}"):
+        scenes, rows = run_scenes(
+            args.count,
+            args.seed,
+            tuple(args.obstacles),
+            tuple(args.variants),
+            tuple(args.output_maps),
+            grid=args.grid,
+            progress=lambda line: print(line, file=sys.stderr, flush=True),
+        )
+        write_scenes(out, scenes, rows, force=args.force)
+    print(scenes_markdown(summarize_scenes(rows)))
+    print(f"swerve scenes: wrote {out}/scenes.csv, scenes.md and the scene files", file=sys.stderr)
+    return 0
+
+
 def main(argv=None) -> int:
     args = _build_parser().parse_args(argv)
     commands = {
@@ -656,6 +744,7 @@ def main(argv=None) -> int:
         "limits": _limits,
         "sweep": _sweep,
         "fit": _fit,
+        "scenes": _scenes,
     }
     from swerve.diagrams import budget
     from swerve.output import OutputRefused, WriteFailed

@@ -17,12 +17,12 @@ from pathlib import Path
 
 import numpy as np
 
-from swerve.diagrams.scenario import Scenario
+from swerve.diagrams.scenario import REGION_GRID, Scenario
 from swerve.systems import fit
 from swerve.systems.checks import ScenarioError
 from swerve.systems.region import JointSpaceRegion
 
-DEFAULT_GRID = 400
+DEFAULT_GRID = REGION_GRID
 COVERAGE_MIN = 0.99
 """The share of colliding configurations S1 must cover (SPEC section 8; the
 paper's hand fit covers 99.6 %)."""
@@ -226,6 +226,32 @@ def _nearest_copy(ellipse: fit.Ellipse, scenario: Scenario) -> fit.Ellipse:
     return dataclasses.replace(ellipse, theta0=tuple(np.asarray(ellipse.theta0) - shift))
 
 
+def fit_ellipses(scenario: Scenario, *, grid: int = DEFAULT_GRID, margin: float = 0.0):
+    """(axis, colliding, components, ellipses): S1 fitted to each component of
+    the joint-space obstacle (ordered by their obstacles), each the 2 pi copy
+    nearest the reference, with no k yet (fit_regions chooses them). Raises
+    ScenarioError when nothing collides or a component wraps."""
+    axis, colliding, components = _obstacle_cells(scenario, grid, margin, "region.fit", True)
+    if not components:
+        raise ScenarioError(
+            "region.fit",
+            True,
+            "the arm touches no obstacle anywhere (no configuration comes within region.margin "
+            f"= {margin:g} m of one): there is nothing to avoid; give no region or move the "
+            "obstacles within reach",
+        )
+    components.sort(key=lambda c: c.obstacles)
+    ellipses = []
+    for component in components:
+        points = component.points
+        if len(points) < 3:  # a sliver: fit its cells' corners instead
+            h = math.pi / grid
+            points = np.vstack([points + [dx, dy] for dx in (-h, h) for dy in (-h, h)])
+        ellipse = fit.fit_ellipse(points, grow=2 * math.pi / grid)
+        ellipses.append(_nearest_copy(ellipse, scenario))
+    return axis, colliding, components, ellipses
+
+
 def fit_regions(
     scenario: Scenario,
     *,
@@ -240,28 +266,13 @@ def fit_regions(
     both. Raises ScenarioError, naming the region key, when nothing
     collides, a component wraps around the torus, two regions cannot be
     separated, or no k > 1 fits."""
-    axis, colliding, components = _obstacle_cells(scenario, grid, margin, "region.fit", True)
-    if not components:
-        raise ScenarioError(
-            "region.fit",
-            True,
-            "the arm touches no obstacle anywhere (no configuration comes within region.margin "
-            f"= {margin:g} m of one): there is nothing to avoid; give no region or move the "
-            "obstacles within reach",
-        )
-    components.sort(key=lambda c: c.obstacles)
+    axis, colliding, components, ellipses = fit_ellipses(scenario, grid=grid, margin=margin)
     named = {
         "the initial state": scenario.theta_initial(),
         "the final waypoint": np.asarray(scenario.reference_waypoints[-1], dtype=float),
     }
-    ellipses, ks, bounds = [], [], []
-    for component in components:
-        points = component.points
-        if len(points) < 3:  # a sliver: fit its cells' corners instead
-            h = math.pi / grid
-            points = np.vstack([points + [dx, dy] for dx in (-h, h) for dy in (-h, h)])
-        ellipse = fit.fit_ellipse(points, grow=2 * math.pi / grid)
-        ellipse = _nearest_copy(ellipse, scenario)
+    ks, bounds = [], []
+    for component, ellipse in zip(components, ellipses, strict=True):
         if k is None:
             k_value, bound = fit.choose_k(ellipse, named)
         else:
@@ -274,7 +285,6 @@ def fit_regions(
                 f"{bound} allows at most {k_value:.3f}; move the start or the goal away from it "
                 "in joint space",
             )
-        ellipses.append(ellipse)
         ks.append(k_value)
         bounds.append(bound)
     if k is None and len(ellipses) > 1:
@@ -356,7 +366,7 @@ def _in_s1_copy(region: JointSpaceRegion, points) -> np.ndarray:
     return fit.inside(region, points) & ~fit.inside(region, points, wrapped=False)
 
 
-def check_region(scenario: Scenario, *, grid: int = DEFAULT_GRID) -> None:
+def check_region(scenario: Scenario, *, grid: int | None = None) -> None:
     """The checks every run passes before it starts (SPEC sections 8 and 9),
     for fitted or hand-given regions, each region in turn. Raises
     ScenarioError, whose message says what is wrong and what to do:
@@ -368,7 +378,11 @@ def check_region(scenario: Scenario, *, grid: int = DEFAULT_GRID) -> None:
         pairwise disjoint, 2 pi copies counted;
     (b) no component of the joint-space obstacle wraps around the torus;
     (a) the S1 cover at least COVERAGE_MIN of it.
+
+    The geometry is sampled on a ``grid`` x ``grid`` grid (by default the
+    scenario's region_grid).
     """
+    grid = scenario.region_grid if grid is None else grid
     regions = scenario.regions
     several = len(regions) > 1
     start = scenario.theta_initial()

@@ -25,6 +25,10 @@ from swerve.urdf import ARM_URL
 OBSTACLE_SHAPES = ("cylinder", "box")
 """The obstacle shapes: a vertical cylinder (radius) or a vertical box (size, yaw)."""
 
+REGION_GRID = 400
+"""The default N of the N x N grid over the joint-space torus on which the
+regions are fitted and checked ([region] grid)."""
+
 MAX_SAMPLES = 1e6
 """The most samples a sampled part of the diagram (digital controller, sensor
 noise, periodic logging) may take in one run: each one forces an integrator
@@ -133,6 +137,8 @@ class Scenario:
         output_map: psi's output map P of psi = P o D, "polar" (psi0 about
             the first region's theta0: the paper) or "identity" (x = D(theta))
             [control.output_map]. ``transform()`` gives psi.
+        region_grid: the N of the N x N grid over the torus on which the
+            regions are fitted and checked [region.grid].
         vmax: the joint-rate bound V_max of (19), rad/s [control.vmax].
         gamma: (gamma1, gamma2) of (30)-(31) [control.gamma].
         kp, kd: the PD gains of (37), scalars or one per coordinate
@@ -199,6 +205,7 @@ class Scenario:
     more_obstacles: tuple[Obstacle, ...] = ()
     more_regions: tuple[JointSpaceRegion, ...] = ()
     output_map: str = "polar"
+    region_grid: int = REGION_GRID
 
     def __post_init__(self):
         number("control.vmax", self.vmax, low=0, unit="rad/s")
@@ -215,6 +222,9 @@ class Scenario:
             raise ScenarioError(
                 "control.output_map", self.output_map, f"must be one of {', '.join(OUTPUT_MAPS)}"
             )
+        if isinstance(self.region_grid, bool) or not isinstance(self.region_grid, int):
+            raise ScenarioError("region.grid", self.region_grid, "must be a whole number")
+        number("region.grid", self.region_grid)
         pair("control.gamma", self.gamma, low=0, low_open=False)
         check_gains(self.kp, self.kd)
         check_variant(self.variant)

@@ -205,7 +205,9 @@ def scenario_from_dict(data: dict, base_dir: Path = Path(".")) -> Scenario:
         obstacles = [_obstacle(t, f"obstacles[{i}]") for i, t in enumerate(arrays["obstacles"])]
     else:
         obstacles = [_obstacle(single, "obstacle")]
-    fitting = {key: region.pop(key) for key in ("fit", "margin", "grid") if key in region}
+    if "grid" in region:  # the fit's and the checks' grid
+        fields["region_grid"] = region.pop("grid")
+    fitting = {key: region.pop(key) for key in ("fit", "margin") if key in region}
     if fitting.get("fit", False) is not False or set(fitting) - {"fit"}:
         if "regions" in arrays:
             raise ScenarioError(
@@ -250,7 +252,7 @@ def _fitted_scenario(fields: dict, obstacles, region: dict, fitting: dict) -> Sc
             "must be absent with region.fit = true (the fit chooses theta0, a, b and phi0)",
         )
     margin = number("region.margin", fitting.get("margin", 0.0), low=0, low_open=False)
-    grid = fitting.get("grid", DEFAULT_GRID)
+    grid = fields.get("region_grid", DEFAULT_GRID)
     if isinstance(grid, bool) or not isinstance(grid, int):
         raise ScenarioError("region.grid", grid, "must be a whole number")
     number("region.grid", grid)

@@ -199,6 +199,14 @@ BOUNDS: dict[str, Bound | tuple[Bound, ...]] = {
         50, 2000, "", "the fit poses the arm grid^2 times (2000^2 takes minutes)", low_open=False
     ),
     "--seed": Bound(0, 2**32 - 1, "", "numpy's seeds are 32-bit", low_open=False),
+    "--count": Bound(1, 10000, "", "each scene costs a fit and a run (about 5 s)", low_open=False),
+    "--obstacles": Bound(
+        1,
+        8,
+        "",
+        "each cylinder costs a joint-space grid (scenario_file.MAX_OBSTACLES)",
+        low_open=False,
+    ),
 }
 
 
