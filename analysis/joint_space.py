@@ -25,7 +25,7 @@ class JointSpaceObstacle:
     Attributes:
         theta1, theta2: the grid axes, rad (theta1 centred on theta0).
         clearance: signed distance, m, shape (len(theta1), len(theta2)).
-        in_s1: whether each grid point lies in the ellipse S1.
+        in_s1: whether each grid point lies in an ellipse S1 (of any region).
     """
 
     theta1: np.ndarray
@@ -61,5 +61,5 @@ def measure_joint_space_obstacle(scenario: Scenario = PAPER, n: int = 240) -> Jo
     theta2 = region.theta0[1] + np.linspace(-math.pi, math.pi, n, endpoint=False)
     grid = np.stack(np.meshgrid(theta1, theta2, indexing="ij"), axis=-1).reshape(-1, 2)
     clearance = clearance_along(swerve, grid).reshape(n, n)
-    inside = np.array([in_s1(region, t) for t in grid])
+    inside = np.array([any(in_s1(r, t) for r in scenario.regions) for t in grid])
     return JointSpaceObstacle(theta1, theta2, clearance, inside.reshape(n, n))

@@ -17,7 +17,7 @@ import numpy as np  # noqa: E402
 from matplotlib.patches import Polygon  # noqa: E402
 
 from swerve.analysis.joint_space import JointSpaceObstacle  # noqa: E402
-from swerve.diagrams.scenario import Scenario  # noqa: E402
+from swerve.diagrams.scenario import Obstacle, Scenario  # noqa: E402
 from swerve.diagrams.swerve_diagram import SwerveDiagram  # noqa: E402
 from swerve.systems.region import mu, psi0  # noqa: E402
 
@@ -74,18 +74,18 @@ def link_segments(swerve: SwerveDiagram, thetas) -> np.ndarray:
     return out
 
 
-def obstacle_outline(scenario: Scenario, pad: float = 0.0, n: int = 720) -> np.ndarray:
-    """The obstacle's outline in the plane, grown by ``pad`` (the links'
+def obstacle_outline(obstacle: Obstacle, pad: float = 0.0, n: int = 720) -> np.ndarray:
+    """An obstacle's outline in the plane, grown by ``pad`` (the links'
     capsule radius gives the padded region (34) the link centre lines must
     stay out of), as an (n, 2) closed polygon."""
-    c = np.asarray(scenario.obstacle_center, dtype=float)
+    c = np.asarray(obstacle.center, dtype=float)
     angles = np.linspace(0.0, 2 * math.pi, n)
-    if scenario.obstacle_shape == "cylinder":
-        radius = scenario.obstacle_radius + pad
+    if obstacle.shape == "cylinder":
+        radius = obstacle.radius + pad
         return c + radius * np.column_stack([np.cos(angles), np.sin(angles)])
     # A box grown by pad: its corners joined by quarter circles of radius pad.
-    hx, hy = 0.5 * np.asarray(scenario.obstacle_size, dtype=float)
-    yaw = scenario.obstacle_yaw
+    hx, hy = 0.5 * np.asarray(obstacle.size, dtype=float)
+    yaw = obstacle.yaw
     R = np.array([[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]])
     points = []
     for k, (sx, sy) in enumerate(((1, 1), (-1, 1), (-1, -1), (1, -1))):
@@ -96,20 +96,41 @@ def obstacle_outline(scenario: Scenario, pad: float = 0.0, n: int = 720) -> np.n
     return c + polygon @ R.T
 
 
+def padded_outlines(scenario: Scenario) -> np.ndarray:
+    """Every obstacle's padded outline (34), stacked: what a view must hold."""
+    return np.vstack([obstacle_outline(o, scenario.link_radius) for o in scenario.obstacles])
+
+
 def _draw_obstacle(ax, scenario: Scenario):
     pad = scenario.link_radius
-    ax.add_patch(
-        Polygon(obstacle_outline(scenario), closed=True, color="0.2", zorder=3, label="obstacle")
-    )
-    outline = obstacle_outline(scenario, pad)
-    ax.plot(
-        outline[:, 0],
-        outline[:, 1],
-        "--",
-        color="0.2",
-        zorder=3,
-        label=f"padded region (34): the obstacle grown by {pad:.2f} m",
-    )
+    several = len(scenario.obstacles) > 1
+    for i, obstacle in enumerate(scenario.obstacles):
+        ax.add_patch(
+            Polygon(
+                obstacle_outline(obstacle),
+                closed=True,
+                color="0.2",
+                zorder=3,
+                label=("obstacles" if several else "obstacle") if i == 0 else None,
+            )
+        )
+        outline = obstacle_outline(obstacle, pad)
+        ax.plot(
+            outline[:, 0],
+            outline[:, 1],
+            "--",
+            color="0.2",
+            zorder=3,
+            label=f"padded region (34): grown by {pad:.2f} m" if i == 0 else None,
+        )
+        if several:
+            ax.annotate(f"{i}", obstacle.center, color="w", ha="center", va="center", zorder=4)
+
+
+def featured(runs) -> str:
+    """The variant the single-run figures show: full (the paper's), or
+    governed where full does not run (several regions)."""
+    return "full" if "full" in runs else "governed" if "governed" in runs else next(iter(runs))
 
 
 def _finish_workspace(fig, ax, path, title, swerve: SwerveDiagram | None = None) -> Path:
@@ -119,7 +140,7 @@ def _finish_workspace(fig, ax, path, title, swerve: SwerveDiagram | None = None)
         from swerve.diagrams.swerve_diagram import arm_reach
 
         reach = arm_reach(swerve)
-        outline = obstacle_outline(swerve.scenario, swerve.scenario.link_radius)
+        outline = padded_outlines(swerve.scenario)
         lo = np.minimum(outline.min(axis=0), -reach) - 0.05
         hi = np.maximum(outline.max(axis=0), reach) + 0.05
         ax.set(xlim=(lo[0], hi[0]), ylim=(lo[1], hi[1]))
@@ -147,14 +168,22 @@ def _draw_arm(ax, segments, color, alpha=1.0, lw=2.5, label=None):
         ax.plot(seg[0, 0], seg[0, 1], "o", color=color, ms=3, alpha=alpha)
 
 
-def _region_curves(scenario: Scenario, n=721):
-    region = scenario.region
+def _region_curves(region, n=721):
     phi = np.linspace(-math.pi, math.pi, n)
     m = np.array([mu(region, p) for p in phi])
     return phi, m, region.k * m
 
 
+def _boundary(region, scale: float = 1.0, n: int = 721) -> np.ndarray:
+    """The boundary of scale S1 (scale k: S2) in (theta1, theta2), (n, 2)."""
+    phi, m, _ = _region_curves(region, n)
+    return np.array(region.theta0) + scale * m[:, None] * np.column_stack(
+        [np.cos(phi), np.sin(phi)]
+    )
+
+
 def _polar(scenario: Scenario, thetas):
+    """(phi, r) of each theta about the first region's theta0."""
     return np.array([psi0(scenario.region, t) for t in thetas])
 
 
@@ -176,15 +205,16 @@ def _colliding_at(obstacle: JointSpaceObstacle, thetas) -> np.ndarray:
 
 
 def figure4_joint_space(
-    path, scenario: Scenario, obstacle: JointSpaceObstacle, reference, other_region=None
+    path, scenario: Scenario, obstacle: JointSpaceObstacle, reference, other_regions=()
 ) -> Path:
-    """S1, S2, the exact joint-space obstacle (filled) and the reference, in
-    (theta1, theta2) and in (phi, r); ``other_region`` (e.g. the region fitted
-    from the geometry, beside a hand-given one) drawn too."""
-    region = scenario.region
+    """Every S1 and S2, the exact joint-space obstacle (filled) and the
+    reference, in (theta1, theta2) and in (phi, r) about the first region's
+    theta0; ``other_regions`` (e.g. the regions fitted from the geometry,
+    beside hand-given ones) drawn too."""
+    regions = scenario.regions
+    several = len(regions) > 1
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 5.2))
-    phi, m, km = _region_curves(scenario)
-    t0 = np.array(region.theta0)
+    t0 = np.array(regions[0].theta0)
     ax1.contourf(
         obstacle.theta1,
         obstacle.theta2,
@@ -193,32 +223,32 @@ def figure4_joint_space(
         colors=["0.55"],
     )
     ax1.plot([], [], "s", color="0.55", ms=10, label="exact obstacle (geometry query)")
+    for i, region in enumerate(regions):
+        s1, s2 = _boundary(region), _boundary(region, region.k)
+        first = i == 0
+        ax1.plot(*s1.T, "k-", lw=1.5, label="S1: ellipse (35)" if first else None)
+        k_text = "k per region" if several else f"k = {region.k:g}"
+        ax1.plot(*s2.T, "k--", lw=1, label=f"S2: k mu, {k_text}" if first else None)
+        ax1.plot(*region.theta0, "k+", ms=10, label="theta0" if first else None)
+        if several:
+            ax1.annotate(
+                f"{i}: k = {region.k:.2f}",
+                region.theta0,
+                fontsize=7,
+                xytext=(4, -10),
+                textcoords="offset points",
+            )
     ax1.plot(
-        t0[0] + m * np.cos(phi), t0[1] + m * np.sin(phi), "k-", lw=1.5, label="S1: ellipse (35)"
+        reference[:, 0], reference[:, 1], "-", color="tab:purple", lw=2, label="reference theta_r"
     )
-    ax1.plot(
-        t0[0] + km * np.cos(phi),
-        t0[1] + km * np.sin(phi),
-        "k--",
-        lw=1,
-        label=f"S2: k mu, k = {region.k:g}",
-    )
-    ax1.plot(
-        reference[:, 0], reference[:, 1], "-", color="tab:purple", lw=2, label="reference (38)"
-    )
-    if other_region is not None:
-        po = np.linspace(-math.pi, math.pi, 721)
-        mo = np.array([mu(other_region, p) for p in po])
-        to = np.array(other_region.theta0)
+    for i, other in enumerate(other_regions):
         ax1.plot(
-            to[0] + mo * np.cos(po),
-            to[1] + mo * np.sin(po),
+            *_boundary(other).T,
             "-",
             color="tab:green",
             lw=1.2,
-            label="S1 fitted from the geometry",
+            label="S1 fitted from the geometry" if i == 0 else None,
         )
-    ax1.plot(*t0, "k+", ms=10, label="theta0")
     ax1.set(
         xlabel="theta1 (rad)",
         ylabel="theta2 (rad)",
@@ -231,7 +261,7 @@ def figure4_joint_space(
 
     # The obstacle filled in (phi, r): a polar grid about theta0, each point
     # looked up in the measured torus grid.
-    r_max = max(3.6, 1.05 * km.max())
+    r_max = max(3.6, 1.05 * float(_region_curves(regions[0])[2].max()))
     phis = np.linspace(-math.pi, math.pi, 721)
     radii = np.linspace(0.0, r_max, 400)
     P, Rr = np.meshgrid(phis, radii, indexing="ij")
@@ -240,37 +270,35 @@ def figure4_joint_space(
         P, Rr, _colliding_at(obstacle, thetas).astype(float), levels=[0.5, 1.5], colors=["0.55"]
     )
     ax2.plot([], [], "s", color="0.55", ms=10, label="exact obstacle (geometry query)")
-    if other_region is not None:
-        po_rel = [
-            psi0(
-                region, np.array(other_region.theta0) + m_ * np.array([math.cos(p_), math.sin(p_)])
-            )
-            for p_, m_ in zip(po, mo, strict=True)
-        ]
-        po_rel = np.array(po_rel)
-        order = np.argsort(po_rel[:, 0])
+    for i, other in enumerate(other_regions):
         ax2.plot(
-            po_rel[order, 0],
-            po_rel[order, 1],
+            *_break_wraps(*_polar(scenario, _boundary(other)).T),
             "-",
             color="tab:green",
             lw=1.2,
-            label="S1 fitted from the geometry",
+            label="S1 fitted from the geometry" if i == 0 else None,
         )
-    ax2.plot(phi, m, "k-", lw=1.5, label="mu(phi): S1")
-    ax2.plot(phi, km, "k--", lw=1, label="k mu(phi): S2")
+    for i, region in enumerate(regions):
+        first = i == 0
+        for scale, style, label in ((1.0, "k-", "mu(phi): S1"), (region.k, "k--", "k mu(phi): S2")):
+            ax2.plot(
+                *_break_wraps(*_polar(scenario, _boundary(region, scale)).T),
+                style,
+                lw=1.5 if scale == 1.0 else 1,
+                label=label if first else None,
+            )
     ref = _polar(scenario, reference)
     ax2.plot(
         *_break_wraps(ref[:, 0], ref[:, 1]),
         "-",
         color="tab:purple",
         lw=2,
-        label="reference x_r = psi0(theta_r)",
+        label="reference in (phi, r): psi0(theta_r)",
     )
     ax2.set(
         xlabel="phi (rad)",
         ylabel="r (rad)",
-        title="(phi, r) coordinate",
+        title="(phi, r) coordinate" + (" about the first theta0" if several else ""),
         xlim=(-math.pi, math.pi),
         ylim=(0, r_max),
     )
@@ -368,7 +396,8 @@ def figure6_joint_angles(path, runs, t_ref, reference) -> Path:
     """Joint angles against time, every variant, the reference and the
     avoidance trajectory of the full variant."""
     fig, axes = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
-    full = runs.get("full")
+    shown = featured(runs)
+    full = runs.get(shown)
     for j, ax in enumerate(axes):
         ax.plot(t_ref, reference[:, j], ":", color="tab:purple", lw=1.5, label="reference (38)")
         if full is not None:
@@ -378,7 +407,7 @@ def figure6_joint_angles(path, runs, t_ref, reference) -> Path:
                 "--",
                 color=AVOIDANCE_COLOR,
                 lw=1.5,
-                label="avoidance trajectory psi^-1(x_ref), full",
+                label=f"avoidance trajectory psi^-1(x_ref), {shown}",
             )
         for variant, run in runs.items():
             ax.plot(
@@ -401,14 +430,23 @@ def figure6_joint_angles(path, runs, t_ref, reference) -> Path:
 def figure7_phi_r(path, scenario: Scenario, runs, reference) -> Path:
     """The arm's path in (phi, r) against the avoidance trajectory."""
     fig, ax = plt.subplots(figsize=(9, 5.5))
-    phi, m, km = _region_curves(scenario)
+    phi, m, km = _region_curves(scenario.region)
     ax.fill_between(phi, 0, m, color="0.8", label="S1 (r < mu)")
     ax.plot(phi, km, "k--", lw=1, label="S2 boundary (k mu)")
+    for region in scenario.more_regions:  # the others, seen from the first theta0
+        for scale, style in ((1.0, "-"), (region.k, "--")):
+            ax.plot(
+                *_break_wraps(*_polar(scenario, _boundary(region, scale)).T),
+                style,
+                color="0.4" if scale == 1.0 else "k",
+                lw=1.5 if scale == 1.0 else 1,
+            )
     ref = _polar(scenario, reference)
     ax.plot(
         *_break_wraps(ref[:, 0], ref[:, 1]), ":", color="tab:purple", lw=1.5, label="reference x_r"
     )
-    full = runs.get("full")
+    shown = featured(runs)
+    full = runs.get(shown)
     if full is not None:
         d = _polar(scenario, full.traces["theta_d"])
         ax.plot(
@@ -424,8 +462,8 @@ def figure7_phi_r(path, scenario: Scenario, runs, reference) -> Path:
             *_break_wraps(p[:, 0], p[:, 1]),
             color=COLORS[variant],
             ls=LINESTYLES[variant],
-            lw=1.5 if variant == "full" else 1,
-            alpha=1.0 if variant == "full" else 0.6,
+            lw=1.5 if variant == shown else 1,
+            alpha=1.0 if variant == shown else 0.6,
             label=f"arm, {LABELS[variant]}",
         )
     if full is not None:
@@ -437,7 +475,7 @@ def figure7_phi_r(path, scenario: Scenario, runs, reference) -> Path:
             if any(np.hypot(*(p[i] - q)) < 0.12 for q in labelled):
                 continue  # the arm has (nearly) stopped: one label is enough
             labelled.append(p[i])
-            ax.plot(*p[i], "o", color=COLORS["full"], ms=4)
+            ax.plot(*p[i], "o", color=COLORS[shown], ms=4)
             ax.annotate(
                 f"{t[i]:.1f} s", p[i], fontsize=7, xytext=(3, 3), textcoords="offset points"
             )
@@ -455,9 +493,11 @@ def figure7_phi_r(path, scenario: Scenario, runs, reference) -> Path:
 
 
 def figure8_workspace(path, scenario: Scenario, swerve: SwerveDiagram, runs) -> Path:
-    """The arm in the (x, y) work space: snapshots of the full variant's
-    motion, its tip path against the avoidance trajectory's."""
-    full = runs["full"]
+    """The arm in the (x, y) work space: snapshots of the featured variant's
+    motion (full, or governed where full does not run), its tip path against
+    the avoidance trajectory's."""
+    shown = featured(runs)
+    full = runs[shown]
     t = full.traces["t"]
     fig, ax = plt.subplots(figsize=(7.5, 7.5))
     _draw_obstacle(ax, scenario)
@@ -478,8 +518,8 @@ def figure8_workspace(path, scenario: Scenario, swerve: SwerveDiagram, runs) -> 
             tip[:, 1],
             color=COLORS[variant],
             ls=LINESTYLES[variant],
-            lw=1.2 if variant == "full" else 0.8,
-            alpha=1.0 if variant == "full" else 0.6,
+            lw=1.2 if variant == shown else 0.8,
+            alpha=1.0 if variant == shown else 0.6,
             label=f"tip, {LABELS[variant]}",
         )
     end = min(t[-1], scenario.path().end_time + 0.5)
@@ -491,7 +531,7 @@ def figure8_workspace(path, scenario: Scenario, swerve: SwerveDiagram, runs) -> 
         _draw_arm(ax, seg, shade(n), alpha=0.8, lw=2)
     cmap = matplotlib.colors.ListedColormap([shade(n) for n in range(len(segments))])
     sm = plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(t[picks[0]], t[picks[-1]]))
-    fig.colorbar(sm, ax=ax, label="snapshot time (s), full variant", shrink=0.8)
+    fig.colorbar(sm, ax=ax, label=f"snapshot time (s), {shown} variant", shrink=0.8)
     clearance = full.summary["min_clearance_m"]
     title = f"Figure 8: the arm in the work space (min clearance {clearance:.4f} m)"
     return _finish_workspace(fig, ax, path, title, swerve)

@@ -20,9 +20,9 @@ from swerve.analysis import plots
 from swerve.analysis.graph import diagram_dot, render_dot
 from swerve.analysis.joint_space import measure_joint_space_obstacle
 from swerve.diagrams import budget
-from swerve.diagrams.region_fit import fit_region
+from swerve.diagrams.region_fit import fit_regions
 from swerve.diagrams.run import SimulationResult, simulate
-from swerve.diagrams.scenario import PAPER, VARIANTS, Scenario
+from swerve.diagrams.scenario import PAPER, Scenario, supported_variants
 from swerve.diagrams.swerve_diagram import make_swerve_diagram
 from swerve.output import check_report_folder, output_lock, place_folder, temporary_folder
 from swerve.systems.checks import ScenarioError
@@ -115,8 +115,10 @@ def write_traces_csv(path: Path, run: SimulationResult) -> Path:
     return path
 
 
-def write_animation(path: Path, scenario: Scenario) -> Path:
-    """Replays the full variant in Meshcat and saves it as one offline HTML file."""
+def write_animation(path: Path, scenario: Scenario, variant: str = "full") -> Path:
+    """Replays a variant in Meshcat and saves it as one offline HTML file:
+    the arm, every obstacle, and each obstacle's padded region (34) as a
+    dashed outline in the arm's plane."""
     from pydrake.geometry import StartMeshcat
     from pydrake.math import RigidTransform, RotationMatrix
 
@@ -132,11 +134,21 @@ def write_animation(path: Path, scenario: Scenario) -> Path:
     try:
         # Look down on the arm's plane from above (+x right, +y up), framing the
         # arm's reach and the padded obstacle, read from the model.
-        from swerve.analysis.plots import obstacle_outline
+        from pydrake.geometry import Rgba
+
+        from swerve.analysis.plots import obstacle_outline, padded_outlines
         from swerve.diagrams.swerve_diagram import arm_reach
 
-        reach = arm_reach(make_swerve_diagram(scenario, log_period=None))
-        outline = obstacle_outline(scenario, scenario.link_radius)
+        reach = arm_reach(make_swerve_diagram(scenario, variant=variant, log_period=None))
+        outline = padded_outlines(scenario)
+        for i, obstacle in enumerate(scenario.obstacles):
+            ring = obstacle_outline(obstacle, scenario.link_radius, n=180)
+            meshcat.SetLine(
+                f"padded_region/{i}",
+                np.vstack([ring.T, np.full(len(ring), 0.5)]),
+                line_width=2.0,
+                rgba=Rgba(0.2, 0.2, 0.2, 1.0),
+            )
         lo = np.minimum(outline.min(axis=0), -reach) - 0.05
         hi = np.maximum(outline.max(axis=0), reach) + 0.05
         meshcat.Set2dRenderMode(
@@ -146,7 +158,7 @@ def write_animation(path: Path, scenario: Scenario) -> Path:
             ymin=float(lo[1]),
             ymax=float(hi[1]),
         )
-        simulate(scenario, variant="full", meshcat=meshcat)
+        simulate(scenario, variant=variant, meshcat=meshcat)
         path.write_text(meshcat.StaticHtml())
     finally:
         del meshcat
@@ -155,14 +167,28 @@ def write_animation(path: Path, scenario: Scenario) -> Path:
 
 def _report_markdown(files: dict[str, str], runs, scenario: Scenario, coverage: float) -> str:
     reference_min = next(iter(runs.values())).summary["reference_min_clearance_m"]
+    shown = plots.featured(runs)
+    if "full" in runs:
+        intro = [
+            "# Swerve: the paper's experiment",
+            "",
+            f"Reference (38), V_max = {scenario.vmax:g} rad/s, (gamma1, gamma2) = "
+            f"({scenario.gamma[0]:g}, {scenario.gamma[1]:g}), {scenario.duration:g} s simulated, "
+            "in the paper's three variants, none (no time scaling), feedforward (eta only) and "
+            "full (eta and s1, s2), and Swerve's governed (eta and the rate-governed time scale, "
+            "which knows V_max).",
+        ]
+    else:
+        intro = [
+            f"# Swerve: {len(scenario.obstacles)} obstacles, {len(scenario.regions)} regions",
+            "",
+            f"V_max = {scenario.vmax:g} rad/s, {scenario.duration:g} s simulated, psi = P o D "
+            f"with one squeeze per region and the {scenario.output_map} output map P (SPEC "
+            f"section 9), in the variants that work for any psi: {', '.join(runs)}. The "
+            "paper's feedback scales (full) are defined for one region only.",
+        ]
     lines = [
-        "# Swerve: the paper's experiment",
-        "",
-        f"Reference (38), V_max = {scenario.vmax:g} rad/s, (gamma1, gamma2) = "
-        f"({scenario.gamma[0]:g}, {scenario.gamma[1]:g}), {scenario.duration:g} s simulated, "
-        "in the paper's three variants, none (no time scaling), feedforward (eta only) and full "
-        "(eta and s1, s2), and Swerve's governed (eta and the rate-governed time scale, "
-        "which knows V_max).",
+        *intro,
         "",
         "## Summary",
         "",
@@ -180,7 +206,7 @@ def _report_markdown(files: dict[str, str], runs, scenario: Scenario, coverage: 
     captions = [
         (
             "diagram_png",
-            "The control system (Figure 2) as a Drake diagram, full variant, loggers "
+            f"The control system (Figure 2) as a Drake diagram, {shown} variant, loggers "
             f"left out ([SVG]({files['diagram_svg']})).",
         ),
         (
@@ -206,7 +232,7 @@ def _report_markdown(files: dict[str, str], runs, scenario: Scenario, coverage: 
         ),
         (
             "fig8_workspace",
-            "Figure 8: arm snapshots of the full variant in the work space, tip paths of "
+            f"Figure 8: arm snapshots of the {shown} variant in the work space, tip paths of "
             "the arm and of the avoidance trajectory.",
         ),
         (
@@ -227,7 +253,7 @@ def _report_markdown(files: dict[str, str], runs, scenario: Scenario, coverage: 
         )
     if "animation" in files:
         lines.append(
-            f"- [animation_full.html]({files['animation']}): a Meshcat replay of the full "
+            f"- [{files['animation']}]({files['animation']}): a Meshcat replay of the {shown} "
             "variant; open it in a browser (works offline)."
         )
     return "\n".join(lines) + "\n"
@@ -268,13 +294,14 @@ def write_paper_report(
 
 def _write_report_files(tmp: Path, scenario: Scenario, animation: bool, progress):
     runs = {}
-    for i, variant in enumerate(VARIANTS, 1):
+    variants = supported_variants(scenario)
+    for i, variant in enumerate(variants, 1):
         t0 = time.perf_counter()
         run = simulate(scenario, variant=variant)
         runs[variant] = run
         s = run.summary
         progress(
-            f"[{i}/{len(VARIANTS)}] {variant:<11} {s['duration_s']:g} s simulated in "
+            f"[{i}/{len(variants)}] {variant:<11} {s['duration_s']:g} s simulated in "
             f"{time.perf_counter() - t0:.1f} s: peak rate "
             f"{max(s['max_joint_rate']):.3f} rad/s, min clearance {s['min_clearance_m']:.4f} m"
         )
@@ -285,7 +312,8 @@ def _write_report_files(tmp: Path, scenario: Scenario, animation: bool, progress
         f"(S1 covers {100 * obstacle.coverage:.2f} %)"
     )
     budget.check("swerve paper")
-    swerve = make_swerve_diagram(scenario, variant="full", log_period=None)
+    shown = plots.featured(runs)
+    swerve = make_swerve_diagram(scenario, variant=shown, log_period=None)
     files = {}
 
     def put(key, name):
@@ -299,11 +327,11 @@ def _write_report_files(tmp: Path, scenario: Scenario, animation: bool, progress
     t_ref = next(iter(runs.values())).traces["t"]
     reference = np.array([path.value(t) for t in t_ref])
     reference_clearance = next(iter(runs.values())).traces["reference_clearance"]
-    try:  # the region fitted from the geometry, beside a hand-given one
-        fitted = fit_region(scenario).region
-        fitted = None if fitted == scenario.region else fitted
+    try:  # the regions fitted from the geometry, beside hand-given ones
+        fitted = [f.region for f in fit_regions(scenario, grid=scenario.region_grid)]
+        fitted = () if tuple(fitted) == scenario.regions else fitted
     except ScenarioError:
-        fitted = None
+        fitted = ()
     plots.figure4_joint_space(
         put("fig4_joint_space", "fig4_joint_space.png"), scenario, obstacle, reference, fitted
     )
@@ -331,7 +359,7 @@ def _write_report_files(tmp: Path, scenario: Scenario, animation: bool, progress
         write_traces_csv(put(f"traces_{variant}", f"traces_{variant}.csv"), run)
     if animation:
         t0 = time.perf_counter()
-        write_animation(put("animation", "animation_full.html"), scenario)
+        write_animation(put("animation", f"animation_{shown}.html"), scenario, shown)
         progress(f"animation recorded in {time.perf_counter() - t0:.1f} s")
     (tmp / "report.md").write_text(_report_markdown(files, runs, scenario, obstacle.coverage))
     return runs, files
