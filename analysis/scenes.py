@@ -170,8 +170,10 @@ def random_scene(index: int, seed: int, counts=(2, 3), base: Scenario = PAPER, g
         for j in range(i + 1, len(ellipses)):
             k = fit.K_SEPARATED_MIN
             if fit.overlap(ellipses[i], k, ellipses[j], k):
-                names = [components[c].obstacles for c in (i, j)]
-                return Scene(index, n, None, f"regions of obstacles {names} cannot be kept apart")
+                names = " and ".join("+".join(map(str, components[c].obstacles)) for c in (i, j))
+                return Scene(
+                    index, n, None, f"the regions of obstacles {names} cannot be kept apart"
+                )
     # Regions with k = 1.3 to draw the reference against: start and goal 10 %
     # beyond them leave the fit a k of at least 1.36 > K_SEPARATED_MIN.
     regions = [
@@ -189,8 +191,10 @@ def random_scene(index: int, seed: int, counts=(2, 3), base: Scenario = PAPER, g
             regions=[_NOWHERE],
             variant="none",
         )
-        data = scene_dict(reference_scenario(drawn, vmax), grid)
         try:
+            fitted = scenario_from_dict(scene_dict(drawn.replace(vmax=vmax), grid))
+            # The duration from the deformed reference, which the fitted regions give.
+            data = scene_dict(reference_scenario(fitted, vmax), grid)
             check_region(scenario_from_dict(data), grid=grid)
         except ScenarioError:
             continue  # e.g. the segment meets a 2 pi copy of an S1: draw again
