@@ -671,7 +671,7 @@ def _sweep(args) -> int:
 
 
 def _fit(args) -> int:
-    from swerve.diagrams.region_fit import coverage, fit_region
+    from swerve.diagrams.region_fit import coverage, fit_regions, regions_toml
     from swerve.diagrams.scenario_file import ScenarioFileError, load_scenario
     from swerve.output import check_new_file, write_file
 
@@ -685,29 +685,37 @@ def _fit(args) -> int:
     except ScenarioFileError as err:
         raise BadInput(str(err)) from None
     try:
-        fitted = fit_region(scenario, grid=args.grid, margin=args.margin)
+        fits = fit_regions(scenario, grid=args.grid, margin=args.margin)
     except ScenarioError as err:
         where = f"{args.scenario}: " if args.scenario else ""
         raise BadInput(f"{where}{err}") from None
-    d = fitted.as_dict()
-    verified = ""
+    dicts = [f.as_dict() for f in fits]
+    notes = ""
+    for i, d in enumerate(dicts):
+        which = (
+            f"region {i} (obstacles {', '.join(map(str, d['obstacles']))}): "
+            if len(fits) > 1
+            else ""
+        )
+        notes += (
+            f"# {which}S1 covers {100 * d['coverage']:.2f} % of the {d['colliding_points']} "
+            f"colliding grid points ({d['grid']} x {d['grid']} grid, margin {d['margin_m']:g} m);\n"
+            f"# area {d['area_rad2']:.4f} rad^2; {100 * d['s1_free_share']:.1f} % of S1 is free;\n"
+            f"# k = {d['k']:.4f} (a2 = {d['a2']:.5f}), limited by {d['k_bound']}.\n"
+        )
+    # One region: its figures as one JSON object (as before); several: {"regions": [...]}.
+    d = dicts[0] if len(dicts) == 1 else {"regions": dicts}
     if args.verify is not None:
         d["verify_grid"] = args.verify
-        d["verify_coverage"] = coverage(scenario, fitted.region, grid=args.verify)
-        d["verify_coverage_own_region"] = coverage(scenario, scenario.region, grid=args.verify)
-        verified = (
-            f"# on an independent {args.verify} x {args.verify} grid: the fitted S1 covers "
+        d["verify_coverage"] = coverage(scenario, [f.region for f in fits], grid=args.verify)
+        d["verify_coverage_own_region"] = coverage(scenario, grid=args.verify)
+        notes += (
+            f"# on an independent {args.verify} x {args.verify} grid: the fitted S1 "
+            f"{'covers' if len(fits) == 1 else 'cover'} "
             f"{100 * d['verify_coverage']:.2f} %, the scenario's own S1 "
             f"{100 * d['verify_coverage_own_region']:.2f} %.\n"
         )
-    notes = (
-        f"# S1 covers {100 * d['coverage']:.2f} % of the {d['colliding_points']} colliding grid "
-        f"points ({d['grid']} x {d['grid']} grid, margin {d['margin_m']:g} m);\n"
-        f"# area {d['area_rad2']:.4f} rad^2; {100 * d['s1_free_share']:.1f} % of S1 is free;\n"
-        f"# k = {d['k']:.4f} (a2 = {d['a2']:.5f}), limited by {d['k_bound']}.\n"
-        f"{verified}"
-    )
-    text = notes + fitted.toml()
+    text = notes + regions_toml(fits)
     if out is not None:
         write_file(out, lambda tmp: tmp.write_text(text), force=args.force, what=f"--out {out}")
     print(json.dumps(d) if args.json else text, end="" if not args.json else "\n")
