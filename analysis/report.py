@@ -115,6 +115,26 @@ def write_traces_csv(path: Path, run: SimulationResult) -> Path:
     return path
 
 
+def draw_padded_regions(meshcat, scenario: Scenario) -> list[str]:
+    """Draws each obstacle's padded region (34) in Meshcat, an outline on top
+    of the obstacles (z = 0.5 m); returns the paths."""
+    from pydrake.geometry import Rgba
+
+    from swerve.analysis.plots import obstacle_outline
+
+    paths = []
+    for i, obstacle in enumerate(scenario.obstacles):
+        ring = obstacle_outline(obstacle, scenario.link_radius, n=180)
+        paths.append(f"padded_region/{i}")
+        meshcat.SetLine(
+            paths[-1],
+            np.vstack([ring.T, np.full(len(ring), 0.5)]),
+            line_width=2.0,
+            rgba=Rgba(0.2, 0.2, 0.2, 1.0),
+        )
+    return paths
+
+
 def write_animation(path: Path, scenario: Scenario, variant: str = "full") -> Path:
     """Replays a variant in Meshcat and saves it as one offline HTML file:
     the arm, every obstacle, and each obstacle's padded region (34) as a
@@ -134,21 +154,12 @@ def write_animation(path: Path, scenario: Scenario, variant: str = "full") -> Pa
     try:
         # Look down on the arm's plane from above (+x right, +y up), framing the
         # arm's reach and the padded obstacle, read from the model.
-        from pydrake.geometry import Rgba
-
-        from swerve.analysis.plots import obstacle_outline, padded_outlines
+        from swerve.analysis.plots import padded_outlines
         from swerve.diagrams.swerve_diagram import arm_reach
 
         reach = arm_reach(make_swerve_diagram(scenario, variant=variant, log_period=None))
         outline = padded_outlines(scenario)
-        for i, obstacle in enumerate(scenario.obstacles):
-            ring = obstacle_outline(obstacle, scenario.link_radius, n=180)
-            meshcat.SetLine(
-                f"padded_region/{i}",
-                np.vstack([ring.T, np.full(len(ring), 0.5)]),
-                line_width=2.0,
-                rgba=Rgba(0.2, 0.2, 0.2, 1.0),
-            )
+        draw_padded_regions(meshcat, scenario)
         lo = np.minimum(outline.min(axis=0), -reach) - 0.05
         hi = np.maximum(outline.max(axis=0), reach) + 0.05
         meshcat.Set2dRenderMode(

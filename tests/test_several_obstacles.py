@@ -201,6 +201,19 @@ def test_the_report_of_several_obstacles(tmp_path, two):
     assert (out / "fig4_joint_space.png").stat().st_size > 10_000
 
 
+def test_the_meshcat_replay_shows_every_obstacle_and_its_padded_region(two):
+    from pydrake.geometry import StartMeshcat
+
+    from swerve.analysis.report import draw_padded_regions
+
+    meshcat = StartMeshcat()
+    paths = draw_padded_regions(meshcat, two)
+    assert len(paths) == 2 and all(meshcat.HasPath(p) for p in paths)
+    swerve = make_swerve_diagram(two, meshcat=meshcat)  # the obstacles come from SceneGraph
+    swerve.diagram.ForcedPublish(swerve.diagram.CreateDefaultContext())
+    assert meshcat.HasPath("visualizer/obstacle") and meshcat.HasPath("visualizer/obstacle_1")
+
+
 SUBSET = 12
 
 
