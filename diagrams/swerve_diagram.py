@@ -243,7 +243,10 @@ def make_swerve_diagram(
             # The paper's scales: one region, polar output (check_variant_supported).
             FeedbackTimeScaling(scenario.region, scenario.gamma, enabled=variant == "full"),
         )
-    pd = builder.AddNamedSystem("pd", PdController(scenario.kp, scenario.kd))
+    pd = builder.AddNamedSystem(
+        "pd",
+        PdController(scenario.kp, scenario.kd, acceleration_feedforward=variant == "governed"),
+    )
     torque = builder.AddNamedSystem(
         "linearizing_torque",
         LinearizingTorque(
@@ -300,6 +303,7 @@ def make_swerve_diagram(
     if variant == "governed":
         connect(psi.GetOutputPort("linearization"), feedback.GetInputPort("linearization"))
         connect(feedback.GetOutputPort("s_feedback"), eta.GetInputPort("s_feedback"))
+        connect(eta.GetOutputPort("desired_acceleration"), pd.GetInputPort("desired_acceleration"))
     applied = torque.GetOutputPort("actuation")
     limits = scenario.torque_limits()
     if limits is not None:

@@ -197,6 +197,15 @@ class Transform:
             )
         return _polar_of(self.center, q1, q2, w1, w2)
 
+    def output_acceleration(self, x1, x2, x_rate1, x_rate2) -> tuple[float, float]:
+        """The second derivative of x_r = P(theta_r) along a straight theta_r
+        (theta_r'' = 0, as the piecewise-linear reference between waypoints):
+        h_P at (x_r, x_r'): 0 for the identity; for the polar map,
+        phi'' = -2 r' phi' / r and r'' = r phi'^2."""
+        if self.output == "identity":
+            return 0.0, 0.0
+        return -2.0 * x_rate2 * x_rate1 / x2, x2 * x_rate1 * x_rate1
+
     def values(self, theta, theta_dot):
         """(x, x_dot, J, h) as arrays."""
         t = self.terms(float(theta[0]), float(theta[1]), float(theta_dot[0]), float(theta_dot[1]))

@@ -70,28 +70,32 @@ class PdController(LeafSystem):
     - ``v`` (2): the new input of (25)-(26).
     """
 
-    def __init__(self, kp=PAPER_KP, kd=PAPER_KD):
+    def __init__(self, kp=PAPER_KP, kd=PAPER_KD, *, acceleration_feedforward: bool = False):
         super().__init__()
         self._gains = check_gains(kp, kd)
         self._desired = self.DeclareVectorInputPort("desired_state", 4)
         self._x_state = self.DeclareVectorInputPort("x_state", 4)
         self._s = self.DeclareVectorInputPort("s_feedback", 2)
+        inputs = [self._desired, self._x_state, self._s]
+        self._acceleration = None
+        if acceleration_feedforward:
+            self._acceleration = self.DeclareVectorInputPort("desired_acceleration", 2)
+            inputs.append(self._acceleration)
         self.DeclareVectorOutputPort(
-            "v",
-            2,
-            self._calc_v,
-            prerequisites_of_calc={p.ticket() for p in (self._desired, self._x_state, self._s)},
+            "v", 2, self._calc_v, prerequisites_of_calc={p.ticket() for p in inputs}
         )
 
     def _calc_v(self, context, output):
-        output.SetFromVector(
-            pd_law(
-                self._desired.Eval(context).tolist(),
-                self._x_state.Eval(context).tolist(),
-                self._s.Eval(context).tolist(),
-                *self._gains,
-            )
+        v = pd_law(
+            self._desired.Eval(context).tolist(),
+            self._x_state.Eval(context).tolist(),
+            self._s.Eval(context).tolist(),
+            *self._gains,
         )
+        if self._acceleration is not None:
+            a = self._acceleration.Eval(context)
+            v = [v[0] + a[0], v[1] + a[1]]
+        output.SetFromVector(v)
 
 
 def linearized_acceleration(v, feedback_terms, linearization) -> np.ndarray:

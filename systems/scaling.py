@@ -63,6 +63,41 @@ def feedforward_scale(transform: Transform | JointSpaceRegion, x_r, x_r_rate_tau
     return s, np.array(t[:2]), np.array(t[2:])
 
 
+ACCELERATION_STEP = 1e-6
+"""s, the step in tau of the central difference that gives ds/dtau."""
+
+
+def reference_acceleration(
+    transform: Transform | JointSpaceRegion, reference, vmax: float, enabled: bool = True
+) -> tuple[float, float]:
+    """d^2 x_ref / dt^2 of the scaled reference x_ref(t) = x_r(tau(t)) with
+    dtau/dt = 1/s (16), s of (19) (1 when not ``enabled``):
+
+        x_ref'' = (x_r'' / s - x_r' (ds/dtau) / s^2) / s,
+
+    x_r'' along the straight theta_r between waypoints (Transform.
+    output_acceleration), ds/dtau by a central difference of s along the
+    reference (ACCELERATION_STEP). With the governed variant's feedback
+    clock it is the second derivative per unit of the arm's scaled time.
+    ``reference`` is (x_r, x_r'), four floats.
+    """
+    transform = as_transform(transform)
+    x1, x2, v1, v2 = reference
+    a1, a2 = transform.output_acceleration(x1, x2, v1, v2)
+    if not enabled:
+        return a1, a2
+    h = ACCELERATION_STEP
+    s = feedforward_scale_flat(transform, x1, x2, v1, v2, vmax)
+    ahead = feedforward_scale_flat(
+        transform, x1 + h * v1, x2 + h * v2, v1 + h * a1, v2 + h * a2, vmax
+    )
+    behind = feedforward_scale_flat(
+        transform, x1 - h * v1, x2 - h * v2, v1 - h * a1, v2 - h * a2, vmax
+    )
+    ds = (ahead - behind) / (2.0 * h)
+    return (a1 / s - v1 * ds / (s * s)) / s, (a2 / s - v2 * ds / (s * s)) / s
+
+
 def alpha_terms(region: JointSpaceRegion, phi: float, nu: float) -> tuple:
     """The x-dependent parts of s1, s2 and their gradients in x = (phi, nu).
 

@@ -21,6 +21,7 @@ from swerve.systems.scaling import (
     feedback_terms_flat,
     feedforward_scale_flat,
     governed_terms_flat,
+    reference_acceleration,
 )
 
 
@@ -117,6 +118,9 @@ class FeedforwardTimeScaling(LeafSystem):
         self.DeclareVectorOutputPort(
             "theta_d", 2, self._calc_theta_d, prerequisites_of_calc=reference
         )
+        self.DeclareVectorOutputPort(
+            "desired_acceleration", 2, self._calc_acceleration, prerequisites_of_calc=reference
+        )
 
     @property
     def enabled(self) -> bool:
@@ -154,6 +158,13 @@ class FeedforwardTimeScaling(LeafSystem):
 
     def _calc_s(self, context, output):
         output.SetAtIndex(0, self._scale.Eval(context))
+
+    def _calc_acceleration(self, context, output):
+        output.SetFromVector(
+            reference_acceleration(
+                self._transform, self._reference.Eval(context).tolist(), self._vmax, self._enabled
+            )
+        )
 
     def _calc_theta_d(self, context, output):
         output.SetFromVector(self._transform.inverse(self._reference.Eval(context)[:2]))
