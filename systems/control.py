@@ -60,6 +60,7 @@ class PdController(LeafSystem):
         - desired_state
         - x_state
         - s_feedback
+        - desired_acceleration (acceleration_feedforward only)
         output_ports:
         - v
 
@@ -67,6 +68,9 @@ class PdController(LeafSystem):
       scaling, rad and rad/s.
     - ``x_state`` (4): (phi, nu) and its rate, from psi.
     - ``s_feedback`` (2): (s1, s2) from the feedback time scaling.
+    - ``desired_acceleration`` (2): with ``acceleration_feedforward`` (the
+      governed variant), x_ref'' in the scaled time, added to v so that the
+      error obeys e'' + Kd e' + Kp e = 0 (docs/governed.md).
     - ``v`` (2): the new input of (25)-(26).
     """
 

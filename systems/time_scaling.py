@@ -45,6 +45,7 @@ class FeedforwardTimeScaling(LeafSystem):
         - desired_state
         - s
         - theta_d
+        - desired_acceleration
 
     - ``reference`` (4): x_r at tau and d x_r / d tau, from ReferenceGenerator
       (which reads ``tau``).
@@ -56,6 +57,10 @@ class FeedforwardTimeScaling(LeafSystem):
     - ``s`` (1): the time-scale factor dt/dtau >= 1.
     - ``theta_d`` (2): psi^-1(x_ref), the obstacle-avoidance trajectory in
       joint space (Figures 7-8), rad.
+    - ``desired_acceleration`` (2): the second derivative of x_ref per unit
+      of the arm's time (t, or the governed variant's scaled time), rad/s^2
+      (scaling.reference_acceleration): what the governed variant's PD
+      feeds forward.
 
     ``transform`` is psi (a swerve.systems.composition.Transform: one squeeze
     per region and an output map) or, for the paper's psi, its one

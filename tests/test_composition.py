@@ -162,3 +162,43 @@ def test_eta_works_for_any_psi(output):
         # theta_d = D^-1(theta): the reference pushed out of every S1.
         squeeze = Transform(REGIONS, "identity")
         np.testing.assert_allclose(squeeze.values(theta_d, np.zeros(2))[0], theta, atol=1e-9)
+
+
+@pytest.mark.parametrize("output", ["polar", "identity"])
+def test_the_reference_acceleration_is_the_second_derivative_of_x_ref(output):
+    """x_ref'' = d/dt (x_r'(tau) / s(tau)) with dtau/dt = 1 / s, against a
+    central difference in tau along a straight reference through both S2."""
+    from swerve.systems.reference import PiecewiseLinearPath, reference_terms
+    from swerve.systems.scaling import feedforward_scale_flat, reference_acceleration
+
+    transform = Transform(REGIONS, output)
+    path = PiecewiseLinearPath((0.0, 4.0), ((-3.3, 2.9), (3.1, -0.2)))
+    vmax, e = 0.8, 1e-5
+
+    def rate(tau):
+        r = reference_terms(transform, path, tau)
+        return np.array(r[2:]) / feedforward_scale_flat(transform, *r, vmax)
+
+    checked = 0
+    for tau in np.linspace(0.1, 3.9, 77):
+        r = reference_terms(transform, path, tau)
+        s = feedforward_scale_flat(transform, *r, vmax)
+        fd = (rate(tau + e) - rate(tau - e)) / (2 * e) / s
+        a = reference_acceleration(transform, r, vmax)
+        kinked = (
+            abs(
+                feedforward_scale_flat(
+                    transform, *reference_terms(transform, path, tau + 1e-3), vmax
+                )
+                - 2 * s
+                + feedforward_scale_flat(
+                    transform, *reference_terms(transform, path, tau - 1e-3), vmax
+                )
+            )
+            > 1e-4
+        )
+        if kinked:
+            continue  # at a kink of s (max), the two one-sided slopes differ
+        np.testing.assert_allclose(a, fd, rtol=1e-4, atol=1e-4)
+        checked += 1
+    assert checked > 40
