@@ -202,13 +202,13 @@ def random_scene(index: int, seed: int, counts=(2, 3), base: Scenario = PAPER, g
     return Scene(index, n, None, f"no reference found in {MAX_DRAWS} draws")
 
 
-def run_scene(scene: Scene, variant="governed", output_map="polar") -> dict:
+def run_scene(scene: Scene, variant="governed", output_map="auto") -> dict:
     """One run of a scene: its figures as a row."""
     row = {"scene": scene.index, "obstacles": scene.obstacles, "variant": variant}
-    row["output_map"] = output_map
     if scene.data is None:
-        return row | {"refused": scene.refused}
+        return row | {"output_map": output_map, "refused": scene.refused}
     scenario = scene.scenario().replace(variant=variant, output_map=output_map)
+    row["output_map"] = output_map
     try:
         s = simulate(scenario).summary
     except SimulationError as err:
@@ -236,7 +236,7 @@ def run_scenes(
     seed: int = 0,
     counts=(2, 3),
     variants=("governed",),
-    output_maps=("polar",),
+    output_maps=("auto",),
     grid=SCENE_GRID,
     progress=None,
 ):

@@ -415,7 +415,7 @@ def check_region(scenario: Scenario, *, grid: int | None = None) -> None:
                     "reference into the obstacle there: shift theta0 by 2 pi, or the reference",
                 )
         for key, theta, what in (
-            ("initial.theta", start, "the arm would start"),
+            ("initial.theta", start, "the arm would start off it"),
             (
                 f"reference.waypoints[{len(waypoints) - 1}]",
                 waypoints[-1],
@@ -429,7 +429,7 @@ def check_region(scenario: Scenario, *, grid: int | None = None) -> None:
                     key,
                     [round(float(v), 6) for v in theta],
                     f"lies inside {s1.replace('S1', 'S2')} (r = {r:.3f} < k mu = "
-                    f"{region.k * m:.3f}), where psi deforms the reference and {what} off it; "
+                    f"{region.k * m:.3f}), where psi deforms the reference, so {what}; "
                     "move it further from the obstacle in joint space, or lower "
                     f"{key_k} below {r / m:.3f}",
                 )

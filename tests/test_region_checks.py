@@ -64,7 +64,7 @@ CASES = [
     (
         "(d) goal in S2",
         [("[3.14, 0.4]]", "[2.6, -0.5]]")],
-        ["reference.waypoints[2] = [2.6, -0.5]", "lies inside S2", "psi^-1(psi0(goal))"],
+        ["reference.waypoints[2] = [2.6, -0.5]", "lies inside S2", "psi^-1(P(goal))"],
     ),
     (
         "(e) a 2 pi copy",

@@ -9,6 +9,7 @@ from swerve.diagrams.swerve_diagram import make_controller_plant
 from swerve.systems import region as R
 from swerve.systems.control import LinearizingTorque, PdController
 from swerve.systems.reference import PiecewiseLinearPath, ReferenceGenerator
+from swerve.systems.scaling import reference_acceleration
 from swerve.systems.time_scaling import FeedbackTimeScaling, FeedforwardTimeScaling
 from swerve.systems.transform import CoordinateTransform
 
@@ -75,7 +76,7 @@ def test_feedforward_time_scaling(enabled):
     dut = FeedforwardTimeScaling(REGION, vmax=1.0, enabled=enabled)
     assert ports(dut) == (
         {"reference": 4},
-        {"tau": 1, "desired_state": 4, "s": 1, "theta_d": 2},
+        {"tau": 1, "desired_state": 4, "s": 1, "theta_d": 2, "desired_acceleration": 2},
     )
     assert dut.num_continuous_states() == 1
     context = dut.CreateDefaultContext()
@@ -95,6 +96,10 @@ def test_feedforward_time_scaling(enabled):
     np.testing.assert_allclose(desired[:2], x_r)
     np.testing.assert_allclose(desired[2:], x_r_rate / s_expected, rtol=1e-7)
     np.testing.assert_allclose(out(dut, context, "theta_d"), R.psi_inverse(REGION, x_r))
+    np.testing.assert_allclose(
+        out(dut, context, "desired_acceleration"),
+        reference_acceleration(REGION, [*x_r, *x_r_rate], 1.0, enabled),
+    )
     derivatives = dut.EvalTimeDerivatives(context).CopyToVector()
     assert derivatives[0] == pytest.approx(1.0 / s_expected, rel=1e-7)
     context.SetContinuousState([1.25])
