@@ -70,16 +70,30 @@ ACCELERATION_STEP = 1e-6
 def reference_acceleration(
     transform: Transform | JointSpaceRegion, reference, vmax: float, enabled: bool = True
 ) -> tuple[float, float]:
-    """d^2 x_ref / dt^2 of the scaled reference x_ref(t) = x_r(tau(t)) with
-    dtau/dt = 1/s (16), s of (19) (1 when not ``enabled``):
+    """The acceleration of the scaled reference x_ref(t) = x_r(tau(t)),
+    dtau/dt = 1/s (16), s of (19), that the governed variant feeds forward:
 
-        x_ref'' = (x_r'' / s - x_r' (ds/dtau) / s^2) / s,
+        x_ref'' = (x_r'' / s - x_r' max(0, ds/dtau) / s^2) / s,
 
-    x_r'' along the straight theta_r between waypoints (Transform.
+    the exact second derivative wherever eta is not releasing its clock
+    (ds/dtau >= 0), and its geometric part x_r'' / s^2 where it is. x_r'' is
+    taken along the straight theta_r between waypoints (Transform.
     output_acceleration), ds/dtau by a central difference of s along the
-    reference (ACCELERATION_STEP). With the governed variant's feedback
-    clock it is the second derivative per unit of the arm's scaled time.
-    ``reference`` is (x_r, x_r'), four floats.
+    reference (ACCELERATION_STEP). ``enabled=False`` (s = 1) gives x_r''.
+
+    Why one-sided (docs/governed.md): where eta slows the reference (s
+    rising) the reference decelerates, and without the feedforward the PD's
+    lag, about x_ref'' / Kp, carries the arm ahead of the avoidance
+    trajectory, into S1 when it passes close to it; that was measured. Where
+    eta releases the clock (s falling back to 1 at a kink of max(1, V / V_max))
+    the reference speeds up within milliseconds; feeding that forward asks
+    the arm for an acceleration spike that drove the rate barrier to its cap
+    (measured at V_max = 8), while lagging there leaves the arm behind the
+    reference, on the side it came from.
+
+    With the governed variant's feedback clock it is the second derivative
+    per unit of the arm's scaled time. ``reference`` is (x_r, x_r'), four
+    floats.
     """
     transform = as_transform(transform)
     x1, x2, v1, v2 = reference
@@ -94,7 +108,7 @@ def reference_acceleration(
     behind = feedforward_scale_flat(
         transform, x1 - h * v1, x2 - h * v2, v1 - h * a1, v2 - h * a2, vmax
     )
-    ds = (ahead - behind) / (2.0 * h)
+    ds = max(0.0, (ahead - behind) / (2.0 * h))
     return (a1 / s - v1 * ds / (s * s)) / s, (a2 / s - v2 * ds / (s * s)) / s
 
 

@@ -167,7 +167,9 @@ def test_eta_works_for_any_psi(output):
 @pytest.mark.parametrize("output", ["polar", "identity"])
 def test_the_reference_acceleration_is_the_second_derivative_of_x_ref(output):
     """x_ref'' = d/dt (x_r'(tau) / s(tau)) with dtau/dt = 1 / s, against a
-    central difference in tau along a straight reference through both S2."""
+    central difference in tau along a straight reference through both S2,
+    where eta slows the clock or holds it (ds/dtau >= 0); where it releases
+    it, the geometric part x_r'' / s^2 only (scaling.reference_acceleration)."""
     from swerve.systems.reference import PiecewiseLinearPath, reference_terms
     from swerve.systems.scaling import feedforward_scale_flat, reference_acceleration
 
@@ -175,30 +177,25 @@ def test_the_reference_acceleration_is_the_second_derivative_of_x_ref(output):
     path = PiecewiseLinearPath((0.0, 4.0), ((-3.3, 2.9), (3.1, -0.2)))
     vmax, e = 0.8, 1e-5
 
-    def rate(tau):
-        r = reference_terms(transform, path, tau)
-        return np.array(r[2:]) / feedforward_scale_flat(transform, *r, vmax)
+    def scale(tau):
+        return feedforward_scale_flat(transform, *reference_terms(transform, path, tau), vmax)
 
-    checked = 0
+    def rate(tau):
+        return np.array(reference_terms(transform, path, tau)[2:]) / scale(tau)
+
+    checked = {"slowing": 0, "releasing": 0}
     for tau in np.linspace(0.1, 3.9, 77):
         r = reference_terms(transform, path, tau)
-        s = feedforward_scale_flat(transform, *r, vmax)
-        fd = (rate(tau + e) - rate(tau - e)) / (2 * e) / s
-        a = reference_acceleration(transform, r, vmax)
-        kinked = (
-            abs(
-                feedforward_scale_flat(
-                    transform, *reference_terms(transform, path, tau + 1e-3), vmax
-                )
-                - 2 * s
-                + feedforward_scale_flat(
-                    transform, *reference_terms(transform, path, tau - 1e-3), vmax
-                )
-            )
-            > 1e-4
-        )
-        if kinked:
+        s = scale(tau)
+        if abs(scale(tau + 1e-3) - 2 * s + scale(tau - 1e-3)) > 1e-4:
             continue  # at a kink of s (max), the two one-sided slopes differ
-        np.testing.assert_allclose(a, fd, rtol=1e-4, atol=1e-4)
-        checked += 1
-    assert checked > 40
+        a = reference_acceleration(transform, r, vmax)
+        if scale(tau + e) >= scale(tau - e):
+            fd = (rate(tau + e) - rate(tau - e)) / (2 * e) / s
+            np.testing.assert_allclose(a, fd, rtol=1e-4, atol=1e-4)
+            checked["slowing"] += 1
+        else:
+            geometric = np.array(transform.output_acceleration(*r)) / s**2
+            np.testing.assert_allclose(a, geometric, rtol=1e-6, atol=1e-9)
+            checked["releasing"] += 1
+    assert checked["slowing"] > 20 and checked["releasing"] > 5, checked
