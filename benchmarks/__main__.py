@@ -10,7 +10,10 @@ Measures in one run:
 - one controller evaluation (every block from plant state to torque) and each
   block alone, in microseconds;
 - the summary of the fast configuration against a tight-tolerance reference
-  run (accuracy 1e-8, steps of at most 1 ms), with the tolerance it must meet.
+  run (accuracy 1e-8, steps of at most 1 ms), with the tolerance it must meet;
+- a peer: the same closed loop hand-rolled in NumPy and SciPy
+  (benchmarks/scipy_peer.py, solve_ivp RK23), timed beside the rest and its
+  summary checked against the same reference run.
 
 Timings are for reading, not for asserting: nothing here fails on speed.
 """
@@ -29,10 +32,11 @@ import time
 import numpy as np
 
 TARGETS = {
-    "full_over_baseline": 2.0,
-    "full_advance_to_s": 0.2,
-    "controller_eval_us": 50.0,
+    "full_over_baseline": 4.0,
+    "digital_1ms_over_baseline": 12.0,
+    "controller_eval_us": 40.0,
 }
+"""The speed goals (issue 13), each measured in one run against its baseline."""
 
 # The summary figures compared against the reference run, and how close they must be.
 TOLERANCES = {
@@ -191,6 +195,14 @@ def measure_advance(runs: int, duration: float = 6.0) -> dict:
     cases["full, digital 1 ms"] = (PAPER.replace(control_period=1e-3), "full")
     cases["full, digital 5 ms"] = (PAPER.replace(control_period=5e-3), "full")
     out = {}
+    from benchmarks.scipy_peer import peer_run
+
+    peers = [peer_run() for _ in range(runs)]
+    out["SciPy peer (full)"] = {
+        "advance_to_s": _spread([p["wall_s"] for p in peers]),
+        "steps": peers[0]["steps"],
+        "derivative_evaluations": peers[0]["derivative_evaluations"],
+    }
     for name, case in cases.items():
         walls = []
         for _ in range(runs):
@@ -335,6 +347,28 @@ def measure_accuracy() -> dict:
             "fast_wall_s": fast["sim_wall_s"],
             "reference_wall_s": tight["sim_wall_s"],
         }
+        if variant == "full":
+            full_tight = tight
+    from benchmarks.scipy_peer import peer_run
+
+    peer = peer_run()
+    rows = {}
+    for key, tolerance in TOLERANCES.items():
+        a = np.atleast_1d(peer[key]).astype(float)
+        b = np.atleast_1d(full_tight[key]).astype(float)
+        diff = float(np.max(np.abs(a - b)))
+        rows[key] = {
+            "fast": peer[key],
+            "reference": full_tight[key],
+            "difference": diff,
+            "tolerance": tolerance,
+            "within": diff <= tolerance,
+        }
+    out["SciPy peer (full)"] = {
+        "figures": rows,
+        "fast_wall_s": peer["wall_s"],
+        "reference_wall_s": full_tight["sim_wall_s"],
+    }
     return out
 
 
@@ -350,9 +384,19 @@ def _print_report(r: dict) -> None:
     print(f"integrator: {r['integrator']}\n")
     print(f"import swerve.diagrams: {imp['median']:.3f} s (median of {imp['runs']})")
     print(f"build the full diagram: {build['median'] * 1e3:.1f} ms (median of {build['runs']})\n")
-    header = ("AdvanceTo, 6 s simulated", "median s", "min", "max", "steps", "derivs", "/baseline")
+    header = (
+        "AdvanceTo, 6 s simulated",
+        "median s",
+        "min",
+        "max",
+        "steps",
+        "derivs",
+        "/baseline",
+        "/peer",
+    )
     print(f"{header[0]:<26}" + "".join(f"{h:>10}" for h in header[1:]))
     base = r["advance"]["baseline"]["advance_to_s"]["median"]
+    peer = r["advance"]["SciPy peer (full)"]["advance_to_s"]["median"]
     for name, row in r["advance"].items():
         a = row["advance_to_s"]
         cells = (a["median"], a["min"], a["max"])
@@ -360,6 +404,7 @@ def _print_report(r: dict) -> None:
             f"{name:<26}"
             + "".join(f"{c:>10.3f}" for c in cells)
             + f"{row['steps']:>10}{row['derivative_evaluations']:>10}{a['median'] / base:>10.2f}"
+            + f"{a['median'] / peer:>10.2f}"
         )
     c = r["controller"]
     print(f"\none controller evaluation (plant state -> torque): {c['controller_eval_us']:.1f} us")
@@ -407,10 +452,10 @@ def main(argv=None) -> int:
         "accuracy": measure_accuracy(),
     }
     adv = result["advance"]
+    base = adv["baseline"]["advance_to_s"]["median"]
     measured = {
-        "full_over_baseline": adv["full"]["advance_to_s"]["median"]
-        / adv["baseline"]["advance_to_s"]["median"],
-        "full_advance_to_s": adv["full"]["advance_to_s"]["median"],
+        "full_over_baseline": adv["full"]["advance_to_s"]["median"] / base,
+        "digital_1ms_over_baseline": adv["full, digital 1 ms"]["advance_to_s"]["median"] / base,
         "controller_eval_us": result["controller"]["controller_eval_us"],
     }
     result["targets"] = {

@@ -1,12 +1,9 @@
 """The ``swerve`` command line, run as a user would."""
 
 import json
-import os
-import shutil
-import subprocess
-import sys
 
 import pytest
+from cli_runner import swerve
 
 KEYS = {
     "variant",
@@ -18,12 +15,6 @@ KEYS = {
     "final_error_rad",
     "sim_wall_s",
 }
-
-
-def swerve(*args):
-    exe = shutil.which("swerve", path=os.path.dirname(sys.executable)) or shutil.which("swerve")
-    command = [exe] if exe else [sys.executable, "-m", "swerve.cli"]
-    return subprocess.run(command + list(args), capture_output=True, text=True, timeout=300)
 
 
 @pytest.mark.parametrize("variant", ["full", "none"])

@@ -14,13 +14,13 @@ import json
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 from unittest import mock
 
 import numpy as np
 import pytest
+from cli_runner import command, swerve
 
 from swerve.diagrams import PAPER, SimulationError, simulate
 from swerve.systems.checks import ScenarioError, bounds_markdown
@@ -30,22 +30,9 @@ PAPER_TOML = (REPO / "scenarios" / "paper.toml").read_text()
 FAILING = PAPER_TOML.replace("model_scale = 1.0", "model_scale = 0.05")
 
 
-def _command():
-    import shutil
-
-    exe = shutil.which("swerve", path=os.path.dirname(sys.executable)) or shutil.which("swerve")
-    return [exe] if exe else [sys.executable, "-m", "swerve.cli"]
-
-
-def swerve(*args, cwd, timeout=300):
-    return subprocess.run(
-        _command() + list(args), capture_output=True, text=True, cwd=cwd, timeout=timeout
-    )
-
-
 def start(*args, cwd):
     return subprocess.Popen(
-        _command() + list(args),
+        command() + list(args),
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,

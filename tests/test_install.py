@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
@@ -59,3 +60,21 @@ def test_the_benchmark_drives_every_block():
     done = _python("-c", code, cwd=REPO)
     assert done.returncode == 0, done.stderr
     assert "linearizing_torque" in done.stdout and "feedback_time_scaling" in done.stdout
+
+
+def test_the_scipy_peer_agrees_with_swerve():
+    """The benchmark's NumPy/SciPy peer of the full variant gives Swerve's
+    summary of the same run, within the benchmark's tolerances."""
+    code = (
+        "import json; from benchmarks.scipy_peer import peer_run; "
+        "from benchmarks.__main__ import TOLERANCES; from swerve.diagrams import simulate; "
+        "print(json.dumps([peer_run(), simulate().summary, TOLERANCES]))"
+    )
+    done = _python("-c", code, cwd=REPO)
+    assert done.returncode == 0, done.stderr
+    import json
+
+    peer, swerve, tolerances = json.loads(done.stdout.splitlines()[-1])
+    for key, tolerance in tolerances.items():
+        diff = abs(np.subtract(peer[key], swerve[key])).max()
+        assert diff <= tolerance, (key, peer[key], swerve[key])

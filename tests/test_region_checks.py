@@ -3,14 +3,11 @@ a hand-given region: each refuses with its message, exit 2 and nothing written;
 and the region fitted from the geometry on the paper's obstacle."""
 
 import math
-import os
-import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_runner import swerve
 
 from swerve.diagrams import PAPER, simulate
 from swerve.diagrams.region_fit import check_region, fit_region, k_for_reference, torus_clearance
@@ -20,14 +17,6 @@ from swerve.systems.region import in_s1
 REPO = Path(__file__).resolve().parents[1]
 PAPER_TOML = (REPO / "scenarios" / "paper.toml").read_text()
 ARM = (REPO / "urdf" / "two_link_arm.urdf").read_text()
-
-
-def swerve(*args, cwd):
-    exe = shutil.which("swerve", path=os.path.dirname(sys.executable)) or shutil.which("swerve")
-    command = [exe] if exe else [sys.executable, "-m", "swerve.cli"]
-    return subprocess.run(
-        command + list(args), capture_output=True, text=True, cwd=cwd, timeout=300
-    )
 
 
 def edited(*pairs, text=PAPER_TOML):

@@ -4,14 +4,11 @@ per region and pairwise, psi = P o D in the closed loop, the variants that
 support it, the report, and a seeded subset of the random-scene acceptance."""
 
 import dataclasses
-import os
-import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_runner import swerve
 
 from swerve.analysis.scenes import PEAK_MAX, SETTLED, run_scenes, summarize_scenes, toml_text
 from swerve.diagrams.region_fit import check_region, fit_regions
@@ -173,14 +170,6 @@ def test_obstacles_too_close_in_joint_space_are_refused_naming_them():
     data["obstacles"][1] = {"center": [-0.2394, 0.6578], "radius": 0.09}  # 110 degrees
     with pytest.raises(ScenarioError, match=r"obstacles\[0\] and obstacles\[1\] are too close"):
         scenario_from_dict(data)
-
-
-def swerve(*args, cwd):
-    exe = shutil.which("swerve", path=os.path.dirname(sys.executable)) or shutil.which("swerve")
-    command = [exe] if exe else [sys.executable, "-m", "swerve.cli"]
-    return subprocess.run(
-        command + list(args), capture_output=True, text=True, cwd=cwd, timeout=300
-    )
 
 
 def test_the_cli_refuses_full_for_several_regions(tmp_path):

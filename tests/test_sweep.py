@@ -3,27 +3,16 @@ whole, bad grids refused; and the random references' guarantees."""
 
 import csv
 import json
-import os
-import shutil
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+from cli_runner import swerve
 
 from swerve.analysis.sweep import SweepGrid, grid_from_dict, random_references, reference_scenario
 from swerve.diagrams import PAPER
 from swerve.diagrams.swerve_diagram import clearance_along, make_swerve_diagram
 from swerve.systems.checks import ScenarioError
 from swerve.systems.region import mu, psi0
-
-
-def swerve(*args, cwd):
-    exe = shutil.which("swerve", path=os.path.dirname(sys.executable)) or shutil.which("swerve")
-    command = [exe] if exe else [sys.executable, "-m", "swerve.cli"]
-    return subprocess.run(
-        command + list(args), capture_output=True, text=True, cwd=cwd, timeout=600
-    )
 
 
 def test_sweep_writes_its_table_csv_and_figure(tmp_path):
