@@ -194,7 +194,7 @@ def _report_markdown(files: dict[str, str], runs, scenario: Scenario, coverage: 
             f"# Swerve: {len(scenario.obstacles)} obstacles, {len(scenario.regions)} regions",
             "",
             f"V_max = {scenario.vmax:g} rad/s, {scenario.duration:g} s simulated, psi = P o D "
-            f"with one squeeze per region and the {scenario.output()} output map P (SPEC "
+            f"with one squeeze per region and the {scenario.output_map} output map P (SPEC "
             f"section 9), in the variants that work for any psi: {', '.join(runs)}. The "
             "paper's feedback scales (full) are defined for one region only.",
         ]

@@ -202,7 +202,7 @@ def random_scene(index: int, seed: int, counts=(2, 3), base: Scenario = PAPER, g
     return Scene(index, n, None, f"no reference found in {MAX_DRAWS} draws")
 
 
-def run_scene(scene: Scene, variant="governed", output_map="auto") -> dict:
+def run_scene(scene: Scene, variant="governed", output_map="polar") -> dict:
     """One run of a scene: its figures as a row."""
     row = {"scene": scene.index, "obstacles": scene.obstacles, "variant": variant}
     if scene.data is None:
@@ -236,7 +236,7 @@ def run_scenes(
     seed: int = 0,
     counts=(2, 3),
     variants=("governed",),
-    output_maps=("auto",),
+    output_maps=("polar",),
     grid=SCENE_GRID,
     progress=None,
 ):

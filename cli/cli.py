@@ -345,10 +345,9 @@ def _build_parser() -> argparse.ArgumentParser:
     scenes.add_argument(
         "--output-maps",
         nargs="+",
-        choices=(*OUTPUT_MAPS, "auto"),
-        default=["auto"],
-        help="psi's output maps P to run (default: auto, polar for one region and identity "
-        "for several)",
+        choices=OUTPUT_MAPS,
+        default=["polar"],
+        help="psi's output maps P to run (default: polar)",
     )
     scenes.add_argument(
         "--grid",

@@ -66,7 +66,7 @@ def check_variant_supported(scenario: Scenario, variant: str, key: str = "contro
     check_variant(variant, key)
     if variant not in supported_variants(scenario):
         n = len(scenario.regions)
-        why = f"{n} regions" if n > 1 else f"the {scenario.output()!r} output map"
+        why = f"{n} regions" if n > 1 else f"the {scenario.output_map!r} output map"
         raise ScenarioError(
             key,
             variant,
@@ -135,10 +135,8 @@ class Scenario:
         more_regions: the other regions, one per joint-space obstacle
             component, their S2 closures pairwise disjoint [regions[1:]].
         output_map: psi's output map P of psi = P o D, "polar" (psi0 about
-            the first region's theta0: the paper) or "identity" (x = D(theta)),
-            or "auto": polar for one region, identity for several (it behaves
-            better there: README, Several obstacles) [control.output_map].
-            ``transform()`` gives psi, ``output()`` the map in use.
+            the first region's theta0: the paper) or "identity" (x = D(theta))
+            [control.output_map]. ``transform()`` gives psi.
         region_grid: the N of the N x N grid over the torus on which the
             regions are fitted and checked [region.grid].
         vmax: the joint-rate bound V_max of (19), rad/s [control.vmax].
@@ -206,7 +204,7 @@ class Scenario:
     obstacle_yaw: float = 0.0
     more_obstacles: tuple[Obstacle, ...] = ()
     more_regions: tuple[JointSpaceRegion, ...] = ()
-    output_map: str = "auto"
+    output_map: str = "polar"
     region_grid: int = REGION_GRID
 
     def __post_init__(self):
@@ -220,11 +218,9 @@ class Scenario:
             if not isinstance(obstacle, Obstacle):
                 raise ScenarioError(f"obstacles[{i}]", obstacle, "must be an Obstacle")
             obstacle.check(f"obstacles[{i}]" if several else "obstacle")
-        if self.output_map not in (*OUTPUT_MAPS, "auto"):
+        if self.output_map not in OUTPUT_MAPS:
             raise ScenarioError(
-                "control.output_map",
-                self.output_map,
-                f"must be one of {', '.join(OUTPUT_MAPS)}, auto",
+                "control.output_map", self.output_map, f"must be one of {', '.join(OUTPUT_MAPS)}"
             )
         if isinstance(self.region_grid, bool) or not isinstance(self.region_grid, int):
             raise ScenarioError("region.grid", self.region_grid, "must be a whole number")
@@ -295,14 +291,7 @@ class Scenario:
 
     def transform(self) -> Transform:
         """psi = P o D of the scenario's regions and output map."""
-        return Transform(self.regions, self.output())
-
-    def output(self) -> str:
-        """The output map in use: output_map, with "auto" resolved (polar for
-        one region, identity for several)."""
-        if self.output_map != "auto":
-            return self.output_map
-        return "polar" if len(self.regions) == 1 else "identity"
+        return Transform(self.regions, self.output_map)
 
     def _check_reference(self):
         times, waypoints = self.reference_times, self.reference_waypoints

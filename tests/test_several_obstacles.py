@@ -87,9 +87,8 @@ def test_the_paper_variants_of_several_regions(two):
     assert max(s["max_joint_rate"]) <= two.vmax
 
 
-def test_the_polar_output_map_runs_the_same_scene(two):
-    assert two.output() == "identity"  # "auto": identity for several regions
-    s = simulate(two.replace(output_map="polar")).summary
+def test_the_identity_output_map_runs_the_same_scene(two):
+    s = simulate(two.replace(output_map="identity")).summary
     assert not s["collided"] and max(s["max_joint_rate"]) <= two.vmax
     assert s["final_error_rad"] < 1e-6
 
@@ -238,7 +237,7 @@ def test_a_scene_file_reruns_the_same_run(scenes, tmp_path):
     scene = next(s for s in scene_list if s.data is not None)
     path = tmp_path / "scene.toml"
     path.write_text(toml_text(scene.data))
-    again = simulate(load_scenario(path).replace(output_map="polar")).summary
+    again = simulate(load_scenario(path)).summary
     row = next(r for r in rows if r["scene"] == scene.index and r["output_map"] == "polar")
     assert max(again["max_joint_rate"]) / again["vmax"] == pytest.approx(row["peak_over_vmax"])
     assert again["min_clearance_m"] == pytest.approx(row["min_clearance_m"])
