@@ -323,51 +323,43 @@ def measure_controller(n: int = 5000) -> dict:
     return result
 
 
-def measure_accuracy() -> dict:
-    """The fast configuration's summary against a tight-tolerance reference."""
-    from swerve.diagrams.run import simulate
-
-    out = {}
-    for variant in ("none", "feedforward", "full", "governed"):
-        fast = simulate(variant=variant).summary
-        tight = simulate(variant=variant, accuracy=1e-8, max_step=1e-3).summary
-        rows = {}
-        for key, tolerance in TOLERANCES.items():
-            a, b = np.atleast_1d(fast[key]).astype(float), np.atleast_1d(tight[key]).astype(float)
-            diff = float(np.max(np.abs(a - b)))
-            rows[key] = {
-                "fast": fast[key],
-                "reference": tight[key],
-                "difference": diff,
-                "tolerance": tolerance,
-                "within": diff <= tolerance,
-            }
-        out[variant] = {
-            "figures": rows,
-            "fast_wall_s": fast["sim_wall_s"],
-            "reference_wall_s": tight["sim_wall_s"],
-        }
-        if variant == "full":
-            full_tight = tight
-    from benchmarks.scipy_peer import peer_run
-
-    peer = peer_run()
+def compare(summary: dict, reference: dict) -> dict:
+    """Each figure of TOLERANCES in ``summary`` against ``reference``."""
     rows = {}
     for key, tolerance in TOLERANCES.items():
-        a = np.atleast_1d(peer[key]).astype(float)
-        b = np.atleast_1d(full_tight[key]).astype(float)
+        a = np.atleast_1d(summary[key]).astype(float)
+        b = np.atleast_1d(reference[key]).astype(float)
         diff = float(np.max(np.abs(a - b)))
         rows[key] = {
-            "fast": peer[key],
-            "reference": full_tight[key],
+            "fast": summary[key],
+            "reference": reference[key],
             "difference": diff,
             "tolerance": tolerance,
             "within": diff <= tolerance,
         }
+    return rows
+
+
+def measure_accuracy() -> dict:
+    """The fast configuration's summary, and the SciPy peer's, against a
+    tight-tolerance reference."""
+    from benchmarks.scipy_peer import peer_run
+    from swerve.diagrams.run import simulate
+
+    out, tight = {}, {}
+    for variant in ("none", "feedforward", "full", "governed"):
+        fast = simulate(variant=variant).summary
+        tight[variant] = simulate(variant=variant, accuracy=1e-8, max_step=1e-3).summary
+        out[variant] = {
+            "figures": compare(fast, tight[variant]),
+            "fast_wall_s": fast["sim_wall_s"],
+            "reference_wall_s": tight[variant]["sim_wall_s"],
+        }
+    peer = peer_run()
     out["SciPy peer (full)"] = {
-        "figures": rows,
+        "figures": compare(peer, tight["full"]),
         "fast_wall_s": peer["wall_s"],
-        "reference_wall_s": full_tight["sim_wall_s"],
+        "reference_wall_s": tight["full"]["sim_wall_s"],
     }
     return out
 

@@ -7,7 +7,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
@@ -67,14 +66,14 @@ def test_the_scipy_peer_agrees_with_swerve():
     summary of the same run, within the benchmark's tolerances."""
     code = (
         "import json; from benchmarks.scipy_peer import peer_run; "
-        "from benchmarks.__main__ import TOLERANCES; from swerve.diagrams import simulate; "
-        "print(json.dumps([peer_run(), simulate().summary, TOLERANCES]))"
+        "from benchmarks.__main__ import compare; from swerve.diagrams import simulate; "
+        "print(json.dumps(compare(peer_run(), simulate().summary)))"
     )
     done = _python("-c", code, cwd=REPO)
     assert done.returncode == 0, done.stderr
     import json
 
-    peer, swerve, tolerances = json.loads(done.stdout.splitlines()[-1])
-    for key, tolerance in tolerances.items():
-        diff = abs(np.subtract(peer[key], swerve[key])).max()
-        assert diff <= tolerance, (key, peer[key], swerve[key])
+    rows = json.loads(done.stdout.splitlines()[-1])
+    assert len(rows) == 5
+    for key, row in rows.items():
+        assert row["within"], (key, row)
