@@ -149,6 +149,10 @@ class SweepGrid:
 
 def run_sweep(grid: SweepGrid, base: Scenario = PAPER, progress=None, on_failure=None):
     """One row per run: variant, V_max, reference and the run's figures."""
+    from swerve.diagrams.scenario import check_variant_supported
+
+    for variant in grid.variants:  # before any run: a variant the scenario's psi cannot run
+        check_variant_supported(base, variant, key="variants")
     rows = []
     cases = grid.cases(base)
     total = len(cases) * len(grid.vmaxes) * len(grid.variants)

@@ -249,3 +249,21 @@ def test_scenes_are_deterministic():
     assert random_scene(3, 7) == random_scene(3, 7)
     assert random_scene(3, 7).data != random_scene(4, 7).data
     assert isinstance(random_scene(3, 7).scenario().obstacles[0], Obstacle)
+
+
+def test_a_sweep_of_several_regions_refuses_full_before_any_run(tmp_path):
+    out = swerve(
+        "sweep",
+        "--scenario",
+        str(TWO),
+        "--references",
+        "paper",
+        "--vmax",
+        "2",
+        "--out",
+        "sw",
+        cwd=tmp_path,
+    )
+    assert out.returncode == 2 and "variants = 'full'" in out.stderr, out.stderr
+    assert "[1/" not in out.stderr  # nothing ran
+    assert list(tmp_path.iterdir()) == []
