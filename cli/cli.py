@@ -37,6 +37,7 @@ WALL_BUDGET_S = {
     "sweep": 3600.0,
     "fit": 600.0,
     "scenes": 7200.0,
+    "bench": 7200.0,
 }
 """s: the default wall-time budget of each command, post-processing included
 (``--max-wall-s`` changes it)."""
@@ -364,6 +365,57 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     scenes.add_argument("--force", action="store_true", help="replace DIR if Swerve wrote it")
     _add_budget_option(scenes, "scenes")
+
+    bench = commands.add_parser(
+        "bench",
+        help="run every method on random problems, on Dask; write the table and figures",
+        description=(
+            "Draw N single-cylinder problems (seeded; swerve.analysis.bench), run every method "
+            "on every problem on a Dask cluster (a LocalCluster of P worker processes, or "
+            "--scheduler ADDRESS), and write into DIR: bench.csv (one row per run), summary.md "
+            "and summary.csv (each method's success rate with its 95 % interval, collisions, "
+            "clearance, peak rate / V_max, settle time), bench.png and problem-NNN.toml, each a "
+            "scenario file that `swerve simulate --scenario` reruns. A worker that dies has "
+            "its runs retried; the table is complete or nothing is written."
+        ),
+    )
+    bench.add_argument(
+        "--problems",
+        type=_bounded_int("--count"),
+        default=200,
+        metavar="N",
+        help="how many problems (default: %(default)s)",
+    )
+    bench.add_argument(
+        "--seed",
+        type=_bounded_int("--seed"),
+        default=0,
+        metavar="S",
+        help="the seed (default: %(default)s); the same seed gives the same problems and table",
+    )
+    bench.add_argument(
+        "--methods",
+        nargs="+",
+        choices=VARIANTS,
+        default=list(VARIANTS),
+        help="which methods (default: all of them)",
+    )
+    bench.add_argument(
+        "--workers",
+        type=_bounded_int("--workers"),
+        metavar="P",
+        help="worker processes of the local cluster (default: the cores)",
+    )
+    bench.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="join an existing Dask cluster (e.g. tcp://10.0.0.1:8786) instead",
+    )
+    bench.add_argument(
+        "--out", default="results/bench", metavar="DIR", help="output folder (default: %(default)s)"
+    )
+    bench.add_argument("--force", action="store_true", help="replace DIR if Swerve wrote it")
+    _add_budget_option(bench, "bench")
 
     fit = commands.add_parser(
         "fit",
@@ -743,6 +795,45 @@ def _scenes(args) -> int:
     return 0
 
 
+def _bench(args) -> int:
+    from swerve.analysis.bench import (
+        bench_markdown,
+        make_client,
+        problems,
+        run_bench,
+        summarize_bench,
+        write_bench,
+    )
+    from swerve.output import check_report_folder, output_lock
+
+    out = check_report_folder(args.out, force=args.force, what=f"--out {args.out}")
+    with output_lock(out, f"--out {out}"):
+        print(f"drawing {args.problems} problems (seed {args.seed})", file=sys.stderr, flush=True)
+        drawn = problems(args.problems, args.seed)
+        client, cluster = make_client(args.workers, args.scheduler)
+        try:
+            workers = len(client.scheduler_info()["workers"])
+            print(f"running on {workers} Dask workers", file=sys.stderr, flush=True)
+            rows = run_bench(
+                drawn,
+                tuple(args.methods),
+                client,
+                progress=lambda line: print(f"\r{line}", end="", file=sys.stderr, flush=True),
+            )
+            print(file=sys.stderr)
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+        write_bench(out, drawn, rows, force=args.force)
+    print(bench_markdown(summarize_bench(rows)))
+    print(
+        f"swerve bench: wrote {out}/bench.csv, summary.md, bench.png and the problems",
+        file=sys.stderr,
+    )
+    return 0
+
+
 def main(argv=None) -> int:
     args = _build_parser().parse_args(argv)
     commands = {
@@ -753,6 +844,7 @@ def main(argv=None) -> int:
         "sweep": _sweep,
         "fit": _fit,
         "scenes": _scenes,
+        "bench": _bench,
     }
     from swerve.diagrams import budget
     from swerve.output import OutputRefused, WriteFailed

@@ -486,6 +486,7 @@ def simulate(
     context = simulator.get_mutable_context()
     last: dict = {}
     failure = None
+    integ = None
     start = time.perf_counter()
     try:
         plant_context = swerve.plant.GetMyMutableContextFromRoot(context)
@@ -493,7 +494,7 @@ def simulate(
         swerve.plant.SetVelocities(
             plant_context, swerve.arm, np.asarray(scenario.initial_theta_dot)
         )
-        configure_integrator(simulator, integrator, accuracy, max_step)
+        integ = configure_integrator(simulator, integrator, accuracy, max_step)
         simulator.set_monitor(_make_monitor(swerve, max_wall_s, last))
         simulator.Initialize()
         for visualizer in swerve.visualizers:
@@ -515,6 +516,11 @@ def simulate(
             swerve, [path.value(ti) for ti in traces["t"]]
         )
         summary = summarize(swerve, traces, wall, last if failure is not None else None)
+        if integ is not None:
+            summary |= {
+                "steps": int(integ.get_num_steps_taken()),
+                "derivative_evaluations": int(integ.get_num_derivative_evaluations()),
+            }
     except RUN_FAILURES as err:
         budget.raise_if_signalled()
         if failure is None:

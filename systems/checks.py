@@ -200,6 +200,7 @@ BOUNDS: dict[str, Bound | tuple[Bound, ...]] = {
     ),
     "--seed": Bound(0, 2**32 - 1, "", "numpy's seeds are 32-bit", low_open=False),
     "--count": Bound(1, 10000, "", "each scene costs a fit and a run (about 5 s)", low_open=False),
+    "--workers": Bound(1, 256, "", "one worker process per core of the machines", low_open=False),
     "--obstacles": Bound(
         1,
         8,
