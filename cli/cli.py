@@ -19,7 +19,7 @@ from contextlib import nullcontext
 from pathlib import Path
 
 from swerve.analysis.sweep import REFERENCE_NAMES
-from swerve.diagrams.scenario import ANY_PSI_VARIANTS, PAPER, VARIANTS
+from swerve.diagrams.scenario import ANY_PSI_VARIANTS, METHODS, PAPER
 from swerve.systems.checks import ScenarioError, number
 from swerve.systems.composition import OUTPUT_MAPS
 
@@ -100,7 +100,7 @@ def _add_scenario_options(parser, *, variant: bool = True) -> None:
     if variant:
         parser.add_argument(
             "--variant",
-            choices=VARIANTS,
+            choices=METHODS,
             help=(
                 "none: no time scaling; feedforward: the reference's time scaling eta only; "
                 "full: eta and the paper's feedback time scales s1, s2; governed: eta and a "
@@ -217,7 +217,7 @@ def _build_parser() -> argparse.ArgumentParser:
         "--out", default="diagram.svg", metavar="FILE", help="output file (default: %(default)s)"
     )
     graph.add_argument(
-        "--variant", choices=VARIANTS, default="full", help="which variant (default: full)"
+        "--variant", choices=METHODS, default="full", help="which variant (default: full)"
     )
     graph.add_argument(
         "--max-depth",
@@ -241,7 +241,7 @@ def _build_parser() -> argparse.ArgumentParser:
     limits.add_argument("--json", action="store_true", help="print the rows as JSON instead")
     limits.add_argument(
         "--variant",
-        choices=VARIANTS,
+        choices=METHODS,
         default="full",
         help="which variant to push to its limits (default: full, the paper's)",
     )
@@ -291,7 +291,7 @@ def _build_parser() -> argparse.ArgumentParser:
     sweep.add_argument(
         "--variants",
         nargs="+",
-        choices=VARIANTS,
+        choices=METHODS,
         help="which variants (default: full governed)",
     )
     sweep.add_argument(
@@ -396,8 +396,8 @@ def _build_parser() -> argparse.ArgumentParser:
     bench.add_argument(
         "--methods",
         nargs="+",
-        choices=VARIANTS,
-        default=list(VARIANTS),
+        choices=METHODS,
+        default=list(METHODS),
         help="which methods (default: all of them)",
     )
     bench.add_argument(

@@ -12,7 +12,7 @@ from pydrake.systems.framework import EventStatus
 
 from swerve.diagrams import budget
 from swerve.diagrams.region_fit import check_region
-from swerve.diagrams.scenario import MAX_SAMPLES, PAPER, Scenario
+from swerve.diagrams.scenario import BASELINES, MAX_SAMPLES, PAPER, Scenario
 from swerve.diagrams.swerve_diagram import (
     DEFAULT_LOG_PERIOD,
     ClearanceScratch,
@@ -89,6 +89,8 @@ def _collect(swerve: SwerveDiagram, context) -> dict[str, np.ndarray]:
     traces["clearance"] = traces["clearance"][:, 0]
     traces["s"] = traces["s"][:, 0]
     traces["tau"] = traces["tau"][:, 0]
+    if "slack" in traces:
+        traces["slack"] = traces["slack"][:, 0]
     return traces
 
 
@@ -135,6 +137,7 @@ def _make_monitor(swerve: SwerveDiagram, max_wall_s: float, last: dict):
     the summary includes: the loggers may not have sampled it."""
     plant, arm = swerve.plant, swerve.arm
     transform = swerve.scenario.transform()
+    uses_psi = swerve.variant not in BASELINES  # the baselines do not use psi
     # Each region's singular radius of nu, r / mu = k (1 - pi / (2 a2)).
     singular = [r.k * (1.0 - math.pi / (2.0 * r.a2)) for r in transform.regions]
     diverged = max(DIVERGED_RATE, 10.0 * swerve.scenario.vmax)
@@ -165,7 +168,7 @@ def _make_monitor(swerve: SwerveDiagram, max_wall_s: float, last: dict):
                 f"above {diverged:g} rad/s",
             )
         ratio, i = transform.s1_ratio(theta)
-        if ratio <= 1.01 * singular[i]:
+        if uses_psi and ratio <= 1.01 * singular[i]:
             where = f"S1 of regions[{i}]" if len(singular) > 1 else "S1"
             return failed(
                 context,
@@ -412,6 +415,9 @@ def summarize(swerve: SwerveDiagram, traces, sim_wall_s: float, last: dict | Non
         "max_s_feedback": peak("s_feedback"),
         "peak_torque_nm": peak("torque"),
     }
+    if "slack" in traces and len(traces["slack"]):
+        # The CBF-QP baseline: how often the barrier had to be relaxed.
+        summary["cbf_relaxed_share"] = float(np.mean(traces["slack"] > 0.0))
     if swerve.variant == "governed":
         # sigma reaches its cap only through model error or discretisation.
         capped = governed_capped_scale(q=scenario.governor_q)

@@ -39,10 +39,18 @@ VARIANTS = ("none", "feedforward", "full", "governed")
 of (28)-(32)) and Swerve's `governed` (eta and the rate-governed feedback time
 scale of docs/governed.md, which knows V_max)."""
 
+BASELINES = ("tracking", "potential_field", "cbf_qp")
+"""The baselines to compare with (swerve.systems.baselines, docs/baselines.md):
+computed-torque tracking of theta_r alone, with Khatib's potential field, and
+with a CBF-QP safety filter. The same harness runs them."""
+
+METHODS = VARIANTS + BASELINES
+"""Everything `--variant` (and `swerve bench --methods`) takes."""
+
 PAPER_VARIANTS = VARIANTS[:3]
 """The paper's three variants (Section 4.3), which its figures compare."""
 
-ANY_PSI_VARIANTS = ("none", "feedforward", "governed")
+ANY_PSI_VARIANTS = ("none", "feedforward", "governed", *BASELINES)
 """The variants that work for any psi = P o D (several regions, or the
 identity output map): eta needs only psi^-1, the governed scale only J and h.
 The paper's feedback scales (28)-(32) use one region's polar coordinates and
@@ -50,15 +58,15 @@ are defined for one region with the polar output map only (SPEC section 9)."""
 
 
 def check_variant(variant: str, key: str = "control.variant") -> str:
-    if variant not in VARIANTS:
-        raise ScenarioError(key, variant, f"must be one of {', '.join(VARIANTS)}")
+    if variant not in METHODS:
+        raise ScenarioError(key, variant, f"must be one of {', '.join(METHODS)}")
     return variant
 
 
 def supported_variants(scenario: Scenario) -> tuple[str, ...]:
     """The variants that can run the scenario: all of them for the paper's
     psi (one region, polar output), ANY_PSI_VARIANTS otherwise."""
-    return VARIANTS if scenario.transform().is_paper else ANY_PSI_VARIANTS
+    return METHODS if scenario.transform().is_paper else ANY_PSI_VARIANTS
 
 
 def check_variant_supported(scenario: Scenario, variant: str, key: str = "control.variant") -> str:

@@ -33,10 +33,17 @@ from pydrake.systems.primitives import (
 )
 
 from swerve import urdf
-from swerve.diagrams.scenario import PAPER, Obstacle, Scenario, check_variant_supported
+from swerve.diagrams.scenario import (
+    BASELINES,
+    PAPER,
+    Obstacle,
+    Scenario,
+    check_variant_supported,
+)
+from swerve.systems.baselines import BaselineController
 from swerve.systems.checks import ScenarioError
 from swerve.systems.clearance import ClearanceMonitor
-from swerve.systems.control import LinearizingTorque, PdController
+from swerve.systems.control import LinearizingTorque, PdController, check_gains
 from swerve.systems.reference import ReferenceGenerator
 from swerve.systems.time_scaling import (
     FeedbackTimeScaling,
@@ -226,7 +233,7 @@ def make_swerve_diagram(
         FeedforwardTimeScaling(
             transform,
             scenario.vmax,
-            enabled=variant in ("feedforward", "full", "governed"),
+            enabled=variant in ("feedforward", "full", "governed"),  # baselines: tau = t
             period=scenario.control_period,
             feedback_clock=variant == "governed",
         ),
@@ -243,17 +250,19 @@ def make_swerve_diagram(
             # The paper's scales: one region, polar output (check_variant_supported).
             FeedbackTimeScaling(scenario.region, scenario.gamma, enabled=variant == "full"),
         )
-    pd = builder.AddNamedSystem(
-        "pd",
-        PdController(scenario.kp, scenario.kd, acceleration_feedforward=variant == "governed"),
-    )
-    torque = builder.AddNamedSystem(
-        "linearizing_torque",
-        LinearizingTorque(
-            controller_plant,
-            model_context=controller_model_context(controller_plant, scenario.model_scale),
-        ),
-    )
+    baseline = variant in BASELINES
+    if not baseline:
+        pd = builder.AddNamedSystem(
+            "pd",
+            PdController(scenario.kp, scenario.kd, acceleration_feedforward=variant == "governed"),
+        )
+        torque = builder.AddNamedSystem(
+            "linearizing_torque",
+            LinearizingTorque(
+                controller_plant,
+                model_context=controller_model_context(controller_plant, scenario.model_scale),
+            ),
+        )
     arm_geometries = [g for b in arm_bodies for g in plant.GetCollisionGeometriesForBody(b)]
     obstacle_geometries = [
         g for b in obstacle_bodies for g in plant.GetCollisionGeometriesForBody(b)
@@ -270,6 +279,26 @@ def make_swerve_diagram(
         "clearance",
         ClearanceMonitor(arm_geometries, obstacle_geometries),
     )
+    if baseline:
+        # The controller plant's body and the geometry's pose in it, for
+        # each arm geometry: the witness point's Jacobian comes from there.
+        inspector = scene_graph.model_inspector()
+        frames = {}
+        for b in arm_bodies:
+            frame = controller_plant.GetBodyByName(b.name()).body_frame()
+            for g in plant.GetCollisionGeometriesForBody(b):
+                frames[g] = (frame, inspector.GetPoseInFrame(g))
+        torque = builder.AddNamedSystem(
+            "controller",
+            BaselineController(
+                variant,
+                controller_plant,
+                [(a, o) for a in arm_geometries for o in obstacle_geometries],
+                frames,
+                *check_gains(scenario.kp, scenario.kd),
+                scenario.vmax,
+            ),
+        )
 
     connect = builder.Connect
     connect(eta.GetOutputPort("tau"), reference.GetInputPort("tau"))
@@ -294,12 +323,16 @@ def make_swerve_diagram(
     connect(measured, psi.GetInputPort("state"))
     connect(measured, torque.GetInputPort("estimated_state"))
     connect(psi.GetOutputPort("x_state"), feedback.GetInputPort("x_state"))
-    connect(psi.GetOutputPort("x_state"), pd.GetInputPort("x_state"))
-    connect(eta.GetOutputPort("desired_state"), pd.GetInputPort("desired_state"))
-    connect(feedback.GetOutputPort("s_feedback"), pd.GetInputPort("s_feedback"))
-    connect(pd.GetOutputPort("v"), torque.GetInputPort("v"))
-    connect(feedback.GetOutputPort("feedback_terms"), torque.GetInputPort("feedback_terms"))
-    connect(psi.GetOutputPort("linearization"), torque.GetInputPort("linearization"))
+    if baseline:
+        connect(reference.GetOutputPort("theta_r_state"), torque.GetInputPort("reference_state"))
+        connect(scene_graph.get_query_output_port(), torque.GetInputPort("geometry_query"))
+    else:
+        connect(psi.GetOutputPort("x_state"), pd.GetInputPort("x_state"))
+        connect(eta.GetOutputPort("desired_state"), pd.GetInputPort("desired_state"))
+        connect(feedback.GetOutputPort("s_feedback"), pd.GetInputPort("s_feedback"))
+        connect(pd.GetOutputPort("v"), torque.GetInputPort("v"))
+        connect(feedback.GetOutputPort("feedback_terms"), torque.GetInputPort("feedback_terms"))
+        connect(psi.GetOutputPort("linearization"), torque.GetInputPort("linearization"))
     if variant == "governed":
         connect(psi.GetOutputPort("linearization"), feedback.GetInputPort("linearization"))
         connect(feedback.GetOutputPort("s_feedback"), eta.GetInputPort("s_feedback"))
@@ -335,6 +368,8 @@ def make_swerve_diagram(
         "theta_d": eta.GetOutputPort("theta_d"),
         "theta_r": reference.GetOutputPort("theta_r"),
     }
+    if baseline:
+        sources["slack"] = torque.GetOutputPort("slack")
     loggers = {}
     for name, port in sources.items() if log_period is not None else ():
         logger = LogVectorOutput(port, builder, log_period)
@@ -373,10 +408,9 @@ def make_swerve_diagram(
         eta=eta,
         psi=psi,
         feedback_time_scaling=feedback,
-        pd=pd,
-        linearizing_torque=torque,
         clearance=clearance,
     )
+    blocks |= dict(controller=torque) if baseline else dict(pd=pd, linearizing_torque=torque)
     return SwerveDiagram(
         diagram=diagram,
         plant=plant,

@@ -117,12 +117,15 @@ class ReferenceGenerator(LeafSystem):
         output_ports:
         - reference
         - theta_r
+        - theta_r_state
 
     - ``tau`` (1): the reference clock, s (the state of FeedforwardTimeScaling).
     - ``reference`` (4): x_r and its tau-rate, stacked as Drake stacks a
       state: (phi_r, r_r, dphi_r/dtau, dr_r/dtau) for the polar output map,
       rad and rad/s.
     - ``theta_r`` (2): the undeformed joint-space reference theta_r(tau), rad.
+    - ``theta_r_state`` (4): theta_r(tau) and d theta_r / d tau (what the
+      baselines track), rad and rad/s.
 
     ``transform`` is psi (a Transform) or, for the paper's psi, its one
     JointSpaceRegion. With the polar output map the reference must not pass
@@ -141,6 +144,9 @@ class ReferenceGenerator(LeafSystem):
             "reference", 4, self._calc_reference, prerequisites_of_calc=ticket
         )
         self.DeclareVectorOutputPort("theta_r", 2, self._calc_theta_r, prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort(
+            "theta_r_state", 4, self._calc_theta_r_state, prerequisites_of_calc=ticket
+        )
 
     @property
     def path(self) -> PiecewiseLinearPath:
@@ -149,6 +155,9 @@ class ReferenceGenerator(LeafSystem):
     def _calc_reference(self, context, output):
         tau = float(self._tau.Eval(context)[0])
         output.SetFromVector(reference_terms(self._transform, self._path, tau))
+
+    def _calc_theta_r_state(self, context, output):
+        output.SetFromVector(self._path.terms(float(self._tau.Eval(context)[0])))
 
     def _calc_theta_r(self, context, output):
         tau = float(self._tau.Eval(context)[0])

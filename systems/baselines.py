@@ -1,0 +1,260 @@
+"""The baselines of ``swerve bench``: controllers to compare the paper's with,
+each one LeafSystem in the place of Figure 2's controller chain, on the same
+plant, clearance monitor, loggers and summary (docs/baselines.md cites each).
+
+All three track the undeformed reference theta_r with computed torque,
+tau = M(theta) a + k(theta, theta_dot), from the controller plant (as the
+linearizing torque does), and the nominal acceleration of the paper's PD
+gains,
+
+    a_nom = Kp (theta_r - theta) + Kd (theta_r_dot - theta_dot)
+
+(theta_r'' = 0 between waypoints). They differ in what they do about the
+obstacle and V_max:
+
+- ``tracking``: nothing; it shows what the reference itself does.
+- ``potential_field``: Khatib's repulsive potential on the signed distance d
+  from SceneGraph, U = eta/2 (1/d - 1/d0)^2 for d < d0, its gradient in
+  joint space through the plant's translational Jacobian at the witness
+  point, with Khatib's velocity limiting: the joint velocity the PD and the
+  potential ask for, theta_dot_d = theta_r_dot + (Kp e + repulsion) / Kd,
+  is scaled by nu = min(1, V_max / |theta_dot_d|_inf) and tracked,
+  a = -Kd (theta_dot - nu theta_dot_d).
+- ``cbf_qp``: a safety filter: min |a - a_nom|^2 + rho delta^2 subject to a
+  second-order control barrier function on h = d - D_SAFE,
+  h'' + (alpha1 + alpha2) h' + alpha1 alpha2 h >= -delta, and first-order
+  ones on V_max^2 - theta_dot_j^2 >= 0, solved each evaluation with Drake's
+  MathematicalProgram and Clarabel (bundled with Drake; an interior-point
+  solver, accurate to 1e-8 where OSQP's default 1e-3 would blur the slack);
+  delta >= 0 relaxes an infeasible barrier, and the ``slack`` output reports it.
+
+Parameters by one rule, not tuned per problem (docs/baselines.md): the PD
+gains are the paper's; the CBF's barrier dynamics are the PD's own
+(alpha1 + alpha2 = Kd, alpha1 alpha2 = Kp); the potential's influence
+distance is D0 and its gain makes the repulsion at d = D0 / 2, for a unit
+gradient, equal to the PD's acceleration for a 1 rad error.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.geometry import QueryObject
+from pydrake.multibody.tree import JacobianWrtVariable, MultibodyForces
+from pydrake.systems.framework import LeafSystem, ValueProducer
+
+from swerve.systems.clearance import _TOUCHING
+
+BASELINES = ("tracking", "potential_field", "cbf_qp")
+
+D0 = 0.10
+"""m: the potential field's influence distance."""
+
+D_SAFE = 0.005
+"""m: the clearance the CBF keeps."""
+
+SLACK_WEIGHT = 1e6
+"""rho: the weight of the CBF's relaxation, where the hard barriers are infeasible."""
+
+
+def potential_gain(kp: float, d0: float = D0) -> float:
+    """eta such that eta (1/d - 1/d0) / d^2 = kp (1 rad) at d = d0 / 2."""
+    d = 0.5 * d0
+    return kp * d * d / (1.0 / d - 1.0 / d0)
+
+
+def barrier_rates(kp: float, kd: float) -> tuple[float, float]:
+    """alpha1, alpha2 with alpha1 + alpha2 = kd and alpha1 alpha2 = kp (the
+    roots of the PD's characteristic polynomial, real for kd^2 >= 4 kp; their
+    common real part otherwise)."""
+    disc = kd * kd - 4.0 * kp
+    if disc < 0:
+        return 0.5 * kd, 0.5 * kd
+    root = math.sqrt(disc)
+    return 0.5 * (kd - root), 0.5 * (kd + root)
+
+
+def khatib_acceleration(theta_dot, a_nom, repulsion, kd, vmax) -> np.ndarray:
+    """Khatib's velocity-limited command: theta_dot_d = theta_dot + (a_nom +
+    repulsion) / kd (the velocity the PD and the potential ask for), nu =
+    min(1, vmax / |theta_dot_d|_inf), a = -kd (theta_dot - nu theta_dot_d)."""
+    desired = np.asarray(theta_dot) + (np.asarray(a_nom) + np.asarray(repulsion)) / kd
+    peak = float(np.max(np.abs(desired)))
+    nu = 1.0 if peak <= vmax else vmax / peak
+    return -kd * (np.asarray(theta_dot) - nu * desired)
+
+
+class BaselineController(LeafSystem):
+    """One of the baselines (``method`` in BASELINES), plant state and
+    reference in, motor torques out.
+
+    .. pydrake_system::
+
+        name: BaselineController
+        input_ports:
+        - estimated_state
+        - reference_state
+        - geometry_query
+        output_ports:
+        - actuation
+        - slack
+
+    - ``estimated_state`` (4): (theta, theta_dot) of the arm.
+    - ``reference_state`` (4): theta_r and its rate, from ReferenceGenerator.
+    - ``geometry_query``: SceneGraph's QueryObject (the signed distance).
+    - ``actuation`` (2): N m.
+    - ``slack`` (1): the CBF's relaxation delta (0 for the other methods).
+
+    ``pairs``: (arm geometry, obstacle geometry) ids; ``arm_frames``: for each
+    arm geometry, (controller-plant body frame, X_BG pose of the geometry in
+    it), so the witness point's Jacobian comes from the controller plant.
+    """
+
+    def __init__(self, method, controller_plant, pairs, arm_frames, kp, kd, vmax):
+        super().__init__()
+        if method not in BASELINES:
+            raise ValueError(f"method must be one of {', '.join(BASELINES)}, got {method!r}")
+        self._method = method
+        self._plant = controller_plant
+        self._pairs = list(pairs)
+        self._frames = dict(arm_frames)
+        self._kp, self._kd = np.asarray(kp, dtype=float), np.asarray(kd, dtype=float)
+        self._vmax = float(vmax)
+        self._eta = potential_gain(float(np.min(self._kp)))
+        self._alpha = barrier_rates(float(np.min(self._kp)), float(np.min(self._kd)))
+        self._state = self.DeclareVectorInputPort("estimated_state", 4)
+        self._reference = self.DeclareVectorInputPort("reference_state", 4)
+        self._query = self.DeclareAbstractInputPort(
+            "geometry_query", AbstractValue.Make(QueryObject())
+        )
+        self._plant_context = controller_plant.CreateDefaultContext()
+        self._forces = MultibodyForces(controller_plant)
+        inputs = {p.ticket() for p in (self._state, self._reference, self._query)}
+        self._command = self.DeclareCacheEntry(
+            "acceleration and slack",
+            ValueProducer(
+                allocate=lambda: AbstractValue.Make((np.zeros(2), 0.0)), calc=self._calc_command
+            ),
+            prerequisites_of_calc=inputs,
+        )
+        ticket = {self._command.ticket()}
+        self.DeclareVectorOutputPort(
+            "actuation", 2, self._calc_actuation, prerequisites_of_calc=ticket
+        )
+        self.DeclareVectorOutputPort("slack", 1, self._calc_slack, prerequisites_of_calc=ticket)
+
+    def nearest(self, query):
+        """(d, grad d (2), n' Jdot theta_dot): the smallest signed distance of
+        the pairs, its gradient in theta and the bias term of its second
+        derivative, at the controller plant's current state."""
+        best = None
+        for a, o in self._pairs:
+            try:
+                pair = query.ComputeSignedDistancePairClosestPoints(a, o)
+            except RuntimeError as err:
+                if _TOUCHING not in str(err):
+                    raise
+                continue
+            if best is None or pair.distance < best[0].distance:
+                best = (pair, a)
+        if best is None:
+            return math.inf, np.zeros(2), 0.0
+        pair, a = best
+        frame, X_BG = self._frames[a]
+        p_BC = X_BG @ pair.p_ACa
+        J = self._plant.CalcJacobianTranslationalVelocity(
+            self._plant_context,
+            JacobianWrtVariable.kV,
+            frame,
+            p_BC,
+            self._plant.world_frame(),
+            self._plant.world_frame(),
+        )
+        bias = self._plant.CalcBiasTranslationalAcceleration(
+            self._plant_context,
+            JacobianWrtVariable.kV,
+            frame,
+            p_BC,
+            self._plant.world_frame(),
+            self._plant.world_frame(),
+        )
+        n = np.asarray(pair.nhat_BA_W)
+        return float(pair.distance), n @ J, float(n @ bias[:, 0])
+
+    def _calc_command(self, context, value):
+        x = self._state.Eval(context)
+        theta, theta_dot = x[:2], x[2:]
+        ref = self._reference.Eval(context)
+        self._plant.SetPositionsAndVelocities(self._plant_context, x)
+        a_nom = self._kp * (ref[:2] - theta) + self._kd * (ref[2:] - theta_dot)
+        slack = 0.0
+        if self._method == "tracking":
+            a = a_nom
+        elif self._method == "potential_field":
+            d, grad, _ = self.nearest(self._query.Eval(context))
+            repulsion = np.zeros(2)
+            if 0.0 < d < D0:
+                repulsion = self._eta * (1.0 / d - 1.0 / D0) / (d * d) * grad
+            elif d <= 0.0:
+                repulsion = self._eta * (1.0 / 1e-3 - 1.0 / D0) / 1e-6 * grad
+            a = khatib_acceleration(
+                theta_dot, a_nom, repulsion, float(np.min(self._kd)), self._vmax
+            )
+        else:
+            a, slack = self._filter(self._query.Eval(context), theta_dot, a_nom)
+        value.set_value((np.asarray(a, dtype=float), float(slack)))
+
+    def _filter(self, query, theta_dot, a_nom):
+        """The CBF-QP: hard barriers first; only where they are infeasible,
+        the obstacle's barrier relaxed by delta >= 0 (weight SLACK_WEIGHT)."""
+        d, grad, bias = self.nearest(query)
+        a, delta = self._solve(d, grad, bias, theta_dot, a_nom, relaxed=False)
+        if a is None:
+            a, delta = self._solve(d, grad, bias, theta_dot, a_nom, relaxed=True)
+        if a is None:
+            return a_nom, math.inf
+        return a, delta
+
+    def _solve(self, d, grad, bias, theta_dot, a_nom, relaxed: bool):
+        from pydrake.solvers import ClarabelSolver, MathematicalProgram
+
+        a1, a2 = self._alpha
+        prog = MathematicalProgram()
+        a = prog.NewContinuousVariables(2, "a")
+        prog.AddQuadraticErrorCost(np.eye(2), a_nom, a)
+        if math.isfinite(d):
+            # h = d - D_SAFE, h' = grad theta_dot, h'' = grad a + bias:
+            # grad a + delta >= -bias - (alpha1 + alpha2) h' - alpha1 alpha2 h.
+            h, h_dot = d - D_SAFE, float(grad @ theta_dot)
+            low = -bias - (a1 + a2) * h_dot - a1 * a2 * h
+            if relaxed:
+                delta = prog.NewContinuousVariables(1, "delta")
+                prog.AddQuadraticCost(np.array([[2.0 * SLACK_WEIGHT]]), np.zeros(1), delta)
+                prog.AddBoundingBoxConstraint(0.0, np.inf, delta)
+                prog.AddLinearConstraint(
+                    np.hstack([grad, [1.0]])[None, :], [low], [np.inf], np.concatenate([a, delta])
+                )
+            else:
+                prog.AddLinearConstraint(grad[None, :], [low], [np.inf], a)
+        for j in range(2):
+            # b = V_max^2 - theta_dot_j^2 >= 0: b' = -2 theta_dot_j a_j >= -alpha2 b.
+            b = self._vmax**2 - theta_dot[j] ** 2
+            row = np.zeros(2)
+            row[j] = -2.0 * theta_dot[j]
+            prog.AddLinearConstraint(row[None, :], [-a2 * b], [np.inf], a)
+        result = ClarabelSolver().Solve(prog)
+        if not result.is_success():
+            return None, 0.0
+        slack = float(result.GetSolution(delta)[0]) if relaxed and math.isfinite(d) else 0.0
+        return result.GetSolution(a), slack
+
+    def _calc_actuation(self, context, output):
+        a, _ = self._command.Eval(context)
+        self._plant.SetPositionsAndVelocities(self._plant_context, self._state.Eval(context))
+        self._plant.CalcForceElementsContribution(self._plant_context, self._forces)
+        output.SetFromVector(self._plant.CalcInverseDynamics(self._plant_context, a, self._forces))
+
+    def _calc_slack(self, context, output):
+        output.SetAtIndex(0, self._command.Eval(context)[1])

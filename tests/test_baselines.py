@@ -1,0 +1,66 @@
+"""The baselines in the same harness as the paper's variants, on the paper's
+experiment (issue "Compare and scale out"): tracking follows the reference into
+the obstacle; the potential field and the CBF-QP filter do not collide."""
+
+import numpy as np
+import pytest
+
+from swerve.diagrams import PAPER, simulate
+from swerve.diagrams.swerve_diagram import make_swerve_diagram
+from swerve.systems.baselines import (
+    BaselineController,
+    barrier_rates,
+    khatib_acceleration,
+    potential_gain,
+)
+
+
+@pytest.fixture(scope="module")
+def runs():
+    return {m: simulate(variant=m).summary for m in ("tracking", "potential_field", "cbf_qp")}
+
+
+def test_tracking_follows_the_reference_into_the_obstacle(runs):
+    s = runs["tracking"]
+    assert s["collided"] and s["min_clearance_m"] == pytest.approx(-0.139, abs=2e-3)
+    assert s["final_error_rad"] < 1e-6  # it tracks the reference, obstacle or not
+
+
+@pytest.mark.parametrize("method", ["potential_field", "cbf_qp"])
+def test_the_avoiding_baselines_do_not_collide(runs, method):
+    s = runs[method]
+    assert not s["collided"] and s["min_clearance_m"] > 0.004, s
+    assert max(s["max_joint_rate"]) <= PAPER.vmax  # peak rates: see the closing note
+    assert s["failure"] is None
+
+
+def test_the_cbf_filter_counts_its_relaxed_evaluations(runs):
+    assert runs["cbf_qp"]["cbf_relaxed_share"] == 0.0  # feasible throughout here
+
+
+def test_the_harness_is_the_same():
+    """Same plant, clearance monitor and loggers; the controller chain is one block."""
+    full = make_swerve_diagram(PAPER, variant="full")
+    cbf = make_swerve_diagram(PAPER, variant="cbf_qp")
+    assert isinstance(cbf.blocks["controller"], BaselineController)
+    assert "pd" not in cbf.blocks and "linearizing_torque" not in cbf.blocks
+    assert set(full.loggers) <= set(cbf.loggers)
+    assert cbf.plant.num_positions() == full.plant.num_positions()
+
+
+def test_parameter_rules():
+    kp, kd = 200.0, 30.0
+    a1, a2 = barrier_rates(kp, kd)
+    assert a1 + a2 == pytest.approx(kd) and a1 * a2 == pytest.approx(kp)
+    eta, d0 = potential_gain(kp), 0.1
+    d = d0 / 2
+    assert eta * (1 / d - 1 / d0) / d**2 == pytest.approx(kp)
+
+
+def test_khatib_velocity_limiting():
+    # Far from the reference: the command is the velocity V_max along the PD's direction.
+    a = khatib_acceleration([0.0, 0.0], [200.0 * 3.0, 0.0], [0.0, 0.0], 30.0, 2.0)
+    np.testing.assert_allclose(a, [30.0 * 2.0, 0.0])
+    # Close to it: the PD itself.
+    a = khatib_acceleration([0.1, 0.0], [3.0, 1.0], [0.0, 0.0], 30.0, 2.0)
+    np.testing.assert_allclose(a, [3.0, 1.0])
