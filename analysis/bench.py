@@ -265,26 +265,20 @@ def _write_csv(path: Path, rows, fields) -> None:
 def write_bench(out: Path, problem_dicts, rows, *, force: bool) -> Path:
     """The folder, whole or not at all: bench.csv (one row a run), summary.md
     and summary.csv (per method), bench.png and problem-NNN.toml."""
-    import shutil
-
     from swerve.analysis.scenes import toml_text
-    from swerve.output import output_lock, place_folder, temporary_folder
+    from swerve.output import write_folder
 
     summary = summarize_bench(rows)
-    with output_lock(out, str(out)):
-        tmp = temporary_folder(out)
-        try:
-            _write_csv(tmp / "bench.csv", rows, COLUMNS)
-            _write_csv(tmp / "summary.csv", summary, summary[0].keys())
-            (tmp / "summary.md").write_text(bench_markdown(summary) + "\n")
-            bench_figure(tmp / "bench.png", rows)
-            files = ["bench.csv", "summary.csv", "summary.md", "bench.png"]
-            for i, data in enumerate(problem_dicts):
-                name = f"problem-{i:03d}.toml"
-                (tmp / name).write_text(toml_text(data))
-                files.append(name)
-            place_folder(tmp, out, files, force=force, what=str(out))
-        except BaseException:
-            shutil.rmtree(tmp, ignore_errors=True)
-            raise
-    return out
+
+    def fill(tmp: Path) -> list[str]:
+        _write_csv(tmp / "bench.csv", rows, COLUMNS)
+        _write_csv(tmp / "summary.csv", summary, summary[0].keys())
+        (tmp / "summary.md").write_text(bench_markdown(summary) + "\n")
+        bench_figure(tmp / "bench.png", rows)
+        files = ["bench.csv", "summary.csv", "summary.md", "bench.png"]
+        for i, data in enumerate(problem_dicts):
+            files.append(f"problem-{i:03d}.toml")
+            (tmp / files[-1]).write_text(toml_text(data))
+        return files
+
+    return write_folder(out, fill, force=force)

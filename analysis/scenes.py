@@ -311,29 +311,20 @@ def scenes_markdown(summary) -> str:
 def write_scenes(out: Path, scenes, rows, *, force: bool) -> Path:
     """The folder, whole or not at all: scenes.csv (one row a run), scenes.md
     (the summary table) and scene-NNN.toml for every scene that was run."""
-    import shutil
+    from swerve.output import write_folder
 
-    from swerve.output import output_lock, place_folder, temporary_folder
+    def fill(tmp: Path) -> list[str]:
+        fields = list(dict.fromkeys(k for r in rows for k in r))
+        with open(tmp / "scenes.csv", "w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=fields)
+            writer.writeheader()
+            writer.writerows([{k: "" if r.get(k) is None else r[k] for k in fields} for r in rows])
+        (tmp / "scenes.md").write_text(scenes_markdown(summarize_scenes(rows)) + "\n")
+        files = ["scenes.csv", "scenes.md"]
+        for scene in scenes:
+            if scene.data is not None:
+                files.append(f"scene-{scene.index:03d}.toml")
+                (tmp / files[-1]).write_text(toml_text(scene.data))
+        return files
 
-    with output_lock(out, str(out)):
-        tmp = temporary_folder(out)
-        try:
-            files = ["scenes.csv", "scenes.md"]
-            fields = list(dict.fromkeys(k for r in rows for k in r))
-            with open(tmp / "scenes.csv", "w", newline="") as f:
-                writer = csv.DictWriter(f, fieldnames=fields)
-                writer.writeheader()
-                writer.writerows(
-                    [{k: "" if r.get(k) is None else r[k] for k in fields} for r in rows]
-                )
-            (tmp / "scenes.md").write_text(scenes_markdown(summarize_scenes(rows)) + "\n")
-            for scene in scenes:
-                if scene.data is not None:
-                    name = f"scene-{scene.index:03d}.toml"
-                    (tmp / name).write_text(toml_text(scene.data))
-                    files.append(name)
-            place_folder(tmp, out, files, force=force, what=str(out))
-        except BaseException:
-            shutil.rmtree(tmp, ignore_errors=True)
-            raise
-    return out
+    return write_folder(out, fill, force=force)

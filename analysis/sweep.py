@@ -354,24 +354,12 @@ def grid_from_dict(data: dict, where: str = "") -> SweepGrid:
 def write_sweep(out: Path, rows, *, force: bool) -> Path:
     """The sweep's folder, whole or not at all: sweep.csv (one row a run),
     sweep.md (the table) and sweep_peak_rate.png."""
-    import shutil
+    from swerve.output import write_folder
 
-    from swerve.output import output_lock, place_folder, temporary_folder
+    def fill(tmp: Path) -> list[str]:
+        write_sweep_csv(tmp / "sweep.csv", rows)
+        (tmp / "sweep.md").write_text(sweep_markdown(rows) + "\n")
+        sweep_figure(tmp / "sweep_peak_rate.png", rows)
+        return ["sweep.csv", "sweep.md", "sweep_peak_rate.png"]
 
-    with output_lock(out, str(out)):
-        tmp = temporary_folder(out)
-        try:
-            write_sweep_csv(tmp / "sweep.csv", rows)
-            (tmp / "sweep.md").write_text(sweep_markdown(rows) + "\n")
-            sweep_figure(tmp / "sweep_peak_rate.png", rows)
-            place_folder(
-                tmp,
-                out,
-                ["sweep.csv", "sweep.md", "sweep_peak_rate.png"],
-                force=force,
-                what=str(out),
-            )
-        except BaseException:
-            shutil.rmtree(tmp, ignore_errors=True)
-            raise
-    return out
+    return write_folder(out, fill, force=force)

@@ -363,3 +363,20 @@ def place_folder(tmp: Path, out: Path, files, *, force: bool, what: str) -> None
         shutil.rmtree(old, ignore_errors=True)
     else:
         os.rename(tmp, out)
+
+
+def write_folder(out, fill, *, force: bool = False, what: str = "") -> Path:
+    """Writes a folder of outputs whole or not at all: ``fill(tmp)`` writes
+    its files into a temporary folder beside ``out`` and returns their names;
+    the folder then takes ``out``'s place (place_folder's rules), under the
+    output lock. Nothing is left behind if ``fill`` fails."""
+    out = Path(out)
+    with output_lock(out, what or str(out)):
+        tmp = temporary_folder(out)
+        try:
+            files = fill(tmp)
+            place_folder(tmp, out, files, force=force, what=what or str(out))
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
+    return out

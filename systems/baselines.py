@@ -164,22 +164,10 @@ class BaselineController(LeafSystem):
         pair, a = best
         frame, X_BG = self._frames[a]
         p_BC = X_BG @ pair.p_ACa
-        J = self._plant.CalcJacobianTranslationalVelocity(
-            self._plant_context,
-            JacobianWrtVariable.kV,
-            frame,
-            p_BC,
-            self._plant.world_frame(),
-            self._plant.world_frame(),
-        )
-        bias = self._plant.CalcBiasTranslationalAcceleration(
-            self._plant_context,
-            JacobianWrtVariable.kV,
-            frame,
-            p_BC,
-            self._plant.world_frame(),
-            self._plant.world_frame(),
-        )
+        world = self._plant.world_frame()
+        at = (self._plant_context, JacobianWrtVariable.kV, frame, p_BC, world, world)
+        J = self._plant.CalcJacobianTranslationalVelocity(*at)
+        bias = self._plant.CalcBiasTranslationalAcceleration(*at)
         n = np.asarray(pair.nhat_BA_W)
         return float(pair.distance), n @ J, float(n @ bias[:, 0])
 
