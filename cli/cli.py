@@ -19,7 +19,7 @@ from contextlib import nullcontext
 from pathlib import Path
 
 from swerve.analysis.sweep import REFERENCE_NAMES
-from swerve.diagrams.scenario import ANY_PSI_VARIANTS, METHODS, PAPER
+from swerve.diagrams.scenario import ANY_PSI_VARIANTS, BASELINES, METHODS, PAPER
 from swerve.systems.checks import ScenarioError, number
 from swerve.systems.composition import OUTPUT_MAPS
 
@@ -339,7 +339,7 @@ def _build_parser() -> argparse.ArgumentParser:
     scenes.add_argument(
         "--variants",
         nargs="+",
-        choices=ANY_PSI_VARIANTS,
+        choices=(*ANY_PSI_VARIANTS, *BASELINES),
         default=["governed"],
         help="which variants (default: governed; full needs one region)",
     )

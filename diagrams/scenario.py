@@ -50,7 +50,7 @@ METHODS = VARIANTS + BASELINES
 PAPER_VARIANTS = VARIANTS[:3]
 """The paper's three variants (Section 4.3), which its figures compare."""
 
-ANY_PSI_VARIANTS = ("none", "feedforward", "governed", *BASELINES)
+ANY_PSI_VARIANTS = ("none", "feedforward", "governed")
 """The variants that work for any psi = P o D (several regions, or the
 identity output map): eta needs only psi^-1, the governed scale only J and h.
 The paper's feedback scales (28)-(32) use one region's polar coordinates and
@@ -64,15 +64,16 @@ def check_variant(variant: str, key: str = "control.variant") -> str:
 
 
 def supported_variants(scenario: Scenario) -> tuple[str, ...]:
-    """The variants that can run the scenario: all of them for the paper's
-    psi (one region, polar output), ANY_PSI_VARIANTS otherwise."""
-    return METHODS if scenario.transform().is_paper else ANY_PSI_VARIANTS
+    """Swerve's variants that can run the scenario: all of them for the
+    paper's psi (one region, polar output), ANY_PSI_VARIANTS otherwise (the
+    baselines, which use no psi, run every scenario)."""
+    return VARIANTS if scenario.transform().is_paper else ANY_PSI_VARIANTS
 
 
 def check_variant_supported(scenario: Scenario, variant: str, key: str = "control.variant") -> str:
     """Refuses a variant the scenario's psi does not support, saying why."""
     check_variant(variant, key)
-    if variant not in supported_variants(scenario):
+    if variant not in BASELINES and variant not in supported_variants(scenario):
         n = len(scenario.regions)
         why = f"{n} regions" if n > 1 else f"the {scenario.output_map!r} output map"
         raise ScenarioError(

@@ -41,12 +41,13 @@ def out(dut, context, name):
 
 def test_reference_generator():
     dut = ReferenceGenerator(REGION)
-    assert ports(dut) == ({"tau": 1}, {"reference": 4, "theta_r": 2})
+    assert ports(dut) == ({"tau": 1}, {"reference": 4, "theta_r": 2, "theta_r_state": 4})
     context = dut.CreateDefaultContext()
     # (38) at tau = 2.5: theta_r = (3.14 * 1.5 / 3, 0.4), moving at (3.14 / 3, 0).
     fix(dut, context, tau=[2.5])
     theta_r = np.array([3.14 * 1.5 / 3, 0.4])
     np.testing.assert_allclose(out(dut, context, "theta_r"), theta_r)
+    np.testing.assert_allclose(out(dut, context, "theta_r_state"), [*theta_r, 3.14 / 3, 0.0])
     d = theta_r - np.array([math.pi / 2, 0.0])
     reference = out(dut, context, "reference")
     np.testing.assert_allclose(reference[:2], [math.atan2(d[1], d[0]), math.hypot(*d)])
