@@ -68,7 +68,11 @@ ACCELERATION_STEP = 1e-6
 
 
 def reference_acceleration(
-    transform: Transform | JointSpaceRegion, reference, vmax: float, enabled: bool = True
+    transform: Transform | JointSpaceRegion,
+    reference,
+    vmax: float,
+    enabled: bool = True,
+    s: float | None = None,
 ) -> tuple[float, float]:
     """The acceleration of the scaled reference x_ref(t) = x_r(tau(t)),
     dtau/dt = 1/s (16), s of (19), that the governed variant feeds forward:
@@ -93,7 +97,7 @@ def reference_acceleration(
 
     With the governed variant's feedback clock it is the second derivative
     per unit of the arm's scaled time. ``reference`` is (x_r, x_r'), four
-    floats.
+    floats; ``s``, eta's scale there when the caller has it already.
     """
     transform = as_transform(transform)
     x1, x2, v1, v2 = reference
@@ -101,7 +105,8 @@ def reference_acceleration(
     if not enabled:
         return a1, a2
     h = ACCELERATION_STEP
-    s = feedforward_scale_flat(transform, x1, x2, v1, v2, vmax)
+    if s is None:
+        s = feedforward_scale_flat(transform, x1, x2, v1, v2, vmax)
     ahead = feedforward_scale_flat(
         transform, x1 + h * v1, x2 + h * v2, v1 + h * a1, v2 + h * a2, vmax
     )

@@ -167,7 +167,11 @@ class FeedforwardTimeScaling(LeafSystem):
     def _calc_acceleration(self, context, output):
         output.SetFromVector(
             reference_acceleration(
-                self._transform, self._reference.Eval(context).tolist(), self._vmax, self._enabled
+                self._transform,
+                self._reference.Eval(context).tolist(),
+                self._vmax,
+                self._enabled,
+                s=self._scale.Eval(context) if self._enabled else None,
             )
         )
 
