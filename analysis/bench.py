@@ -82,6 +82,8 @@ def run_task(problem: int, data: dict, method: str) -> dict:
         result = simulate(scenario)
     except SimulationError as err:
         result = err.result
+    except Exception as err:  # a defect in one method must not cost the others' results
+        return _failed_row(problem, method, scenario, f"{type(err).__name__}: {err}")
     s, traces = result.summary, result.traces
     theta = traces["theta"]
     finite = np.all(np.isfinite(theta), axis=1)
@@ -113,6 +115,19 @@ def run_task(problem: int, data: dict, method: str) -> dict:
         "vmax": scenario.vmax,
         "duration_s": scenario.duration,
         "failure": s.get("failure"),
+    }
+
+
+def _failed_row(problem: int, method: str, scenario, message: str) -> dict:
+    """The row of a run that raised (not a SimulationError): a failure."""
+    return dict.fromkeys(COLUMNS) | {
+        "problem": problem,
+        "method": method,
+        "success": False,
+        "collided": False,
+        "vmax": scenario.vmax,
+        "duration_s": scenario.duration,
+        "failure": message,
     }
 
 

@@ -198,6 +198,11 @@ class BaselineController(LeafSystem):
         """The CBF-QP: hard barriers first; only where they are infeasible,
         the obstacle's barrier relaxed by delta >= 0 (weight SLACK_WEIGHT)."""
         d, grad, bias = self.nearest(query)
+        if not (np.all(np.isfinite(theta_dot)) and np.all(np.isfinite(a_nom))):
+            return a_nom, math.inf  # a failed run: the monitor stops it
+        if not (np.all(np.isfinite(grad)) and math.isfinite(bias)):
+            # Touching shapes can give no normal (NaN): no barrier direction here.
+            d, grad, bias = math.inf, np.zeros(2), 0.0
         a, delta = self._solve(d, grad, bias, theta_dot, a_nom, relaxed=False)
         if a is None:
             a, delta = self._solve(d, grad, bias, theta_dot, a_nom, relaxed=True)

@@ -64,3 +64,34 @@ def test_khatib_velocity_limiting():
     # Close to it: the PD itself.
     a = khatib_acceleration([0.1, 0.0], [3.0, 1.0], [0.0, 0.0], 30.0, 2.0)
     np.testing.assert_allclose(a, [3.0, 1.0])
+
+
+def test_the_cbf_filter_survives_a_distance_without_a_normal():
+    """Touching shapes can give SceneGraph's distance a NaN normal; Drake's
+    constraints abort on NaN bounds (found on the 200-problem bench, where it
+    killed the workers). The filter then drops the distance barrier for that
+    evaluation instead."""
+    from types import SimpleNamespace
+
+    controller = make_swerve_diagram(PAPER, variant="cbf_qp").blocks["controller"]
+
+    class Touching:
+        def ComputeSignedDistancePairClosestPoints(self, a, b):
+            return SimpleNamespace(distance=0.0, p_ACa=np.zeros(3), nhat_BA_W=np.full(3, np.nan))
+
+    a, slack = controller._filter(Touching(), np.array([0.5, -0.2]), np.array([3.0, 1.0]))
+    assert np.all(np.isfinite(a)) and slack == 0.0
+
+
+def test_a_method_that_raises_is_a_failed_row_not_a_lost_bench(monkeypatch):
+    from swerve.analysis import bench
+    from swerve.diagrams.scenario_file import read_toml
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("a defect")
+
+    monkeypatch.setattr("swerve.diagrams.run.simulate", broken)
+    data = read_toml(__import__("pathlib").Path(__file__).parents[1] / "scenarios" / "paper.toml")
+    row = bench.run_task(0, data, "cbf_qp")
+    assert row["failure"] == "RuntimeError: a defect" and row["success"] is False
+    assert set(row) == set(bench.COLUMNS)
