@@ -248,9 +248,9 @@ def bench_figure(path: Path, rows) -> Path:
     fig, axes = plt.subplots(2, 2, figsize=(11, 8))
     ax = axes[0, 0]
     rates = [100 * s["success_rate"] for s in summary]
-    errors = [
-        [100 * (s["success_rate"] - s["success_low"]) for s in summary],
-        [100 * (s["success_high"] - s["success_rate"]) for s in summary],
+    errors = [  # clipped at 0: the interval's ends round to the rate itself at 0 and 1
+        [max(0.0, 100 * (s["success_rate"] - s["success_low"])) for s in summary],
+        [max(0.0, 100 * (s["success_high"] - s["success_rate"])) for s in summary],
     ]
     ax.bar(methods, rates, yerr=errors, capsize=4, color="tab:blue", alpha=0.8)
     ax.set(ylabel="success (%)", ylim=(0, 105), title="success rate, 95 % interval")

@@ -795,6 +795,35 @@ def _scenes(args) -> int:
     return 0
 
 
+def _save_bench_rows(rows) -> Path:
+    """The bench's rows as CSV in a new, uniquely named file of FAILED_DIR
+    (the system's temporary folder when that cannot be written)."""
+    import csv
+    import io
+    import tempfile
+
+    from swerve.analysis.bench import COLUMNS
+    from swerve.output import WriteFailed, unique_file
+
+    text = io.StringIO()
+    writer = csv.DictWriter(text, fieldnames=list(COLUMNS))
+    writer.writeheader()
+    writer.writerows([{k: "" if r.get(k) is None else r[k] for k in COLUMNS} for r in rows])
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    for folder in (FAILED_DIR, Path(tempfile.gettempdir())):
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            return unique_file(
+                folder,
+                f"{stamp}-bench-{os.getpid()}",
+                ".csv",
+                lambda p: p.write_text(text.getvalue()),
+            )
+        except (OSError, WriteFailed):
+            continue
+    raise OSError("no folder takes the bench's rows")
+
+
 def _bench(args) -> int:
     from swerve.analysis.bench import (
         bench_markdown,
@@ -825,7 +854,13 @@ def _bench(args) -> int:
             client.close()
             if cluster is not None:
                 cluster.close()
-        write_bench(out, drawn, rows, force=args.force)
+        try:
+            write_bench(out, drawn, rows, force=args.force)
+        except Exception:
+            # The runs took long: keep them whole even when the report fails.
+            saved = _save_bench_rows(rows)
+            print(f"swerve bench: the runs are kept in {saved}", file=sys.stderr)
+            raise
     print(bench_markdown(summarize_bench(rows)))
     print(
         f"swerve bench: wrote {out}/bench.csv, summary.md, bench.png and the problems",

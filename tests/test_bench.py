@@ -103,3 +103,36 @@ def test_the_success_interval():
     low, high = wilson(9, 10)
     assert 0.59 < low < 0.6 and 0.98 < high < 0.99
     assert wilson(0, 5)[0] == 0.0 and wilson(5, 5)[1] == 1.0
+
+
+def _row(method, success):
+    return dict.fromkeys(COLUMNS) | {
+        "problem": 0,
+        "method": method,
+        "success": success,
+        "collided": False,
+        "min_clearance_m": 0.01,
+        "peak_over_vmax": 0.9,
+        "settle_time_s": 3.0,
+        "us_per_evaluation": 100.0,
+    }
+
+
+def test_the_figure_takes_success_rates_of_0_and_1(tmp_path):
+    """Wilson's interval ends round to the rate itself at 0 and 1 (found on a
+    60-problem bench, where a negative error bar lost the report)."""
+    from swerve.analysis.bench import bench_figure
+
+    rows = [_row("none", False)] * 7 + [_row("governed", True)] * 7
+    assert bench_figure(tmp_path / "b.png", rows).stat().st_size > 1000
+
+
+def test_the_runs_are_kept_when_the_report_fails(tmp_path, monkeypatch):
+    from swerve.cli import _save_bench_rows
+
+    monkeypatch.chdir(tmp_path)
+    saved = _save_bench_rows([_row("full", True), _row("governed", False)])
+    with open(saved) as f:
+        rows = list(csv.DictReader(f))
+    assert saved.parent.resolve() == (tmp_path / "results" / "failed").resolve()
+    assert [r["method"] for r in rows] == ["full", "governed"]
