@@ -129,8 +129,19 @@ class BaselineController(LeafSystem):
         self._query = self.DeclareAbstractInputPort(
             "geometry_query", AbstractValue.Make(QueryObject())
         )
-        self._plant_context = controller_plant.CreateDefaultContext()
-        self._forces = MultibodyForces(controller_plant)
+        # The controller plant's context (and a force buffer) at the measured
+        # state, in a cache entry as in LinearizingTorque: one per Context,
+        # set once per state, shared by the command and the torque.
+        self._plant_context = self.DeclareCacheEntry(
+            "controller plant context",
+            ValueProducer(
+                allocate=lambda: AbstractValue.Make(
+                    (controller_plant.CreateDefaultContext(), MultibodyForces(controller_plant))
+                ),
+                calc=self._calc_plant_context,
+            ),
+            prerequisites_of_calc={self._state.ticket()},
+        )
         inputs = {p.ticket() for p in (self._state, self._reference, self._query)}
         self._command = self.DeclareCacheEntry(
             "acceleration and slack",
@@ -145,7 +156,11 @@ class BaselineController(LeafSystem):
         )
         self.DeclareVectorOutputPort("slack", 1, self._calc_slack, prerequisites_of_calc=ticket)
 
-    def nearest(self, query):
+    def _calc_plant_context(self, context, value):
+        plant_context, _ = value.get_mutable_value()
+        self._plant.SetPositionsAndVelocities(plant_context, self._state.Eval(context))
+
+    def nearest(self, query, plant_context):
         """(d, grad d (2), n' Jdot theta_dot): the smallest signed distance of
         the pairs, its gradient in theta and the bias term of its second
         derivative, at the controller plant's current state."""
@@ -165,7 +180,7 @@ class BaselineController(LeafSystem):
         frame, X_BG = self._frames[a]
         p_BC = X_BG @ pair.p_ACa
         world = self._plant.world_frame()
-        at = (self._plant_context, JacobianWrtVariable.kV, frame, p_BC, world, world)
+        at = (plant_context, JacobianWrtVariable.kV, frame, p_BC, world, world)
         J = self._plant.CalcJacobianTranslationalVelocity(*at)
         bias = self._plant.CalcBiasTranslationalAcceleration(*at)
         n = np.asarray(pair.nhat_BA_W)
@@ -175,13 +190,13 @@ class BaselineController(LeafSystem):
         x = self._state.Eval(context)
         theta, theta_dot = x[:2], x[2:]
         ref = self._reference.Eval(context)
-        self._plant.SetPositionsAndVelocities(self._plant_context, x)
+        plant_context, _ = self._plant_context.Eval(context)
         a_nom = self._kp * (ref[:2] - theta) + self._kd * (ref[2:] - theta_dot)
         slack = 0.0
         if self._method == "tracking":
             a = a_nom
         elif self._method == "potential_field":
-            d, grad, _ = self.nearest(self._query.Eval(context))
+            d, grad, _ = self.nearest(self._query.Eval(context), plant_context)
             repulsion = np.zeros(2)
             if 0.0 < d < D0:
                 repulsion = self._eta * (1.0 / d - 1.0 / D0) / (d * d) * grad
@@ -191,13 +206,13 @@ class BaselineController(LeafSystem):
                 theta_dot, a_nom, repulsion, float(np.min(self._kd)), self._vmax
             )
         else:
-            a, slack = self._filter(self._query.Eval(context), theta_dot, a_nom)
+            a, slack = self._filter(self._query.Eval(context), plant_context, theta_dot, a_nom)
         value.set_value((np.asarray(a, dtype=float), float(slack)))
 
-    def _filter(self, query, theta_dot, a_nom):
+    def _filter(self, query, plant_context, theta_dot, a_nom):
         """The CBF-QP: hard barriers first; only where they are infeasible,
         the obstacle's barrier relaxed by delta >= 0 (weight SLACK_WEIGHT)."""
-        d, grad, bias = self.nearest(query)
+        d, grad, bias = self.nearest(query, plant_context)
         if not (np.all(np.isfinite(theta_dot)) and np.all(np.isfinite(a_nom))):
             return a_nom, math.inf  # a failed run: the monitor stops it
         if not (np.all(np.isfinite(grad)) and math.isfinite(bias)):
@@ -245,9 +260,9 @@ class BaselineController(LeafSystem):
 
     def _calc_actuation(self, context, output):
         a, _ = self._command.Eval(context)
-        self._plant.SetPositionsAndVelocities(self._plant_context, self._state.Eval(context))
-        self._plant.CalcForceElementsContribution(self._plant_context, self._forces)
-        output.SetFromVector(self._plant.CalcInverseDynamics(self._plant_context, a, self._forces))
+        plant_context, forces = self._plant_context.Eval(context)
+        self._plant.CalcForceElementsContribution(plant_context, forces)
+        output.SetFromVector(self._plant.CalcInverseDynamics(plant_context, a, forces))
 
     def _calc_slack(self, context, output):
         output.SetAtIndex(0, self._command.Eval(context)[1])

@@ -79,7 +79,10 @@ def test_the_cbf_filter_survives_a_distance_without_a_normal():
         def ComputeSignedDistancePairClosestPoints(self, a, b):
             return SimpleNamespace(distance=0.0, p_ACa=np.zeros(3), nhat_BA_W=np.full(3, np.nan))
 
-    a, slack = controller._filter(Touching(), np.array([0.5, -0.2]), np.array([3.0, 1.0]))
+    plant_context = controller._plant.CreateDefaultContext()
+    a, slack = controller._filter(
+        Touching(), plant_context, np.array([0.5, -0.2]), np.array([3.0, 1.0])
+    )
     assert np.all(np.isfinite(a)) and slack == 0.0
 
 
