@@ -29,7 +29,7 @@ paper's hand fit covers 99.6 %)."""
 
 _GRIDS: dict = {}
 
-GRID_CACHE_VERSION = 1
+GRID_CACHE_VERSION = 2
 """Part of every cached grid's key: raise it when the clearance or the grid's
 layout changes, so no grid measured by older code is read back."""
 

@@ -135,6 +135,53 @@ def _shape_obstacle(scene_graph, plant, body, obstacle: Obstacle) -> None:
             )
 
 
+def _in_plane_round(shape, X_WG: RigidTransform) -> bool:
+    """Whether a geometry is a sphere centred in the arm's plane (z = 0) or a
+    capsule whose axis lies in it: then its distance to a vertical cylinder is
+    its distance to a sphere of the cylinder's radius centred in the plane."""
+    if abs(X_WG.translation()[2]) > 1e-12:
+        return False
+    if isinstance(shape, Sphere):
+        return True
+    return isinstance(shape, Capsule) and abs(X_WG.rotation().matrix()[2, 2]) < 1e-12
+
+
+def _exact_cylinders(scene_graph, plant, arm_bodies, obstacle_bodies) -> list:
+    """Gives each vertical obstacle cylinder centred in the arm's plane the
+    proximity shape of a Sphere of its radius, where every arm collision
+    geometry is in-plane round (``_in_plane_round``); returns their ids.
+
+    For such an arm the two shapes are at the same signed distance, with the
+    same witness points and normal, from every arm pose (the arm's nearest
+    point to the cylinder's axis lies in the plane, where the cylinder's
+    section is the sphere's), and Drake computes sphere-capsule and
+    sphere-sphere distances in closed form, where capsule-cylinder goes to
+    FCL's GJK, which errs intermittently: up to 3.3 mm at 34 mm clearance, on
+    a quarter of the poses by more than 1 um (measured against the closed
+    form; docs/baselines.md). The visual geometry stays the cylinder; the
+    obstacle of any other arm keeps its cylinder."""
+    context = plant.CreateDefaultContext()
+    inspector = scene_graph.model_inspector()
+
+    def poses(bodies):
+        for body in bodies:
+            X_WB = plant.EvalBodyPoseInWorld(context, body)
+            for g in plant.GetCollisionGeometriesForBody(body):
+                yield g, inspector.GetShape(g), X_WB @ inspector.GetPoseInFrame(g)
+
+    if not all(_in_plane_round(shape, X) for _, shape, X in poses(arm_bodies)):
+        return []
+    changed = []
+    for g, shape, X_WG in poses(obstacle_bodies):
+        vertical = abs(abs(X_WG.rotation().matrix()[2, 2]) - 1.0) < 1e-12
+        if isinstance(shape, Cylinder) and vertical and abs(X_WG.translation()[2]) < 1e-12:
+            scene_graph.ChangeShape(
+                plant.get_source_id(), g, Sphere(shape.radius()), inspector.GetPoseInFrame(g)
+            )
+            changed.append(g)
+    return changed
+
+
 def make_controller_plant(scenario: Scenario = PAPER) -> MultibodyPlant:
     """The controller-side model of the arm: the same URDF, alone, finalized."""
     plant = MultibodyPlant(time_step=0.0)
@@ -223,6 +270,7 @@ def make_swerve_diagram(
     )
     for body, obstacle in zip(obstacle_bodies, scenario.obstacles, strict=True):
         _shape_obstacle(scene_graph, plant, body, obstacle)
+    _exact_cylinders(scene_graph, plant, arm_bodies, obstacle_bodies)
 
     if controller_plant is None:
         controller_plant = make_controller_plant(scenario)

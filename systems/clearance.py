@@ -16,10 +16,13 @@ class ClearanceMonitor(LeafSystem):
     jointed to) do not hide any of them. With the paper's capsules (radius
     0.21 m) and cylinder (0.09 m) it equals the distance from the links'
     centre lines to the cylinder's axis minus 0.30 m (SPEC section 2), to
-    the tolerance of Drake's capsule-cylinder query (FCL's GJK/EPA): within
-    about 5e-5 m near contact and 1e-6 m in penetration, up to about 2 % of
-    the distance far from the obstacle. Where FCL's solver fails on shapes
-    that touch to within round-off, the clearance is 0.
+    round-off: for an arm of in-plane capsules and spheres the diagram gives
+    each vertical cylinder the proximity shape of a sphere of its radius in
+    the plane, at the same distance and computed in closed form by Drake,
+    where FCL's capsule-cylinder GJK errs by up to 3.3 mm
+    (swerve_diagram._exact_cylinders). Other shapes go to FCL's GJK/EPA;
+    where it fails on shapes that touch to within round-off, the clearance
+    is 0.
 
     .. pydrake_system::
 
