@@ -57,18 +57,37 @@ AdvanceTo wall time over its derivative evaluations (the whole diagram, plant
 included): it depends on the machine and its load, unlike every other column."""
 
 
-def problems(count: int, seed: int = 0, grid: int | None = None) -> list[dict]:
-    """``count`` single-cylinder problems of the stream ``seed``, as scenario
-    dicts (deterministic; drawn again where a draw finds no reference)."""
+def draw_problem(index: int, seed: int, grid: int | None = None) -> dict | None:
+    """Draw ``index`` of the stream ``seed``: a problem's scenario dict, or
+    None where the draw finds no reference (deterministic per index)."""
     from swerve.analysis.scenes import SCENE_GRID, random_scene
 
-    out = []
+    scene = random_scene(index, seed, counts=(1,), grid=SCENE_GRID if grid is None else grid)
+    return scene.data
+
+
+def problems(count: int, seed: int = 0, grid: int | None = None, client=None) -> list[dict]:
+    """``count`` single-cylinder problems of the stream ``seed``, as scenario
+    dicts: the first ``count`` draws that find a reference, in index order
+    (deterministic). With a Dask ``client`` the draws run on its workers (each
+    draw fits its cylinder's region, about 0.7 s here), ``count`` at a time
+    and then as many more as were refused; the same problems either way."""
+    out: list[dict] = []
     index = 0
     while len(out) < count:
-        scene = random_scene(index, seed, counts=(1,), grid=SCENE_GRID if grid is None else grid)
-        index += 1
-        if scene.data is not None:
-            out.append(scene.data)
+        batch = range(index, index + count - len(out))
+        if client is None:
+            drawn = [draw_problem(i, seed, grid) for i in batch]
+        else:
+            futures = [
+                client.submit(
+                    draw_problem, i, seed, grid, key=f"draw-{seed}-{i}", retries=TASK_RETRIES
+                )
+                for i in batch
+            ]
+            drawn = client.gather(futures)
+        index = batch.stop
+        out += [data for data in drawn if data is not None]
     return out
 
 

@@ -837,12 +837,15 @@ def _bench(args) -> int:
 
     out = check_report_folder(args.out, force=args.force, what=f"--out {args.out}")
     with output_lock(out, f"--out {out}"):
-        print(f"drawing {args.problems} problems (seed {args.seed})", file=sys.stderr, flush=True)
-        drawn = problems(args.problems, args.seed)
         client, cluster = make_client(args.workers, args.scheduler)
         try:
             workers = len(client.scheduler_info()["workers"])
-            print(f"running on {workers} Dask workers", file=sys.stderr, flush=True)
+            print(
+                f"drawing {args.problems} problems (seed {args.seed}) on {workers} Dask workers",
+                file=sys.stderr,
+                flush=True,
+            )
+            drawn = problems(args.problems, args.seed, client=client)
             rows = run_bench(
                 drawn,
                 tuple(args.methods),

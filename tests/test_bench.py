@@ -46,6 +46,7 @@ def test_the_generator_draws_one_cylinder_problems_across_s1(drawn):
 def test_a_killed_worker_loses_no_result(drawn):
     client, cluster = make_client(workers=2)
     try:
+        assert problems(3, seed=1, client=client) == drawn  # drawn on the cluster alike
         calm = run_bench(drawn, METHODS, client)
         pids = client.run(os.getpid)
 
