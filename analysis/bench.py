@@ -96,6 +96,9 @@ def run_task(problem: int, data: dict, method: str) -> dict:
     from swerve.diagrams.run import SimulationError, simulate
     from swerve.diagrams.scenario_file import scenario_from_dict
 
+    # Drake's INFO lines (Clarabel's "InsufficientProgress" on some CBF-QPs)
+    # would interleave with the progress bar; warnings still show.
+    logging.getLogger("drake").setLevel(logging.WARNING)
     scenario = scenario_from_dict(data).replace(variant=method)
     try:
         result = simulate(scenario)

@@ -115,6 +115,7 @@ def make_baseline():
     from pydrake.systems.primitives import LogVectorOutput
 
     from swerve import urdf
+    from swerve.diagrams.swerve_diagram import exact_cylinder_distances
     from swerve.systems.clearance import ClearanceMonitor
     from swerve.systems.reference import PAPER_TIMES, PAPER_WAYPOINTS, PiecewiseLinearPath
 
@@ -142,6 +143,11 @@ def make_baseline():
     body = plant.GetBodyByName("obstacle", obstacle)
     plant.WeldFrames(plant.world_frame(), body.body_frame(), RigidTransform([0.0, 0.7, 0.0]))
     plant.Finalize()
+    # The same clearance query as the paper's diagram: the cylinder's distance
+    # in closed form (a sphere of its radius in the arm's plane).
+    exact_cylinder_distances(
+        scene_graph, plant, [plant.get_body(i) for i in plant.GetBodyIndices(arm)], [body]
+    )
     pd = builder.AddNamedSystem("pd", TrivialPd())
     builder.Connect(plant.get_state_output_port(arm), pd.get_input_port())
     builder.Connect(pd.get_output_port(), plant.get_actuation_input_port(arm))

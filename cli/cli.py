@@ -841,7 +841,8 @@ def _bench(args) -> int:
         try:
             workers = len(client.scheduler_info()["workers"])
             print(
-                f"drawing {args.problems} problems (seed {args.seed}) on {workers} Dask workers",
+                f"drawing {args.problems} problems (seed {args.seed}) on {workers} Dask "
+                f"worker{'' if workers == 1 else 's'}",
                 file=sys.stderr,
                 flush=True,
             )

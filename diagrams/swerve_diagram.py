@@ -146,7 +146,7 @@ def _in_plane_round(shape, X_WG: RigidTransform) -> bool:
     return isinstance(shape, Capsule) and abs(X_WG.rotation().matrix()[2, 2]) < 1e-12
 
 
-def _exact_cylinders(scene_graph, plant, arm_bodies, obstacle_bodies) -> list:
+def exact_cylinder_distances(scene_graph, plant, arm_bodies, obstacle_bodies) -> list:
     """Gives each vertical obstacle cylinder centred in the arm's plane the
     proximity shape of a Sphere of its radius, where every arm collision
     geometry is in-plane round (``_in_plane_round``); returns their ids.
@@ -270,7 +270,7 @@ def make_swerve_diagram(
     )
     for body, obstacle in zip(obstacle_bodies, scenario.obstacles, strict=True):
         _shape_obstacle(scene_graph, plant, body, obstacle)
-    _exact_cylinders(scene_graph, plant, arm_bodies, obstacle_bodies)
+    exact_cylinder_distances(scene_graph, plant, arm_bodies, obstacle_bodies)
 
     if controller_plant is None:
         controller_plant = make_controller_plant(scenario)

@@ -5,10 +5,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from pydrake.common.value import AbstractValue
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import MultibodyForces
-from pydrake.systems.framework import LeafSystem, ValueProducer
+from pydrake.systems.controllers import InverseDynamics
+from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import MatrixGain
 
 from swerve.systems.checks import ScenarioError, number_or_pair
 from swerve.systems.region import wrap_angle
@@ -132,15 +132,52 @@ def linearized_acceleration(v, feedback_terms, linearization) -> np.ndarray:
     return np.array([(J22 * u1 - J12 * u2) / det, (J11 * u2 - J21 * u1) / det])
 
 
-class LinearizingTorque(LeafSystem):
-    """The linearizing torque (27): tau = k + M J^-1 (-h + B^-1 (v - a)).
+class LinearizedAcceleration(LeafSystem):
+    """The joint acceleration the linearization asks for, u_theta =
+    J^-1 (B^-1 (v - a) - h) of (5) and (25): the Python half of the
+    linearizing torque (27) (linearized_acceleration).
 
-    M(theta) and k(theta, theta_dot) (Coriolis, centrifugal and joint damping
-    terms, and gravity where it acts) come from a controller-side
-    MultibodyPlant model of the arm through Drake's inverse dynamics:
-    tau = M u_theta + C(theta, theta_dot) theta_dot - tau_applied, with
-    tau_applied the plant's force elements and joint damping, which is
-    exactly k + M u_theta of (1)-(2).
+    .. pydrake_system::
+
+        name: LinearizedAcceleration
+        input_ports:
+        - v
+        - feedback_terms
+        - linearization
+        output_ports:
+        - desired_acceleration
+
+    - ``v`` (2): from the PD law.
+    - ``feedback_terms`` (6): (a, B row-major) from the feedback time scaling.
+    - ``linearization`` (6): (J row-major, h) from psi.
+    - ``desired_acceleration`` (2): u_theta, rad/s^2.
+    """
+
+    def __init__(self):
+        super().__init__()
+        self._inputs = [
+            self.DeclareVectorInputPort(name, size)
+            for name, size in (("v", 2), ("feedback_terms", 6), ("linearization", 6))
+        ]
+        self.DeclareVectorOutputPort(
+            "desired_acceleration",
+            2,
+            self._calc,
+            prerequisites_of_calc={p.ticket() for p in self._inputs},
+        )
+
+    def _calc(self, context, output):
+        v, terms, linearization = (p.Eval(context).tolist() for p in self._inputs)
+        output.SetFromVector(linearized_acceleration(v, terms, linearization))
+
+
+class LinearizingTorque(Diagram):
+    """The linearizing torque (27): tau = k + M J^-1 (-h + B^-1 (v - a)), one
+    block of Figure 2 built from two: LinearizedAcceleration (u_theta, in
+    Python) and Drake's InverseDynamics on the controller-side plant (in C++),
+    tau = M(theta) u_theta + C(theta, theta_dot) theta_dot - tau_applied, with
+    tau_applied the plant's force elements, joint damping and gravity, which
+    is exactly k + M u_theta of (1)-(2).
 
     .. pydrake_system::
 
@@ -173,53 +210,29 @@ class LinearizingTorque(LeafSystem):
         B_act = controller_plant.MakeActuationMatrix()
         if B_act.shape != (nv, nv):
             raise ValueError(f"every joint must be actuated; actuation matrix is {B_act.shape}")
-        self._plant = controller_plant
-        # Actuation u with B u = tau; None when B is the identity (as here).
-        inverse = np.linalg.inv(B_act)
-        self._generalized_to_actuation = None if np.array_equal(B_act, np.eye(nv)) else inverse
-        self._state = self.DeclareVectorInputPort(
-            "estimated_state", controller_plant.num_multibody_states()
-        )
-        self._inputs = [
-            self.DeclareVectorInputPort(name, size)
-            for name, size in (("v", 2), ("feedback_terms", 6), ("linearization", 6))
-        ]
-        # The controller plant's context (and a force buffer) live in a cache
-        # entry that tracks the state input, as in Drake's InverseDynamics.
-        if model_context is None:
-            model_context = controller_plant.CreateDefaultContext()
-        self._plant_context = self.DeclareCacheEntry(
-            "controller plant context",
-            ValueProducer(
-                allocate=lambda: AbstractValue.Make(
-                    (model_context.Clone(), MultibodyForces(controller_plant))
-                ),
-                calc=self._calc_plant_context,
+        builder = DiagramBuilder()
+        acceleration = builder.AddNamedSystem("acceleration", LinearizedAcceleration())
+        dynamics = builder.AddNamedSystem(
+            "inverse_dynamics",
+            InverseDynamics(
+                controller_plant,
+                InverseDynamics.InverseDynamicsMode.kInverseDynamics,
+                model_context,
             ),
-            prerequisites_of_calc={self._state.ticket()},
         )
-        self.DeclareVectorOutputPort(
-            "actuation",
-            controller_plant.num_actuated_dofs(),
-            self._calc_actuation,
-            prerequisites_of_calc={self._state.ticket()} | {p.ticket() for p in self._inputs},
+        builder.Connect(
+            acceleration.get_output_port(), dynamics.get_input_port_desired_acceleration()
         )
-
-    def _calc_actuation(self, context, output):
-        v, terms, linearization = (p.Eval(context).tolist() for p in self._inputs)
-        u_theta = linearized_acceleration(v, terms, linearization)
-        tau = self.inverse_dynamics(context, u_theta)
-        if self._generalized_to_actuation is not None:
-            tau = self._generalized_to_actuation @ tau
-        output.SetFromVector(tau)
-
-    def _calc_plant_context(self, context, value):
-        plant_context, _ = value.get_mutable_value()
-        self._plant.SetPositionsAndVelocities(plant_context, self._state.Eval(context))
-
-    def inverse_dynamics(self, context, vdot) -> np.ndarray:
-        """M(theta) vdot + k(theta, theta_dot) from the controller plant, at the
-        state on the ``estimated_state`` port."""
-        plant_context, forces = self._plant_context.Eval(context)
-        self._plant.CalcForceElementsContribution(plant_context, forces)
-        return self._plant.CalcInverseDynamics(plant_context, vdot, forces)
+        builder.ExportInput(dynamics.get_input_port_estimated_state(), "estimated_state")
+        for name in ("v", "feedback_terms", "linearization"):
+            builder.ExportInput(acceleration.GetInputPort(name), name)
+        torque = dynamics.get_output_port_generalized_force()
+        if not np.array_equal(B_act, np.eye(nv)):
+            # Actuation u with B u = tau.
+            torque_to_actuation = builder.AddNamedSystem(
+                "generalized_to_actuation", MatrixGain(np.linalg.inv(B_act))
+            )
+            builder.Connect(torque, torque_to_actuation.get_input_port())
+            torque = torque_to_actuation.get_output_port()
+        builder.ExportOutput(torque, "actuation")
+        builder.BuildInto(self)
