@@ -210,6 +210,8 @@ class LinearizingTorque(Diagram):
         B_act = controller_plant.MakeActuationMatrix()
         if B_act.shape != (nv, nv):
             raise ValueError(f"every joint must be actuated; actuation matrix is {B_act.shape}")
+        # InverseDynamics keeps a pointer to the plant: it lives as long as this.
+        self._controller_plant = controller_plant
         builder = DiagramBuilder()
         acceleration = builder.AddNamedSystem("acceleration", LinearizedAcceleration())
         dynamics = builder.AddNamedSystem(

@@ -206,6 +206,19 @@ def test_pd_controller():
         PdController(kp=200, kd=-1)
 
 
+def test_linearizing_torque_keeps_its_plant_alive():
+    import gc
+
+    dut = LinearizingTorque(make_controller_plant())  # the only reference to the plant
+    gc.collect()
+    context = dut.CreateDefaultContext()
+    dut.GetInputPort("estimated_state").FixValue(context, [0.5, 0.4, 1.0, -1.0])
+    dut.GetInputPort("v").FixValue(context, [1.0, 2.0])
+    dut.GetInputPort("feedback_terms").FixValue(context, [0.0, 0.0, 1.0, 0.0, 0.0, 1.0])
+    dut.GetInputPort("linearization").FixValue(context, [1.0, 0.0, 0.0, 1.0, 0.0, 0.0])
+    assert np.all(np.isfinite(dut.GetOutputPort("actuation").Eval(context)))
+
+
 def test_linearizing_torque_is_27():
     plant = make_controller_plant()
     dut = LinearizingTorque(plant)
