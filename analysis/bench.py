@@ -48,13 +48,16 @@ COLUMNS = (
     "path_length_rad",
     "peak_torque_nm",
     "us_per_evaluation",
+    "wall_s",
     "vmax",
     "duration_s",
     "failure",
 )
 """The per-run table's columns (bench.csv). us_per_evaluation is the run's
 AdvanceTo wall time over its derivative evaluations (the whole diagram, plant
-included): it depends on the machine and its load, unlike every other column."""
+included), wall_s the whole task's (building the diagram, fitting the region,
+simulating, summarising): both depend on the machine and its load, unlike every
+other column."""
 
 
 def draw_problem(index: int, seed: int, grid: int | None = None) -> dict | None:
@@ -93,12 +96,18 @@ def problems(count: int, seed: int = 0, grid: int | None = None, client=None) ->
 
 def run_task(problem: int, data: dict, method: str) -> dict:
     """One run of one method on one problem, on whichever process runs it."""
-    from swerve.diagrams.run import SimulationError, simulate
-    from swerve.diagrams.scenario_file import scenario_from_dict
-
     # Drake's INFO lines (Clarabel's "InsufficientProgress" on some CBF-QPs)
     # would interleave with the progress bar; warnings still show.
     logging.getLogger("drake").setLevel(logging.WARNING)
+    start = time.perf_counter()
+    row = _run_row(problem, data, method)
+    return row | {"wall_s": time.perf_counter() - start}
+
+
+def _run_row(problem: int, data: dict, method: str) -> dict:
+    from swerve.diagrams.run import SimulationError, simulate
+    from swerve.diagrams.scenario_file import scenario_from_dict
+
     scenario = scenario_from_dict(data).replace(variant=method)
     try:
         result = simulate(scenario)
@@ -171,6 +180,15 @@ def make_client(workers: int | None = None, scheduler: str | None = None):
         silence_logs=logging.ERROR,
     )
     return Client(cluster), cluster
+
+
+def parallel_efficiency(rows, workers: int, wall_s: float) -> float:
+    """The share of the workers' time spent running tasks: the runs' summed
+    wall time over workers x the bench's. A speed-up from 1 to P workers of
+    about P x this, measured in one run (timing two runs apart compares the
+    machine's load as well)."""
+    busy = sum(r["wall_s"] for r in rows if r.get("wall_s") is not None)
+    return busy / (workers * wall_s) if wall_s > 0 else math.nan
 
 
 def run_bench(

@@ -828,6 +828,7 @@ def _bench(args) -> int:
     from swerve.analysis.bench import (
         bench_markdown,
         make_client,
+        parallel_efficiency,
         problems,
         run_bench,
         summarize_bench,
@@ -846,7 +847,9 @@ def _bench(args) -> int:
                 file=sys.stderr,
                 flush=True,
             )
+            started = time.perf_counter()
             drawn = problems(args.problems, args.seed, client=client)
+            runs_started = time.perf_counter()
             rows = run_bench(
                 drawn,
                 tuple(args.methods),
@@ -854,6 +857,14 @@ def _bench(args) -> int:
                 progress=lambda line: print(f"\r{line}", end="", file=sys.stderr, flush=True),
             )
             print(file=sys.stderr)
+            total, runs_wall = time.perf_counter() - started, time.perf_counter() - runs_started
+            busy = parallel_efficiency(rows, workers, runs_wall)
+            print(
+                f"swerve bench: {total:.0f} s on {workers} worker{'' if workers == 1 else 's'} "
+                f"(drawing the problems {total - runs_wall:.0f} s, the {len(rows)} runs "
+                f"{runs_wall:.0f} s, the workers busy {100 * busy:.0f} % of it)",
+                file=sys.stderr,
+            )
         finally:
             client.close()
             if cluster is not None:

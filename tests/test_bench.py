@@ -13,7 +13,7 @@ from swerve.analysis.bench import COLUMNS, make_client, problems, run_bench, wil
 from swerve.diagrams.scenario_file import scenario_from_dict
 
 METHODS = ("full", "governed")
-TIMING = {"us_per_evaluation"}
+TIMING = {"us_per_evaluation", "wall_s"}
 
 
 @pytest.fixture(scope="module")
@@ -137,3 +137,10 @@ def test_the_runs_are_kept_when_the_report_fails(tmp_path, monkeypatch):
         rows = list(csv.DictReader(f))
     assert saved.parent.resolve() == (tmp_path / "results" / "failed").resolve()
     assert [r["method"] for r in rows] == ["full", "governed"]
+
+
+def test_parallel_efficiency_is_the_workers_busy_share():
+    from swerve.analysis.bench import parallel_efficiency
+
+    rows = [{"wall_s": 3.0}, {"wall_s": 1.0}, {"wall_s": None}]
+    assert parallel_efficiency(rows, workers=2, wall_s=2.5) == 0.8
