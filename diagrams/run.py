@@ -418,6 +418,12 @@ def summarize(swerve: SwerveDiagram, traces, sim_wall_s: float, last: dict | Non
     if "slack" in traces and len(traces["slack"]):
         # The CBF-QP baseline: how often the barrier had to be relaxed.
         summary["cbf_relaxed_share"] = float(np.mean(traces["slack"] > 0.0))
+    if swerve.variant == "cbf_qp":
+        # Every evaluation's program, not only the logged steps': how many were
+        # solved, and how many of them needed the relaxation.
+        counts = swerve.blocks["controller"].qp_counts
+        summary["cbf_qp_evaluations"] = counts["solved"]
+        summary["cbf_qp_relaxed_evaluations"] = counts["relaxed"]
     if swerve.variant == "governed":
         # sigma reaches its cap only through model error or discretisation.
         capped = governed_capped_scale(q=scenario.governor_q)

@@ -110,6 +110,11 @@ class BaselineController(LeafSystem):
     ``pairs``: (arm geometry, obstacle geometry) ids; ``arm_frames``: for each
     arm geometry, (controller-plant body frame, X_BG pose of the geometry in
     it), so the witness point's Jacobian comes from the controller plant.
+
+    ``qp_counts``: for the CBF-QP, how many programs this system has solved
+    ("solved") and how many of them were infeasible with the hard barriers and
+    were relaxed ("relaxed"), over every evaluation of every context, like an
+    integrator's evaluation counts (a diagnostic, not state of the system).
     """
 
     def __init__(self, method, controller_plant, pairs, arm_frames, kp, kd, vmax):
@@ -124,6 +129,7 @@ class BaselineController(LeafSystem):
         self._vmax = float(vmax)
         self._eta = potential_gain(float(np.min(self._kp)))
         self._alpha = barrier_rates(float(np.min(self._kp)), float(np.min(self._kd)))
+        self.qp_counts = {"solved": 0, "relaxed": 0}
         self._state = self.DeclareVectorInputPort("estimated_state", 4)
         self._reference = self.DeclareVectorInputPort("reference_state", 4)
         self._query = self.DeclareAbstractInputPort(
@@ -218,8 +224,10 @@ class BaselineController(LeafSystem):
         if not (np.all(np.isfinite(grad)) and math.isfinite(bias)):
             # Touching shapes can give no normal (NaN): no barrier direction here.
             d, grad, bias = math.inf, np.zeros(2), 0.0
+        self.qp_counts["solved"] += 1
         a, delta = self._solve(d, grad, bias, theta_dot, a_nom, relaxed=False)
         if a is None:
+            self.qp_counts["relaxed"] += 1
             a, delta = self._solve(d, grad, bias, theta_dot, a_nom, relaxed=True)
         if a is None:
             return a_nom, math.inf

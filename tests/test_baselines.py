@@ -35,7 +35,14 @@ def test_the_avoiding_baselines_do_not_collide(runs, method):
 
 
 def test_the_cbf_filter_counts_its_relaxed_evaluations(runs):
-    assert runs["cbf_qp"]["cbf_relaxed_share"] == 0.0  # feasible throughout here
+    # One program per evaluation of the controller: every derivative
+    # evaluation's and every logged step's (1311 for 1017 derivative
+    # evaluations and 293 steps, measured). 23 of them were relaxed, all at
+    # integrator stages: no logged step's command needed it.
+    cbf = runs["cbf_qp"]
+    assert cbf["cbf_qp_evaluations"] == cbf["derivative_evaluations"] + cbf["steps"] + 1
+    assert 0 < cbf["cbf_qp_relaxed_evaluations"] < 0.05 * cbf["cbf_qp_evaluations"]
+    assert cbf["cbf_relaxed_share"] == 0.0
 
 
 def test_the_harness_is_the_same():
@@ -84,6 +91,23 @@ def test_the_cbf_filter_survives_a_distance_without_a_normal():
         Touching(), plant_context, np.array([0.5, -0.2]), np.array([3.0, 1.0])
     )
     assert np.all(np.isfinite(a)) and slack == 0.0
+
+
+def test_the_cbf_filter_relaxes_and_counts_an_infeasible_program():
+    """Joint 1 at V_max, deep in the obstacle (d = -1 m, the distance growing
+    along joint 1): its rate barrier forbids speeding up (a1 <= 0), while the
+    distance barrier asks for a1 >= 51 rad/s^2: infeasible, so relaxed."""
+    from types import SimpleNamespace
+
+    controller = make_swerve_diagram(PAPER, variant="cbf_qp").blocks["controller"]
+    controller.nearest = lambda query, plant_context: (-1.0, np.array([1.0, 0.0]), 0.0)
+    before = dict(controller.qp_counts)
+    a, slack = controller._filter(
+        SimpleNamespace(), None, np.array([PAPER.vmax, 0.0]), np.array([0.0, 0.0])
+    )
+    assert slack > 0.0 and a[0] <= 1e-6
+    assert controller.qp_counts["solved"] == before["solved"] + 1
+    assert controller.qp_counts["relaxed"] == before["relaxed"] + 1
 
 
 def test_a_method_that_raises_is_a_failed_row_not_a_lost_bench(monkeypatch):
