@@ -26,12 +26,6 @@ from pathlib import Path
 
 import numpy as np
 
-SUCCESS_ERROR = 0.05
-"""rad: a run succeeds when it ends within this of the goal (and neither
-collides nor exceeds PEAK_MAX V_max)."""
-
-PEAK_MAX = 1.01
-
 TASK_RETRIES = 3
 """How many more times a task runs when its worker dies under it."""
 
@@ -105,6 +99,10 @@ def run_task(problem: int, data: dict, method: str) -> dict:
 
 
 def _run_row(problem: int, data: dict, method: str) -> dict:
+    """The row of one run. It succeeds as a scene's run does (analysis.scenes):
+    no collision, within SETTLED of the goal by the end, peak rate within
+    PEAK_MAX x V_max."""
+    from swerve.analysis.scenes import PEAK_MAX, SETTLED
     from swerve.diagrams.run import SimulationError, simulate
     from swerve.diagrams.scenario_file import scenario_from_dict
 
@@ -126,7 +124,7 @@ def _run_row(problem: int, data: dict, method: str) -> dict:
         not s.get("collided")
         and s.get("failure") is None
         and error is not None
-        and error <= SUCCESS_ERROR
+        and error <= SETTLED
         and peak is not None
         and peak <= PEAK_MAX
     )
@@ -310,7 +308,8 @@ def bench_figure(path: Path, rows) -> Path:
     return _save(fig, path)
 
 
-def _write_csv(path: Path, rows, fields) -> None:
+def write_csv(path: Path, rows, fields=COLUMNS) -> None:
+    """Rows (dicts) as CSV with the given columns, None as an empty cell."""
     with open(path, "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(fields))
         writer.writeheader()
@@ -326,8 +325,8 @@ def write_bench(out: Path, problem_dicts, rows, *, force: bool) -> Path:
     summary = summarize_bench(rows)
 
     def fill(tmp: Path) -> list[str]:
-        _write_csv(tmp / "bench.csv", rows, COLUMNS)
-        _write_csv(tmp / "summary.csv", summary, summary[0].keys())
+        write_csv(tmp / "bench.csv", rows, COLUMNS)
+        write_csv(tmp / "summary.csv", summary, summary[0].keys())
         (tmp / "summary.md").write_text(bench_markdown(summary) + "\n")
         bench_figure(tmp / "bench.png", rows)
         files = ["bench.csv", "summary.csv", "summary.md", "bench.png"]

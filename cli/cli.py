@@ -796,32 +796,15 @@ def _scenes(args) -> int:
 
 
 def _save_bench_rows(rows) -> Path:
-    """The bench's rows as CSV in a new, uniquely named file of FAILED_DIR
-    (the system's temporary folder when that cannot be written)."""
-    import csv
-    import io
-    import tempfile
+    """The bench's rows as CSV in a new, uniquely named file of results/failed
+    (_failed_dir), as a failed run's traces are kept."""
+    from swerve.analysis.bench import write_csv
+    from swerve.output import unique_file
 
-    from swerve.analysis.bench import COLUMNS
-    from swerve.output import WriteFailed, unique_file
-
-    text = io.StringIO()
-    writer = csv.DictWriter(text, fieldnames=list(COLUMNS))
-    writer.writeheader()
-    writer.writerows([{k: "" if r.get(k) is None else r[k] for k in COLUMNS} for r in rows])
     stamp = time.strftime("%Y%m%d-%H%M%S")
-    for folder in (FAILED_DIR, Path(tempfile.gettempdir())):
-        try:
-            folder.mkdir(parents=True, exist_ok=True)
-            return unique_file(
-                folder,
-                f"{stamp}-bench-{os.getpid()}",
-                ".csv",
-                lambda p: p.write_text(text.getvalue()),
-            )
-        except (OSError, WriteFailed):
-            continue
-    raise OSError("no folder takes the bench's rows")
+    return unique_file(
+        _failed_dir(), f"{stamp}-bench-{os.getpid()}", ".csv", lambda tmp: write_csv(tmp, rows)
+    )
 
 
 def _bench(args) -> int:

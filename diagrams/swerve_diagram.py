@@ -146,10 +146,10 @@ def _in_plane_round(shape, X_WG: RigidTransform) -> bool:
     return isinstance(shape, Capsule) and abs(X_WG.rotation().matrix()[2, 2]) < 1e-12
 
 
-def exact_cylinder_distances(scene_graph, plant, arm_bodies, obstacle_bodies) -> list:
+def exact_cylinder_distances(scene_graph, plant, arm_bodies, obstacle_bodies) -> None:
     """Gives each vertical obstacle cylinder centred in the arm's plane the
     proximity shape of a Sphere of its radius, where every arm collision
-    geometry is in-plane round (``_in_plane_round``); returns their ids.
+    geometry is in-plane round (``_in_plane_round``).
 
     For such an arm the two shapes are at the same signed distance, with the
     same witness points and normal, from every arm pose (the arm's nearest
@@ -170,16 +170,13 @@ def exact_cylinder_distances(scene_graph, plant, arm_bodies, obstacle_bodies) ->
                 yield g, inspector.GetShape(g), X_WB @ inspector.GetPoseInFrame(g)
 
     if not all(_in_plane_round(shape, X) for _, shape, X in poses(arm_bodies)):
-        return []
-    changed = []
+        return
     for g, shape, X_WG in poses(obstacle_bodies):
         vertical = abs(abs(X_WG.rotation().matrix()[2, 2]) - 1.0) < 1e-12
         if isinstance(shape, Cylinder) and vertical and abs(X_WG.translation()[2]) < 1e-12:
             scene_graph.ChangeShape(
                 plant.get_source_id(), g, Sphere(shape.radius()), inspector.GetPoseInFrame(g)
             )
-            changed.append(g)
-    return changed
 
 
 def make_controller_plant(scenario: Scenario = PAPER) -> MultibodyPlant:

@@ -43,9 +43,10 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.geometry import QueryObject
 from pydrake.multibody.tree import JacobianWrtVariable, MultibodyForces
+from pydrake.solvers import ClarabelSolver, MathematicalProgram
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
-from swerve.systems.clearance import _TOUCHING
+from swerve.systems.clearance import closest_pair
 
 BASELINES = ("tracking", "potential_field", "cbf_qp")
 
@@ -127,8 +128,10 @@ class BaselineController(LeafSystem):
         self._frames = dict(arm_frames)
         self._kp, self._kd = np.asarray(kp, dtype=float), np.asarray(kd, dtype=float)
         self._vmax = float(vmax)
+        self._kd_min = float(np.min(self._kd))
         self._eta = potential_gain(float(np.min(self._kp)))
-        self._alpha = barrier_rates(float(np.min(self._kp)), float(np.min(self._kd)))
+        self._alpha = barrier_rates(float(np.min(self._kp)), self._kd_min)
+        self._solver = ClarabelSolver()
         self.qp_counts = {"solved": 0, "relaxed": 0}
         self._state = self.DeclareVectorInputPort("estimated_state", 4)
         self._reference = self.DeclareVectorInputPort("reference_state", 4)
@@ -172,13 +175,8 @@ class BaselineController(LeafSystem):
         derivative, at the controller plant's current state."""
         best = None
         for a, o in self._pairs:
-            try:
-                pair = query.ComputeSignedDistancePairClosestPoints(a, o)
-            except RuntimeError as err:
-                if _TOUCHING not in str(err):
-                    raise
-                continue
-            if best is None or pair.distance < best[0].distance:
+            pair = closest_pair(query, a, o)
+            if pair is not None and (best is None or pair.distance < best[0].distance):
                 best = (pair, a)
         if best is None:
             return math.inf, np.zeros(2), 0.0
@@ -208,9 +206,7 @@ class BaselineController(LeafSystem):
                 repulsion = self._eta * (1.0 / d - 1.0 / D0) / (d * d) * grad
             elif d <= 0.0:
                 repulsion = self._eta * (1.0 / 1e-3 - 1.0 / D0) / 1e-6 * grad
-            a = khatib_acceleration(
-                theta_dot, a_nom, repulsion, float(np.min(self._kd)), self._vmax
-            )
+            a = khatib_acceleration(theta_dot, a_nom, repulsion, self._kd_min, self._vmax)
         else:
             a, slack = self._filter(self._query.Eval(context), plant_context, theta_dot, a_nom)
         value.set_value((np.asarray(a, dtype=float), float(slack)))
@@ -234,8 +230,6 @@ class BaselineController(LeafSystem):
         return a, delta
 
     def _solve(self, d, grad, bias, theta_dot, a_nom, relaxed: bool):
-        from pydrake.solvers import ClarabelSolver, MathematicalProgram
-
         a1, a2 = self._alpha
         prog = MathematicalProgram()
         a = prog.NewContinuousVariables(2, "a")
@@ -260,7 +254,7 @@ class BaselineController(LeafSystem):
             row = np.zeros(2)
             row[j] = -2.0 * theta_dot[j]
             prog.AddLinearConstraint(row[None, :], [-a2 * b], [np.inf], a)
-        result = ClarabelSolver().Solve(prog)
+        result = self._solver.Solve(prog)
         if not result.is_success():
             return None, 0.0
         slack = float(result.GetSolution(delta)[0]) if relaxed and math.isfinite(d) else 0.0

@@ -59,11 +59,19 @@ class ClearanceMonitor(LeafSystem):
 _TOUCHING = "validateNearestFeatureOfPolytopeBeingEdge"
 
 
-def pair_distance(query, a, b) -> float:
-    """The signed distance of one pair, 0 where FCL reports the shapes touching."""
+def closest_pair(query, a, b):
+    """SceneGraph's signed distance pair of geometries a and b (distance,
+    witness points, normal), or None where FCL reports the shapes touching to
+    within round-off."""
     try:
-        return query.ComputeSignedDistancePairClosestPoints(a, b).distance
+        return query.ComputeSignedDistancePairClosestPoints(a, b)
     except RuntimeError as err:
         if _TOUCHING in str(err):
-            return 0.0
+            return None
         raise
+
+
+def pair_distance(query, a, b) -> float:
+    """The signed distance of one pair, 0 where FCL reports the shapes touching."""
+    pair = closest_pair(query, a, b)
+    return 0.0 if pair is None else pair.distance
