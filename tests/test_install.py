@@ -77,3 +77,30 @@ def test_the_scipy_peer_agrees_with_swerve():
     assert len(rows) == 5
     for key, row in rows.items():
         assert row["within"], (key, row)
+
+
+def test_the_findings_behind_the_performance_section():
+    """`python -m benchmarks.findings`' two deterministic claims: a per-step
+    logger of a controller output costs one more controller evaluation per
+    step (Drake invalidates the cache at each step's start), and FCL's
+    capsule-cylinder distance errs where Swerve's sphere does not."""
+    code = (
+        "import json; from benchmarks.findings import logger_reevaluations, "
+        "fcl_cylinder_errors; print(json.dumps([logger_reevaluations(), "
+        "fcl_cylinder_errors(poses=300)]))"
+    )
+    done = _python("-c", code, cwd=REPO)
+    assert done.returncode == 0, done.stderr
+    import json
+
+    calls, errors = json.loads(done.stdout.splitlines()[-1])
+    quiet, logged = (
+        calls["one block, torque logged: False"],
+        calls["one block, torque logged: True"],
+    )
+    assert quiet["controller_calls"] == quiet["derivative_evaluations"]
+    assert logged["controller_calls"] > 1.2 * logged["derivative_evaluations"]
+    digital = calls["full, digital 1 ms, loggers: True"]
+    assert digital["controller_calls"] == digital["derivative_evaluations"] // 3 == 6000
+    assert errors["sphere (Swerve)"]["max_error_m"] < 1e-12
+    assert errors["cylinder (FCL's GJK)"]["max_error_m"] > 1e-4
