@@ -2,6 +2,7 @@
 source folders sit beside the installed copy), a folder of its own, and through
 ``python -m`` entry points. CI runs this from a normal (non-editable) install."""
 
+import json
 import re
 import subprocess
 import sys
@@ -61,19 +62,22 @@ def test_the_benchmark_drives_every_block():
     assert "linearizing_torque" in done.stdout and "feedback_time_scaling" in done.stdout
 
 
+def _benchmark_json(imports: str, expression: str):
+    """``expression`` after ``imports``, evaluated from the repository root
+    (where the benchmarks folder imports) by the installed Python, through JSON."""
+    done = _python("-c", f"import json; {imports}; print(json.dumps({expression}))", cwd=REPO)
+    assert done.returncode == 0, done.stderr
+    return json.loads(done.stdout.splitlines()[-1])
+
+
 def test_the_scipy_peer_agrees_with_swerve():
     """The benchmark's NumPy/SciPy peer of the full variant gives Swerve's
     summary of the same run, within the benchmark's tolerances."""
-    code = (
-        "import json; from benchmarks.scipy_peer import peer_run; "
-        "from benchmarks.__main__ import compare; from swerve.diagrams import simulate; "
-        "print(json.dumps(compare(peer_run(), simulate().summary)))"
+    rows = _benchmark_json(
+        "from benchmarks.scipy_peer import peer_run; from benchmarks.__main__ import compare; "
+        "from swerve.diagrams import simulate",
+        "compare(peer_run(), simulate().summary)",
     )
-    done = _python("-c", code, cwd=REPO)
-    assert done.returncode == 0, done.stderr
-    import json
-
-    rows = json.loads(done.stdout.splitlines()[-1])
     assert len(rows) == 5
     for key, row in rows.items():
         assert row["within"], (key, row)
@@ -84,16 +88,10 @@ def test_the_findings_behind_the_performance_section():
     logger of a controller output costs one more controller evaluation per
     step (Drake invalidates the cache at each step's start), and FCL's
     capsule-cylinder distance errs where Swerve's sphere does not."""
-    code = (
-        "import json; from benchmarks.findings import logger_reevaluations, "
-        "fcl_cylinder_errors; print(json.dumps([logger_reevaluations(), "
-        "fcl_cylinder_errors(poses=300)]))"
+    calls, errors = _benchmark_json(
+        "from benchmarks.findings import fcl_cylinder_errors, logger_reevaluations",
+        "[logger_reevaluations(), fcl_cylinder_errors(poses=300)]",
     )
-    done = _python("-c", code, cwd=REPO)
-    assert done.returncode == 0, done.stderr
-    import json
-
-    calls, errors = json.loads(done.stdout.splitlines()[-1])
     quiet, logged = (
         calls["one block, torque logged: False"],
         calls["one block, torque logged: True"],
