@@ -45,9 +45,13 @@ COLUMNS = (
     "wall_s",
     "vmax",
     "duration_s",
+    "cbf_qp_relaxed",
+    "cbf_qp_failed",
     "failure",
 )
-"""The per-run table's columns (bench.csv). us_per_evaluation is the run's
+"""The per-run table's columns (bench.csv). cbf_qp_relaxed and cbf_qp_failed
+are the CBF filter's programs relaxed and failed (its summary's counts; empty
+for the other methods). us_per_evaluation is the run's
 AdvanceTo wall time over its derivative evaluations (the whole diagram, plant
 included), wall_s the whole task's (building the diagram, fitting the region,
 simulating, summarising): both depend on the machine and its load, unlike every
@@ -143,6 +147,8 @@ def _run_row(problem: int, data: dict, method: str) -> dict:
         "us_per_evaluation": 1e6 * s["sim_wall_s"] / evaluations if evaluations else None,
         "vmax": scenario.vmax,
         "duration_s": scenario.duration,
+        "cbf_qp_relaxed": s.get("cbf_qp_relaxed_evaluations"),
+        "cbf_qp_failed": s.get("cbf_qp_failed_evaluations"),
         "failure": s.get("failure"),
     }
 

@@ -46,7 +46,7 @@ from pydrake.multibody.tree import JacobianWrtVariable, MultibodyForces
 from pydrake.solvers import ClarabelSolver, MathematicalProgram
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
-from swerve.systems.clearance import closest_pair
+from swerve.systems.clearance import closest_pair, core_feature, distance_curvature
 
 BASELINES = ("tracking", "potential_field", "cbf_qp")
 
@@ -55,6 +55,9 @@ D0 = 0.10
 
 D_SAFE = 0.005
 """m: the clearance the CBF keeps."""
+
+ZERO_ROW = 1e-12
+"""A barrier's coefficients of the acceleration at most this large are zero."""
 
 SLACK_WEIGHT = 1e6
 """rho: the weight of the CBF's relaxation, where the hard barriers are infeasible."""
@@ -114,8 +117,10 @@ class BaselineController(LeafSystem):
 
     ``qp_counts``: for the CBF-QP, how many programs this system has solved
     ("solved") and how many of them were infeasible with the hard barriers and
-    were relaxed ("relaxed"), over every evaluation of every context, like an
-    integrator's evaluation counts (a diagnostic, not state of the system).
+    were relaxed ("relaxed"), and how many relaxed programs Clarabel did not
+    solve either ("failed": the command is then the nominal one, unfiltered),
+    over every evaluation of every context, like an integrator's evaluation
+    counts (a diagnostic, not state of the system).
     """
 
     def __init__(self, method, controller_plant, pairs, arm_frames, kp, kd, vmax):
@@ -132,7 +137,7 @@ class BaselineController(LeafSystem):
         self._eta = potential_gain(float(np.min(self._kp)))
         self._alpha = barrier_rates(float(np.min(self._kp)), self._kd_min)
         self._solver = ClarabelSolver()
-        self.qp_counts = {"solved": 0, "relaxed": 0}
+        self.qp_counts = {"solved": 0, "relaxed": 0, "failed": 0}
         self._state = self.DeclareVectorInputPort("estimated_state", 4)
         self._reference = self.DeclareVectorInputPort("reference_state", 4)
         self._query = self.DeclareAbstractInputPort(
@@ -169,26 +174,54 @@ class BaselineController(LeafSystem):
         plant_context, _ = value.get_mutable_value()
         self._plant.SetPositionsAndVelocities(plant_context, self._state.Eval(context))
 
-    def nearest(self, query, plant_context):
-        """(d, grad d (2), n' Jdot theta_dot): the smallest signed distance of
-        the pairs, its gradient in theta and the bias term of its second
-        derivative, at the controller plant's current state."""
+    def nearest(self, query, plant_context, theta_dot):
+        """(d, grad d (2), bias): the smallest signed distance of the pairs,
+        its gradient in theta and the part of its second derivative that the
+        joint accelerations do not give, d'' = grad d . theta_ddot + bias, at
+        the controller plant's current state.
+
+        The bias is the arm's core point's n . Jdot theta_dot
+        (CalcBiasTranslationalAcceleration) plus the distance's curvature
+        (clearance.distance_curvature: the normal turns, and the nearest
+        point slides along a turning link), exact for the shapes Swerve
+        builds (capsules and spheres on the arm; spheres, cylinders and boxes
+        as obstacles) and the fixed-point term alone for others."""
         best = None
         for a, o in self._pairs:
             pair = closest_pair(query, a, o)
             if pair is not None and (best is None or pair.distance < best[0].distance):
-                best = (pair, a)
+                best = (pair, a, o)
         if best is None:
             return math.inf, np.zeros(2), 0.0
-        pair, a = best
-        frame, X_BG = self._frames[a]
-        p_BC = X_BG @ pair.p_ACa
-        world = self._plant.world_frame()
-        at = (plant_context, JacobianWrtVariable.kV, frame, p_BC, world, world)
-        J = self._plant.CalcJacobianTranslationalVelocity(*at)
-        bias = self._plant.CalcBiasTranslationalAcceleration(*at)
+        pair, a, o = best
         n = np.asarray(pair.nhat_BA_W)
-        return float(pair.distance), n @ J, float(n @ bias[:, 0])
+        if not np.all(np.isfinite(n)):
+            # Touching shapes can give no normal (NaN): no direction to keep
+            # away in, for this evaluation (Drake's constraints abort on NaN).
+            return math.inf, np.zeros(2), 0.0
+        inspector = query.inspector()
+        arm_kind, P_A, u_A = core_feature(inspector.GetShape(a), pair.p_ACa)
+        obstacle_kind, c_O, _ = core_feature(inspector.GetShape(o), pair.p_BCb)
+        frame, X_BG = self._frames[a]
+        world = self._plant.world_frame()
+        at = (plant_context, JacobianWrtVariable.kV, frame, X_BG @ P_A, world, world)
+        J = self._plant.CalcJacobianTranslationalVelocity(*at)
+        bias = float(n @ self._plant.CalcBiasTranslationalAcceleration(*at)[:, 0])
+        if arm_kind is not None and obstacle_kind in ("point", "plane"):
+            X_WA = query.GetPoseInWorld(a)
+            D = None
+            if obstacle_kind == "point":
+                D = float(np.linalg.norm(X_WA @ P_A - query.GetPoseInWorld(o) @ c_O))
+            if D is None or D > 1e-9:
+                u = u_dot = None
+                if arm_kind == "segment":
+                    u = X_WA.rotation() @ u_A
+                    omega = self._plant.EvalBodySpatialVelocityInWorld(
+                        plant_context, frame.body()
+                    ).rotational()
+                    u_dot = np.cross(omega, u)
+                bias += distance_curvature(n, J @ theta_dot, D, u, u_dot)
+        return float(pair.distance), n @ J, bias
 
     def _calc_command(self, context, value):
         x = self._state.Eval(context)
@@ -200,7 +233,7 @@ class BaselineController(LeafSystem):
         if self._method == "tracking":
             a = a_nom
         elif self._method == "potential_field":
-            d, grad, _ = self.nearest(self._query.Eval(context), plant_context)
+            d, grad, _ = self.nearest(self._query.Eval(context), plant_context, theta_dot)
             repulsion = np.zeros(2)
             if 0.0 < d < D0:
                 repulsion = self._eta * (1.0 / d - 1.0 / D0) / (d * d) * grad
@@ -214,50 +247,61 @@ class BaselineController(LeafSystem):
     def _filter(self, query, plant_context, theta_dot, a_nom):
         """The CBF-QP: hard barriers first; only where they are infeasible,
         the obstacle's barrier relaxed by delta >= 0 (weight SLACK_WEIGHT)."""
-        d, grad, bias = self.nearest(query, plant_context)
         if not (np.all(np.isfinite(theta_dot)) and np.all(np.isfinite(a_nom))):
             return a_nom, math.inf  # a failed run: the monitor stops it
-        if not (np.all(np.isfinite(grad)) and math.isfinite(bias)):
-            # Touching shapes can give no normal (NaN): no barrier direction here.
-            d, grad, bias = math.inf, np.zeros(2), 0.0
+        d, grad, bias = self.nearest(query, plant_context, theta_dot)
         self.qp_counts["solved"] += 1
         a, delta = self._solve(d, grad, bias, theta_dot, a_nom, relaxed=False)
         if a is None:
             self.qp_counts["relaxed"] += 1
             a, delta = self._solve(d, grad, bias, theta_dot, a_nom, relaxed=True)
         if a is None:
+            self.qp_counts["failed"] += 1
             return a_nom, math.inf
         return a, delta
 
     def _solve(self, d, grad, bias, theta_dot, a_nom, relaxed: bool):
         a1, a2 = self._alpha
+        barriers = []  # (coefficients of a, lower bound)
+        distance = None
+        if math.isfinite(d):
+            # h = d - D_SAFE, h' = grad theta_dot, h'' = grad a + bias:
+            # grad a (+ delta) >= -bias - (alpha1 + alpha2) h' - alpha1 alpha2 h.
+            h, h_dot = d - D_SAFE, float(grad @ theta_dot)
+            distance = (np.asarray(grad, dtype=float), -bias - (a1 + a2) * h_dot - a1 * a2 * h)
+            if not relaxed:
+                barriers.append(distance)
+        for j in range(2):
+            # b = V_max^2 - theta_dot_j^2 >= 0: b' = -2 theta_dot_j a_j >= -alpha2 b.
+            row = np.zeros(2)
+            row[j] = -2.0 * theta_dot[j]
+            barriers.append((row, -a2 * (self._vmax**2 - theta_dot[j] ** 2)))
         prog = MathematicalProgram()
         a = prog.NewContinuousVariables(2, "a")
         prog.AddQuadraticErrorCost(np.eye(2), a_nom, a)
-        if math.isfinite(d):
-            # h = d - D_SAFE, h' = grad theta_dot, h'' = grad a + bias:
-            # grad a + delta >= -bias - (alpha1 + alpha2) h' - alpha1 alpha2 h.
-            h, h_dot = d - D_SAFE, float(grad @ theta_dot)
-            low = -bias - (a1 + a2) * h_dot - a1 * a2 * h
-            if relaxed:
-                delta = prog.NewContinuousVariables(1, "delta")
-                prog.AddQuadraticCost(np.array([[2.0 * SLACK_WEIGHT]]), np.zeros(1), delta)
-                prog.AddBoundingBoxConstraint(0.0, np.inf, delta)
-                prog.AddLinearConstraint(
-                    np.hstack([grad, [1.0]])[None, :], [low], [np.inf], np.concatenate([a, delta])
-                )
-            else:
-                prog.AddLinearConstraint(grad[None, :], [low], [np.inf], a)
-        for j in range(2):
-            # b = V_max^2 - theta_dot_j^2 >= 0: b' = -2 theta_dot_j a_j >= -alpha2 b.
-            b = self._vmax**2 - theta_dot[j] ** 2
-            row = np.zeros(2)
-            row[j] = -2.0 * theta_dot[j]
-            prog.AddLinearConstraint(row[None, :], [-a2 * b], [np.inf], a)
+        for row, low in barriers:
+            # A barrier the acceleration does not enter (a witness point on a
+            # joint's axis, a joint at rest) holds or fails whatever a is;
+            # given to Clarabel as a zero row it stalls ("InsufficientProgress").
+            if np.max(np.abs(row)) <= ZERO_ROW:
+                if low > 0.0:
+                    return None, 0.0
+                continue
+            prog.AddLinearConstraint(row[None, :], [low], [np.inf], a)
+        if relaxed and distance is not None:
+            delta = prog.NewContinuousVariables(1, "delta")
+            prog.AddQuadraticCost(np.array([[2.0 * SLACK_WEIGHT]]), np.zeros(1), delta)
+            prog.AddBoundingBoxConstraint(0.0, np.inf, delta)
+            prog.AddLinearConstraint(
+                np.hstack([distance[0], [1.0]])[None, :],
+                [distance[1]],
+                [np.inf],
+                np.concatenate([a, delta]),
+            )
         result = self._solver.Solve(prog)
         if not result.is_success():
             return None, 0.0
-        slack = float(result.GetSolution(delta)[0]) if relaxed and math.isfinite(d) else 0.0
+        slack = float(result.GetSolution(delta)[0]) if relaxed and distance is not None else 0.0
         return result.GetSolution(a), slack
 
     def _calc_actuation(self, context, output):

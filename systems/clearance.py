@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.geometry import QueryObject
+from pydrake.geometry import Box, Capsule, Cylinder, QueryObject, Sphere
 from pydrake.systems.framework import LeafSystem
 
 
@@ -75,3 +76,67 @@ def pair_distance(query, a, b) -> float:
     """The signed distance of one pair, 0 where FCL reports the shapes touching."""
     pair = closest_pair(query, a, b)
     return 0.0 if pair is None else pair.distance
+
+
+def core_feature(shape, p_G):
+    """The core of a convex shape near its surface witness point ``p_G`` (in
+    the shape's frame G): the shape is its core swept by a ball, and the
+    distance's curvature is the core's.
+
+    Returns (kind, point, axis): ``kind`` "point" (a sphere's centre, a
+    capsule's axis end, a cylinder's axis or a box's vertical edge, in the
+    plane, radius 0 for the edge), "segment" (a capsule's axis, the witness
+    between its ends: it slides along ``axis``), "plane" (a box's face: the
+    normal does not turn) or None for other shapes; ``point`` is the core's
+    point nearest the witness, in G. Shapes are taken as Drake defines them:
+    a Capsule and a Cylinder along G's z, a Box centred on G."""
+    p = np.asarray(p_G, dtype=float)
+    if isinstance(shape, Sphere):
+        return "point", np.zeros(3), None
+    if isinstance(shape, (Capsule, Cylinder)):
+        half = 0.5 * shape.length()
+        z = float(np.clip(p[2], -half, half))
+        if isinstance(shape, Capsule) and abs(z) < half * (1.0 - 1e-9):
+            return "segment", np.array([0.0, 0.0, z]), np.array([0.0, 0.0, 1.0])
+        return "point", np.array([0.0, 0.0, z]), None
+    if isinstance(shape, Box):
+        half = 0.5 * np.array([shape.width(), shape.depth(), shape.height()])
+        on_x, on_y = (abs(abs(p[i]) - half[i]) <= 1e-9 * max(half[i], 1e-12) for i in (0, 1))
+        if on_x and on_y:
+            return "point", np.array([np.sign(p[0]) * half[0], np.sign(p[1]) * half[1], p[2]]), None
+        return "plane", p, None
+    return None, p, None
+
+
+def distance_curvature(n, v, D=None, u=None, u_dot=None) -> float:
+    """The part of the signed distance's second derivative that the arm's
+    acceleration does not give: d'' = n . a_P + distance_curvature(...).
+
+    P is the arm's core point nearest the obstacle's core (see core_feature),
+    moving with the arm (velocity ``v``, acceleration a_P, both of the point
+    fixed in the link), ``n`` the unit normal from the obstacle to the arm,
+    and the obstacle is fixed. With the obstacle's core a point at distance
+    ``D`` from P, d = D - radii and
+
+        d'' = n . a_P + (|v|^2 - (n . v)^2) / D                 (P fixed on the arm),
+        d'' = n . a_P + (|v|^2 - (n . v)^2 - (v . u + D n . u_dot)^2) / D
+
+    where P slides along the arm's core segment of unit direction ``u``
+    (turning at ``u_dot``): the envelope theorem's second order term,
+    f_tt - f_st^2 / f_ss, of D = min_s |A + s u - c|. With the obstacle's core
+    a plane (``D`` None) the normal does not turn and the term is 0. The
+    first is the curvature of the distance to a point; the second is lower:
+    a link that turns towards the obstacle brings its nearest point closer
+    faster than the point fixed on it comes (by D omega^2 for a link turning
+    about its own end, the term a fixed-point model n . (J a + Jdot v) misses).
+    """
+    if D is None:
+        return 0.0
+    n, v = np.asarray(n, dtype=float), np.asarray(v, dtype=float)
+    nv = float(n @ v)
+    term = float(v @ v) - nv * nv
+    if u is not None:
+        u, u_dot = np.asarray(u, dtype=float), np.asarray(u_dot, dtype=float)
+        slide = float(v @ u) + D * float(n @ u_dot)
+        term -= slide * slide
+    return term / D

@@ -34,15 +34,34 @@ def test_the_avoiding_baselines_do_not_collide(runs, method):
     assert s["failure"] is None
 
 
-def test_the_cbf_filter_counts_its_relaxed_evaluations(runs):
+def test_the_cbf_filter_counts_its_programs(runs):
     # One program per evaluation of the controller: every derivative
-    # evaluation's and every logged step's (1311 for 1017 derivative
-    # evaluations and 293 steps, measured). 23 of them were relaxed, all at
-    # integrator stages: no logged step's command needed it.
+    # evaluation's and every logged step's (1317 for 1023 derivative
+    # evaluations and 293 steps, measured). None is infeasible here: the
+    # relaxations counted before were Clarabel stalling on a barrier row of
+    # zeros (test_a_barrier_the_acceleration_does_not_enter_is_no_row).
     cbf = runs["cbf_qp"]
     assert cbf["cbf_qp_evaluations"] == cbf["derivative_evaluations"] + cbf["steps"] + 1
-    assert 0 < cbf["cbf_qp_relaxed_evaluations"] < 0.05 * cbf["cbf_qp_evaluations"]
+    assert cbf["cbf_qp_relaxed_evaluations"] == 0
     assert cbf["cbf_relaxed_share"] == 0.0
+
+
+def test_a_barrier_the_acceleration_does_not_enter_is_no_row():
+    """At rest (theta_dot = 0) the rate barriers' rows are zero, and with the
+    witness point on joint 1's axis so is the distance barrier's: each then
+    holds or fails whatever a is. Given to Clarabel they made it stall
+    ("InsufficientProgress"), counted as infeasible, and where the relaxed
+    program stalled too, the filter passed the nominal command unfiltered."""
+    controller = make_swerve_diagram(PAPER, variant="cbf_qp").blocks["controller"]
+    a_nom, rest = np.array([3.0, -1.0]), np.zeros(2)
+    a, slack = controller._solve(0.4, np.zeros(2), 0.0, rest, a_nom, relaxed=False)
+    np.testing.assert_allclose(a, a_nom, atol=1e-6)  # every barrier holds: a_nom
+    assert slack == 0.0
+    # A zero row that fails (h < 0, nothing to act on): infeasible, then relaxed.
+    assert controller._solve(-0.1, np.zeros(2), 0.0, rest, a_nom, relaxed=False)[0] is None
+    a, slack = controller._solve(-0.1, np.zeros(2), 0.0, rest, a_nom, relaxed=True)
+    np.testing.assert_allclose(a, a_nom, atol=1e-6)
+    assert slack > 0.0
 
 
 def test_the_harness_is_the_same():
@@ -100,7 +119,7 @@ def test_the_cbf_filter_relaxes_and_counts_an_infeasible_program():
     from types import SimpleNamespace
 
     controller = make_swerve_diagram(PAPER, variant="cbf_qp").blocks["controller"]
-    controller.nearest = lambda query, plant_context: (-1.0, np.array([1.0, 0.0]), 0.0)
+    controller.nearest = lambda query, plant_context, theta_dot: (-1.0, np.array([1.0, 0.0]), 0.0)
     before = dict(controller.qp_counts)
     a, slack = controller._filter(
         SimpleNamespace(), None, np.array([PAPER.vmax, 0.0]), np.array([0.0, 0.0])
@@ -122,3 +141,49 @@ def test_a_method_that_raises_is_a_failed_row_not_a_lost_bench(monkeypatch):
     row = bench.run_task(0, data, "cbf_qp")
     assert row["failure"] == "RuntimeError: a defect" and row["success"] is False
     assert set(row) == set(bench.COLUMNS)
+
+
+def test_the_cbf_second_derivative_of_the_distance_is_exact():
+    """The CBF's model of d'' (grad d . theta_ddot + bias) against second
+    differences of SceneGraph's distance along theta + theta_dot t, at random
+    states near the paper's cylinder (closed-form distances). The point fixed
+    on the link alone (n . Jdot theta_dot, the model before) is off by a median
+    1.5 m/s^2 here, and too high (unsafe) at most of these states."""
+    from swerve.diagrams.swerve_diagram import ClearanceScratch
+
+    swerve = make_swerve_diagram(PAPER, variant="cbf_qp")
+    controller = swerve.blocks["controller"]
+    context = swerve.diagram.CreateDefaultContext()
+    plant_context = swerve.plant.GetMyMutableContextFromRoot(context)
+    controller_context = controller.GetMyContextFromRoot(context)
+    scratch = ClearanceScratch(swerve)
+    rng = np.random.default_rng(1)
+    checked, h = 0, 1e-4
+    while checked < 40:
+        theta, theta_dot = rng.uniform(-np.pi, np.pi, 2), rng.uniform(-5.0, 5.0, 2)
+        d0 = scratch(theta)
+        if not 0.002 < d0 < 0.3:
+            continue
+        swerve.plant.SetPositionsAndVelocities(plant_context, swerve.arm, np.r_[theta, theta_dot])
+        query = controller.GetInputPort("geometry_query").Eval(controller_context)
+        model_context, _ = controller._plant_context.Eval(controller_context)
+        d, grad, bias = controller.nearest(query, model_context, theta_dot)
+        second = (scratch(theta + h * theta_dot) - 2.0 * d0 + scratch(theta - h * theta_dot)) / h**2
+        assert d == pytest.approx(d0, abs=1e-12)
+        assert bias == pytest.approx(second, abs=1e-3), (theta, theta_dot)
+        checked += 1
+
+
+@pytest.mark.parametrize(("problem", "collided_by_m"), [("077", 0.0019), ("102", 0.0105)])
+def test_the_cbf_filter_keeps_clear_where_the_fixed_point_model_collided(problem, collided_by_m):
+    """Two problems of `swerve bench --problems 200` (seed 0) where the filter
+    collided (by ``collided_by_m``, problem 77 with every program feasible)
+    while its d'' was that of the point fixed on the link."""
+    from pathlib import Path
+
+    from swerve.diagrams.scenario_file import load_scenario
+
+    path = Path(__file__).parent / "data" / f"bench_problem_{problem}.toml"
+    s = simulate(load_scenario(path).replace(variant="cbf_qp")).summary
+    assert not s["collided"] and s["min_clearance_m"] > 0.004, s
+    assert s["failure"] is None

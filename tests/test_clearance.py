@@ -4,10 +4,12 @@ import dataclasses
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from swerve.analysis.joint_space import measure_joint_space_obstacle
 from swerve.diagrams.scenario import PAPER
 from swerve.diagrams.swerve_diagram import clearance_along, make_swerve_diagram
+from swerve.systems.clearance import core_feature, distance_curvature
 
 from closed_form import centre_line_clearance
 
@@ -112,3 +114,67 @@ def test_s1_covers_the_exact_joint_space_obstacle():
     )
     assert np.count_nonzero(obstacle.colliding) > 100
     assert obstacle.coverage >= 0.99
+
+
+def _segment_point_distance(A, u, length, c):
+    """|P - c| and s for the point P = A + s u, 0 <= s <= length, nearest c."""
+    s = np.clip((c - A) @ u, 0.0, length)
+    return float(np.linalg.norm(A + s * u - c)), float(s)
+
+
+def _moving_segment(t, motion):
+    """The end A and direction u of a segment on a body whose origin moves at
+    constant acceleration and which turns at a constant angular velocity w."""
+    o0, v0, a0, w, R0, A_B = motion
+    R = Rotation.from_rotvec(w * t) * R0
+    return o0 + v0 * t + 0.5 * a0 * t * t + R.apply(A_B), R.apply([1.0, 0.0, 0.0])
+
+
+def test_the_distance_curvature_is_the_second_derivative_of_the_distance():
+    """d'' = n . a_P + distance_curvature(...), for a segment moving rigidly
+    past a fixed point (its nearest point sliding or at an end), against
+    second differences of the closed-form distance, in 3D."""
+    rng = np.random.default_rng(3)
+    length, h = 1.0, 1e-4
+    checked = {"segment": 0, "point": 0}
+    for _ in range(400):
+        o0, v0, a0, w = (rng.normal(size=3) for _ in range(4))
+        motion = (o0, v0, a0, w, Rotation.random(random_state=rng), rng.normal(size=3))
+        c = 2.0 * rng.normal(size=3)
+        f, s = zip(
+            *(_segment_point_distance(*_moving_segment(t, motion), length, c) for t in (-h, 0, h)),
+            strict=True,
+        )
+        interior = [1e-3 < x < length - 1e-3 for x in s]
+        if len(set(interior)) > 1:
+            continue  # the nearest point reaches an end within the difference
+        A, u = _moving_segment(0.0, motion)
+        P = A + s[1] * u
+        r = P - o0  # P fixed on the body: v = v0 + w x r, a = a0 + w x (w x r)
+        v, a = v0 + np.cross(w, r), a0 + np.cross(w, np.cross(w, r))
+        n = (P - c) / f[1]
+        sliding = (u, np.cross(w, u)) if interior[1] else (None, None)
+        second = (f[0] - 2.0 * f[1] + f[2]) / (h * h)
+        assert n @ a + distance_curvature(n, v, f[1], *sliding) == pytest.approx(
+            second, rel=1e-5, abs=1e-5
+        )
+        checked["segment" if interior[1] else "point"] += 1
+    assert min(checked.values()) > 50, checked
+    # A plane's normal does not turn: nothing beyond n . a_P.
+    assert distance_curvature([0, 0, 1], [1.0, 2.0, 3.0], None) == 0.0
+
+
+def test_core_features_of_the_shapes_swerve_builds():
+    from pydrake.geometry import Box, Capsule, Cylinder, Ellipsoid, Sphere
+
+    kind, point, axis = core_feature(Capsule(0.2, 1.0), [0.2, 0.0, 0.3])
+    assert kind == "segment" and np.allclose(point, [0, 0, 0.3]) and np.allclose(axis, [0, 0, 1])
+    kind, point, _ = core_feature(Capsule(0.2, 1.0), [0.0, 0.1, 0.6])  # past the axis' end
+    assert kind == "point" and np.allclose(point, [0, 0, 0.5])
+    assert core_feature(Sphere(0.1), [0.1, 0, 0])[0] == "point"
+    kind, point, _ = core_feature(Cylinder(0.1, 1.0), [0.1, 0.0, 0.0])
+    assert kind == "point" and np.allclose(point, 0.0)
+    kind, point, _ = core_feature(Box(0.2, 0.1, 1.0), [-0.1, 0.05, 0.0])  # a vertical edge
+    assert kind == "point" and np.allclose(point, [-0.1, 0.05, 0.0])
+    assert core_feature(Box(0.2, 0.1, 1.0), [-0.1, 0.01, 0.0])[0] == "plane"  # a face
+    assert core_feature(Ellipsoid(0.1, 0.2, 0.3), [0.1, 0, 0])[0] is None
