@@ -94,7 +94,7 @@ def problems(count: int, seed: int = 0, grid: int | None = None, client=None) ->
 
 def run_task(problem: int, data: dict, method: str) -> dict:
     """One run of one method on one problem, on whichever process runs it."""
-    # Drake's INFO lines (Clarabel's "InsufficientProgress" on some CBF-QPs)
+    # Drake's INFO lines (a solver's status on a CBF-QP it does not solve)
     # would interleave with the progress bar; warnings still show.
     logging.getLogger("drake").setLevel(logging.WARNING)
     start = time.perf_counter()

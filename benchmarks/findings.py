@@ -9,7 +9,10 @@ the repository root. Deterministic except the profile's shares.
   output adds, on a one-block diagram and on the ``full`` variant, and how
   many the digital 1 ms mode makes;
 - the summary at accuracies 1e-4 to 5e-4 against the tight run;
-- the share of pydrake's crossings in a profile of controller evaluations.
+- the share of pydrake's crossings in a profile of controller evaluations;
+- the CBF filter's second derivative of the distance, exact and as the point
+  fixed on the link gives it (the model before), against second differences
+  of SceneGraph's distance (docs/baselines.md).
 """
 
 from __future__ import annotations
@@ -239,6 +242,63 @@ def profile_shares(evaluations: int = 20000) -> dict:
     }
 
 
+def cbf_second_derivative(states: int = 300, seed: int = 1) -> dict:
+    """d'' along theta + theta_dot t at random states within 0.3 m of the
+    paper's cylinder: the CBF filter's (BaselineController.nearest's bias) and
+    the fixed surface witness point's n . Jdot theta_dot, each against a
+    second difference of SceneGraph's distance (h = 1e-4 s)."""
+    from pydrake.multibody.tree import JacobianWrtVariable
+
+    from swerve.diagrams.scenario import PAPER
+    from swerve.diagrams.swerve_diagram import ClearanceScratch, make_swerve_diagram
+
+    swerve = make_swerve_diagram(PAPER, variant="cbf_qp")
+    plant, controller = swerve.plant, swerve.blocks["controller"]
+    context = swerve.diagram.CreateDefaultContext()
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    controller_context = controller.GetMyContextFromRoot(context)
+    query_port = controller.GetInputPort("geometry_query")
+    scratch = ClearanceScratch(swerve)
+    world = plant.world_frame()
+    rng = np.random.default_rng(seed)
+    exact, fixed, sizes, h = [], [], [], 1e-4
+    for _ in range(states):
+        theta, theta_dot = rng.uniform(-np.pi, np.pi, 2), rng.uniform(-5.0, 5.0, 2)
+        d0 = scratch(theta)
+        if not 0.002 < d0 < 0.3:
+            continue
+        plant.SetPositionsAndVelocities(plant_context, swerve.arm, np.r_[theta, theta_dot])
+        query = query_port.Eval(controller_context)
+        second = (scratch(theta + h * theta_dot) - 2.0 * d0 + scratch(theta - h * theta_dot)) / h**2
+        model_context, _ = controller._plant_context.Eval(controller_context)
+        _, _, bias = controller.nearest(query, model_context, theta_dot)
+        a, o = min(
+            controller._pairs,
+            key=lambda ao: query.ComputeSignedDistancePairClosestPoints(*ao).distance,
+        )
+        pair = query.ComputeSignedDistancePairClosestPoints(a, o)
+        inspector = query.inspector()
+        frame = plant.GetBodyFromFrameId(inspector.GetFrameId(a)).body_frame()
+        p_BC = inspector.GetPoseInFrame(a) @ pair.p_ACa
+        b = plant.CalcBiasTranslationalAcceleration(
+            plant_context, JacobianWrtVariable.kV, frame, p_BC, world, world
+        )
+        exact.append(bias - second)
+        fixed.append(float(np.asarray(pair.nhat_BA_W) @ b[:, 0]) - second)
+        sizes.append(abs(second))
+    exact, fixed = np.abs(exact), np.array(fixed)
+    return {
+        "states": len(sizes),
+        "median |d''| (m/s^2)": float(np.median(sizes)),
+        "exact: median, largest error (m/s^2)": (float(np.median(exact)), float(exact.max())),
+        "fixed point: median, largest error (m/s^2)": (
+            float(np.median(np.abs(fixed))),
+            float(np.abs(fixed).max()),
+        ),
+        "fixed point: share too high (unsafe)": float(np.mean(fixed > 1e-6)),
+    }
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m benchmarks.findings", description=__doc__.splitlines()[0]
@@ -249,6 +309,7 @@ def main(argv=None) -> int:
         ("controller calls with and without a per-step torque logger", logger_reevaluations),
         ("the summary at coarser accuracies, against the tight run", accuracy_sweep),
         ("a profile of controller evaluations", profile_shares),
+        ("the CBF's second derivative of the distance, against differences", cbf_second_derivative),
     ):
         print(f"\n{title}:")
         for key, value in fn().items():

@@ -22,7 +22,9 @@ obstacle and V_max:
   a = -Kd (theta_dot - nu theta_dot_d).
 - ``cbf_qp``: a safety filter: min |a - a_nom|^2 + rho delta^2 subject to a
   second-order control barrier function on h = d - D_SAFE,
-  h'' + (alpha1 + alpha2) h' + alpha1 alpha2 h >= -delta, and first-order
+  h'' + (alpha1 + alpha2) h' + alpha1 alpha2 h >= -delta (h'' exact: the
+  witness point's acceleration and the distance's curvature, see
+  ``nearest``), and first-order
   ones on V_max^2 - theta_dot_j^2 >= 0, solved each evaluation with Drake's
   MathematicalProgram and Clarabel (bundled with Drake; an interior-point
   solver, accurate to 1e-8 where OSQP's default 1e-3 would blur the slack);
@@ -58,6 +60,9 @@ D_SAFE = 0.005
 
 ZERO_ROW = 1e-12
 """A barrier's coefficients of the acceleration at most this large are zero."""
+
+LOOSE = 1e6
+"""A barrier asking no more than a >= -LOOSE along its unit row never binds."""
 
 SLACK_WEIGHT = 1e6
 """rho: the weight of the CBF's relaxation, where the hard barriers are infeasible."""
@@ -276,25 +281,33 @@ class BaselineController(LeafSystem):
             row = np.zeros(2)
             row[j] = -2.0 * theta_dot[j]
             barriers.append((row, -a2 * (self._vmax**2 - theta_dot[j] ** 2)))
+        if not relaxed and all(row @ a_nom >= low for row, low in barriers):
+            return np.asarray(a_nom, dtype=float), 0.0  # the nominal command is safe: the optimum
         prog = MathematicalProgram()
         a = prog.NewContinuousVariables(2, "a")
         prog.AddQuadraticErrorCost(np.eye(2), a_nom, a)
         for row, low in barriers:
             # A barrier the acceleration does not enter (a witness point on a
             # joint's axis, a joint at rest) holds or fails whatever a is;
-            # given to Clarabel as a zero row it stalls ("InsufficientProgress").
-            if np.max(np.abs(row)) <= ZERO_ROW:
+            # given to Clarabel as a row of zeros, or of nearly zeros beside a
+            # large bound, it stalls ("InsufficientProgress"). The others go
+            # in as unit rows.
+            norm = float(np.linalg.norm(row))
+            if norm <= ZERO_ROW:
                 if low > 0.0:
                     return None, 0.0
                 continue
-            prog.AddLinearConstraint(row[None, :], [low], [np.inf], a)
+            if low / norm > -LOOSE:
+                prog.AddLinearConstraint((row / norm)[None, :], [low / norm], [np.inf], a)
         if relaxed and distance is not None:
             delta = prog.NewContinuousVariables(1, "delta")
             prog.AddQuadraticCost(np.array([[2.0 * SLACK_WEIGHT]]), np.zeros(1), delta)
             prog.AddBoundingBoxConstraint(0.0, np.inf, delta)
+            row, low = distance
+            norm = max(float(np.linalg.norm(row)), 1.0)
             prog.AddLinearConstraint(
-                np.hstack([distance[0], [1.0]])[None, :],
-                [distance[1]],
+                np.hstack([row, [1.0]])[None, :] / norm,
+                [low / norm],
                 [np.inf],
                 np.concatenate([a, delta]),
             )

@@ -84,13 +84,15 @@ def test_the_scipy_peer_agrees_with_swerve():
 
 
 def test_the_findings_behind_the_performance_section():
-    """`python -m benchmarks.findings`' two deterministic claims: a per-step
+    """`python -m benchmarks.findings`' deterministic claims: a per-step
     logger of a controller output costs one more controller evaluation per
-    step (Drake invalidates the cache at each step's start), and FCL's
-    capsule-cylinder distance errs where Swerve's sphere does not."""
-    calls, errors = _benchmark_json(
-        "from benchmarks.findings import fcl_cylinder_errors, logger_reevaluations",
-        "[logger_reevaluations(), fcl_cylinder_errors(poses=300)]",
+    step (Drake invalidates the cache at each step's start); FCL's
+    capsule-cylinder distance errs where Swerve's sphere does not; the CBF's
+    d'' is exact where the fixed point's is off, mostly too high."""
+    calls, errors, second = _benchmark_json(
+        "from benchmarks.findings import cbf_second_derivative, fcl_cylinder_errors,"
+        " logger_reevaluations",
+        "[logger_reevaluations(), fcl_cylinder_errors(poses=300), cbf_second_derivative(100)]",
     )
     quiet, logged = (
         calls["one block, torque logged: False"],
@@ -102,3 +104,6 @@ def test_the_findings_behind_the_performance_section():
     assert digital["controller_calls"] == digital["derivative_evaluations"] // 3 == 6000
     assert errors["sphere (Swerve)"]["max_error_m"] < 1e-12
     assert errors["cylinder (FCL's GJK)"]["max_error_m"] > 1e-4
+    assert second["exact: median, largest error (m/s^2)"][1] < 1e-3
+    assert second["fixed point: median, largest error (m/s^2)"][0] > 0.5
+    assert second["fixed point: share too high (unsafe)"] > 0.5
