@@ -420,10 +420,12 @@ def summarize(swerve: SwerveDiagram, traces, sim_wall_s: float, last: dict | Non
         summary["cbf_relaxed_share"] = float(np.mean(traces["slack"] > 0.0))
     if swerve.variant == "cbf_qp":
         # Every evaluation's program, not only the logged steps': how many were
-        # solved, how many of them needed the relaxation, and how many of
-        # those the solver failed on (the nominal command passed unfiltered).
+        # posed, how many the nominal command met, how many needed the
+        # relaxation, and how many of those the solver failed on (the nominal
+        # command passed unfiltered).
         counts = swerve.blocks["controller"].qp_counts
         summary["cbf_qp_evaluations"] = counts["solved"]
+        summary["cbf_qp_nominal_evaluations"] = counts["nominal"]
         summary["cbf_qp_relaxed_evaluations"] = counts["relaxed"]
         summary["cbf_qp_failed_evaluations"] = counts["failed"]
     if swerve.variant == "governed":

@@ -121,7 +121,8 @@ class BaselineController(LeafSystem):
     it), so the witness point's Jacobian comes from the controller plant.
 
     ``qp_counts``: for the CBF-QP, how many programs this system has solved
-    ("solved") and how many of them were infeasible with the hard barriers and
+    ("solved"), how many of them the nominal command met, so that no solver
+    was called ("nominal"), how many were infeasible with the hard barriers and
     were relaxed ("relaxed"), and how many relaxed programs Clarabel did not
     solve either ("failed": the command is then the nominal one, unfiltered),
     over every evaluation of every context, like an integrator's evaluation
@@ -142,7 +143,7 @@ class BaselineController(LeafSystem):
         self._eta = potential_gain(float(np.min(self._kp)))
         self._alpha = barrier_rates(float(np.min(self._kp)), self._kd_min)
         self._solver = ClarabelSolver()
-        self.qp_counts = {"solved": 0, "relaxed": 0, "failed": 0}
+        self.qp_counts = {"solved": 0, "nominal": 0, "relaxed": 0, "failed": 0}
         self._state = self.DeclareVectorInputPort("estimated_state", 4)
         self._reference = self.DeclareVectorInputPort("reference_state", 4)
         self._query = self.DeclareAbstractInputPort(
@@ -282,6 +283,7 @@ class BaselineController(LeafSystem):
             row[j] = -2.0 * theta_dot[j]
             barriers.append((row, -a2 * (self._vmax**2 - theta_dot[j] ** 2)))
         if not relaxed and all(row @ a_nom >= low for row, low in barriers):
+            self.qp_counts["nominal"] += 1
             return np.asarray(a_nom, dtype=float), 0.0  # the nominal command is safe: the optimum
         prog = MathematicalProgram()
         a = prog.NewContinuousVariables(2, "a")

@@ -42,7 +42,8 @@ def test_the_cbf_filter_counts_its_programs(runs):
     # zeros (test_a_barrier_the_acceleration_does_not_enter_is_no_row).
     cbf = runs["cbf_qp"]
     assert cbf["cbf_qp_evaluations"] == cbf["derivative_evaluations"] + cbf["steps"] + 1
-    assert cbf["cbf_qp_relaxed_evaluations"] == 0
+    assert cbf["cbf_qp_relaxed_evaluations"] == cbf["cbf_qp_failed_evaluations"] == 0
+    assert 0 < cbf["cbf_qp_nominal_evaluations"] < cbf["cbf_qp_evaluations"]
     assert cbf["cbf_relaxed_share"] == 0.0
 
 
