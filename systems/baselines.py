@@ -25,9 +25,11 @@ obstacle and V_max:
   h'' + (alpha1 + alpha2) h' + alpha1 alpha2 h >= -delta (h'' exact: the
   witness point's acceleration and the distance's curvature, see
   ``nearest``), and first-order
-  ones on V_max^2 - theta_dot_j^2 >= 0, solved each evaluation with Drake's
-  MathematicalProgram and Clarabel (bundled with Drake; an interior-point
-  solver, accurate to 1e-8 where OSQP's default 1e-3 would blur the slack);
+  ones on V_max^2 - theta_dot_j^2 >= 0, posed each evaluation and solved with
+  Drake's MathematicalProgram and Clarabel (bundled with Drake; an
+  interior-point solver, accurate to 1e-8 where OSQP's default 1e-3 would
+  blur the slack) unless the nominal command meets every barrier, when it is
+  the optimum;
   delta >= 0 relaxes an infeasible barrier, and the ``slack`` output reports it.
 
 Parameters by one rule, not tuned per problem (docs/baselines.md): the PD
@@ -120,7 +122,7 @@ class BaselineController(LeafSystem):
     arm geometry, (controller-plant body frame, X_BG pose of the geometry in
     it), so the witness point's Jacobian comes from the controller plant.
 
-    ``qp_counts``: for the CBF-QP, how many programs this system has solved
+    ``qp_counts``: for the CBF-QP, how many programs this system has posed
     ("solved"), how many of them the nominal command met, so that no solver
     was called ("nominal"), how many were infeasible with the hard barriers and
     were relaxed ("relaxed"), and how many relaxed programs Clarabel did not
