@@ -251,6 +251,7 @@ def cbf_second_derivative(states: int = 300, seed: int = 1) -> dict:
 
     from swerve.diagrams.scenario import PAPER
     from swerve.diagrams.swerve_diagram import ClearanceScratch, make_swerve_diagram
+    from swerve.systems.clearance import closest_pair
 
     swerve = make_swerve_diagram(PAPER, variant="cbf_qp")
     plant, controller = swerve.plant, swerve.blocks["controller"]
@@ -272,11 +273,10 @@ def cbf_second_derivative(states: int = 300, seed: int = 1) -> dict:
         second = (scratch(theta + h * theta_dot) - 2.0 * d0 + scratch(theta - h * theta_dot)) / h**2
         model_context, _ = controller._plant_context.Eval(controller_context)
         _, _, bias = controller.nearest(query, model_context, theta_dot)
-        a, o = min(
-            controller._pairs,
-            key=lambda ao: query.ComputeSignedDistancePairClosestPoints(*ao).distance,
+        pair, a = min(
+            ((closest_pair(query, a, o), a) for a, o in controller._pairs),
+            key=lambda pair_a: pair_a[0].distance,
         )
-        pair = query.ComputeSignedDistancePairClosestPoints(a, o)
         inspector = query.inspector()
         frame = plant.GetBodyFromFrameId(inspector.GetFrameId(a)).body_frame()
         p_BC = inspector.GetPoseInFrame(a) @ pair.p_ACa

@@ -340,6 +340,7 @@ def make_swerve_diagram(
                 controller_plant,
                 [(a, o) for a in arm_geometries for o in obstacle_geometries],
                 frames,
+                {g: inspector.GetShape(g).Clone() for g in arm_geometries + obstacle_geometries},
                 *check_gains(scenario.kp, scenario.kd),
                 scenario.vmax,
             ),

@@ -120,7 +120,9 @@ class BaselineController(LeafSystem):
 
     ``pairs``: (arm geometry, obstacle geometry) ids; ``arm_frames``: for each
     arm geometry, (controller-plant body frame, X_BG pose of the geometry in
-    it), so the witness point's Jacobian comes from the controller plant.
+    it), so the witness point's Jacobian comes from the controller plant;
+    ``shapes``: each arm and obstacle geometry's proximity shape (the cores
+    of clearance.core_feature).
 
     ``qp_counts``: for the CBF-QP, how many programs this system has posed
     ("solved"), how many of them the nominal command met, so that no solver
@@ -131,7 +133,7 @@ class BaselineController(LeafSystem):
     counts (a diagnostic, not state of the system).
     """
 
-    def __init__(self, method, controller_plant, pairs, arm_frames, kp, kd, vmax):
+    def __init__(self, method, controller_plant, pairs, arm_frames, shapes, kp, kd, vmax):
         super().__init__()
         if method not in BASELINES:
             raise ValueError(f"method must be one of {', '.join(BASELINES)}, got {method!r}")
@@ -139,6 +141,7 @@ class BaselineController(LeafSystem):
         self._plant = controller_plant
         self._pairs = list(pairs)
         self._frames = dict(arm_frames)
+        self._shapes = dict(shapes)
         self._kp, self._kd = np.asarray(kp, dtype=float), np.asarray(kd, dtype=float)
         self._vmax = float(vmax)
         self._kd_min = float(np.min(self._kd))
@@ -182,11 +185,12 @@ class BaselineController(LeafSystem):
         plant_context, _ = value.get_mutable_value()
         self._plant.SetPositionsAndVelocities(plant_context, self._state.Eval(context))
 
-    def nearest(self, query, plant_context, theta_dot):
+    def nearest(self, query, plant_context, theta_dot=None):
         """(d, grad d (2), bias): the smallest signed distance of the pairs,
-        its gradient in theta and the part of its second derivative that the
-        joint accelerations do not give, d'' = grad d . theta_ddot + bias, at
-        the controller plant's current state.
+        its gradient in theta and, given theta_dot (the CBF's need; 0
+        otherwise), the part of its second derivative that the joint
+        accelerations do not give, d'' = grad d . theta_ddot + bias, at the
+        controller plant's current state.
 
         The bias is the arm's core point's n . Jdot theta_dot
         (CalcBiasTranslationalAcceleration) plus the distance's curvature
@@ -207,29 +211,28 @@ class BaselineController(LeafSystem):
             # Touching shapes can give no normal (NaN): no direction to keep
             # away in, for this evaluation (Drake's constraints abort on NaN).
             return math.inf, np.zeros(2), 0.0
-        inspector = query.inspector()
-        arm_kind, P_A, u_A = core_feature(inspector.GetShape(a), pair.p_ACa)
-        obstacle_kind, c_O, _ = core_feature(inspector.GetShape(o), pair.p_BCb)
+        arm_kind, P_A, u_A = core_feature(self._shapes[a], pair.p_ACa)
         frame, X_BG = self._frames[a]
         world = self._plant.world_frame()
         at = (plant_context, JacobianWrtVariable.kV, frame, X_BG @ P_A, world, world)
         J = self._plant.CalcJacobianTranslationalVelocity(*at)
+        d, grad = float(pair.distance), n @ J
+        if theta_dot is None:
+            return d, grad, 0.0
         bias = float(n @ self._plant.CalcBiasTranslationalAcceleration(*at)[:, 0])
-        if arm_kind is not None and obstacle_kind in ("point", "plane"):
-            X_WA = query.GetPoseInWorld(a)
-            D = None
-            if obstacle_kind == "point":
-                D = float(np.linalg.norm(X_WA @ P_A - query.GetPoseInWorld(o) @ c_O))
-            if D is None or D > 1e-9:
-                u = u_dot = None
-                if arm_kind == "segment":
-                    u = X_WA.rotation() @ u_A
-                    omega = self._plant.EvalBodySpatialVelocityInWorld(
-                        plant_context, frame.body()
-                    ).rotational()
-                    u_dot = np.cross(omega, u)
-                bias += distance_curvature(n, J @ theta_dot, D, u, u_dot)
-        return float(pair.distance), n @ J, bias
+        obstacle_kind, c_O, _ = core_feature(self._shapes[o], pair.p_BCb)
+        if arm_kind is None or obstacle_kind is None:
+            return d, grad, bias
+        X_WA = query.GetPoseInWorld(a)
+        D = None
+        if obstacle_kind == "point":
+            D = float(np.linalg.norm(X_WA @ P_A - query.GetPoseInWorld(o) @ c_O))
+        u = u_dot = None
+        if arm_kind == "segment":
+            u = X_WA.rotation() @ u_A
+            omega = self._plant.EvalBodySpatialVelocityInWorld(plant_context, frame.body())
+            u_dot = np.cross(omega.rotational(), u)
+        return d, grad, bias + distance_curvature(n, J @ theta_dot, D, u, u_dot)
 
     def _calc_command(self, context, value):
         x = self._state.Eval(context)
@@ -241,7 +244,7 @@ class BaselineController(LeafSystem):
         if self._method == "tracking":
             a = a_nom
         elif self._method == "potential_field":
-            d, grad, _ = self.nearest(self._query.Eval(context), plant_context, theta_dot)
+            d, grad, _ = self.nearest(self._query.Eval(context), plant_context)
             repulsion = np.zeros(2)
             if 0.0 < d < D0:
                 repulsion = self._eta * (1.0 / d - 1.0 / D0) / (d * d) * grad

@@ -124,13 +124,14 @@ def distance_curvature(n, v, D=None, u=None, u_dot=None) -> float:
     where P slides along the arm's core segment of unit direction ``u``
     (turning at ``u_dot``): the envelope theorem's second order term,
     f_tt - f_st^2 / f_ss, of D = min_s |A + s u - c|. With the obstacle's core
-    a plane (``D`` None) the normal does not turn and the term is 0. The
+    a plane (``D`` None) the normal does not turn and the term is 0, as it
+    is where the cores meet (D = 0: no normal to turn). The
     first is the curvature of the distance to a point; the second is lower:
     a link that turns towards the obstacle brings its nearest point closer
     faster than the point fixed on it comes (by D omega^2 for a link turning
     about its own end, the term a fixed-point model n . (J a + Jdot v) misses).
     """
-    if D is None:
+    if D is None or D <= 1e-9:
         return 0.0
     n, v = np.asarray(n, dtype=float), np.asarray(v, dtype=float)
     nv = float(n @ v)

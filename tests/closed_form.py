@@ -28,12 +28,18 @@ def bias(theta, theta_dot):
     )
 
 
-def segment_point_distance(p, q, c):
-    """Distance from point c to the segment p-q, in the plane."""
+def segment_nearest(p, q, c):
+    """(t, distance): the point p + t (q - p), 0 <= t <= 1, of the segment
+    p-q nearest the point c, and its distance from c (in the plane or 3D)."""
     p, q, c = (np.asarray(v, dtype=float) for v in (p, q, c))
     d = q - p
-    t = np.clip(np.dot(c - p, d) / np.dot(d, d), 0.0, 1.0)
-    return float(np.linalg.norm(p + t * d - c))
+    t = float(np.clip(np.dot(c - p, d) / np.dot(d, d), 0.0, 1.0))
+    return t, float(np.linalg.norm(p + t * d - c))
+
+
+def segment_point_distance(p, q, c):
+    """Distance from point c to the segment p-q."""
+    return segment_nearest(p, q, c)[1]
 
 
 def centre_line_clearance(theta, l1=0.25, l2=0.30, centre=(0.0, 0.70), pad=0.30):

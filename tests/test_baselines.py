@@ -48,21 +48,31 @@ def test_the_cbf_filter_counts_its_programs(runs):
 
 
 def test_a_barrier_the_acceleration_does_not_enter_is_no_row():
-    """At rest (theta_dot = 0) the rate barriers' rows are zero, and with the
-    witness point on joint 1's axis so is the distance barrier's: each then
-    holds or fails whatever a is. Given to Clarabel they made it stall
-    ("InsufficientProgress"), counted as infeasible, and where the relaxed
-    program stalled too, the filter passed the nominal command unfiltered."""
+    """A rate barrier of a joint (almost) at rest, or the distance barrier with
+    the witness point on joint 1's axis, has a row of (nearly) zeros: it holds
+    or fails whatever a is. Given to Clarabel beside the other rows, such a
+    row made it stall ("InsufficientProgress") on feasible programs, counted
+    as infeasible, and where the relaxed program stalled too, the filter
+    passed the nominal command unfiltered. Here joint 1 moves at 1e-9 rad/s
+    and the distance barrier asks a1 >= 21: without the check, Clarabel
+    reports this feasible program as failed."""
     controller = make_swerve_diagram(PAPER, variant="cbf_qp").blocks["controller"]
-    a_nom, rest = np.array([3.0, -1.0]), np.zeros(2)
-    a, slack = controller._solve(0.4, np.zeros(2), 0.0, rest, a_nom, relaxed=False)
-    np.testing.assert_allclose(a, a_nom, atol=1e-6)  # every barrier holds: a_nom
+    a, slack = controller._solve(
+        -0.1, np.array([1.0, 0.0]), 0.0, np.array([1e-9, 1.0]), np.zeros(2), relaxed=False
+    )
+    np.testing.assert_allclose(a, [21.0, 0.0], atol=1e-6)  # -alpha1 alpha2 (d - D_SAFE)
     assert slack == 0.0
+    # Every barrier holds at the nominal command: it is the optimum, no solver call.
+    a_nom, rest = np.array([3.0, -1.0]), np.zeros(2)
+    before = controller.qp_counts["nominal"]
+    a, _ = controller._solve(0.4, np.zeros(2), 0.0, rest, a_nom, relaxed=False)
+    np.testing.assert_array_equal(a, a_nom)
+    assert controller.qp_counts["nominal"] == before + 1
     # A zero row that fails (h < 0, nothing to act on): infeasible, then relaxed.
     assert controller._solve(-0.1, np.zeros(2), 0.0, rest, a_nom, relaxed=False)[0] is None
     a, slack = controller._solve(-0.1, np.zeros(2), 0.0, rest, a_nom, relaxed=True)
     np.testing.assert_allclose(a, a_nom, atol=1e-6)
-    assert slack > 0.0
+    assert slack == pytest.approx(21.0, rel=1e-6)
 
 
 def test_the_harness_is_the_same():
@@ -142,37 +152,6 @@ def test_a_method_that_raises_is_a_failed_row_not_a_lost_bench(monkeypatch):
     row = bench.run_task(0, data, "cbf_qp")
     assert row["failure"] == "RuntimeError: a defect" and row["success"] is False
     assert set(row) == set(bench.COLUMNS)
-
-
-def test_the_cbf_second_derivative_of_the_distance_is_exact():
-    """The CBF's model of d'' (grad d . theta_ddot + bias) against second
-    differences of SceneGraph's distance along theta + theta_dot t, at random
-    states near the paper's cylinder (closed-form distances). The point fixed
-    on the link alone (n . Jdot theta_dot, the model before) is off by a median
-    1.5 m/s^2 here, and too high (unsafe) at most of these states."""
-    from swerve.diagrams.swerve_diagram import ClearanceScratch
-
-    swerve = make_swerve_diagram(PAPER, variant="cbf_qp")
-    controller = swerve.blocks["controller"]
-    context = swerve.diagram.CreateDefaultContext()
-    plant_context = swerve.plant.GetMyMutableContextFromRoot(context)
-    controller_context = controller.GetMyContextFromRoot(context)
-    scratch = ClearanceScratch(swerve)
-    rng = np.random.default_rng(1)
-    checked, h = 0, 1e-4
-    while checked < 40:
-        theta, theta_dot = rng.uniform(-np.pi, np.pi, 2), rng.uniform(-5.0, 5.0, 2)
-        d0 = scratch(theta)
-        if not 0.002 < d0 < 0.3:
-            continue
-        swerve.plant.SetPositionsAndVelocities(plant_context, swerve.arm, np.r_[theta, theta_dot])
-        query = controller.GetInputPort("geometry_query").Eval(controller_context)
-        model_context, _ = controller._plant_context.Eval(controller_context)
-        d, grad, bias = controller.nearest(query, model_context, theta_dot)
-        second = (scratch(theta + h * theta_dot) - 2.0 * d0 + scratch(theta - h * theta_dot)) / h**2
-        assert d == pytest.approx(d0, abs=1e-12)
-        assert bias == pytest.approx(second, abs=1e-3), (theta, theta_dot)
-        checked += 1
 
 
 @pytest.mark.parametrize(("problem", "collided_by_m"), [("077", 0.0019), ("102", 0.0105)])

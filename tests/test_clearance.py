@@ -11,7 +11,7 @@ from swerve.diagrams.scenario import PAPER
 from swerve.diagrams.swerve_diagram import clearance_along, make_swerve_diagram
 from swerve.systems.clearance import core_feature, distance_curvature
 
-from closed_form import centre_line_clearance
+from closed_form import centre_line_clearance, segment_nearest
 
 
 @pytest.fixture(scope="module")
@@ -116,12 +116,6 @@ def test_s1_covers_the_exact_joint_space_obstacle():
     assert obstacle.coverage >= 0.99
 
 
-def _segment_point_distance(A, u, length, c):
-    """|P - c| and s for the point P = A + s u, 0 <= s <= length, nearest c."""
-    s = np.clip((c - A) @ u, 0.0, length)
-    return float(np.linalg.norm(A + s * u - c)), float(s)
-
-
 def _moving_segment(t, motion):
     """The end A and direction u of a segment on a body whose origin moves at
     constant acceleration and which turns at a constant angular velocity w."""
@@ -141,15 +135,13 @@ def test_the_distance_curvature_is_the_second_derivative_of_the_distance():
         o0, v0, a0, w = (rng.normal(size=3) for _ in range(4))
         motion = (o0, v0, a0, w, Rotation.random(random_state=rng), rng.normal(size=3))
         c = 2.0 * rng.normal(size=3)
-        f, s = zip(
-            *(_segment_point_distance(*_moving_segment(t, motion), length, c) for t in (-h, 0, h)),
-            strict=True,
-        )
-        interior = [1e-3 < x < length - 1e-3 for x in s]
+        ends = [_moving_segment(t, motion) for t in (-h, 0.0, h)]
+        s, f = zip(*(segment_nearest(A, A + length * u, c) for A, u in ends), strict=True)
+        interior = [1e-3 < x < 1.0 - 1e-3 for x in s]
         if len(set(interior)) > 1:
             continue  # the nearest point reaches an end within the difference
-        A, u = _moving_segment(0.0, motion)
-        P = A + s[1] * u
+        A, u = ends[1]
+        P = A + s[1] * length * u
         r = P - o0  # P fixed on the body: v = v0 + w x r, a = a0 + w x (w x r)
         v, a = v0 + np.cross(w, r), a0 + np.cross(w, np.cross(w, r))
         n = (P - c) / f[1]
