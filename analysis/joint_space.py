@@ -56,7 +56,7 @@ def measure_joint_space_obstacle(scenario: Scenario = PAPER, n: int = 240) -> Jo
     if n < 2:
         raise ValueError(f"n must be >= 2, got {n}")
     swerve = make_swerve_diagram(scenario)
-    region = scenario.region
+    region = scenario.regions[0]
     theta1 = region.theta0[0] + np.linspace(-math.pi, math.pi, n, endpoint=False)
     theta2 = region.theta0[1] + np.linspace(-math.pi, math.pi, n, endpoint=False)
     grid = np.stack(np.meshgrid(theta1, theta2, indexing="ij"), axis=-1).reshape(-1, 2)

@@ -29,21 +29,21 @@ class Case:
     def scenario(self, base: Scenario = PAPER, variant: str = "full") -> Scenario:
         """The case's scenario; k is lowered where the case's reference starts
         or ends inside S2 (SPEC section 8's rule; reference B's start does)."""
-        return k_for_reference(dataclasses.replace(base, variant=variant, **self.changes))
+        return k_for_reference(base.replace(**{"control.variant": variant}, **self.changes))
 
 
 CASES = (
     Case("the paper's experiment", {}),
-    Case("controller's rho +20 %", {"model_scale": 1.2}),
-    Case("controller's rho -20 %", {"model_scale": 0.8}),
-    Case("torque saturation 60 N m", {"torque_limit": 60.0}),
-    Case("torque saturation 25 N m", {"torque_limit": 25.0}),
-    Case("noise 1e-3 rad, 1e-2 rad/s", {"sensor_noise": NOISE}),
-    Case("digital controller 1 ms", {"control_period": 1e-3}),
-    Case("digital controller 5 ms", {"control_period": 5e-3}),
-    Case("reference B (diagonal, lower side)", {"reference_waypoints": REFERENCE_B}),
-    Case("V_max = 4 rad/s", {"vmax": 4.0}),
-    Case("V_max = 6 rad/s", {"vmax": 6.0}),
+    Case("controller's rho +20 %", {"control.model_scale": 1.2}),
+    Case("controller's rho -20 %", {"control.model_scale": 0.8}),
+    Case("torque saturation 60 N m", {"control.torque_limit": 60.0}),
+    Case("torque saturation 25 N m", {"control.torque_limit": 25.0}),
+    Case("noise 1e-3 rad, 1e-2 rad/s", {"sensor.noise": NOISE}),
+    Case("digital controller 1 ms", {"control.period": 1e-3}),
+    Case("digital controller 5 ms", {"control.period": 5e-3}),
+    Case("reference B (diagonal, lower side)", {"reference.waypoints": REFERENCE_B}),
+    Case("V_max = 4 rad/s", {"control.vmax": 4.0}),
+    Case("V_max = 6 rad/s", {"control.vmax": 6.0}),
 )
 
 

@@ -86,7 +86,7 @@ class Scene:
 def _in_image(base: Scenario, obstacle: Obstacle, grid: int) -> bool:
     """Whether the cylinder's joint-space image is one bounded component the
     method covers: the arm reaches it, and link 1 does not (no wrap)."""
-    alone = base.replace(obstacles=[obstacle], regions=[_NOWHERE], variant="none")
+    alone = base.replace(obstacles=[obstacle], regions=[_NOWHERE], **{"control.variant": "none"})
     try:
         fit_ellipses(alone, grid=grid)
     except ScenarioError:
@@ -119,17 +119,17 @@ def scene_dict(scenario: Scenario, grid: int) -> dict:
     obstacles, ``[region] fit = true`` and its reference and V_max."""
     return {
         "duration": scenario.duration,
-        "arm": {"urdf": scenario.arm_url, "link_radius": scenario.link_radius},
+        "arm": {"urdf": scenario.arm.urdf, "link_radius": scenario.arm.link_radius},
         "obstacles": [{"center": list(o.center), "radius": o.radius} for o in scenario.obstacles],
         "region": {"fit": True, "grid": grid},
         "control": {
             "variant": "governed",
-            "output_map": scenario.output_map,
-            "vmax": scenario.vmax,
+            "output_map": scenario.control.output_map,
+            "vmax": scenario.control.vmax,
         },
         "reference": {
-            "times": list(scenario.reference_times),
-            "waypoints": [list(w) for w in scenario.reference_waypoints],
+            "times": list(scenario.reference.times),
+            "waypoints": [list(w) for w in scenario.reference.waypoints],
         },
     }
 
@@ -164,7 +164,7 @@ def random_scene(index: int, seed: int, counts=(2, 3), base: Scenario = PAPER, g
     rng = np.random.default_rng([seed, index])
     n = int(rng.choice(counts))
     obstacles = _random_obstacles(rng, n, base, grid)
-    provisional = base.replace(obstacles=obstacles, regions=[_NOWHERE], variant="none")
+    provisional = base.replace(obstacles=obstacles, regions=[_NOWHERE], **{"control.variant": "none"})
     _, _, components, ellipses = fit_ellipses(provisional, grid=grid)
     for i in range(len(ellipses)):
         for j in range(i + 1, len(ellipses)):
@@ -186,13 +186,15 @@ def random_scene(index: int, seed: int, counts=(2, 3), base: Scenario = PAPER, g
         move = float(np.abs(np.subtract(waypoints[-1], waypoints[0])).max()) / speed
         drawn = base.replace(
             obstacles=obstacles,
-            reference_waypoints=waypoints,
-            reference_times=(0.0, 1.0, round(1.0 + move, 3)),
             regions=[_NOWHERE],
-            variant="none",
+            **{
+                "reference.waypoints": waypoints,
+                "reference.times": (0.0, 1.0, round(1.0 + move, 3)),
+                "control.variant": "none",
+            },
         )
         try:
-            fitted = scenario_from_dict(scene_dict(drawn.replace(vmax=vmax), grid))
+            fitted = scenario_from_dict(scene_dict(drawn.replace(**{"control.vmax": vmax}), grid))
             # The duration from the deformed reference, which the fitted regions give.
             data = scene_dict(reference_scenario(fitted, vmax), grid)
             check_region(scenario_from_dict(data), grid=grid)
@@ -207,7 +209,7 @@ def run_scene(scene: Scene, variant="governed", output_map="polar") -> dict:
     row = {"scene": scene.index, "obstacles": scene.obstacles, "variant": variant}
     if scene.data is None:
         return row | {"output_map": output_map, "refused": scene.refused}
-    scenario = scene.scenario().replace(variant=variant, output_map=output_map)
+    scenario = scene.scenario().replace(**{"control.variant": variant, "control.output_map": output_map})
     row["output_map"] = output_map
     try:
         s = simulate(scenario).summary
@@ -218,8 +220,8 @@ def run_scene(scene: Scene, variant="governed", output_map="polar") -> dict:
     return row | {
         "refused": None,
         "regions": len(scenario.regions),
-        "vmax": scenario.vmax,
-        "peak_over_vmax": peak / scenario.vmax,
+        "vmax": scenario.control.vmax,
+        "peak_over_vmax": peak / scenario.control.vmax,
         "collided": bool(s.get("collided")),
         "min_clearance_m": s.get("min_clearance_m"),
         "reference_min_clearance_m": s.get("reference_min_clearance_m"),

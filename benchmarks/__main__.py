@@ -198,8 +198,8 @@ def measure_advance(runs: int, duration: float = 6.0) -> dict:
     cases = {"baseline": None}
     for variant in ("none", "feedforward", "full", "governed"):
         cases[variant] = (PAPER, variant)
-    cases["full, digital 1 ms"] = (PAPER.replace(control_period=1e-3), "full")
-    cases["full, digital 5 ms"] = (PAPER.replace(control_period=5e-3), "full")
+    cases["full, digital 1 ms"] = (PAPER.replace(**{"control.period": 1e-3}), "full")
+    cases["full, digital 5 ms"] = (PAPER.replace(**{"control.period": 5e-3}), "full")
     out = {}
     from benchmarks.scipy_peer import peer_run
 
@@ -246,7 +246,7 @@ def measure_controller(n: int = 5000) -> dict:
     from swerve.systems.time_scaling import FeedbackTimeScaling, FeedforwardTimeScaling
     from swerve.systems.transform import CoordinateTransform
 
-    region = PAPER.region
+    region = PAPER.regions[0]
     swerve = make_swerve_diagram(PAPER, variant="full", log_period=None)
     context = swerve.diagram.CreateDefaultContext()
     torque = swerve.blocks["linearizing_torque"]
@@ -299,7 +299,7 @@ def measure_controller(n: int = 5000) -> dict:
     blocks = result["blocks_us"]
     blocks["reference"] = block(ReferenceGenerator(region), {"tau": ([2.2], [2.2001])}, "reference")
     blocks["eta"] = block(
-        FeedforwardTimeScaling(region, PAPER.vmax),
+        FeedforwardTimeScaling(region, PAPER.control.vmax),
         {"reference": ([2.0, 0.5, -1.5, 0.3], [2.0001, 0.5, -1.5, 0.3])},
         "desired_state",
     )
@@ -309,7 +309,7 @@ def measure_controller(n: int = 5000) -> dict:
         "x_state",
     )
     blocks["feedback_time_scaling"] = block(
-        FeedbackTimeScaling(region, PAPER.gamma), {"x_state": x_state}, "feedback_terms"
+        FeedbackTimeScaling(region, PAPER.control.gamma), {"x_state": x_state}, "feedback_terms"
     )
     blocks["pd"] = block(
         PdController(),

@@ -148,7 +148,7 @@ def logger_reevaluations() -> dict:
         cases = {
             "full, loggers: False": (PAPER, None),
             "full, loggers: True": (PAPER, 0.0),
-            "full, digital 1 ms, loggers: True": (PAPER.replace(control_period=1e-3), 0.0),
+            "full, digital 1 ms, loggers: True": (PAPER.replace(**{"control.period": 1e-3}), 0.0),
         }
         for name, (scenario, log_period) in cases.items():
             calls[0] = 0

@@ -64,9 +64,9 @@ def make_rhs(scenario):
     from swerve.systems.region import psi_terms
     from swerve.systems.scaling import feedback_terms_flat, feedforward_scale_flat
 
-    region, path, vmax = scenario.region, scenario.path(), scenario.vmax
-    g1, g2 = scenario.gamma
-    kp, kd = check_gains(scenario.kp, scenario.kd)
+    region, path, vmax = scenario.regions[0], scenario.path(), scenario.control.vmax
+    g1, g2 = scenario.control.gamma
+    kp, kd = check_gains(scenario.control.kp, scenario.control.kd)
 
     def rhs(t, y):
         q1, q2, v1, v2, tau = y
@@ -102,7 +102,7 @@ def peer_run(scenario=None, *, rtol: float = 1e-4, atol: float = 1e-7) -> dict:
 
     scenario = PAPER if scenario is None else scenario
     rhs = make_rhs(scenario)
-    y0 = [*scenario.theta_initial(), *scenario.initial_theta_dot, 0.0]
+    y0 = [*scenario.theta_initial(), *scenario.theta_dot_initial(), 0.0]
     start = time.perf_counter()
     sol = solve_ivp(
         rhs, (0.0, scenario.duration), y0, method="RK23", rtol=rtol, atol=atol, dense_output=True
@@ -110,7 +110,7 @@ def peer_run(scenario=None, *, rtol: float = 1e-4, atol: float = 1e-7) -> dict:
     wall = time.perf_counter() - start
     t, y = sol.t, sol.y.T
     path = scenario.path()
-    target = psi_inverse(scenario.region, reference_terms(scenario.region, path, path.end_time)[:2])
+    target = psi_inverse(scenario.regions[0], reference_terms(scenario.regions[0], path, path.end_time)[:2])
     # The minimum clearance between the steps: the dense output on a 0.1 ms grid.
     fine = np.arange(0.0, scenario.duration, 1e-4)
     return {
@@ -120,6 +120,6 @@ def peer_run(scenario=None, *, rtol: float = 1e-4, atol: float = 1e-7) -> dict:
         "max_joint_rate": np.abs(y[:, 2:4]).max(axis=0).tolist(),
         "min_clearance_m": float(clearance(sol.sol(fine)[:2].T).min()),
         "settle_time_s": settle_time(t, y[:, :2], target),
-        "time_above_vmax_s": time_above(t, y[:, 2:4], scenario.vmax),
+        "time_above_vmax_s": time_above(t, y[:, 2:4], scenario.control.vmax),
         "final_error_rad": float(np.max(np.abs(y[-1, :2] - target))),
     }

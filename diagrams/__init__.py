@@ -1,7 +1,9 @@
 """The Swerve diagram: factory, scenario and runner."""
 
 from swerve.diagrams.run import SimulationError, SimulationResult, simulate
-from swerve.diagrams.scenario import PAPER, VARIANTS, Scenario
+from swerve.diagrams.controller import SwerveController, add_swerve_controller
+from swerve.diagrams.scenario import PAPER, Scenario
+from swerve.diagrams.variants import VARIANTS
 from swerve.diagrams.swerve_diagram import (
     SwerveDiagram,
     clearance_along,
@@ -11,6 +13,8 @@ from swerve.diagrams.swerve_diagram import (
 
 __all__ = [
     "PAPER",
+    "SwerveController",
+    "add_swerve_controller",
     "VARIANTS",
     "Scenario",
     "SimulationError",

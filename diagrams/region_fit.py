@@ -39,7 +39,7 @@ _NOWHERE = JointSpaceRegion(theta0=(90.0, 90.0), a=0.01, b=0.01, phi0=0.0, k=2.0
 
 
 def _geometry_key(scenario: Scenario, obstacle, n: int) -> str:
-    url = scenario.arm_url
+    url = scenario.arm.urdf
     if "://" in url:
         from swerve import urdf
 
@@ -49,7 +49,7 @@ def _geometry_key(scenario: Scenario, obstacle, n: int) -> str:
     content = Path(path).read_bytes()
     h = hashlib.sha256(content)
     h.update(f"v{GRID_CACHE_VERSION}".encode())
-    h.update(repr((scenario.link_radius, *obstacle.key(), n)).encode())
+    h.update(repr((scenario.arm.link_radius, *obstacle.key(), n)).encode())
     return h.hexdigest()[:24]
 
 
@@ -79,7 +79,9 @@ def obstacle_clearances(scenario: Scenario, n: int = DEFAULT_GRID) -> tuple[np.n
                 pass
         if key not in _GRIDS:
             alone = scenario.replace(
-                obstacles=[obstacle], regions=[_NOWHERE], output_map="polar", variant="none"
+                obstacles=[obstacle],
+                regions=[_NOWHERE],
+                **{"control.output_map": "polar", "control.variant": "none"},
             )
             swerve = make_swerve_diagram(alone, log_period=None)
             grid = np.stack(np.meshgrid(axis, axis, indexing="ij"), axis=-1).reshape(-1, 2)
@@ -220,7 +222,7 @@ def _nearest_copy(ellipse: fit.Ellipse, scenario: Scenario) -> fit.Ellipse:
     defined on the plane of theta, so it must squeeze the copy the reference
     passes)."""
     anchor = np.mean(
-        [scenario.theta_initial(), *np.asarray(scenario.reference_waypoints, dtype=float)], axis=0
+        [scenario.theta_initial(), *np.asarray(scenario.reference.waypoints, dtype=float)], axis=0
     )
     shift = np.round((np.asarray(ellipse.theta0) - anchor) / (2 * math.pi)) * 2 * math.pi
     return dataclasses.replace(ellipse, theta0=tuple(np.asarray(ellipse.theta0) - shift))
@@ -269,7 +271,7 @@ def fit_regions(
     axis, colliding, components, ellipses = fit_ellipses(scenario, grid=grid, margin=margin)
     named = {
         "the initial state": scenario.theta_initial(),
-        "the final waypoint": np.asarray(scenario.reference_waypoints[-1], dtype=float),
+        "the final waypoint": np.asarray(scenario.reference.waypoints[-1], dtype=float),
     }
     ks, bounds = [], []
     for component, ellipse in zip(components, ellipses, strict=True):
@@ -382,11 +384,11 @@ def check_region(scenario: Scenario, *, grid: int | None = None) -> None:
     The geometry is sampled on a ``grid`` x ``grid`` grid (by default the
     scenario's region_grid).
     """
-    grid = scenario.region_grid if grid is None else grid
+    grid = scenario.fit.grid if grid is None else grid
     regions = scenario.regions
     several = len(regions) > 1
     start = scenario.theta_initial()
-    waypoints = np.asarray(scenario.reference_waypoints, dtype=float)
+    waypoints = np.asarray(scenario.reference.waypoints, dtype=float)
     # (e), (d) and (c) need no geometry: check them first.
     for n, region in enumerate(regions):
         key_k = f"regions[{n}].k" if several else "region.k"
@@ -479,7 +481,7 @@ def k_for_reference(scenario: Scenario) -> Scenario:
     regions (sweep, limits)."""
     named = {
         "start": scenario.theta_initial(),
-        "goal": np.asarray(scenario.reference_waypoints[-1], dtype=float),
+        "goal": np.asarray(scenario.reference.waypoints[-1], dtype=float),
     }
     regions = []
     for region in scenario.regions:

@@ -12,7 +12,8 @@ from pydrake.systems.framework import EventStatus
 
 from swerve.diagrams import budget
 from swerve.diagrams.region_fit import check_region
-from swerve.diagrams.scenario import BASELINES, MAX_SAMPLES, PAPER, Scenario
+from swerve.diagrams.scenario import MAX_SAMPLES, PAPER, Scenario
+from swerve.diagrams.summary import Summary
 from swerve.diagrams.swerve_diagram import (
     DEFAULT_LOG_PERIOD,
     ClearanceScratch,
@@ -65,7 +66,7 @@ class SimulationResult:
     """Traces (arrays over ``traces["t"]``) and the summary of one run."""
 
     traces: dict[str, np.ndarray]
-    summary: dict
+    summary: Summary
 
 
 def _collect(swerve: SwerveDiagram, context) -> dict[str, np.ndarray]:
@@ -84,13 +85,13 @@ def _collect(swerve: SwerveDiagram, context) -> dict[str, np.ndarray]:
         ("x_state", ("x", "x_rate")),
         ("desired_state", ("x_ref", "x_ref_rate")),
     ):
-        data = traces.pop(stacked)
-        traces[value], traces[rate] = data[:, :2], data[:, 2:]
-    traces["clearance"] = traces["clearance"][:, 0]
-    traces["s"] = traces["s"][:, 0]
-    traces["tau"] = traces["tau"][:, 0]
-    if "slack" in traces:
-        traces["slack"] = traces["slack"][:, 0]
+        if stacked in traces:  # a baseline logs no x or x_ref
+            data = traces.pop(stacked)
+            half = data.shape[1] // 2
+            traces[value], traces[rate] = data[:, :half], data[:, half:]
+    for scalar in ("clearance", "s", "tau", "slack"):
+        if scalar in traces:
+            traces[scalar] = traces[scalar][:, 0]
     return traces
 
 
@@ -137,10 +138,10 @@ def _make_monitor(swerve: SwerveDiagram, max_wall_s: float, last: dict):
     the summary includes: the loggers may not have sampled it."""
     plant, arm = swerve.plant, swerve.arm
     transform = swerve.scenario.transform()
-    uses_psi = swerve.variant not in BASELINES  # the baselines do not use psi
+    uses_psi = swerve.spec.baseline is None  # the baselines do not use psi
     # Each region's singular radius of nu, r / mu = k (1 - pi / (2 a2)).
     singular = [r.k * (1.0 - math.pi / (2.0 * r.a2)) for r in transform.regions]
-    diverged = max(DIVERGED_RATE, 10.0 * swerve.scenario.vmax)
+    diverged = max(DIVERGED_RATE, 10.0 * swerve.scenario.control.vmax)
     start = time.perf_counter()
     # Within a command's budget, leave time to summarise and write the run.
     left = budget.remaining()
@@ -196,7 +197,7 @@ INTEGRATORS = tuple(GetIntegrationSchemes())
 def check_run_arguments(
     scenario: Scenario,
     *,
-    duration: float,
+    duration: float | None,
     log_period: float,
     integrator: str,
     accuracy: float,
@@ -208,7 +209,7 @@ def check_run_arguments(
     that is refused."""
     if not isinstance(scenario, Scenario):
         raise ScenarioError("scenario", type(scenario).__name__, "must be a Scenario")
-    duration = number("duration", duration, low=0)
+    duration = number("duration", scenario.duration if duration is None else duration, low=0)
     number("log_period", log_period, low=0, low_open=False)
     if log_period > 0 and duration / log_period > MAX_SAMPLES:
         raise ScenarioError(
@@ -260,11 +261,11 @@ def reference_min_clearance(swerve: SwerveDiagram, t_end: float) -> float:
     """
     sc = swerve.scenario
     key = (
-        sc.arm_url,
-        sc.link_radius,
+        sc.arm.urdf,
+        sc.arm.link_radius,
         tuple(o.key() for o in sc.obstacles),
-        tuple(sc.reference_times),
-        tuple(map(tuple, sc.reference_waypoints)),
+        tuple(sc.reference.times),
+        tuple(map(tuple, sc.reference.waypoints)),
         t_end,
     )
     if key in _REFERENCE_MIN_CLEARANCE:
@@ -348,41 +349,76 @@ def _finite_or_none(value):
     return value
 
 
-def summarize(swerve: SwerveDiagram, traces, sim_wall_s: float, last: dict | None = None) -> dict:
-    """The run's figures (see the CLI's --json for their meaning).
-
-    ``last``: the state a failed run stopped at (t, theta, theta_dot), which
-    the figures include even where no logger sampled it. Figures that a run
-    too short to have any finite sample cannot give are None.
-    """
-    scenario = swerve.scenario
-    path = scenario.path()
-    # A failed run's last samples may be non-finite: the figures are of the rest.
+def _with_last(traces, last):
+    """The finite samples of a run, with the state a failed run stopped at
+    (``last``: t, theta, theta_dot) appended where no logger sampled it."""
     finite = np.all(np.isfinite(np.column_stack([traces["theta"], traces["theta_dot"]])), axis=1)
     traces = {name: value[finite] for name, value in traces.items()}
-    t = traces["t"]
-    theta, theta_dot = traces["theta"], traces["theta_dot"]
+    t, theta, theta_dot = traces["t"], traces["theta"], traces["theta_dot"]
     if last and np.all(np.isfinite(last["theta"])) and np.all(np.isfinite(last["theta_dot"])):
         if len(t) == 0 or last["t"] > t[-1]:
             t = np.append(t, last["t"])
             theta = np.vstack([theta, last["theta"]])
             theta_dot = np.vstack([theta_dot, last["theta_dot"]])
-    transform = scenario.transform()
+    return traces, t, theta, theta_dot
+
+
+def _peak(traces, name):
+    data = traces.get(name)
+    return [float(v) for v in np.abs(data).max(axis=0)] if data is not None and len(data) else None
+
+
+def _variant_figures(swerve: SwerveDiagram, traces) -> dict:
+    """The figures of one kind of controller: the CBF-QP's program counts,
+    the governed barrier's cap."""
+    figures = {}
+    if "slack" in traces and len(traces["slack"]):
+        # The CBF-QP baseline: how often the barrier had to be relaxed.
+        figures["cbf_relaxed_share"] = float(np.mean(traces["slack"] > 0.0))
+    counts = getattr(swerve.blocks.get("controller"), "qp_counts", None)
+    if counts is not None and counts["solved"]:
+        # Every evaluation's program, not only the logged steps': how many were
+        # posed, how many the nominal command met, how many needed the
+        # relaxation, and how many of those the solver failed on (the nominal
+        # command passed unfiltered).
+        for name in ("nominal", "relaxed", "failed"):
+            figures[f"cbf_qp_{name}_evaluations"] = counts[name]
+        figures["cbf_qp_evaluations"] = counts["solved"]
+    if swerve.spec.governed:
+        # sigma reaches its cap only through model error or discretisation.
+        capped = governed_capped_scale(q=swerve.scenario.control.governor_q)
+        s_feedback = traces["s_feedback"]
+        figures["governor_capped"] = bool(
+            len(s_feedback) and s_feedback[:, 0].max() >= capped * (1 - 1e-9)
+        )
+    return figures
+
+
+def summarize(swerve: SwerveDiagram, traces, sim_wall_s: float, last: dict | None = None) -> Summary:
+    """The run's figures (swerve.diagrams.summary.Summary documents each).
+
+    ``last``: the state a failed run stopped at (t, theta, theta_dot), which
+    the figures include even where no logger sampled it. Figures that a run
+    too short to have any finite sample cannot give are None.
+    """
+    scenario, control = swerve.scenario, swerve.scenario.control
+    path, transform = scenario.path(), scenario.transform()
+    traces, t, theta, theta_dot = _with_last(traces, last)
     # The final reference: the last waypoint, deformed by psi^-1 like the rest.
     target = transform.inverse(reference_terms(transform, path, path.end_time)[:2])
-    summary = {
+    figures = {
         "variant": swerve.variant,
-        "vmax": scenario.vmax,
-        "gamma": list(scenario.gamma),
+        "vmax": control.vmax,
+        "gamma": list(control.gamma),
         "controller": "continuous"
-        if scenario.control_period is None
-        else f"digital, {scenario.control_period:g} s zero-order hold",
-        "control_period_s": scenario.control_period,
+        if control.period is None
+        else f"digital, {control.period:g} s zero-order hold",
+        "control_period_s": control.period,
         "final_reference_rad": [float(v) for v in target],
         "sim_wall_s": float(sim_wall_s),
     }
     if len(t) == 0:
-        return summary | dict.fromkeys(SAMPLED_FIGURES)
+        return Summary(**figures)
     rates = np.abs(theta_dot)
     max_rate = rates.max(axis=0)
     clearance = traces["clearance"]
@@ -394,16 +430,12 @@ def summarize(swerve: SwerveDiagram, traces, sim_wall_s: float, last: dict | Non
     # How deep the arm got into S1 (r / mu(phi) < 1 inside), where psi is
     # singular and the time scales blow up.
     s1_margin = min(transform.s1_ratio(q)[0] for q in theta)
-
-    def peak(name):
-        data = traces[name]
-        return [float(v) for v in np.abs(data).max(axis=0)] if len(data) else None
-
-    summary |= {
+    s = traces.get("s")
+    figures |= {
         "duration_s": float(t[-1]),
         "max_joint_rate": [float(v) for v in max_rate],
-        "rate_violation": float(max(0.0, max_rate.max() - scenario.vmax)),
-        "time_above_vmax_s": time_above(t, rates, scenario.vmax),
+        "rate_violation": float(max(0.0, max_rate.max() - control.vmax)),
+        "time_above_vmax_s": time_above(t, rates, control.vmax),
         "min_clearance_m": min_clearance,
         "reference_min_clearance_m": reference_min_clearance(swerve, float(t[-1])),
         "collided": bool(min_clearance is not None and min_clearance < 0.0),
@@ -411,49 +443,12 @@ def summarize(swerve: SwerveDiagram, traces, sim_wall_s: float, last: dict | Non
         "min_r_over_mu": float(s1_margin),
         "settle_time_s": settle_time(t, theta, target),
         "final_error_rad": float(np.max(np.abs(theta[-1] - target))),
-        "max_s": float(traces["s"].max()) if len(traces["s"]) else None,
-        "max_s_feedback": peak("s_feedback"),
-        "peak_torque_nm": peak("torque"),
+        "max_s": float(s.max()) if s is not None and len(s) else None,
+        "max_s_feedback": _peak(traces, "s_feedback"),
+        "peak_torque_nm": _peak(traces, "torque"),
     }
-    if "slack" in traces and len(traces["slack"]):
-        # The CBF-QP baseline: how often the barrier had to be relaxed.
-        summary["cbf_relaxed_share"] = float(np.mean(traces["slack"] > 0.0))
-    if swerve.variant == "cbf_qp":
-        # Every evaluation's program, not only the logged steps': how many were
-        # posed, how many the nominal command met, how many needed the
-        # relaxation, and how many of those the solver failed on (the nominal
-        # command passed unfiltered).
-        counts = swerve.blocks["controller"].qp_counts
-        summary["cbf_qp_evaluations"] = counts["solved"]
-        summary["cbf_qp_nominal_evaluations"] = counts["nominal"]
-        summary["cbf_qp_relaxed_evaluations"] = counts["relaxed"]
-        summary["cbf_qp_failed_evaluations"] = counts["failed"]
-    if swerve.variant == "governed":
-        # sigma reaches its cap only through model error or discretisation.
-        capped = governed_capped_scale(q=scenario.governor_q)
-        summary["governor_capped"] = bool(
-            len(traces["s_feedback"]) and traces["s_feedback"][:, 0].max() >= capped * (1 - 1e-9)
-        )
-    return summary
+    return Summary(**(figures | _variant_figures(swerve, traces)))
 
-
-SAMPLED_FIGURES = (
-    "duration_s",
-    "max_joint_rate",
-    "rate_violation",
-    "time_above_vmax_s",
-    "min_clearance_m",
-    "reference_min_clearance_m",
-    "collided",
-    "entered_s1",
-    "min_r_over_mu",
-    "settle_time_s",
-    "final_error_rad",
-    "max_s",
-    "max_s_feedback",
-    "peak_torque_nm",
-)
-"""The summary's figures that need at least one sample of the run."""
 
 # Errors with which a run fails (Drake reports integrator and monitor failures
 # as RuntimeError; the math raises ValueError or ArithmeticError on values it
@@ -487,7 +482,7 @@ def simulate(
     """
     duration = check_run_arguments(
         scenario,
-        duration=scenario.duration if duration is None else duration,
+        duration=duration,
         log_period=log_period,
         integrator=integrator,
         accuracy=accuracy,
@@ -495,33 +490,15 @@ def simulate(
         max_wall_s=max_wall_s,
     )
     swerve = make_swerve_diagram(scenario, variant=variant, meshcat=meshcat, log_period=log_period)
-    variant = swerve.variant
     check_start(swerve)
     check_region(scenario)
     simulator = Simulator(swerve.diagram)
-    context = simulator.get_mutable_context()
     last: dict = {}
-    failure = None
-    integ = None
-    start = time.perf_counter()
-    try:
-        plant_context = swerve.plant.GetMyMutableContextFromRoot(context)
-        swerve.plant.SetPositions(plant_context, swerve.arm, scenario.theta_initial())
-        swerve.plant.SetVelocities(
-            plant_context, swerve.arm, np.asarray(scenario.initial_theta_dot)
-        )
-        integ = configure_integrator(simulator, integrator, accuracy, max_step)
-        simulator.set_monitor(_make_monitor(swerve, max_wall_s, last))
-        simulator.Initialize()
-        for visualizer in swerve.visualizers:
-            visualizer.StartRecording()
-        start = time.perf_counter()
-        simulator.AdvanceTo(duration)
-    except RUN_FAILURES as err:
-        budget.raise_if_signalled()
-        failure = err
-    wall = time.perf_counter() - start
-    where = f"the {variant} run stopped at t = {context.get_time():.4f} s"
+    failure, integ, wall = _advance(
+        simulator, swerve, duration, integrator, accuracy, max_step, max_wall_s, last
+    )
+    context = simulator.get_context()
+    where = f"the {swerve.variant} run stopped at t = {context.get_time():.4f} s"
     try:
         for visualizer in swerve.visualizers:
             visualizer.PublishRecording()
@@ -533,22 +510,45 @@ def simulate(
         )
         summary = summarize(swerve, traces, wall, last if failure is not None else None)
         if integ is not None:
-            summary |= {
-                "steps": int(integ.get_num_steps_taken()),
-                "derivative_evaluations": int(integ.get_num_derivative_evaluations()),
-            }
+            summary = dataclasses.replace(
+                summary,
+                steps=int(integ.get_num_steps_taken()),
+                derivative_evaluations=int(integ.get_num_derivative_evaluations()),
+            )
     except RUN_FAILURES as err:
         budget.raise_if_signalled()
         if failure is None:
-            where = f"the {variant} run's post-processing failed"
+            where = f"the {swerve.variant} run's post-processing failed"
             failure = err
         traces = _collect(swerve, context)
         traces.setdefault("reference_clearance", np.full(len(traces["t"]), np.nan))
-        summary = {"variant": variant, "vmax": scenario.vmax} | dict.fromkeys(SAMPLED_FIGURES)
+        summary = Summary(variant=swerve.variant, vmax=scenario.control.vmax)
     message = None if failure is None else f"{where}: {failure}"
-    result = SimulationResult(
-        traces=traces, summary=_finite_or_none(summary | {"failure": message})
-    )
+    summary = Summary(**_finite_or_none(summary.as_dict() | {"failure": message}))
+    result = SimulationResult(traces=traces, summary=summary)
     if message is not None:
         raise SimulationError(message, result)
     return result
+
+
+def _advance(simulator, swerve, duration, integrator, accuracy, max_step, max_wall_s, last):
+    """Sets the initial state and runs to ``duration``; returns (the failure
+    or None, the integrator, the wall time of AdvanceTo)."""
+    context = simulator.get_mutable_context()
+    failure, integ = None, None
+    start = time.perf_counter()
+    try:
+        plant_context = swerve.plant.GetMyMutableContextFromRoot(context)
+        swerve.plant.SetPositions(plant_context, swerve.arm, swerve.scenario.theta_initial())
+        swerve.plant.SetVelocities(plant_context, swerve.arm, swerve.scenario.theta_dot_initial())
+        integ = configure_integrator(simulator, integrator, accuracy, max_step)
+        simulator.set_monitor(_make_monitor(swerve, max_wall_s, last))
+        simulator.Initialize()
+        for visualizer in swerve.visualizers:
+            visualizer.StartRecording()
+        start = time.perf_counter()
+        simulator.AdvanceTo(duration)
+    except RUN_FAILURES as err:
+        budget.raise_if_signalled()
+        failure = err
+    return failure, integ, time.perf_counter() - start

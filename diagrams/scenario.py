@@ -1,19 +1,27 @@
-"""A scenario: the arm, the obstacle, the region, the reference and the gains.
+"""A scenario: the arm, the obstacles, the regions, the controller, the reference.
 
-The default Scenario() is the paper's experiment (Section 4, SPEC section 7);
-``scenarios/paper.toml`` is the same as a file (see swerve.diagrams.scenario_file).
+A Scenario is shaped like its file (``scenarios/paper.toml``; the loader is
+swerve.diagrams.scenario_file): one frozen dataclass per TOML table, whose
+fields are the table's keys and whose docstring documents them. The key map
+of the file, the ``replace`` keys and the docs' list of keys are all derived
+from these dataclasses (``file_keys``), so there is one spelling of each.
 
-Every check names the value it rejects by its scenario-file key (e.g.
-``control.vmax``), so a message reads the same whether the scenario came from a
-file, the command line or Python.
+The default Scenario() is the paper's experiment (Section 4; docs/reading.md,
+section 7). Every check names the value it rejects by its scenario-file key
+(e.g. ``control.vmax``), so a message reads the same whether the scenario came
+from a file, the command line or Python.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import difflib
+import re
+import typing
 
 import numpy as np
 
+from swerve.diagrams.variants import ANY_PSI_VARIANTS, spec_of
 from swerve.systems.checks import ScenarioError, format_value, number, number_or_pair, pair
 from swerve.systems.composition import OUTPUT_MAPS, Transform
 from swerve.systems.control import PAPER_KD, PAPER_KP, check_gains
@@ -34,84 +42,87 @@ MAX_SAMPLES = 1e6
 noise, periodic logging) may take in one run: each one forces an integrator
 step, and every step is kept in memory."""
 
-VARIANTS = ("none", "feedforward", "full", "governed")
-"""The controllers: the paper's three (no time scaling, eta only, eta and s1, s2
-of (28)-(32)) and Swerve's `governed` (eta and the rate-governed feedback time
-scale of docs/governed.md, which knows V_max)."""
-
-BASELINES = ("tracking", "potential_field", "cbf_qp")
-"""The baselines to compare with (swerve.systems.baselines, docs/baselines.md):
-computed-torque tracking of theta_r alone, with Khatib's potential field, and
-with a CBF-QP safety filter. The same harness runs them."""
-
-METHODS = VARIANTS + BASELINES
-"""Everything `--variant` (and `swerve bench --methods`) takes."""
-
-PAPER_VARIANTS = VARIANTS[:3]
-"""The paper's three variants (Section 4.3), which its figures compare."""
-
-ANY_PSI_VARIANTS = ("none", "feedforward", "governed")
-"""The variants that work for any psi = P o D (several regions, or the
-identity output map): eta needs only psi^-1, the governed scale only J and h.
-The paper's feedback scales (28)-(32) use one region's polar coordinates and
-are defined for one region with the polar output map only (SPEC section 9)."""
+MAX_OBSTACLES = 8
+"""The most obstacles a scenario may hold: each costs a joint-space grid of
+geometry queries, and every region a squeeze on every psi evaluation."""
 
 
-def check_variant(variant: str, key: str = "control.variant") -> str:
-    if variant not in METHODS:
-        raise ScenarioError(key, variant, f"must be one of {', '.join(METHODS)}")
-    return variant
+def _tuples(value):
+    """Lists (and arrays) as tuples, all the way down: a frozen scenario's values."""
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if isinstance(value, list | tuple):
+        return tuple(_tuples(v) for v in value)
+    return value
 
 
-def supported_variants(scenario: Scenario) -> tuple[str, ...]:
-    """Swerve's variants that can run the scenario: all of them for the
-    paper's psi (one region, polar output), ANY_PSI_VARIANTS otherwise (the
-    baselines, which use no psi, run every scenario)."""
-    return VARIANTS if scenario.transform().is_paper else ANY_PSI_VARIANTS
+def _freeze(obj) -> None:
+    """Turns every list field of a frozen dataclass into a tuple."""
+    for field in dataclasses.fields(obj):
+        object.__setattr__(obj, field.name, _tuples(getattr(obj, field.name)))
 
 
-def check_variant_supported(scenario: Scenario, variant: str, key: str = "control.variant") -> str:
-    """Refuses a variant the scenario's psi does not support, saying why."""
-    check_variant(variant, key)
-    if variant not in BASELINES and variant not in supported_variants(scenario):
-        n = len(scenario.regions)
-        why = f"{n} regions" if n > 1 else f"the {scenario.output_map!r} output map"
-        raise ScenarioError(
-            key,
-            variant,
-            "the paper's feedback time scales (28)-(32) are defined for one region with the "
-            f"polar output map (SPEC section 9), and this scenario has {why}: use one of "
-            f"{', '.join(ANY_PSI_VARIANTS)} (governed keeps the rate bound for any psi)",
-        )
-    return variant
+def _one_of(key: str, value, choices) -> str:
+    if not isinstance(value, str) or value not in choices:
+        raise ScenarioError(key, value, f"must be one of {', '.join(choices)}")
+    return value
+
+
+def _vector(key: str, value, unit: str, n: int | None = None) -> tuple[float, ...]:
+    """One finite number per joint (n of them when n is given)."""
+    if not isinstance(value, tuple) or not value:
+        raise ScenarioError(key, value, f"must be a list of numbers, one per joint ({unit})")
+    if n is not None and len(value) != n:
+        raise ScenarioError(key, value, f"must be {n} numbers, one per joint ({unit})")
+    return tuple(number(f"{key}[{i}]", v, unit=unit, bounded=False) for i, v in enumerate(value))
+
+
+@dataclasses.dataclass(frozen=True)
+class Arm:
+    """The arm: its model and its collision geometry ([arm]).
+
+    Attributes:
+        urdf: the arm's model, a package://swerve/ URL or a file path.
+        link_radius: the radius of the capsules around the link centre
+            lines, m (the paper pads its obstacle by it).
+    """
+
+    urdf: str = ARM_URL
+    link_radius: float = 0.21
+
+    def __post_init__(self):
+        if not isinstance(self.urdf, str) or not self.urdf:
+            raise ScenarioError("arm.urdf", self.urdf, "must be a file path or package:// URL")
+        number("arm.link_radius", self.link_radius, low=0, unit="m")
 
 
 @dataclasses.dataclass(frozen=True)
 class Obstacle:
-    """One obstacle, a vertical prism through the arm's plane. Units: m, rad.
+    """One obstacle, a vertical prism through the arm's plane ([obstacle] or
+    each [[obstacles]] table). Units: m, rad.
 
-    Attributes (the keys of an [obstacle] or [[obstacles]] table):
-        center: its axis (x, y).
-        radius: a cylinder's radius.
+    Attributes:
         shape: "cylinder" or "box".
-        size: a box's sides (sx, sy).
-        yaw: a box's turn about the vertical axis.
+        center: its axis (x, y), m.
+        radius: a cylinder's radius, m.
+        size: a box's sides (sx, sy) before its turn, m.
+        yaw: a box's turn about the vertical axis, rad.
     """
 
+    shape: str = "cylinder"
     center: tuple[float, float] = (0.0, 0.70)
     radius: float = 0.09
-    shape: str = "cylinder"
     size: tuple[float, float] | None = None
     yaw: float = 0.0
+
+    def __post_init__(self):
+        _freeze(self)
 
     def check(self, key: str = "obstacle") -> Obstacle:
         """Raises ScenarioError naming ``key``.field for a bad value."""
         number(f"{key}.radius", self.radius, low=0, unit="m")
         pair(f"{key}.center", self.center, unit="m")
-        if self.shape not in OBSTACLE_SHAPES:
-            raise ScenarioError(
-                f"{key}.shape", self.shape, f"must be one of {', '.join(OBSTACLE_SHAPES)}"
-            )
+        _one_of(f"{key}.shape", self.shape, OBSTACLE_SHAPES)
         if self.shape == "box":
             if self.size is None:
                 raise ScenarioError(
@@ -125,135 +136,245 @@ class Obstacle:
 
     def key(self) -> tuple:
         """A hashable description of the geometry (for caches)."""
-        return (
-            tuple(self.center),
-            self.radius,
-            self.shape,
-            None if self.size is None else tuple(self.size),
-            self.yaw,
-        )
+        return (self.center, self.radius, self.shape, self.size, self.yaw)
 
 
 @dataclasses.dataclass(frozen=True)
-class Scenario:
-    """Everything a run needs. Units: rad, rad/s, m, s, N m.
+class FitSettings:
+    """How the regions are made and checked: the [region] table's keys beside
+    a hand-given region's.
 
-    Attributes (their scenario-file keys in brackets):
-        region: S1 and S2 in joint space (theta0, a, b, phi0, k) [region.*];
-            with several regions, the first [regions[0].*].
-        more_regions: the other regions, one per joint-space obstacle
-            component, their S2 closures pairwise disjoint [regions[1:]].
-        output_map: psi's output map P of psi = P o D, "polar" (psi0 about
-            the first region's theta0: the paper) or "identity" (x = D(theta))
-            [control.output_map]. ``transform()`` gives psi.
-        region_grid: the N of the N x N grid over the torus on which the
-            regions are fitted and checked [region.grid].
-        vmax: the joint-rate bound V_max of (19), rad/s [control.vmax].
-        gamma: (gamma1, gamma2) of (30)-(31) [control.gamma].
-        kp, kd: the PD gains of (37), scalars or one per coordinate
-            [control.kp, control.kd].
-        variant: the controller "none", "feedforward" or "full"
-            [control.variant].
-        control_period: None for the continuous-time controller; a period
-            T, s, for a digital controller sampled every T with a zero-order
-            hold on the torque, as on a real rig [control.period].
-        torque_limit: None, or the motors' saturation, N m, for both joints
-            or one per joint [control.torque_limit].
-        model_scale: the controller's model of rho1, rho2, rho3 relative to
-            the plant's (1: exact) [control.model_scale].
-        governor_q: the exponent q of the governed variant's barrier
-            s = (1 - sigma^8)^(-q) [control.governor_q].
-        sensor_noise: None, or the standard deviations of white Gaussian
-            noise on the measured theta (rad) and theta_dot (rad/s)
-            [sensor.noise], redrawn every noise_period s [sensor.period].
-        reference_times, reference_waypoints: theta_r, piecewise linear
-            through the waypoints at those times, held after the last
-            [reference.times, reference.waypoints].
-        initial_theta, initial_theta_dot: the arm's initial state; theta
-            defaults to the first waypoint [initial.theta, initial.theta_dot].
-        duration: simulated time, s [duration].
-        arm_url: the arm's URDF, a package:// URL or a file path [arm.urdf].
-        link_radius: the capsules' radius around the link centre lines, m
-            [arm.link_radius].
-        obstacle_center, obstacle_radius: the obstacle's axis (x, y) and,
-            for a cylinder, its radius, m [obstacle.center, obstacle.radius].
-        obstacle_shape: "cylinder" or "box" [obstacle.shape].
-        obstacle_size, obstacle_yaw: a box's sides (sx, sy), m, and its
-            turn about the vertical axis, rad [obstacle.size, obstacle.yaw].
-        more_obstacles: the other obstacles, as Obstacles [obstacles[1:]].
-
-    ``obstacles`` and ``regions`` give them all (the obstacle_* fields and
-    ``region`` are the first); ``replace(obstacles=..., regions=...)`` sets
-    them all.
+    Attributes:
+        fit: true: the regions (theta0, a, b, phi0; k unless given) are
+            fitted to the joint-space obstacle when the file is loaded.
+        margin: configurations closer than this to an obstacle count as
+            colliding in the fit, m.
+        grid: the N of the N x N grid over the joint-space torus on which
+            the regions are fitted and checked.
     """
 
-    region: JointSpaceRegion = JointSpaceRegion()
-    vmax: float = 5.0
-    gamma: tuple[float, float] = (10.0, 5.0)
-    kp: float | tuple[float, float] = PAPER_KP
-    kd: float | tuple[float, float] = PAPER_KD
-    variant: str = "full"
-    control_period: float | None = None
-    torque_limit: float | tuple[float, float] | None = None
-    model_scale: float = 1.0
-    governor_q: float = GOVERNOR_Q
-    sensor_noise: tuple[float, float] | None = None
-    noise_period: float = 1e-3
-    reference_times: tuple[float, ...] = PAPER_TIMES
-    reference_waypoints: tuple[tuple[float, float], ...] = PAPER_WAYPOINTS
-    initial_theta: tuple[float, float] | None = None
-    initial_theta_dot: tuple[float, float] = (0.0, 0.0)
-    duration: float = 6.0
-    arm_url: str = ARM_URL
-    link_radius: float = 0.21
-    obstacle_center: tuple[float, float] = (0.0, 0.70)
-    obstacle_radius: float = 0.09
-    obstacle_shape: str = "cylinder"
-    obstacle_size: tuple[float, float] | None = None
-    obstacle_yaw: float = 0.0
-    more_obstacles: tuple[Obstacle, ...] = ()
-    more_regions: tuple[JointSpaceRegion, ...] = ()
-    output_map: str = "polar"
-    region_grid: int = REGION_GRID
+    fit: bool = False
+    margin: float = 0.0
+    grid: int = REGION_GRID
 
     def __post_init__(self):
-        number("control.vmax", self.vmax, low=0, unit="rad/s")
-        number("duration", self.duration, low=0, unit="s")
-        number("arm.link_radius", self.link_radius, low=0, unit="m")
-        object.__setattr__(self, "more_obstacles", tuple(self.more_obstacles))
-        object.__setattr__(self, "more_regions", tuple(self.more_regions))
-        several = bool(self.more_obstacles)
-        for i, obstacle in enumerate(self.obstacles):
-            if not isinstance(obstacle, Obstacle):
-                raise ScenarioError(f"obstacles[{i}]", obstacle, "must be an Obstacle")
-            obstacle.check(f"obstacles[{i}]" if several else "obstacle")
-        if self.output_map not in OUTPUT_MAPS:
+        if not isinstance(self.fit, bool):
             raise ScenarioError(
-                "control.output_map", self.output_map, f"must be one of {', '.join(OUTPUT_MAPS)}"
+                "region.fit", self.fit, "must be true or false (true: fit S1 to the geometry)"
             )
-        if isinstance(self.region_grid, bool) or not isinstance(self.region_grid, int):
-            raise ScenarioError("region.grid", self.region_grid, "must be a whole number")
-        number("region.grid", self.region_grid)
+        number("region.margin", self.margin, low=0, low_open=False, unit="m")
+        if isinstance(self.grid, bool) or not isinstance(self.grid, int):
+            raise ScenarioError("region.grid", self.grid, "must be a whole number")
+        number("region.grid", self.grid)
+
+
+@dataclasses.dataclass(frozen=True)
+class Control:
+    """The controller ([control]). Units: rad/s, N m, s.
+
+    Attributes:
+        variant: the controller, one of swerve.diagrams.variants.METHODS.
+        vmax: the joint-rate bound V_max of (19), rad/s.
+        gamma: (gamma1, gamma2) of (30)-(31), the paper's feedback scales.
+        kp: the PD's proportional gain of (37), one, or one per coordinate.
+        kd: the PD's derivative gain of (37), one, or one per coordinate.
+        period: absent for the continuous-time controller; a period T, s,
+            for a digital controller sampled every T with a zero-order hold
+            on the torque.
+        torque_limit: absent, or the motors' saturation, N m, one for every
+            joint or one per joint.
+        model_scale: the controller's model of the arm's masses and
+            inertias relative to the plant's (1: exact).
+        governor_q: the exponent q of the governed variant's barrier
+            s = (1 - sigma^8)^(-q).
+        output_map: psi's output map P of psi = P o D: "polar" (psi0 about
+            the first region's theta0: the paper) or "identity" (x = D(theta)).
+    """
+
+    variant: str = "full"
+    vmax: float = 5.0
+    gamma: tuple[float, float] = (10.0, 5.0)
+    kp: float | tuple[float, ...] = PAPER_KP
+    kd: float | tuple[float, ...] = PAPER_KD
+    period: float | None = None
+    torque_limit: float | tuple[float, ...] | None = None
+    model_scale: float = 1.0
+    governor_q: float = GOVERNOR_Q
+    output_map: str = "polar"
+
+    def __post_init__(self):
+        _freeze(self)
+        spec_of(self.variant)
+        number("control.vmax", self.vmax, low=0, unit="rad/s")
         pair("control.gamma", self.gamma, low=0, low_open=False)
         check_gains(self.kp, self.kd)
-        check_variant(self.variant)
-        if self.control_period is not None:
-            number("control.period", self.control_period, low=0, unit="s")
-            self._check_samples("control.period", self.control_period)
+        if self.period is not None:
+            number("control.period", self.period, low=0, unit="s")
         if self.torque_limit is not None:
             number_or_pair("control.torque_limit", self.torque_limit, low=0, unit="N m")
         number("control.model_scale", self.model_scale, low=0)
         number("control.governor_q", self.governor_q, low=0)
-        if self.sensor_noise is not None:
-            pair("sensor.noise", self.sensor_noise, low=0, low_open=False)
-        number("sensor.period", self.noise_period, low=0, unit="s")
-        if self.sensor_noise is not None:
-            self._check_samples("sensor.period", self.noise_period)
-        if not isinstance(self.arm_url, str) or not self.arm_url:
-            raise ScenarioError("arm.urdf", self.arm_url, "must be a file path or package:// URL")
-        self._check_region()
+        _one_of("control.output_map", self.output_map, OUTPUT_MAPS)
+
+
+@dataclasses.dataclass(frozen=True)
+class Sensor:
+    """The measured state ([sensor]).
+
+    Attributes:
+        noise: absent, or the standard deviations of white Gaussian noise on
+            the measured theta (rad) and theta_dot (rad/s).
+        period: how often the noise is redrawn, s.
+    """
+
+    noise: tuple[float, float] | None = None
+    period: float = 1e-3
+
+    def __post_init__(self):
+        _freeze(self)
+        if self.noise is not None:
+            pair("sensor.noise", self.noise, low=0, low_open=False)
+        number("sensor.period", self.period, low=0, unit="s")
+
+
+@dataclasses.dataclass(frozen=True)
+class Reference:
+    """theta_r: piecewise linear through the waypoints at the times, held
+    after the last ([reference]).
+
+    Attributes:
+        times: strictly increasing times, s.
+        waypoints: one joint-space point per time, rad.
+    """
+
+    times: tuple[float, ...] = PAPER_TIMES
+    waypoints: tuple[tuple[float, ...], ...] = PAPER_WAYPOINTS
+
+    def __post_init__(self):
+        _freeze(self)
+        times, waypoints = self.times, self.waypoints
+        if not isinstance(times, tuple) or len(times) == 0:
+            raise ScenarioError("reference.times", times, "must be a list of one or more times (s)")
+        for i, t in enumerate(times):
+            number(f"reference.times[{i}]", t, unit="s")
+        if any(b <= a for a, b in zip(times, times[1:], strict=False)):
+            raise ScenarioError("reference.times", times, "must be strictly increasing")
+        if not isinstance(waypoints, tuple) or len(waypoints) != len(times):
+            raise ScenarioError(
+                "reference.waypoints",
+                waypoints,
+                f"must be one joint-space point per time: {len(times)} times given",
+            )
+        n = len(waypoints[0]) if isinstance(waypoints[0], tuple) else None
+        for i, w in enumerate(waypoints):
+            _vector(f"reference.waypoints[{i}]", w, "rad", n)
+
+    @property
+    def num_joints(self) -> int:
+        return len(self.waypoints[0])
+
+    def path(self) -> PiecewiseLinearPath:
+        """theta_r as a PiecewiseLinearPath."""
+        return PiecewiseLinearPath(self.times, self.waypoints)
+
+
+@dataclasses.dataclass(frozen=True)
+class Initial:
+    """The arm's initial state ([initial]).
+
+    Attributes:
+        theta: the joint angles, rad; the first waypoint when absent.
+        theta_dot: the joint rates, rad/s; at rest when absent.
+    """
+
+    theta: tuple[float, ...] | None = None
+    theta_dot: tuple[float, ...] | None = None
+
+    def __post_init__(self):
+        _freeze(self)
+        if self.theta is not None:
+            _vector("initial.theta", self.theta, "rad")
+        if self.theta_dot is not None:
+            _vector("initial.theta_dot", self.theta_dot, "rad/s")
+
+
+TABLE = "table"
+"""Field metadata: the file table that holds a Scenario field's keys."""
+SINGLE = "single"
+"""Field metadata: the single table ([obstacle]) that an array of tables
+([[obstacles]]) may be written as, when it holds one."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Scenario:
+    """Everything a run needs, shaped like the scenario file. Units: rad,
+    rad/s, m, s, N m.
+
+    Attributes:
+        arm: the arm [arm].
+        obstacles: every obstacle, as Obstacles [[obstacles]] (or one [obstacle]).
+        regions: S1 and S2 in joint space, one JointSpaceRegion per
+            joint-space obstacle component, their S2 closures pairwise
+            disjoint [[regions]] (or one [region]).
+        fit: how the regions are fitted and checked [region].
+        control: the controller [control].
+        sensor: the measured state [sensor].
+        reference: theta_r [reference].
+        initial: the initial state [initial].
+        duration: simulated time, s.
+
+    ``replace`` changes fields or file keys; ``transform()`` is psi = P o D.
+    """
+
+    arm: Arm = Arm()
+    obstacles: tuple[Obstacle, ...] = dataclasses.field(
+        default=(Obstacle(),), metadata={SINGLE: "obstacle"}
+    )
+    regions: tuple[JointSpaceRegion, ...] = dataclasses.field(
+        default=(JointSpaceRegion(),), metadata={SINGLE: "region"}
+    )
+    fit: FitSettings = dataclasses.field(default=FitSettings(), metadata={TABLE: "region"})
+    control: Control = Control()
+    sensor: Sensor = Sensor()
+    reference: Reference = Reference()
+    initial: Initial = Initial()
+    duration: float = 6.0
+
+    def __post_init__(self):
+        for name, cls in TABLES.items():
+            value = getattr(self, name)
+            if not isinstance(value, cls):
+                raise ScenarioError(name, value, f"must be a {cls.__name__}")
+        self._check_arrays()
+        number("duration", self.duration, low=0, unit="s")
+        if self.control.period is not None:
+            self._check_samples("control.period", self.control.period)
+        if self.sensor.noise is not None:
+            self._check_samples("sensor.period", self.sensor.period)
         self._check_reference()
-        check_variant_supported(self, self.variant)
+        check_variant_supported(self, self.control.variant)
+
+    def _check_arrays(self) -> None:
+        for name, cls in ARRAYS.items():
+            value = getattr(self, name)
+            if isinstance(value, list):
+                value = tuple(value)
+                object.__setattr__(self, name, value)
+            if not isinstance(value, tuple) or not value:
+                raise ScenarioError(name, value, f"must be a list of one or more {cls.__name__}s")
+            for i, item in enumerate(value):
+                if not isinstance(item, cls):
+                    raise ScenarioError(f"{name}[{i}]", item, f"must be a {cls.__name__}")
+        if len(self.obstacles) > MAX_OBSTACLES:
+            raise ScenarioError(
+                "obstacles",
+                f"{len(self.obstacles)} obstacles",
+                f"at most {MAX_OBSTACLES} are accepted (each costs a joint-space grid of "
+                "geometry queries, and a squeeze in every evaluation of psi)",
+            )
+        several = len(self.obstacles) > 1
+        for i, obstacle in enumerate(self.obstacles):
+            obstacle.check(f"obstacles[{i}]" if several else "obstacle")
 
     def _check_samples(self, key: str, period: float) -> None:
         """A sampled part (digital controller, noise) needs a period shorter
@@ -274,135 +395,231 @@ class Scenario:
                 "period or shorten the run",
             )
 
-    def _check_region(self):
-        for i, r in enumerate(self.regions):
-            if not isinstance(r, JointSpaceRegion):
+    def _check_reference(self) -> None:
+        n = self.reference.num_joints
+        for key, value in (("initial.theta", self.initial.theta), ("initial.theta_dot",
+                           self.initial.theta_dot)):
+            if value is not None and len(value) != n:
+                raise ScenarioError(key, value, f"must be {n} numbers, one per joint")
+        for i, region in enumerate(self.regions):
+            if len(region.theta0) != n:
                 raise ScenarioError(
-                    f"regions[{i}]" if i else "region", r, "must be a JointSpaceRegion"
+                    "reference.waypoints",
+                    self.reference.waypoints,
+                    f"has {n} joints and regions[{i}] {len(region.theta0)}",
                 )
-
-    @property
-    def obstacles(self) -> tuple[Obstacle, ...]:
-        """Every obstacle: the first (the obstacle_* fields), then more_obstacles."""
-        first = Obstacle(
-            center=self.obstacle_center,
-            radius=self.obstacle_radius,
-            shape=self.obstacle_shape,
-            size=self.obstacle_size,
-            yaw=self.obstacle_yaw,
-        )
-        return (first, *self.more_obstacles)
-
-    @property
-    def regions(self) -> tuple[JointSpaceRegion, ...]:
-        """Every region: ``region``, then more_regions."""
-        return (self.region, *self.more_regions)
+        several = len(self.regions) > 1
+        for n_region, region in enumerate(self.regions):
+            name = f"regions[{n_region}]" if several else "the obstacle region"
+            _check_outside_s1(region, name, self.reference.waypoints, self.theta_initial())
 
     def transform(self) -> Transform:
         """psi = P o D of the scenario's regions and output map."""
-        return Transform(self.regions, self.output_map)
-
-    def _check_reference(self):
-        times, waypoints = self.reference_times, self.reference_waypoints
-        if not isinstance(times, (list, tuple, np.ndarray)) or len(times) == 0:
-            raise ScenarioError("reference.times", times, "must be a list of one or more times (s)")
-        for i, t in enumerate(times):
-            number(f"reference.times[{i}]", t, unit="s")
-        if any(b <= a for a, b in zip(times, times[1:], strict=False)):
-            raise ScenarioError("reference.times", times, "must be strictly increasing")
-        if not isinstance(waypoints, (list, tuple, np.ndarray)) or len(waypoints) != len(times):
-            raise ScenarioError(
-                "reference.waypoints",
-                waypoints,
-                f"must be one [theta1, theta2] per time: {len(times)} times given",
-            )
-        points = [pair(f"reference.waypoints[{i}]", w, unit="rad") for i, w in enumerate(waypoints)]
-        several = len(self.regions) > 1
-        for n, region in enumerate(self.regions):
-            name = (
-                f"the obstacle region S1 of regions[{n}]" if several else "the obstacle region S1"
-            )
-            theta0 = np.array(region.theta0)
-            for i, p in enumerate(points):
-                if in_s1(region, p):
-                    raise ScenarioError(
-                        f"reference.waypoints[{i}]",
-                        list(p),
-                        f"lies inside {name} (r <= mu(phi) about theta0 = "
-                        f"{format_value(list(region.theta0))}); waypoints must lie outside it",
-                    )
-            for i in range(len(points) - 1):
-                a, b = np.array(points[i]), np.array(points[i + 1])
-                d = b - a
-                t = np.clip(np.dot(theta0 - a, d) / max(np.dot(d, d), 1e-300), 0.0, 1.0)
-                if np.linalg.norm(a + t * d - theta0) < 1e-9:
-                    raise ScenarioError(
-                        "reference.waypoints",
-                        [list(points[i]), list(points[i + 1])],
-                        f"the segment passes through theta0 = {format_value(list(region.theta0))}"
-                        ", where phi is undefined; move it off theta0",
-                    )
-        if self.initial_theta is not None:
-            pair("initial.theta", self.initial_theta, unit="rad")
-        pair("initial.theta_dot", self.initial_theta_dot, unit="rad/s")
-        theta = self.theta_initial()
-        for region in self.regions:
-            if in_s1(region, theta):
-                raise ScenarioError(
-                    "initial.theta",
-                    theta.tolist(),
-                    "lies inside the obstacle region S1 about theta0 = "
-                    f"{format_value(list(region.theta0))}, where psi is not defined; start "
-                    "outside it",
-                )
+        return Transform(self.regions, self.control.output_map)
 
     def path(self) -> PiecewiseLinearPath:
         """theta_r as a PiecewiseLinearPath."""
-        return PiecewiseLinearPath(self.reference_times, self.reference_waypoints)
+        return self.reference.path()
+
+    @property
+    def num_joints(self) -> int:
+        """The joints the reference moves (the arm's model must have as many)."""
+        return self.reference.num_joints
 
     def theta_initial(self) -> np.ndarray:
-        if self.initial_theta is None:
-            return np.array(self.reference_waypoints[0], dtype=float)
-        return np.array(self.initial_theta, dtype=float)
+        theta = self.initial.theta
+        return np.array(self.reference.waypoints[0] if theta is None else theta, dtype=float)
 
-    def torque_limits(self) -> tuple[float, float] | None:
-        if self.torque_limit is None:
+    def theta_dot_initial(self) -> np.ndarray:
+        theta_dot = self.initial.theta_dot
+        return np.zeros(self.num_joints) if theta_dot is None else np.array(theta_dot, dtype=float)
+
+    def torque_limits(self) -> tuple[float, ...] | None:
+        if self.control.torque_limit is None:
             return None
-        return number_or_pair("control.torque_limit", self.torque_limit)
+        return number_or_pair("control.torque_limit", self.control.torque_limit)
 
     def replace(self, **changes) -> Scenario:
-        """A copy with some fields changed (None values are ignored).
+        """A copy with some values changed, each a field (``duration=3.0``,
+        ``control=Control(vmax=4.0)``) or a scenario-file key
+        (``**{"control.vmax": 4.0}``, ``**{"region.grid": 200}``). None is a
+        value: ``**{"control.torque_limit": None}`` removes the limit.
 
-        ``obstacles`` (Obstacles) and ``regions`` (JointSpaceRegions) set all
-        of them: the first into the obstacle_* fields and ``region``, the
-        rest into more_obstacles and more_regions.
+        Raises:
+            ScenarioError: an unknown field or key, or a value refused.
         """
-        changes = {k: v for k, v in changes.items() if v is not None}
-        if "obstacles" in changes:
-            changes |= obstacle_fields(changes.pop("obstacles"))
-        if "regions" in changes:
-            changes |= region_fields(changes.pop("regions"))
-        return dataclasses.replace(self, **changes)
+        fields = {f.name for f in dataclasses.fields(self)}
+        top, tables = {}, {}
+        keys = file_keys()
+        for key, value in changes.items():
+            if key in fields:
+                top[key] = _tuples(value) if key not in ARRAYS else value
+            elif key in keys and keys[key].table is not None:
+                place = keys[key]
+                tables.setdefault(place.field, {})[place.name] = _tuples(value)
+            else:
+                raise _unknown_key(key, sorted(fields | set(keys)))
+        for field, values in tables.items():
+            base = top.get(field, getattr(self, field))
+            if field in ARRAYS:
+                if len(base) != 1:
+                    key = f"{keys_of_field(field)}.{next(iter(values))}"
+                    raise ScenarioError(
+                        key, "...", f"applies to one of {len(base)} {field}: give {field}=[...]"
+                    )
+                top[field] = (dataclasses.replace(base[0], **values),)
+            else:
+                top[field] = dataclasses.replace(base, **values)
+        return dataclasses.replace(self, **top)
 
 
-def obstacle_fields(obstacles) -> dict:
-    """The Scenario fields that hold these Obstacles (the first in the
-    obstacle_* fields, the rest in more_obstacles)."""
-    first, *rest = obstacles
-    return dict(
-        obstacle_center=first.center,
-        obstacle_radius=first.radius,
-        obstacle_shape=first.shape,
-        obstacle_size=first.size,
-        obstacle_yaw=first.yaw,
-        more_obstacles=tuple(rest),
+TABLES = {
+    f.name: typing.get_type_hints(Scenario)[f.name]
+    for f in dataclasses.fields(Scenario)
+    if dataclasses.is_dataclass(f.default)
+}
+"""The Scenario fields that are tables: field name -> dataclass."""
+
+ARRAYS = {"obstacles": Obstacle, "regions": JointSpaceRegion}
+"""The Scenario fields that are arrays of tables: field name -> dataclass."""
+
+
+def keys_of_field(field: str) -> str:
+    """The file table that holds a Scenario field's keys ("obstacles" -> "obstacle")."""
+    f = {f.name: f for f in dataclasses.fields(Scenario)}[field]
+    return f.metadata.get(SINGLE) or f.metadata.get(TABLE) or field
+
+
+def _check_outside_s1(region, name, waypoints, theta) -> None:
+    """Waypoints, the segments between them and the start stay off S1 and theta0."""
+    theta0 = np.array(region.theta0)
+    about = f"(r <= mu(phi) about theta0 = {format_value(list(region.theta0))})"
+    for i, p in enumerate(waypoints):
+        if in_s1(region, p):
+            raise ScenarioError(
+                f"reference.waypoints[{i}]",
+                list(p),
+                f"lies inside S1 of {name} {about}; waypoints must lie outside it",
+            )
+    for i in range(len(waypoints) - 1):
+        a, b = np.array(waypoints[i]), np.array(waypoints[i + 1])
+        d = b - a
+        t = np.clip(np.dot(theta0 - a, d) / max(np.dot(d, d), 1e-300), 0.0, 1.0)
+        if np.linalg.norm(a + t * d - theta0) < 1e-9:
+            raise ScenarioError(
+                "reference.waypoints",
+                [list(waypoints[i]), list(waypoints[i + 1])],
+                f"the segment passes through theta0 = {format_value(list(region.theta0))}"
+                ", where phi is undefined; move it off theta0",
+            )
+    if in_s1(region, theta):
+        raise ScenarioError(
+            "initial.theta",
+            theta.tolist(),
+            f"lies inside S1 of {name} {about}, where psi is not defined; start outside it",
+        )
+
+
+def supported_variants(scenario: Scenario) -> tuple[str, ...]:
+    """Swerve's variants that can run the scenario: every one for the paper's
+    psi (one region, polar output), ANY_PSI_VARIANTS otherwise (the baselines,
+    which use no psi, run every scenario)."""
+    from swerve.diagrams.variants import VARIANTS
+
+    return VARIANTS if scenario.transform().is_paper else ANY_PSI_VARIANTS
+
+
+def check_variant_supported(scenario: Scenario, variant, key: str = "control.variant") -> str:
+    """Refuses a variant the scenario's psi does not support, saying why."""
+    spec = spec_of(variant, key)
+    if not spec.any_psi and not scenario.transform().is_paper:
+        n = len(scenario.regions)
+        why = f"{n} regions" if n > 1 else f"the {scenario.control.output_map!r} output map"
+        raise ScenarioError(
+            key,
+            variant,
+            "the paper's feedback time scales (28)-(32) are defined for one region with the "
+            f"polar output map (docs/reading.md, section 9), and this scenario has {why}: use "
+            f"one of {', '.join(ANY_PSI_VARIANTS)} (governed keeps the rate bound for any psi)",
+        )
+    return spec.name
+
+
+# --- The file's keys, derived from the dataclasses ---------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class FileKey:
+    """One key of the scenario file.
+
+    Attributes:
+        key: as the file and messages spell it ("control.vmax", "duration").
+        table: its TOML table ("control"), or None at the top level.
+        field: the Scenario field that holds it ("control").
+        name: its name in that field's dataclass ("vmax"), or the field's.
+        doc: what it means, from the dataclass's docstring.
+    """
+
+    key: str
+    table: str | None
+    field: str
+    name: str
+    doc: str
+
+
+def attribute_docs(cls) -> dict[str, str]:
+    """The ``Attributes:`` section of a dataclass's docstring: name -> text."""
+    docs, current = {}, None
+    lines = (cls.__doc__ or "").splitlines()
+    inside = False
+    for line in lines:
+        if line.strip() == "Attributes:":
+            inside = True
+            continue
+        if not inside:
+            continue
+        match = re.match(r"^ {8}([\w, ]+): (.*)$", line)
+        if match:
+            current = [n.strip() for n in match.group(1).split(",")]
+            for name in current:
+                docs[name] = match.group(2).strip()
+        elif line.startswith(" " * 12) and current:
+            for name in current:
+                docs[name] += " " + line.strip()
+        elif line.strip():
+            break
+    return docs
+
+
+def _table_keys(cls, table: str, field: str) -> list[FileKey]:
+    docs = attribute_docs(cls)
+    return [
+        FileKey(f"{table}.{f.name}", table, field, f.name, docs.get(f.name, ""))
+        for f in dataclasses.fields(cls)
+    ]
+
+
+def file_keys() -> dict[str, FileKey]:
+    """Every key of the scenario file, in the order the docs list them."""
+    keys: list[FileKey] = []
+    docs = attribute_docs(Scenario)
+    for f in dataclasses.fields(Scenario):
+        if f.name in ARRAYS:
+            keys += _table_keys(ARRAYS[f.name], f.metadata[SINGLE], f.name)
+        elif f.name in TABLES:
+            keys += _table_keys(TABLES[f.name], f.metadata.get(TABLE, f.name), f.name)
+        else:
+            keys.append(FileKey(f.name, None, f.name, f.name, docs.get(f.name, "")))
+    return {k.key: k for k in keys}
+
+
+def _unknown_key(key: str, known) -> ScenarioError:
+    leaf = {k.rsplit(".", 1)[-1]: k for k in known}
+    close = difflib.get_close_matches(key, known, n=1) or (
+        [leaf[key.rsplit("_", 1)[-1]]] if key.rsplit("_", 1)[-1] in leaf else []
     )
-
-
-def region_fields(regions) -> dict:
-    """The Scenario fields that hold these regions (region, more_regions)."""
-    first, *rest = regions
-    return dict(region=first, more_regions=tuple(rest))
+    hint = f"; did you mean {close[0]!r}?" if close else ""
+    return ScenarioError(key, "...", f"unknown field or key{hint} (known: {', '.join(known)})")
 
 
 PAPER = Scenario()

@@ -1,15 +1,23 @@
 """Scenario files: a TOML file that holds a Scenario (docs/scenario.md lists the keys).
 
     scenario = load_scenario("scenarios/paper.toml")
+    scenario = load_scenario("mine.toml", overrides={"control.variant": ("governed", "--variant")})
 
-Everything is checked before anything runs: a bad file raises ScenarioFileError,
-whose message names the file, the key, the value and what is accepted.
+The file's tables and keys are the Scenario's dataclasses and fields
+(swerve.diagrams.scenario.file_keys): nothing here lists them by hand.
+Everything is checked before anything runs: a bad file raises
+ScenarioFileError, whose message says where the value came from (the file, or
+the command-line option that replaced the file's value), the key, the value
+and what is accepted. ``python -m swerve.diagrams.scenario_file --keys`` prints
+the table of keys that docs/scenario.md shows.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import os
+import stat
 import sys
 from pathlib import Path
 
@@ -19,66 +27,39 @@ else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
 from swerve import urdf
-from swerve.diagrams.scenario import Obstacle, Scenario, obstacle_fields, region_fields
-from swerve.systems.checks import ScenarioError, number
-from swerve.systems.region import JointSpaceRegion
-
-# table -> {key: Scenario field}; None as the table holds top-level keys.
-SCHEMA = {
-    None: {"duration": "duration"},
-    "arm": {"urdf": "arm_url", "link_radius": "link_radius"},
-    "obstacle": {
-        "shape": "obstacle_shape",
-        "center": "obstacle_center",
-        "radius": "obstacle_radius",
-        "size": "obstacle_size",
-        "yaw": "obstacle_yaw",
-    },
-    "region": {
-        "theta0": "theta0",
-        "a": "a",
-        "b": "b",
-        "phi0": "phi0",
-        "k": "k",
-        "fit": "fit",
-        "margin": "margin",
-        "grid": "grid",
-    },
-    "control": {
-        "variant": "variant",
-        "vmax": "vmax",
-        "gamma": "gamma",
-        "kp": "kp",
-        "kd": "kd",
-        "period": "control_period",
-        "torque_limit": "torque_limit",
-        "model_scale": "model_scale",
-        "governor_q": "governor_q",
-        "output_map": "output_map",
-    },
-    "sensor": {"noise": "sensor_noise", "period": "noise_period"},
-    "reference": {"times": "reference_times", "waypoints": "reference_waypoints"},
-    "initial": {"theta": "initial_theta", "theta_dot": "initial_theta_dot"},
-}
-
-
-ARRAYS = {"obstacles": "obstacle", "regions": "region"}
-"""Arrays of tables ([[obstacles]], [[regions]]): one table each, with the keys
-of the single table ([obstacle], [region]) it stands for."""
-
-REGION_KEYS = ("theta0", "a", "b", "phi0", "k")
-"""The keys of a hand-given region (of [region] or each [[regions]] table)."""
-
-MAX_OBSTACLES = 8
-"""The most obstacles a scenario may hold: each costs a joint-space grid of
-geometry queries, and every region a squeeze on every psi evaluation."""
+from swerve.diagrams.scenario import (
+    ARRAYS,
+    MAX_OBSTACLES,
+    PAPER,
+    SINGLE,
+    TABLES,
+    Obstacle,
+    Scenario,
+    file_keys,
+)
+from swerve.systems.checks import ScenarioError
 
 MAX_FILE_BYTES = 1 << 20
 """A scenario file holds a few dozen keys; anything over 1 MiB is not one."""
 
+SHAPE_KEYS = {"cylinder": ("radius",), "box": ("size", "yaw")}
+"""The obstacle keys that apply to one shape only."""
+
 
 class ScenarioFileError(ValueError):
-    """A scenario file that cannot be used; the message starts with the file's path."""
+    """A scenario file that cannot be used; the message says where the value came from."""
+
+
+def _layout() -> tuple[dict[str, set[str]], dict[str, str]]:
+    """(tables, arrays): each file table's keys, and each array of tables'
+    single table ("obstacles" -> "obstacle"), from the Scenario's fields."""
+    tables: dict[str, set[str]] = {}
+    for key in file_keys().values():
+        tables.setdefault(key.table, set()).add(key.name)
+    arrays = {
+        f.name: f.metadata[SINGLE] for f in dataclasses.fields(Scenario) if f.name in ARRAYS
+    }
+    return tables, arrays
 
 
 def _unknown(key: str, allowed, where: str) -> ScenarioError:
@@ -86,12 +67,6 @@ def _unknown(key: str, allowed, where: str) -> ScenarioError:
     hint = f"; did you mean {close[0]!r}?" if close else ""
     known = ", ".join(sorted(allowed))
     return ScenarioError(f"{where}{key}", "...", f"unknown key{hint} (known keys: {known})")
-
-
-def _as_tuple(value):
-    if isinstance(value, list):
-        return tuple(_as_tuple(v) for v in value)
-    return value
 
 
 def resolve_urdf(value, base_dir: Path) -> str:
@@ -115,10 +90,22 @@ def resolve_urdf(value, base_dir: Path) -> str:
     return str(path.resolve())
 
 
-def _array_of_tables(key: str, value) -> list[dict]:
+def _checked_table(key: str, value, allowed) -> dict:
+    """A table's values, each a value (not a table) under a known key."""
+    if not isinstance(value, dict):
+        raise ScenarioError(
+            key, value, f"must be a table ([{key}] with keys {', '.join(sorted(allowed))})"
+        )
+    for sub, sub_value in value.items():
+        if sub not in allowed:
+            raise _unknown(sub, allowed, f"{key}.")
+        if isinstance(sub_value, dict):
+            raise ScenarioError(f"{key}.{sub}", sub_value, "must be a value, not a table")
+    return value
+
+
+def _array_of_tables(key: str, single: str, value, allowed) -> list[dict]:
     """The tables of [[key]], each checked against its single table's keys."""
-    single = ARRAYS[key]
-    allowed = SCHEMA[single] if key == "obstacles" else dict.fromkeys(REGION_KEYS)
     if not isinstance(value, list) or not value or not all(isinstance(v, dict) for v in value):
         raise ScenarioError(
             key, value, f"must be an array of tables: one [[{key}]] table per {single}"
@@ -130,32 +117,84 @@ def _array_of_tables(key: str, value) -> list[dict]:
             f"at most {MAX_OBSTACLES} obstacles are accepted (each costs a joint-space grid of "
             "geometry queries, and a squeeze in every evaluation of psi)",
         )
-    tables = []
-    for i, table in enumerate(value):
-        for sub, sub_value in table.items():
-            if sub not in allowed:
-                raise _unknown(sub, allowed, f"{key}[{i}].")
-            if isinstance(sub_value, dict):
-                raise ScenarioError(f"{key}[{i}].{sub}", sub_value, "must be a value, not a table")
-        tables.append({sub: _as_tuple(v) for sub, v in table.items()})
-    return tables
+    return [_checked_table(f"{key}[{i}]", table, allowed) for i, table in enumerate(value)]
+
+
+def _split(data: dict) -> tuple[dict, dict, dict]:
+    """(top, tables, arrays) of a parsed file, every key checked as known."""
+    tables_keys, arrays = _layout()
+    top_keys = tables_keys.pop(None)
+    top, tables, lists = {}, {}, {}
+    for key, value in data.items():
+        if key in arrays:
+            element = dataclasses.fields(ARRAYS[key])
+            lists[key] = _array_of_tables(key, arrays[key], value, {f.name for f in element})
+        elif key in tables_keys:
+            tables[key] = dict(_checked_table(key, value, tables_keys[key]))
+        elif key in top_keys:
+            if isinstance(value, dict):
+                raise ScenarioError(key, value, "must be a value, not a table")
+            top[key] = value
+        elif isinstance(value, dict):
+            raise _unknown(key, list(tables_keys) + list(arrays), "")
+        else:
+            raise _unknown(key, list(top_keys) + [f"[{k}]" for k in tables_keys], "")
+    return top, tables, lists
 
 
 def _obstacle(table: dict, key: str) -> Obstacle:
-    """An Obstacle from an [obstacle] or [[obstacles]] table."""
-    if table.get("shape") == "box" and "radius" in table:
-        raise ScenarioError(f"{key}.radius", table["radius"], 'applies to shape = "cylinder" only')
-    return Obstacle(**table)
+    """An Obstacle from an [obstacle] or [[obstacles]] table: a key that
+    applies to another shape than the table's is refused."""
+    shape = table.get("shape", Obstacle.shape)
+    for other, keys in SHAPE_KEYS.items():
+        for name in keys:
+            if other != shape and name in table:
+                raise ScenarioError(
+                    f"{key}.{name}", table[name], f'applies to shape = "{other}" only'
+                )
+    return Obstacle(**table).check(key)
 
 
-def _region(table: dict, key: str) -> JointSpaceRegion:
-    """A JointSpaceRegion from a [region] or [[regions]] table; errors name ``key``."""
+def _element(cls, table: dict, key: str, single: str):
+    """One element of an array of tables; the errors name ``key`` (regions[1].k)."""
     try:
-        return JointSpaceRegion(**table)
+        return cls(**table)
     except ScenarioError as err:
         raise ScenarioError(
-            err.key.replace("region.", f"{key}.", 1), err.value, err.accepted
+            err.key.replace(f"{single}.", f"{key}.", 1), err.value, err.accepted
         ) from None
+
+
+def _arrays(tables: dict, lists: dict, fitting: bool) -> dict:
+    """The obstacles and regions, from [[obstacles]] / [[regions]] or the
+    single [obstacle] / [region] table."""
+    _, arrays = _layout()
+    out = {}
+    for name, single in arrays.items():
+        own = {f.name for f in dataclasses.fields(ARRAYS[name])}
+        given = {k: v for k, v in tables.pop(single, {}).items() if k in own}
+        if name in lists and given:
+            raise ScenarioError(
+                name, "...", f"give either one [{single}] table or [[{name}]] tables, not both"
+            )
+        if name == "regions" and fitting:
+            if name in lists:
+                raise ScenarioError(
+                    name,
+                    "...",
+                    "must be absent with region.fit = true (the fit gives each obstacle "
+                    "component its region)",
+                )
+            continue
+        several = len(lists.get(name, ())) > 1
+        make = _obstacle if name == "obstacles" else lambda t, k: _element(ARRAYS[name], t, k, single)
+        if name in lists:
+            out[name] = tuple(
+                make(t, f"{name}[{i}]" if several else single) for i, t in enumerate(lists[name])
+            )
+        elif given or name == "obstacles":
+            out[name] = (make(given, single),)
+    return out
 
 
 def scenario_from_dict(data: dict, base_dir: Path = Path(".")) -> Scenario:
@@ -164,108 +203,62 @@ def scenario_from_dict(data: dict, base_dir: Path = Path(".")) -> Scenario:
     Raises:
         ScenarioError: an unknown key, a value of the wrong type or range.
     """
-    fields, region, arrays = {}, {}, {}
-    for key, value in data.items():
-        if key in ARRAYS:
-            if ARRAYS[key] in data:
-                raise ScenarioError(
-                    key,
-                    "...",
-                    f"give either one [{ARRAYS[key]}] table or [[{key}]] tables, not both",
-                )
-            arrays[key] = _array_of_tables(key, value)
-        elif key in SCHEMA and key is not None:
-            if not isinstance(value, dict):
-                raise ScenarioError(
-                    key,
-                    value,
-                    f"must be a table ([{key}] with keys {', '.join(sorted(SCHEMA[key]))})",
-                )
-            table = SCHEMA[key]
-            for sub, sub_value in value.items():
-                if sub not in table:
-                    raise _unknown(sub, table, f"{key}.")
-                if isinstance(sub_value, dict):
-                    raise ScenarioError(f"{key}.{sub}", sub_value, "must be a value, not a table")
-                target = region if key == "region" else fields
-                target[table[sub]] = _as_tuple(sub_value)
-        elif key in SCHEMA[None]:
-            if isinstance(value, dict):
-                raise ScenarioError(key, value, "must be a value, not a table")
-            fields[SCHEMA[None][key]] = value
-        elif isinstance(value, dict):
-            raise _unknown(key, [k for k in SCHEMA if k] + list(ARRAYS), "")
-        else:
-            raise _unknown(key, list(SCHEMA[None]) + [f"[{k}]" for k in SCHEMA if k], "")
-    if "arm_url" in fields:
-        fields["arm_url"] = resolve_urdf(fields["arm_url"], base_dir)
-    obstacle_keys = ("center", "radius", "shape", "size", "yaw")
-    single = {k: fields.pop(f"obstacle_{k}") for k in obstacle_keys if f"obstacle_{k}" in fields}
-    if "obstacles" in arrays:
-        obstacles = [_obstacle(t, f"obstacles[{i}]") for i, t in enumerate(arrays["obstacles"])]
-    else:
-        obstacles = [_obstacle(single, "obstacle")]
-    if "grid" in region:  # the fit's and the checks' grid
-        fields["region_grid"] = region.pop("grid")
-    fitting = {key: region.pop(key) for key in ("fit", "margin") if key in region}
-    if fitting.get("fit", False) is not False or set(fitting) - {"fit"}:
-        if "regions" in arrays:
+    top, tables, lists = _split(data)
+    region = dict(tables.get("region", {}))
+    fit_names = {f.name for f in dataclasses.fields(TABLES["fit"])}
+    fit_values = {k: region.pop(k) for k in list(region) if k in fit_names}
+    fitting = fit_values.get("fit", False) is True
+    for key in set(fit_values) - {"fit", "grid"}:
+        if not fitting:
             raise ScenarioError(
-                "regions",
-                "...",
-                "must be absent with region.fit = true (the fit gives each obstacle component "
-                "its region)",
+                f"region.{key}",
+                fit_values[key],
+                f"applies with region.fit = true only; add it, or drop region.{key}",
             )
-        return _fitted_scenario(fields, obstacles, region, fitting)
-    if "regions" in arrays:
-        regions = [_region(t, f"regions[{i}]") for i, t in enumerate(arrays["regions"])]
-    elif region:
-        regions = [_region(region, "region")]
-    else:
-        regions = None
-    fields |= obstacle_fields(obstacles)
-    if regions is not None:
-        fields |= region_fields(regions)
+    k = None
+    if fitting:
+        given = sorted(set(region) - {"k"})
+        if given:
+            raise ScenarioError(
+                f"region.{given[0]}",
+                region[given[0]],
+                "must be absent with region.fit = true (the fit chooses theta0, a, b and phi0)",
+            )
+        k = region.pop("k", None)
+    tables["region"] = region
+    fields = {"fit": TABLES["fit"](**fit_values)}
+    for name, cls in TABLES.items():
+        if name != "fit" and name in tables:
+            values = tables[name]
+            if name == "arm" and "urdf" in values:
+                values = values | {"urdf": resolve_urdf(values["urdf"], base_dir)}
+            fields[name] = cls(**values)
+    fields |= _arrays(tables, lists, fitting) | top
+    if fitting:
+        return _fitted_scenario(fields, k)
     return Scenario(**fields)
 
 
-def _fitted_scenario(fields: dict, obstacles, region: dict, fitting: dict) -> Scenario:
+def _fitted_scenario(fields: dict, k) -> Scenario:
     """The scenario with its regions fitted from its geometry ([region] fit = true)."""
-    from swerve.diagrams.region_fit import _NOWHERE, DEFAULT_GRID, fit_regions
+    from swerve.diagrams.region_fit import _NOWHERE, fit_regions
+    from swerve.systems.checks import number
 
-    if "fit" not in fitting:
-        key = sorted(set(fitting) - {"fit"})[0]
-        raise ScenarioError(
-            f"region.{key}",
-            fitting[key],
-            f"applies with region.fit = true only; add it, or drop region.{key}",
-        )
-    if fitting["fit"] is not True:
-        raise ScenarioError(
-            "region.fit", fitting["fit"], "must be true or false (true: fit S1 to the geometry)"
-        )
-    given = sorted(set(region) - {"k"})
-    if given:
-        raise ScenarioError(
-            f"region.{given[0]}",
-            region[given[0]],
-            "must be absent with region.fit = true (the fit chooses theta0, a, b and phi0)",
-        )
-    margin = number("region.margin", fitting.get("margin", 0.0), low=0, low_open=False)
-    grid = fields.get("region_grid", DEFAULT_GRID)
-    if isinstance(grid, bool) or not isinstance(grid, int):
-        raise ScenarioError("region.grid", grid, "must be a whole number")
-    number("region.grid", grid)
-    k = number("region.k", region["k"], low=1) if "k" in region else None
+    k = number("region.k", k, low=1) if k is not None else None
     # The variant is checked against the fitted regions, once they are known.
-    fields |= obstacle_fields(obstacles)
-    provisional = Scenario(**(fields | {"variant": "none"}), region=_NOWHERE)
-    fits = fit_regions(provisional, grid=grid, margin=margin, k=k)
-    return Scenario(**fields, **region_fields([f.region for f in fits]))
+    control = fields.get("control", PAPER.control)
+    provisional = Scenario(
+        **(fields | {"control": dataclasses.replace(control, variant="none")}),
+        regions=(_NOWHERE,),
+    )
+    settings = provisional.fit
+    fits = fit_regions(provisional, grid=settings.grid, margin=settings.margin, k=k)
+    return Scenario(**fields, regions=tuple(f.region for f in fits))
 
 
 def read_toml(path, what: str = "scenario file") -> dict:
-    """A TOML file's table, checked as text first (size, UTF-8, NUL bytes).
+    """A TOML file's table, checked as text first (a regular file, its size,
+    UTF-8 with or without a byte-order mark, no NUL bytes).
 
     Raises:
         ScenarioFileError: the file is missing, unreadable, not text or not TOML.
@@ -274,9 +267,16 @@ def read_toml(path, what: str = "scenario file") -> dict:
         raise ScenarioFileError(f"an empty path; give a {what} (TOML)")
     path = Path(path)
     try:
-        if path.is_file() and path.stat().st_size > MAX_FILE_BYTES:
+        info = path.stat()
+        if stat.S_ISDIR(info.st_mode):
+            raise ScenarioFileError(f"{path}: is a folder, not a {what}")
+        if not stat.S_ISREG(info.st_mode):
             raise ScenarioFileError(
-                f"{path}: {path.stat().st_size} bytes; a {what} is at most "
+                f"{path}: not a regular file (a pipe, socket or device); a {what} is a file"
+            )
+        if info.st_size > MAX_FILE_BYTES:
+            raise ScenarioFileError(
+                f"{path}: {info.st_size} bytes; a {what} is at most "
                 f"{MAX_FILE_BYTES} bytes (it holds a few dozen keys)"
             )
         with open(path, "rb") as f:
@@ -290,7 +290,7 @@ def read_toml(path, what: str = "scenario file") -> dict:
     except OSError as err:
         raise ScenarioFileError(f"{path}: cannot be read: {err.strerror or err}") from None
     try:
-        text = raw.decode("utf-8")
+        text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as err:
         raise ScenarioFileError(
             f"{path}: not UTF-8 text (byte {err.start} is {raw[err.start]:#04x}); a {what} "
@@ -306,15 +306,69 @@ def read_toml(path, what: str = "scenario file") -> dict:
         raise ScenarioFileError(f"{path}: not valid TOML: nested too deeply") from None
 
 
-def load_scenario(path) -> Scenario:
-    """Reads and checks a scenario file.
+def with_overrides(data: dict, overrides: dict) -> dict:
+    """The parsed file with some keys' values replaced ("control.vmax" -> 4.0)."""
+    data = {k: dict(v) if isinstance(v, dict) else v for k, v in data.items()}
+    keys = file_keys()
+    for key, value in overrides.items():
+        place = keys[key]
+        if place.table is None:
+            data[key] = value
+        else:
+            table = data.setdefault(place.table, {})
+            if not isinstance(table, dict):
+                continue  # the file's own error is reported
+            if value is None:
+                table.pop(place.name, None)
+            else:
+                table[place.name] = list(value) if isinstance(value, tuple) else value
+    return data
+
+
+def _source(err: ScenarioError, path, overrides: dict) -> str:
+    """Where a refused value came from: the option that set it, or the file."""
+    for key, (_, option) in overrides.items():
+        if err.key == key or err.key.startswith(f"{key}["):
+            return f"{option} ({key})"
+    return str(path) if path is not None else "the paper's scenario"
+
+
+def load_scenario(path=None, overrides: dict | None = None) -> Scenario:
+    """Reads and checks a scenario file (the paper's experiment for None),
+    with some of its keys replaced before any check.
+
+    Args:
+        path: the scenario file, or None for the built-in paper's experiment.
+        overrides: file key -> (value, where it came from, e.g. "--vmax"):
+            each replaces the file's value before anything is checked, so a
+            check of how values combine sees the replaced one.
 
     Raises:
-        ScenarioFileError: the file is missing, not TOML, or holds a bad value.
+        ScenarioFileError: the file is missing, not TOML, or holds a bad
+            value; the message names where the value came from.
     """
-    data = read_toml(path)
-    path = Path(path)
+    overrides = overrides or {}
+    values = {key: value for key, (value, _) in overrides.items()}
     try:
-        return scenario_from_dict(data, path.parent)
+        if path is None:
+            return PAPER.replace(**values)
+        data = with_overrides(read_toml(path), values)
+        return scenario_from_dict(data, Path(path).parent)
     except ScenarioError as err:
-        raise ScenarioFileError(f"{path}: {err}") from None
+        raise ScenarioFileError(f"{_source(err, path, overrides)}: {err}") from None
+
+
+def keys_markdown() -> str:
+    """The table of scenario-file keys that docs/scenario.md shows."""
+    lines = ["| key | meaning |", "|---|---|"]
+    for key in file_keys().values():
+        lines.append(f"| `{key.key}` | {key.doc} |")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":  # pragma: no cover - the docs' generator
+    if sys.argv[1:] == ["--keys"]:
+        print(keys_markdown())
+    else:
+        print("usage: python -m swerve.diagrams.scenario_file --keys", file=sys.stderr)
+        sys.exit(2)

@@ -162,3 +162,28 @@ class ReferenceGenerator(LeafSystem):
     def _calc_theta_r(self, context, output):
         tau = float(self._tau.Eval(context)[0])
         output.SetFromVector(self._path.terms(tau)[:2])
+
+
+class Clock(LeafSystem):
+    """The reference clock of a controller without time scaling: tau = t.
+
+    The baselines track theta_r(t) itself; this block stands where the
+    feedforward time scaling eta's clock (16) would, with none of eta's math.
+
+    .. pydrake_system::
+
+        name: Clock
+        output_ports:
+        - tau
+
+    - ``tau`` (1): the simulation time, s.
+    """
+
+    def __init__(self):
+        super().__init__()
+        self.DeclareVectorOutputPort(
+            "tau",
+            1,
+            lambda context, output: output.SetFromVector([context.get_time()]),
+            prerequisites_of_calc={self.time_ticket()},
+        )
