@@ -110,7 +110,7 @@ def _run_row(problem: int, data: dict, method: str) -> dict:
     from swerve.diagrams.run import SimulationError, simulate
     from swerve.diagrams.scenario_file import scenario_from_dict
 
-    scenario = scenario_from_dict(data).replace(variant=method)
+    scenario = scenario_from_dict(data).replace(**{"control.variant": method})
     try:
         result = simulate(scenario)
     except SimulationError as err:
@@ -121,12 +121,12 @@ def _run_row(problem: int, data: dict, method: str) -> dict:
     theta = traces["theta"]
     finite = np.all(np.isfinite(theta), axis=1)
     path = float(np.abs(np.diff(theta[finite], axis=0)).max(axis=1).sum()) if finite.any() else None
-    peak = max(s["max_joint_rate"]) / scenario.vmax if s.get("max_joint_rate") else None
-    error = s.get("final_error_rad")
-    evaluations = s.get("derivative_evaluations")
+    peak = max(s.max_joint_rate) / scenario.control.vmax if s.max_joint_rate else None
+    error = s.final_error_rad
+    evaluations = s.derivative_evaluations
     success = (
-        not s.get("collided")
-        and s.get("failure") is None
+        not s.collided
+        and s.failure is None
         and error is not None
         and error <= SETTLED
         and peak is not None
@@ -136,20 +136,20 @@ def _run_row(problem: int, data: dict, method: str) -> dict:
         "problem": problem,
         "method": method,
         "success": bool(success),
-        "collided": bool(s.get("collided")),
-        "min_clearance_m": s.get("min_clearance_m"),
+        "collided": bool(s.collided),
+        "min_clearance_m": s.min_clearance_m,
         "peak_over_vmax": peak,
-        "time_above_vmax_s": s.get("time_above_vmax_s"),
-        "settle_time_s": s.get("settle_time_s"),
+        "time_above_vmax_s": s.time_above_vmax_s,
+        "settle_time_s": s.settle_time_s,
         "final_error_rad": error,
         "path_length_rad": path,
-        "peak_torque_nm": max(s["peak_torque_nm"]) if s.get("peak_torque_nm") else None,
-        "us_per_evaluation": 1e6 * s["sim_wall_s"] / evaluations if evaluations else None,
-        "vmax": scenario.vmax,
+        "peak_torque_nm": max(s.peak_torque_nm) if s.peak_torque_nm else None,
+        "us_per_evaluation": 1e6 * s.sim_wall_s / evaluations if evaluations else None,
+        "vmax": scenario.control.vmax,
         "duration_s": scenario.duration,
-        "cbf_qp_relaxed": s.get("cbf_qp_relaxed_evaluations"),
-        "cbf_qp_failed": s.get("cbf_qp_failed_evaluations"),
-        "failure": s.get("failure"),
+        "cbf_qp_relaxed": s.cbf_qp_relaxed_evaluations,
+        "cbf_qp_failed": s.cbf_qp_failed_evaluations,
+        "failure": s.failure,
     }
 
 
@@ -160,7 +160,7 @@ def _failed_row(problem: int, method: str, scenario, message: str) -> dict:
         "method": method,
         "success": False,
         "collided": False,
-        "vmax": scenario.vmax,
+        "vmax": scenario.control.vmax,
         "duration_s": scenario.duration,
         "failure": message,
     }
@@ -285,11 +285,14 @@ def bench_markdown(summary) -> str:
 def bench_figure(path: Path, rows) -> Path:
     """Success rate per method (with its interval) and the distributions of
     minimum clearance, peak rate / V_max and settle time."""
-    from swerve.analysis.plots import _save, plt
+    from matplotlib.figure import Figure
+
+    from swerve.analysis.plots import save_figure
 
     summary = summarize_bench(rows)
     methods = [s["method"] for s in summary]
-    fig, axes = plt.subplots(2, 2, figsize=(11, 8))
+    fig = Figure(figsize=(11, 8))
+    axes = fig.subplots(2, 2)
     ax = axes[0, 0]
     rates = [100 * s["success_rate"] for s in summary]
     errors = [  # clipped at 0: the interval's ends round to the rate itself at 0 and 1
@@ -311,7 +314,7 @@ def bench_figure(path: Path, rows) -> Path:
     axes[1, 0].axhline(1.0, color="k", lw=0.8)
     fig.suptitle(f"swerve bench: {len(rows) // max(1, len(methods))} problems")
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def write_csv(path: Path, rows, fields=COLUMNS) -> None:

@@ -65,18 +65,16 @@ def _run_dot(dot_source: str, fmt: str, path: Path) -> None:
 
 def _png_to_pdf(png: Path, pdf: Path) -> None:
     """A PDF page holding the PNG, for machines whose dot (graphviz-pure) has no PDF output."""
-    import matplotlib
+    import matplotlib.image
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    image = plt.imread(png)
+    image = matplotlib.image.imread(png)
     dpi = 110
     height, width = image.shape[:2]
-    fig = plt.figure(figsize=(width / dpi, height / dpi), dpi=dpi)
+    # A bare Figure: no backend is chosen, nothing enters pyplot's registry.
+    fig = Figure(figsize=(width / dpi, height / dpi), dpi=dpi)
     fig.figimage(image, 0, 0)
     fig.savefig(pdf, format="pdf", dpi=dpi)
-    plt.close(fig)
 
 
 def _draw(dot_source: str, fmt: str, tmp: Path) -> None:
@@ -113,11 +111,11 @@ def write_diagram_graph(
     path: Path,
     scenario: Scenario = PAPER,
     *,
-    variant: str = "full",
+    variant: str | None = None,
     max_depth: int = 1,
     force: bool = True,
 ) -> Path:
-    """Draws the diagram for ``scenario`` and ``variant`` (without its loggers,
-    which would crowd the picture) into ``path``."""
+    """Draws the diagram for ``scenario`` and ``variant`` (the scenario's
+    when None; without its loggers, which would crowd the picture) into ``path``."""
     swerve = make_swerve_diagram(scenario, variant=variant, log_period=None)
     return render_dot(diagram_dot(swerve, max_depth), path, force=force)

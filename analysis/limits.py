@@ -11,6 +11,7 @@ import dataclasses
 from swerve.diagrams.region_fit import k_for_reference
 from swerve.diagrams.run import SimulationError, simulate
 from swerve.diagrams.scenario import PAPER, Scenario
+from swerve.diagrams.summary import Summary
 
 NOISE = (1e-3, 1e-2)
 """Sensor noise: standard deviations on theta (rad) and theta_dot (rad/s), redrawn
@@ -47,16 +48,16 @@ CASES = (
 )
 
 
-def verdict(summary: dict, scenario: Scenario) -> str:
+def verdict(summary: Summary, scenario: Scenario) -> str:
     """'holds', or what failed: collision, rate above V_max, no settling, a stop."""
     failed = []
-    if summary.get("failure"):
+    if summary.failure:
         failed.append("run stopped")
-    if summary["collided"]:
+    if summary.collided:
         failed.append("collision")
-    if summary["rate_violation"] > 0:
+    if (summary.rate_violation or 0.0) > 0:
         failed.append("rate above V_max")
-    settle = summary["settle_time_s"]
+    settle = summary.settle_time_s
     if settle is None or settle > scenario.path().end_time + 0.5:
         failed.append("late or no settling")
     return "holds" if not failed else ", ".join(failed)
@@ -84,7 +85,7 @@ def run_limits(
         if progress:
             s = rows[-1]["summary"]
             progress(
-                f"[{i}/{len(cases)}] {case.name}: {rows[-1]['verdict']} ({s['sim_wall_s']:.1f} s)"
+                f"[{i}/{len(cases)}] {case.name}: {rows[-1]['verdict']} ({s.sim_wall_s:.1f} s)"
             )
     return rows
 
@@ -101,9 +102,9 @@ def limits_markdown(rows) -> str:
     for row in rows:
         s = row["summary"]
         lines.append(
-            f"| {row['case']} | {s['max_joint_rate'][0]:.3f}, {s['max_joint_rate'][1]:.3f} "
-            f"| {s['vmax']:g} | {s['rate_violation']:.3f} | {s['min_clearance_m']:.4f} "
-            f"| {'yes' if s['collided'] else 'no'} | {'yes' if s['entered_s1'] else 'no'} "
-            f"| {num(s['settle_time_s'], '.3f')} | {row['verdict']} |"
+            f"| {row['case']} | {s.max_joint_rate[0]:.3f}, {s.max_joint_rate[1]:.3f} "
+            f"| {s.vmax:g} | {s.rate_violation:.3f} | {s.min_clearance_m:.4f} "
+            f"| {'yes' if s.collided else 'no'} | {'yes' if s.entered_s1 else 'no'} "
+            f"| {num(s.settle_time_s, '.3f')} | {row['verdict']} |"
         )
     return "\n".join(lines)

@@ -1,7 +1,18 @@
 """The paper's figures (4-8) and the traces behind them, drawn with matplotlib.
 
-Every function takes the runs (``{variant: SimulationResult}``) and what else
-it needs, writes one PNG and returns its path. They draw headless (Agg).
+Every figure function takes the runs (``{variant: SimulationResult}``) and
+what else it needs, draws into the caller's axes (``ax=``; ``fig=`` for the
+figures of several axes, one per joint or per panel) or, when given none,
+into a new figure, and returns the matplotlib Figure drawn into. Writing a
+file is the caller's: save_figure saves one as the report's PNGs are saved.
+
+The figures are ``matplotlib.figure.Figure`` objects made directly, never
+through pyplot, and nothing here sets a backend: importing this module leaves
+the user's backend alone (a notebook's inline one, a desktop's window), a
+figure drawn here is in no pyplot registry (so a long run of sweeps or benches
+keeps none alive and none needs closing), and saving needs no backend at all
+(``Figure.savefig`` draws a PNG with the Agg canvas). To draw into a pyplot
+window, pass axes or a figure made with pyplot.
 """
 
 from __future__ import annotations
@@ -10,16 +21,16 @@ import math
 from pathlib import Path
 
 import matplotlib
+import numpy as np
+from matplotlib.cm import ScalarMappable
+from matplotlib.colors import ListedColormap, Normalize
+from matplotlib.figure import Figure
+from matplotlib.patches import Polygon
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.patches import Polygon  # noqa: E402
-
-from swerve.analysis.joint_space import JointSpaceObstacle  # noqa: E402
-from swerve.diagrams.scenario import Obstacle, Scenario  # noqa: E402
-from swerve.diagrams.swerve_diagram import SwerveDiagram  # noqa: E402
-from swerve.systems.region import mu, psi0  # noqa: E402
+from swerve.analysis.joint_space import JointSpaceObstacle
+from swerve.diagrams.scenario import Obstacle, Scenario
+from swerve.diagrams.swerve_diagram import SwerveDiagram
+from swerve.systems.region import mu, psi0
 
 COLORS = {
     "none": "tab:red",
@@ -41,10 +52,42 @@ AVOIDANCE_COLOR = "tab:green"
 DPI = 110
 
 
-def _save(fig, path: Path) -> Path:
-    fig.savefig(path, dpi=DPI, bbox_inches="tight")  # legends placed outside stay in
-    plt.close(fig)
+def save_figure(fig: Figure, path) -> Path:
+    """Writes ``fig`` to ``path`` as the report's figures are written (DPI,
+    cropped to what is drawn, so that legends placed outside stay in) and
+    releases it (a pyplot figure is closed); returns the path."""
+    path = Path(path)
+    fig.savefig(path, dpi=DPI, bbox_inches="tight")
+    if fig.canvas.manager is not None:  # made with pyplot: drop it from pyplot's registry
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)
     return path
+
+
+def _axes(ax, figsize):
+    """``ax``, or the axes of a new Figure of ``figsize``; and whether it is new."""
+    if ax is not None:
+        return ax, False
+    return Figure(figsize=figsize).subplots(), True
+
+
+def _grid(fig, figsize, *shape, **kwargs):
+    """``fig`` (a Figure or SubFigure, empty), or a new Figure of ``figsize``,
+    with a grid of axes of ``shape``; and whether the figure is new."""
+    created = fig is None
+    if created:
+        fig = Figure(figsize=figsize)
+    return fig, fig.subplots(*shape, **kwargs), created
+
+
+def _done(fig, created: bool) -> Figure:
+    """The root Figure of ``fig`` (a Figure or SubFigure), laid out tight if
+    it was made here (the caller's own figure keeps the caller's layout)."""
+    root = fig.figure  # a Figure's is itself, a SubFigure's is the root
+    if created:
+        root.tight_layout()
+    return root
 
 
 def link_segments(swerve: SwerveDiagram, thetas) -> np.ndarray:
@@ -98,11 +141,11 @@ def obstacle_outline(obstacle: Obstacle, pad: float = 0.0, n: int = 720) -> np.n
 
 def padded_outlines(scenario: Scenario) -> np.ndarray:
     """Every obstacle's padded outline (34), stacked: what a view must hold."""
-    return np.vstack([obstacle_outline(o, scenario.link_radius) for o in scenario.obstacles])
+    return np.vstack([obstacle_outline(o, scenario.arm.link_radius) for o in scenario.obstacles])
 
 
 def _draw_obstacle(ax, scenario: Scenario):
-    pad = scenario.link_radius
+    pad = scenario.arm.link_radius
     several = len(scenario.obstacles) > 1
     for i, obstacle in enumerate(scenario.obstacles):
         ax.add_patch(
@@ -133,9 +176,9 @@ def featured(runs) -> str:
     return "full" if "full" in runs else "governed" if "governed" in runs else next(iter(runs))
 
 
-def _finish_workspace(fig, ax, path, title, swerve: SwerveDiagram | None = None) -> Path:
-    """Axes, legend and file of an (x, y) work-space figure: the limits hold
-    the arm's reach (read from the model) and the padded obstacle."""
+def _finish_workspace(ax, created, title, swerve: SwerveDiagram | None = None) -> Figure:
+    """Axes and legend of an (x, y) work-space figure: the limits hold the
+    arm's reach (read from the model) and the padded obstacle."""
     if swerve is not None:
         from swerve.diagrams.swerve_diagram import arm_reach
 
@@ -149,8 +192,7 @@ def _finish_workspace(fig, ax, path, title, swerve: SwerveDiagram | None = None)
     # Below the axes, so that no legend covers data.
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2, fontsize=8)
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    return _save(fig, path)
+    return _done(ax.figure, created)
 
 
 def _draw_arm(ax, segments, color, alpha=1.0, lw=2.5, label=None):
@@ -184,7 +226,7 @@ def _boundary(region, scale: float = 1.0, n: int = 721) -> np.ndarray:
 
 def _polar(scenario: Scenario, thetas):
     """(phi, r) of each theta about the first region's theta0."""
-    return np.array([psi0(scenario.region, t) for t in thetas])
+    return np.array([psi0(scenario.regions[0], t) for t in thetas])
 
 
 def _break_wraps(phi, r):
@@ -204,52 +246,45 @@ def _colliding_at(obstacle: JointSpaceObstacle, thetas) -> np.ndarray:
     return obstacle.colliding[i, j]
 
 
-def figure4_joint_space(
-    path, scenario: Scenario, obstacle: JointSpaceObstacle, reference, other_regions=()
-) -> Path:
-    """Every S1 and S2, the exact joint-space obstacle (filled) and the
-    reference, in (theta1, theta2) and in (phi, r) about the first region's
-    theta0; ``other_regions`` (e.g. the regions fitted from the geometry,
-    beside hand-given ones) drawn too."""
+def _joint_space_panel(ax, scenario: Scenario, obstacle: JointSpaceObstacle, reference, others):
+    """Figure 4, left: every S1 and S2, the obstacle and the reference in (theta1, theta2)."""
     regions = scenario.regions
     several = len(regions) > 1
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 5.2))
-    t0 = np.array(regions[0].theta0)
-    ax1.contourf(
+    ax.contourf(
         obstacle.theta1,
         obstacle.theta2,
         obstacle.colliding.T.astype(float),
         levels=[0.5, 1.5],
         colors=["0.55"],
     )
-    ax1.plot([], [], "s", color="0.55", ms=10, label="exact obstacle (geometry query)")
+    ax.plot([], [], "s", color="0.55", ms=10, label="exact obstacle (geometry query)")
     for i, region in enumerate(regions):
         s1, s2 = _boundary(region), _boundary(region, region.k)
         first = i == 0
-        ax1.plot(*s1.T, "k-", lw=1.5, label="S1: ellipse (35)" if first else None)
+        ax.plot(*s1.T, "k-", lw=1.5, label="S1: ellipse (35)" if first else None)
         k_text = "k per region" if several else f"k = {region.k:g}"
-        ax1.plot(*s2.T, "k--", lw=1, label=f"S2: k mu, {k_text}" if first else None)
-        ax1.plot(*region.theta0, "k+", ms=10, label="theta0" if first else None)
+        ax.plot(*s2.T, "k--", lw=1, label=f"S2: k mu, {k_text}" if first else None)
+        ax.plot(*region.theta0, "k+", ms=10, label="theta0" if first else None)
         if several:
-            ax1.annotate(
+            ax.annotate(
                 f"{i}: k = {region.k:.2f}",
                 region.theta0,
                 fontsize=7,
                 xytext=(4, -10),
                 textcoords="offset points",
             )
-    ax1.plot(
+    ax.plot(
         reference[:, 0], reference[:, 1], "-", color="tab:purple", lw=2, label="reference theta_r"
     )
-    for i, other in enumerate(other_regions):
-        ax1.plot(
+    for i, other in enumerate(others):
+        ax.plot(
             *_boundary(other).T,
             "-",
             color="tab:green",
             lw=1.2,
             label="S1 fitted from the geometry" if i == 0 else None,
         )
-    ax1.set(
+    ax.set(
         xlabel="theta1 (rad)",
         ylabel="theta2 (rad)",
         title="joint space",
@@ -257,62 +292,93 @@ def figure4_joint_space(
         xlim=(obstacle.theta1[0], obstacle.theta1[-1]),
         ylim=(obstacle.theta2[0], obstacle.theta2[-1]),
     )
-    ax1.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2, fontsize=8)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2, fontsize=8)
 
-    # The obstacle filled in (phi, r): a polar grid about theta0, each point
-    # looked up in the measured torus grid.
-    r_max = max(3.6, 1.05 * float(_region_curves(regions[0])[2].max()))
+
+def _phi_r_obstacle(ax, scenario: Scenario, obstacle: JointSpaceObstacle) -> float:
+    """The obstacle filled in (phi, r): a polar grid about the first theta0,
+    each point looked up in the measured torus grid; returns the largest r."""
+    region = scenario.regions[0]
+    t0 = np.array(region.theta0)
+    r_max = max(3.6, 1.05 * float(_region_curves(region)[2].max()))
     phis = np.linspace(-math.pi, math.pi, 721)
     radii = np.linspace(0.0, r_max, 400)
     P, Rr = np.meshgrid(phis, radii, indexing="ij")
     thetas = np.stack([t0[0] + Rr * np.cos(P), t0[1] + Rr * np.sin(P)], axis=-1)
-    ax2.contourf(
+    ax.contourf(
         P, Rr, _colliding_at(obstacle, thetas).astype(float), levels=[0.5, 1.5], colors=["0.55"]
     )
-    ax2.plot([], [], "s", color="0.55", ms=10, label="exact obstacle (geometry query)")
-    for i, other in enumerate(other_regions):
-        ax2.plot(
+    ax.plot([], [], "s", color="0.55", ms=10, label="exact obstacle (geometry query)")
+    return r_max
+
+
+def _phi_r_panel(ax, scenario: Scenario, obstacle: JointSpaceObstacle, reference, others):
+    """Figure 4, right: the same in (phi, r) about the first region's theta0."""
+    several = len(scenario.regions) > 1
+    r_max = _phi_r_obstacle(ax, scenario, obstacle)
+    for i, other in enumerate(others):
+        ax.plot(
             *_break_wraps(*_polar(scenario, _boundary(other)).T),
             "-",
             color="tab:green",
             lw=1.2,
             label="S1 fitted from the geometry" if i == 0 else None,
         )
-    for i, region in enumerate(regions):
+    for i, region in enumerate(scenario.regions):
         first = i == 0
         for scale, style, label in ((1.0, "k-", "mu(phi): S1"), (region.k, "k--", "k mu(phi): S2")):
-            ax2.plot(
+            ax.plot(
                 *_break_wraps(*_polar(scenario, _boundary(region, scale)).T),
                 style,
                 lw=1.5 if scale == 1.0 else 1,
                 label=label if first else None,
             )
     ref = _polar(scenario, reference)
-    ax2.plot(
+    ax.plot(
         *_break_wraps(ref[:, 0], ref[:, 1]),
         "-",
         color="tab:purple",
         lw=2,
         label="reference in (phi, r): psi0(theta_r)",
     )
-    ax2.set(
+    ax.set(
         xlabel="phi (rad)",
         ylabel="r (rad)",
         title="(phi, r) coordinate" + (" about the first theta0" if several else ""),
         xlim=(-math.pi, math.pi),
         ylim=(0, r_max),
     )
-    ax2.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2, fontsize=8)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2, fontsize=8)
+
+
+def figure4_joint_space(
+    scenario: Scenario, obstacle: JointSpaceObstacle, reference, other_regions=(), *, fig=None
+) -> Figure:
+    """Every S1 and S2, the exact joint-space obstacle (filled) and the
+    reference, in (theta1, theta2) and in (phi, r) about the first region's
+    theta0; ``other_regions`` (e.g. the regions fitted from the geometry,
+    beside hand-given ones) drawn too.
+
+    Two axes side by side, so it takes ``fig=`` (an empty Figure or
+    SubFigure to draw into; a new 12 x 5.2 in Figure when None) and returns
+    the Figure.
+    """
+    fig, (ax1, ax2), created = _grid(fig, (12, 5.2), 1, 2)
+    _joint_space_panel(ax1, scenario, obstacle, reference, other_regions)
+    _phi_r_panel(ax2, scenario, obstacle, reference, other_regions)
     fig.suptitle("Figure 4: the obstacle region and the reference trajectory")
-    fig.tight_layout()
-    return _save(fig, path)
+    return _done(fig, created)
 
 
 def figure4_workspace(
-    path, scenario: Scenario, swerve: SwerveDiagram, t, reference, reference_clearance
-) -> Path:
-    """The reference (38) followed exactly, posed in the (x, y) work space."""
-    fig, ax = plt.subplots(figsize=(7, 7.5))
+    scenario: Scenario, swerve: SwerveDiagram, t, reference, reference_clearance, *, ax=None
+) -> Figure:
+    """The reference (38) followed exactly, posed in the (x, y) work space.
+
+    One axes: draws into ``ax`` (a new 7 x 7.5 in Figure when None) and
+    returns its Figure.
+    """
+    ax, created = _axes(ax, (7, 7.5))
     _draw_obstacle(ax, scenario)
     # Poses evenly spaced in time (the samples crowd where the steps are short).
     picks = np.unique(
@@ -341,7 +407,7 @@ def figure4_workspace(
         "Figure 4: the reference followed exactly collides "
         f"(min clearance {reference_clearance.min():.3f} m)"
     )
-    return _finish_workspace(fig, ax, path, title, swerve)
+    return _finish_workspace(ax, created, title, swerve)
 
 
 def _vmax_band(ax, vmax):
@@ -352,9 +418,9 @@ def _vmax_band(ax, vmax):
         ax.axhline(v, color="tab:green", lw=1, ls="--")
 
 
-def _per_joint_figure(path, runs, trace, ylabel, title, *, peak_format, legend, figsize, band=None):
+def _per_joint_figure(fig, runs, trace, ylabel, title, *, peak_format, legend, figsize, band=None):
     """One panel per joint of ``trace`` against time, the variants overlaid."""
-    fig, axes = plt.subplots(2, 1, figsize=figsize, sharex=True)
+    fig, axes, created = _grid(fig, figsize, 2, 1, sharex=True)
     for j, ax in enumerate(axes):
         if band is not None:
             _vmax_band(ax, band)
@@ -373,14 +439,17 @@ def _per_joint_figure(path, runs, trace, ylabel, title, *, peak_format, legend, 
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("t (s)")
     fig.suptitle(title)
-    fig.tight_layout()
-    return _save(fig, path)
+    return _done(fig, created)
 
 
-def figure5_joint_rates(path, runs, vmax) -> Path:
-    """Joint rates against time, every variant, the V_max band."""
+def figure5_joint_rates(runs, vmax, *, fig=None) -> Figure:
+    """Joint rates against time, every variant, the V_max band.
+
+    One axes per joint, so it takes ``fig=`` (an empty Figure or SubFigure
+    to draw into; a new 10 x 6.5 in Figure when None) and returns the Figure.
+    """
     return _per_joint_figure(
-        path,
+        fig,
         runs,
         "theta_dot",
         "theta{} rate (rad/s)",
@@ -392,10 +461,14 @@ def figure5_joint_rates(path, runs, vmax) -> Path:
     )
 
 
-def figure6_joint_angles(path, runs, t_ref, reference) -> Path:
+def figure6_joint_angles(runs, t_ref, reference, *, fig=None) -> Figure:
     """Joint angles against time, every variant, the reference and the
-    avoidance trajectory of the full variant."""
-    fig, axes = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
+    avoidance trajectory of the full variant.
+
+    One axes per joint, so it takes ``fig=`` (an empty Figure or SubFigure
+    to draw into; a new 10 x 6.5 in Figure when None) and returns the Figure.
+    """
+    fig, axes, created = _grid(fig, (10, 6.5), 2, 1, sharex=True)
     shown = featured(runs)
     full = runs.get(shown)
     for j, ax in enumerate(axes):
@@ -423,17 +496,15 @@ def figure6_joint_angles(path, runs, t_ref, reference) -> Path:
     axes[0].legend(loc="upper left", fontsize=8)
     axes[-1].set_xlabel("t (s)")
     fig.suptitle("Figure 6: joint angles")
-    fig.tight_layout()
-    return _save(fig, path)
+    return _done(fig, created)
 
 
-def figure7_phi_r(path, scenario: Scenario, runs, reference) -> Path:
-    """The arm's path in (phi, r) against the avoidance trajectory."""
-    fig, ax = plt.subplots(figsize=(9, 5.5))
-    phi, m, km = _region_curves(scenario.region)
+def _regions_phi_r(ax, scenario: Scenario):
+    """S1 filled and S2's boundary in (phi, r), the other regions seen from the first theta0."""
+    phi, m, km = _region_curves(scenario.regions[0])
     ax.fill_between(phi, 0, m, color="0.8", label="S1 (r < mu)")
     ax.plot(phi, km, "k--", lw=1, label="S2 boundary (k mu)")
-    for region in scenario.more_regions:  # the others, seen from the first theta0
+    for region in scenario.regions[1:]:
         for scale, style in ((1.0, "-"), (region.k, "--")):
             ax.plot(
                 *_break_wraps(*_polar(scenario, _boundary(region, scale)).T),
@@ -441,11 +512,14 @@ def figure7_phi_r(path, scenario: Scenario, runs, reference) -> Path:
                 color="0.4" if scale == 1.0 else "k",
                 lw=1.5 if scale == 1.0 else 1,
             )
+
+
+def _paths_phi_r(ax, scenario: Scenario, runs, reference, shown):
+    """The reference, the avoidance trajectory of ``shown`` and every arm in (phi, r)."""
     ref = _polar(scenario, reference)
     ax.plot(
         *_break_wraps(ref[:, 0], ref[:, 1]), ":", color="tab:purple", lw=1.5, label="reference x_r"
     )
-    shown = featured(runs)
     full = runs.get(shown)
     if full is not None:
         d = _polar(scenario, full.traces["theta_d"])
@@ -466,19 +540,34 @@ def figure7_phi_r(path, scenario: Scenario, runs, reference) -> Path:
             alpha=1.0 if variant == shown else 0.6,
             label=f"arm, {LABELS[variant]}",
         )
-    if full is not None:
-        p = _polar(scenario, full.traces["theta"])
-        t = full.traces["t"]
-        labelled = []
-        for ti in np.arange(0.0, t[-1] + 1e-9, 0.5):
-            i = min(int(np.searchsorted(t, ti)), len(t) - 1)
-            if any(np.hypot(*(p[i] - q)) < 0.12 for q in labelled):
-                continue  # the arm has (nearly) stopped: one label is enough
-            labelled.append(p[i])
-            ax.plot(*p[i], "o", color=COLORS[shown], ms=4)
-            ax.annotate(
-                f"{t[i]:.1f} s", p[i], fontsize=7, xytext=(3, 3), textcoords="offset points"
-            )
+
+
+def _time_marks_phi_r(ax, scenario: Scenario, run, color):
+    """The run's arm in (phi, r) marked and labelled every 0.5 s."""
+    p = _polar(scenario, run.traces["theta"])
+    t = run.traces["t"]
+    labelled = []
+    for ti in np.arange(0.0, t[-1] + 1e-9, 0.5):
+        i = min(int(np.searchsorted(t, ti)), len(t) - 1)
+        if any(np.hypot(*(p[i] - q)) < 0.12 for q in labelled):
+            continue  # the arm has (nearly) stopped: one label is enough
+        labelled.append(p[i])
+        ax.plot(*p[i], "o", color=color, ms=4)
+        ax.annotate(f"{t[i]:.1f} s", p[i], fontsize=7, xytext=(3, 3), textcoords="offset points")
+
+
+def figure7_phi_r(scenario: Scenario, runs, reference, *, ax=None) -> Figure:
+    """The arm's path in (phi, r) against the avoidance trajectory.
+
+    One axes: draws into ``ax`` (a new 9 x 5.5 in Figure when None) and
+    returns its Figure.
+    """
+    ax, created = _axes(ax, (9, 5.5))
+    shown = featured(runs)
+    _regions_phi_r(ax, scenario)
+    _paths_phi_r(ax, scenario, runs, reference, shown)
+    if shown in runs:
+        _time_marks_phi_r(ax, scenario, runs[shown], COLORS[shown])
     ax.set(
         xlabel="phi (rad)",
         ylabel="r (rad)",
@@ -488,21 +577,12 @@ def figure7_phi_r(path, scenario: Scenario, runs, reference) -> Path:
     )
     ax.legend(loc="upper right", fontsize=8)
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    return _save(fig, path)
+    return _done(ax.figure, created)
 
 
-def figure8_workspace(path, scenario: Scenario, swerve: SwerveDiagram, runs) -> Path:
-    """The arm in the (x, y) work space: snapshots of the featured variant's
-    motion (full, or governed where full does not run), its tip path against
-    the avoidance trajectory's."""
-    shown = featured(runs)
-    full = runs[shown]
-    t = full.traces["t"]
-    fig, ax = plt.subplots(figsize=(7.5, 7.5))
-    _draw_obstacle(ax, scenario)
-    every = max(1, len(t) // 600)
-    tip_d = link_segments(swerve, full.traces["theta_d"][::every])[:, -1, 1]
+def _tip_paths(ax, swerve: SwerveDiagram, runs, shown, every):
+    """The tip's path of the avoidance trajectory of ``shown`` and of every arm."""
+    tip_d = link_segments(swerve, runs[shown].traces["theta_d"][::every])[:, -1, 1]
     ax.plot(
         tip_d[:, 0],
         tip_d[:, 1],
@@ -522,24 +602,44 @@ def figure8_workspace(path, scenario: Scenario, swerve: SwerveDiagram, runs) -> 
             alpha=1.0 if variant == shown else 0.6,
             label=f"tip, {LABELS[variant]}",
         )
+
+
+def figure8_workspace(scenario: Scenario, swerve: SwerveDiagram, runs, *, ax=None) -> Figure:
+    """The arm in the (x, y) work space: snapshots of the featured variant's
+    motion (full, or governed where full does not run), its tip path against
+    the avoidance trajectory's.
+
+    One axes (and a colour bar beside it): draws into ``ax`` (a new
+    7.5 x 7.5 in Figure when None) and returns its Figure.
+    """
+    shown = featured(runs)
+    full = runs[shown]
+    t = full.traces["t"]
+    ax, created = _axes(ax, (7.5, 7.5))
+    _draw_obstacle(ax, scenario)
+    _tip_paths(ax, swerve, runs, shown, max(1, len(t) // 600))
     end = min(t[-1], scenario.path().end_time + 0.5)
     picks = [int(np.searchsorted(t, ti)) for ti in np.linspace(0.0, end, 19)]
     segments = link_segments(swerve, full.traces["theta"][picks])
-    cmap = plt.get_cmap("viridis")
+    cmap = matplotlib.colormaps["viridis"]
     shade = lambda n: cmap(0.85 * n / max(1, len(segments) - 1))  # noqa: E731 (no pale yellow)
     for n, seg in enumerate(segments):
         _draw_arm(ax, seg, shade(n), alpha=0.8, lw=2)
-    cmap = matplotlib.colors.ListedColormap([shade(n) for n in range(len(segments))])
-    sm = plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(t[picks[0]], t[picks[-1]]))
-    fig.colorbar(sm, ax=ax, label=f"snapshot time (s), {shown} variant", shrink=0.8)
+    cmap = ListedColormap([shade(n) for n in range(len(segments))])
+    sm = ScalarMappable(cmap=cmap, norm=Normalize(t[picks[0]], t[picks[-1]]))
+    ax.figure.colorbar(sm, ax=ax, label=f"snapshot time (s), {shown} variant", shrink=0.8)
     clearance = full.summary["min_clearance_m"]
     title = f"Figure 8: the arm in the work space (min clearance {clearance:.4f} m)"
-    return _finish_workspace(fig, ax, path, title, swerve)
+    return _finish_workspace(ax, created, title, swerve)
 
 
-def clearance_figure(path, runs) -> Path:
-    """The geometry query's signed distance against time."""
-    fig, ax = plt.subplots(figsize=(10, 4.5))
+def clearance_figure(runs, *, ax=None) -> Figure:
+    """The geometry query's signed distance against time.
+
+    One axes: draws into ``ax`` (a new 10 x 4.5 in Figure when None) and
+    returns its Figure.
+    """
+    ax, created = _axes(ax, (10, 4.5))
     any_run = next(iter(runs.values()))
     ax.plot(
         any_run.traces["t"],
@@ -570,13 +670,42 @@ def clearance_figure(path, runs) -> Path:
     )
     ax.legend(loc="upper right", fontsize=8)
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    return _save(fig, path)
+    return _done(ax.figure, created)
 
 
-def time_scales_figure(path, runs) -> Path:
-    """s (eta) for the variants that use it, s1 and s2 for the full variant."""
-    fig, axes = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+def _feedback_scales(ax, runs):
+    """s1 and s2 of the full variant, s1 = s2 of the governed one."""
+    full = runs.get("full")
+    if full is not None:
+        for j, style in enumerate(("-", "--")):
+            ax.plot(
+                full.traces["t"],
+                full.traces["s_feedback"][:, j],
+                style,
+                color=COLORS["full"],
+                lw=1.3,
+                label=f"s{j + 1}, full (max {full.traces['s_feedback'][:, j].max():.2f})",
+            )
+    governed = runs.get("governed")
+    if governed is not None:
+        ax.plot(
+            governed.traces["t"],
+            governed.traces["s_feedback"][:, 0],
+            LINESTYLES["governed"],
+            color=COLORS["governed"],
+            lw=1.3,
+            label=f"s1 = s2, governed (max {governed.traces['s_feedback'][:, 0].max():.2f})",
+        )
+
+
+def time_scales_figure(runs, *, fig=None) -> Figure:
+    """s (eta) for the variants that use it, s1 and s2 for the full variant.
+
+    Two axes, one above the other (s; s1 and s2), so it takes ``fig=`` (an
+    empty Figure or SubFigure to draw into; a new 10 x 6 in Figure when
+    None) and returns the Figure.
+    """
+    fig, axes, created = _grid(fig, (10, 6), 2, 1, sharex=True)
     for variant, run in runs.items():
         axes[0].plot(
             run.traces["t"],
@@ -587,40 +716,23 @@ def time_scales_figure(path, runs) -> Path:
             label=f"s, {LABELS[variant]} (max {run.traces['s'].max():.3f})",
         )
     axes[0].set(ylabel="s = dt/dtau")
-    full = runs.get("full")
-    if full is not None:
-        for j, style in enumerate(("-", "--")):
-            axes[1].plot(
-                full.traces["t"],
-                full.traces["s_feedback"][:, j],
-                style,
-                color=COLORS["full"],
-                lw=1.3,
-                label=f"s{j + 1}, full (max {full.traces['s_feedback'][:, j].max():.2f})",
-            )
-    governed = runs.get("governed")
-    if governed is not None:
-        axes[1].plot(
-            governed.traces["t"],
-            governed.traces["s_feedback"][:, 0],
-            LINESTYLES["governed"],
-            color=COLORS["governed"],
-            lw=1.3,
-            label=f"s1 = s2, governed (max {governed.traces['s_feedback'][:, 0].max():.2f})",
-        )
+    _feedback_scales(axes[1], runs)
     axes[1].set(ylabel="s_i = dt/dtau_i", xlabel="t (s)")
     for ax in axes:
         ax.legend(loc="upper right", fontsize=8)
         ax.grid(alpha=0.3)
     fig.suptitle("Time-scale factors: feedforward s (19), feedback s1, s2 (28)-(29)")
-    fig.tight_layout()
-    return _save(fig, path)
+    return _done(fig, created)
 
 
-def torques_figure(path, runs) -> Path:
-    """Joint torques against time."""
+def torques_figure(runs, *, fig=None) -> Figure:
+    """Joint torques against time.
+
+    One axes per joint, so it takes ``fig=`` (an empty Figure or SubFigure
+    to draw into; a new 10 x 6 in Figure when None) and returns the Figure.
+    """
     return _per_joint_figure(
-        path,
+        fig,
         runs,
         "torque",
         "tau{} (N m)",

@@ -124,7 +124,7 @@ def draw_padded_regions(meshcat, scenario: Scenario) -> list[str]:
 
     paths = []
     for i, obstacle in enumerate(scenario.obstacles):
-        ring = obstacle_outline(obstacle, scenario.link_radius, n=180)
+        ring = obstacle_outline(obstacle, scenario.arm.link_radius, n=180)
         paths.append(f"padded_region/{i}")
         meshcat.SetLine(
             paths[-1],
@@ -176,45 +176,31 @@ def write_animation(path: Path, scenario: Scenario, variant: str = "full") -> Pa
     return path
 
 
-def _report_markdown(files: dict[str, str], runs, scenario: Scenario, coverage: float) -> str:
-    reference_min = next(iter(runs.values())).summary["reference_min_clearance_m"]
-    shown = plots.featured(runs)
+def _report_intro(runs, scenario: Scenario) -> list[str]:
+    """The report's title and what was run."""
     if "full" in runs:
-        intro = [
+        return [
             "# Swerve: the paper's experiment",
             "",
-            f"Reference (38), V_max = {scenario.vmax:g} rad/s, (gamma1, gamma2) = "
-            f"({scenario.gamma[0]:g}, {scenario.gamma[1]:g}), {scenario.duration:g} s simulated, "
+            f"Reference (38), V_max = {scenario.control.vmax:g} rad/s, (gamma1, gamma2) = "
+            f"({scenario.control.gamma[0]:g}, {scenario.control.gamma[1]:g}), {scenario.duration:g} s simulated, "
             "in the paper's three variants, none (no time scaling), feedforward (eta only) and "
             "full (eta and s1, s2), and Swerve's governed (eta and the rate-governed time scale, "
             "which knows V_max).",
         ]
-    else:
-        intro = [
-            f"# Swerve: {len(scenario.obstacles)} obstacles, {len(scenario.regions)} regions",
-            "",
-            f"V_max = {scenario.vmax:g} rad/s, {scenario.duration:g} s simulated, psi = P o D "
-            f"with one squeeze per region and the {scenario.output_map} output map P (SPEC "
-            f"section 9), in the variants that work for any psi: {', '.join(runs)}. The "
-            "paper's feedback scales (full) are defined for one region only.",
-        ]
-    lines = [
-        *intro,
+    return [
+        f"# Swerve: {len(scenario.obstacles)} obstacles, {len(scenario.regions)} regions",
         "",
-        "## Summary",
-        "",
-        summary_markdown(runs),
-        "",
-        f"The reference followed exactly reaches a clearance of {reference_min:.4f} m "
-        f"({'a collision' if reference_min < 0 else 'no collision'}). The ellipse S1 covers "
-        f"{100 * coverage:.2f} % of the exact joint-space obstacle. "
-        f"This table alone: [summary.md]({files['summary_md']}), "
-        f"[summary.csv]({files['summary_csv']}).",
-        "",
-        "## Figures",
-        "",
+        f"V_max = {scenario.control.vmax:g} rad/s, {scenario.duration:g} s simulated, psi = P o D "
+        f"with one squeeze per region and the {scenario.control.output_map} output map P (SPEC "
+        f"section 9), in the variants that work for any psi: {', '.join(runs)}. The "
+        "paper's feedback scales (full) are defined for one region only.",
     ]
-    captions = [
+
+
+def _report_captions(files: dict[str, str], shown: str) -> list[tuple[str, str]]:
+    """(file key, caption) of each figure, in the report's order."""
+    return [
         (
             "diagram_png",
             f"The control system (Figure 2) as a Drake diagram, {shown} variant, loggers "
@@ -254,9 +240,11 @@ def _report_markdown(files: dict[str, str], runs, scenario: Scenario, coverage: 
         ("time_scales", "Time-scale factors s, s1, s2 against time."),
         ("torques", "Joint torques against time."),
     ]
-    for key, caption in captions:
-        lines += [f"![{key}]({files[key]})", "", caption, ""]
-    lines += ["## Data", ""]
+
+
+def _report_data(files: dict[str, str], runs, shown: str) -> list[str]:
+    """The report's Data section: the traces files and the animation."""
+    lines = ["## Data", ""]
     for variant in runs:
         lines.append(
             f"- [traces_{variant}.csv]({files['traces_' + variant]}): the {variant} run's "
@@ -267,6 +255,31 @@ def _report_markdown(files: dict[str, str], runs, scenario: Scenario, coverage: 
             f"- [{files['animation']}]({files['animation']}): a Meshcat replay of the {shown} "
             "variant; open it in a browser (works offline)."
         )
+    return lines
+
+
+def _report_markdown(files: dict[str, str], runs, scenario: Scenario, coverage: float) -> str:
+    reference_min = next(iter(runs.values())).summary["reference_min_clearance_m"]
+    shown = plots.featured(runs)
+    lines = [
+        *_report_intro(runs, scenario),
+        "",
+        "## Summary",
+        "",
+        summary_markdown(runs),
+        "",
+        f"The reference followed exactly reaches a clearance of {reference_min:.4f} m "
+        f"({'a collision' if reference_min < 0 else 'no collision'}). The ellipse S1 covers "
+        f"{100 * coverage:.2f} % of the exact joint-space obstacle. "
+        f"This table alone: [summary.md]({files['summary_md']}), "
+        f"[summary.csv]({files['summary_csv']}).",
+        "",
+        "## Figures",
+        "",
+    ]
+    for key, caption in _report_captions(files, shown):
+        lines += [f"![{key}]({files[key]})", "", caption, ""]
+    lines += _report_data(files, runs, shown)
     return "\n".join(lines) + "\n"
 
 
@@ -339,30 +352,26 @@ def _write_report_files(tmp: Path, scenario: Scenario, animation: bool, progress
     reference = np.array([path.value(t) for t in t_ref])
     reference_clearance = next(iter(runs.values())).traces["reference_clearance"]
     try:  # the regions fitted from the geometry, beside hand-given ones
-        fitted = [f.region for f in fit_regions(scenario, grid=scenario.region_grid)]
+        fitted = [f.region for f in fit_regions(scenario, grid=scenario.fit.grid)]
         fitted = () if tuple(fitted) == scenario.regions else fitted
     except ScenarioError:
         fitted = ()
-    plots.figure4_joint_space(
-        put("fig4_joint_space", "fig4_joint_space.png"), scenario, obstacle, reference, fitted
+
+    def save(key, fig):  # each as soon as drawn, so that one figure at a time is alive
+        plots.save_figure(fig, put(key, f"{key}.png"))
+
+    save("fig4_joint_space", plots.figure4_joint_space(scenario, obstacle, reference, fitted))
+    save(
+        "fig4_workspace",
+        plots.figure4_workspace(scenario, swerve, t_ref, reference, reference_clearance),
     )
-    plots.figure4_workspace(
-        put("fig4_workspace", "fig4_workspace.png"),
-        scenario,
-        swerve,
-        t_ref,
-        reference,
-        reference_clearance,
-    )
-    plots.figure5_joint_rates(put("fig5_joint_rates", "fig5_joint_rates.png"), runs, scenario.vmax)
-    plots.figure6_joint_angles(
-        put("fig6_joint_angles", "fig6_joint_angles.png"), runs, t_ref, reference
-    )
-    plots.figure7_phi_r(put("fig7_phi_r", "fig7_phi_r.png"), scenario, runs, reference)
-    plots.figure8_workspace(put("fig8_workspace", "fig8_workspace.png"), scenario, swerve, runs)
-    plots.clearance_figure(put("clearance", "clearance.png"), runs)
-    plots.time_scales_figure(put("time_scales", "time_scales.png"), runs)
-    plots.torques_figure(put("torques", "torques.png"), runs)
+    save("fig5_joint_rates", plots.figure5_joint_rates(runs, scenario.control.vmax))
+    save("fig6_joint_angles", plots.figure6_joint_angles(runs, t_ref, reference))
+    save("fig7_phi_r", plots.figure7_phi_r(scenario, runs, reference))
+    save("fig8_workspace", plots.figure8_workspace(scenario, swerve, runs))
+    save("clearance", plots.clearance_figure(runs))
+    save("time_scales", plots.time_scales_figure(runs))
+    save("torques", plots.torques_figure(runs))
     progress(f"figures drawn in {time.perf_counter() - t0:.1f} s")
     write_summary_csv(put("summary_csv", "summary.csv"), runs)
     (put("summary_md", "summary.md")).write_text(summary_markdown(runs) + "\n")

@@ -215,21 +215,21 @@ def run_scene(scene: Scene, variant="governed", output_map="polar") -> dict:
         s = simulate(scenario).summary
     except SimulationError as err:
         s = err.result.summary
-    peak = max(s["max_joint_rate"]) if s.get("max_joint_rate") else math.nan
-    error = s.get("final_error_rad")
+    peak = max(s.max_joint_rate) if s.max_joint_rate else math.nan
+    error = s.final_error_rad
     return row | {
         "refused": None,
         "regions": len(scenario.regions),
         "vmax": scenario.control.vmax,
         "peak_over_vmax": peak / scenario.control.vmax,
-        "collided": bool(s.get("collided")),
-        "min_clearance_m": s.get("min_clearance_m"),
-        "reference_min_clearance_m": s.get("reference_min_clearance_m"),
+        "collided": bool(s.collided),
+        "min_clearance_m": s.min_clearance_m,
+        "reference_min_clearance_m": s.reference_min_clearance_m,
         "final_error_rad": error,
         "settled": error is not None and error <= SETTLED,
-        "settle_time_s": s.get("settle_time_s"),
+        "settle_time_s": s.settle_time_s,
         "duration_s": scenario.duration,
-        "failure": s.get("failure"),
+        "failure": s.failure,
     }
 
 

@@ -20,7 +20,7 @@ from swerve.analysis.limits import REFERENCE_B
 from swerve.diagrams import budget
 from swerve.diagrams.region_fit import k_for_reference
 from swerve.diagrams.run import SimulationError, simulate
-from swerve.diagrams.scenario import PAPER, Scenario
+from swerve.diagrams.scenario import PAPER, Initial, Scenario
 from swerve.diagrams.swerve_diagram import clearance_along, make_swerve_diagram
 from swerve.systems import fit
 from swerve.systems.checks import MAX_DURATION
@@ -35,7 +35,7 @@ REVERSE = ((3.14, 0.4), (3.14, 0.4), (0.0, 0.4))
 paper's times (held 1 s, then 3 s)."""
 
 NAMED_REFERENCES = {
-    "paper": PAPER.reference_waypoints,
+    "paper": PAPER.reference.waypoints,
     "reverse": REVERSE,
     "B": REFERENCE_B,
 }
@@ -56,7 +56,7 @@ def deformed_path_length(scenario: Scenario, samples_per_rad: int = 200) -> floa
         return transform.inverse(transform.output_terms(*theta.tolist(), 0.0, 0.0)[:2])
 
     total = 0.0
-    points = scenario.reference_waypoints
+    points = scenario.reference.waypoints
     for a, b in zip(points, points[1:], strict=False):
         a, b = np.asarray(a), np.asarray(b)
         n = max(2, int(np.abs(b - a).max() * samples_per_rad) + 1)
@@ -69,18 +69,17 @@ def reference_scenario(base: Scenario, vmax: float) -> Scenario:
     """``base`` at ``vmax``, run long enough to settle: the reference's end or
     its slowest traversal at V_max (1.5 times the least time), plus
     SETTLE_MARGIN."""
-    times = base.reference_times
+    times = base.reference.times
     move_start = times[1] if len(times) > 2 else times[0]
     slowest = move_start + 1.5 * deformed_path_length(base) / vmax
     duration = min(MAX_DURATION, max(times[-1], slowest) + SETTLE_MARGIN)
-    # The arm starts at rest on the reference's first waypoint (replace()
-    # ignores None, so the initial state is cleared with dataclasses.replace),
-    # and k is lowered where that start or the goal lies inside S2.
+    # The arm starts at rest on the reference's first waypoint, and k is
+    # lowered where that start or the goal lies inside S2.
     return k_for_reference(
-        dataclasses.replace(
-            base.replace(vmax=vmax, duration=duration),
-            initial_theta=None,
-            initial_theta_dot=(0, 0),
+        base.replace(
+            duration=duration,
+            initial=Initial(),
+            **{"control.vmax": vmax},
         )
     )
 
@@ -158,7 +157,7 @@ def run_sweep(grid: SweepGrid, base: Scenario = PAPER, progress=None, on_failure
     total = len(cases) * len(grid.vmaxes) * len(grid.variants)
     start = time.perf_counter()
     for name, waypoints in cases:
-        reference = base.replace(reference_waypoints=waypoints, reference_times=(0.0, 1.0, 4.0))
+        reference = base.replace(**{"reference.waypoints": waypoints, "reference.times": (0.0, 1.0, 4.0)})
         for vmax in grid.vmaxes:
             scenario = reference_scenario(reference, vmax)
             for variant in grid.variants:
@@ -181,8 +180,8 @@ def run_sweep(grid: SweepGrid, base: Scenario = PAPER, progress=None, on_failure
 
 
 def _row(variant, vmax, name, scenario, s) -> dict:
-    peak = max(s["max_joint_rate"]) if s.get("max_joint_rate") else math.nan
-    settle = s.get("settle_time_s")
+    peak = max(s.max_joint_rate) if s.max_joint_rate else math.nan
+    settle = s.settle_time_s
     end = scenario.path().end_time
     return {
         "variant": variant,
@@ -191,11 +190,11 @@ def _row(variant, vmax, name, scenario, s) -> dict:
         "duration_s": scenario.duration,
         "peak_rate": peak,
         "peak_over_vmax": peak / vmax,
-        "collided": bool(s.get("collided")),
-        "min_clearance_m": s.get("min_clearance_m"),
+        "collided": bool(s.collided),
+        "min_clearance_m": s.min_clearance_m,
         "settle_time_s": settle,
         "settle_delay_s": None if settle is None else settle - end,
-        "failure": s.get("failure"),
+        "failure": s.failure,
     }
 
 
@@ -266,9 +265,12 @@ def write_sweep_csv(path: Path, rows) -> Path:
 def sweep_figure(path: Path, rows) -> Path:
     """Peak rate / V_max against V_max, per variant: the worst over the
     references (line) and every run (dots)."""
-    from swerve.analysis.plots import COLORS, LABELS, LINESTYLES, _save, plt
+    from matplotlib.figure import Figure
 
-    fig, ax = plt.subplots(figsize=(8, 4.8))
+    from swerve.analysis.plots import COLORS, LABELS, LINESTYLES, save_figure
+
+    fig = Figure(figsize=(8, 4.8))
+    ax = fig.subplots()
     for a_variant in dict.fromkeys(r["variant"] for r in rows):
         sel = [r for r in rows if r["variant"] == a_variant]
         ax.plot(
@@ -298,7 +300,7 @@ def sweep_figure(path: Path, rows) -> Path:
     ax.legend(loc="upper right", fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 GRID_KEYS = ("vmax", "references", "random", "seed", "variants")
@@ -306,7 +308,7 @@ GRID_KEYS = ("vmax", "references", "random", "seed", "variants")
 
 def grid_from_dict(data: dict, where: str = "") -> SweepGrid:
     """A SweepGrid from a grid file's table (keys GRID_KEYS); raises ScenarioError."""
-    from swerve.diagrams.scenario import VARIANTS
+    from swerve.diagrams.variants import VARIANTS
     from swerve.systems.checks import ScenarioError, number
 
     unknown = sorted(set(data) - set(GRID_KEYS))

@@ -182,8 +182,8 @@ def accuracy_sweep(accuracies=(1e-4, 2e-4, 3e-4, 5e-4)) -> dict:
             s = simulate(variant=variant, accuracy=accuracy).summary
             rows = compare(s, tight)
             out[f"{variant} at {accuracy:g}"] = {
-                "derivative_evaluations": s["derivative_evaluations"],
-                "steps": s["steps"],
+                "derivative_evaluations": s.derivative_evaluations,
+                "steps": s.steps,
                 "worst_share_of_tolerance": max(
                     r["difference"] / r["tolerance"] for r in rows.values()
                 ),

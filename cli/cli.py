@@ -19,7 +19,8 @@ from contextlib import nullcontext
 from pathlib import Path
 
 from swerve.analysis.sweep import REFERENCE_NAMES
-from swerve.diagrams.scenario import ANY_PSI_VARIANTS, BASELINES, METHODS, PAPER
+from swerve.diagrams.summary import json_help
+from swerve.diagrams.variants import ANY_PSI_VARIANTS, BASELINES, METHODS, variants_help
 from swerve.systems.checks import ScenarioError, number
 from swerve.systems.composition import OUTPUT_MAPS
 
@@ -91,41 +92,65 @@ def _add_budget_option(parser, command: str) -> None:
     )
 
 
+SCENARIO_KEYS = "scenario_keys"
+"""The parsed arguments' attribute that maps each option that replaces a
+scenario-file value to that key (an option's dest -> (key, its flag))."""
+
+
+def _scenario_option(parser, flag: str, key: str, **kwargs) -> None:
+    """An option that replaces the scenario file's ``key``: registered on the
+    parser, so that every command applies it the same way, before any check."""
+    action = parser.add_argument(flag, **kwargs)
+    keys = dict(parser.get_default(SCENARIO_KEYS) or {})
+    keys[action.dest] = (key, flag)
+    parser.set_defaults(**{SCENARIO_KEYS: keys})
+
+
 def _add_scenario_options(parser, *, variant: bool = True) -> None:
     parser.add_argument(
         "--scenario",
         metavar="FILE",
-        help="a scenario file (TOML; see docs/scenario.md); the paper's experiment when absent",
+        help="a scenario file (TOML; see docs/scenario.md); the paper's experiment when absent; "
+        "the options below replace its values",
     )
+    parser.set_defaults(**{SCENARIO_KEYS: {}})
     if variant:
-        parser.add_argument(
+        _scenario_option(
+            parser,
             "--variant",
+            "control.variant",
             choices=METHODS,
-            help=(
-                "none: no time scaling; feedforward: the reference's time scaling eta only; "
-                "full: eta and the paper's feedback time scales s1, s2; governed: eta and a "
-                "feedback time scale that keeps every joint rate under V_max (default: the "
-                "scenario's; full for the paper)"
-            ),
+            help=f"{variants_help()} (default: the scenario's; full for the paper)",
         )
-    parser.add_argument(
+    _scenario_option(
+        parser,
         "--vmax",
+        "control.vmax",
         type=_bounded("control.vmax"),
         metavar="V",
         help="joint-rate bound V_max of (19), rad/s (paper: 5)",
     )
-    parser.add_argument(
+    _scenario_option(
+        parser,
         "--gamma",
+        "control.gamma",
         type=_bounded("control.gamma", low=0, low_open=False),
         nargs=2,
         metavar=("G1", "G2"),
         help="gamma1 gamma2 of (30)-(31), >= 0 (paper: 10 5)",
     )
-    parser.add_argument(
-        "--duration", type=_bounded("duration"), metavar="T", help="simulated time, s (paper: 6)"
+    _scenario_option(
+        parser,
+        "--duration",
+        "duration",
+        type=_bounded("duration"),
+        metavar="T",
+        help="simulated time, s (paper: 6)",
     )
-    parser.add_argument(
+    _scenario_option(
+        parser,
         "--control-period",
+        "control.period",
         type=_bounded("control.period"),
         metavar="T",
         help=(
@@ -133,6 +158,16 @@ def _add_scenario_options(parser, *, variant: bool = True) -> None:
             "the torque (e.g. 0.001); continuous-time when absent"
         ),
     )
+
+
+def scenario_overrides(args) -> dict:
+    """The scenario-file keys the options given replace: key -> (value, flag)."""
+    overrides = {}
+    for dest, (key, flag) in (getattr(args, SCENARIO_KEYS, None) or {}).items():
+        value = getattr(args, dest, None)
+        if value is not None:
+            overrides[key] = (tuple(value) if isinstance(value, list) else value, flag)
+    return overrides
 
 
 def _build_parser() -> argparse.ArgumentParser:
@@ -145,341 +180,30 @@ def _build_parser() -> argparse.ArgumentParser:
         ),
     )
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-
-    sim = commands.add_parser(
-        "simulate",
-        help="run one variant of the experiment and print its summary",
-        description=(
-            "Simulate the paper's experiment (or a scenario file): the 2-link arm follows the "
-            "reference past the cylindrical obstacle, with the chosen time scaling. Prints peak "
-            "joint rates, clearance to the obstacle, settle time and final error. Options "
-            "override the scenario's values."
-        ),
-    )
-    _add_scenario_options(sim)
-    _add_budget_option(sim, "simulate")
-    sim.add_argument(
-        "--traces",
-        metavar="FILE",
-        help="also write the run's traces as CSV (one column per signal, units in the header)",
-    )
-    sim.add_argument("--force", action="store_true", help="replace the --traces file if it exists")
-    sim.add_argument(
-        "--check",
-        action="store_true",
-        help="exit with code 3 when the run collides with the obstacle or a joint rate exceeds "
-        "V_max (a warning line on stderr says which, with or without --check)",
-    )
-    sim.add_argument(
-        "--json",
-        action="store_true",
-        help=(
-            "print one JSON object: variant, max_joint_rate (rad/s per joint), rate_violation, "
-            "min_clearance_m, reference_min_clearance_m, collided, settle_time_s, "
-            "final_error_rad, sim_wall_s and more"
-        ),
-    )
-
-    paper = commands.add_parser(
-        "paper",
-        help="run every variant and write the paper's figures and a report",
-        description=(
-            "Run the experiment (the paper's, or a scenario file's) in every variant (the paper's "
-            "none, feedforward and full, and Swerve's governed) and write into DIR: the diagram "
-            "graph, Figures 4-8, clearance, "
-            "time scales and torques, a summary table (Markdown and CSV), the traces (CSV), a "
-            "Meshcat animation of the full variant (HTML) and report.md linking them."
-        ),
-    )
-    _add_scenario_options(paper, variant=False)
-    _add_budget_option(paper, "paper")
-    paper.add_argument(
-        "--out",
-        default="results/paper",
-        metavar="DIR",
-        help="the report folder (default: %(default)s); written whole or not at all",
-    )
-    paper.add_argument("--force", action="store_true", help="replace DIR if it exists")
-    paper.add_argument(
-        "--no-animation", action="store_true", help="skip the Meshcat animation (saves ~4 s)"
-    )
-
-    graph = commands.add_parser(
-        "graph",
-        help="write the diagram graph (SVG, PNG, PDF or DOT)",
-        description=(
-            "Draw the Swerve diagram (Drake's GetGraphvizString, laid out by Graphviz's dot; "
-            "the loggers left out) into FILE, in the format of its suffix: .svg, .png, .pdf "
-            "or .dot."
-        ),
-    )
-    graph.add_argument(
-        "--out", default="diagram.svg", metavar="FILE", help="output file (default: %(default)s)"
-    )
-    graph.add_argument(
-        "--variant", choices=METHODS, default="full", help="which variant (default: full)"
-    )
-    graph.add_argument(
-        "--max-depth",
-        type=_bounded_int("--max-depth"),
-        default=1,
-        metavar="N",
-        help="how deep to draw nested diagrams (default: %(default)s)",
-    )
-    graph.add_argument("--force", action="store_true", help="replace FILE if it exists")
-    _add_budget_option(graph, "graph")
-
-    limits = commands.add_parser(
-        "limits",
-        help="run the full variant where the method is pushed to its limits; print the table",
-        description=(
-            "Run the full variant with the controller's model off by +-20 %, torque saturation "
-            "at 60 and 25 N m, sensor noise, a digital controller at 1 and 5 ms, a second "
-            "reference and V_max of 4 and 6, and print the README's Limits table (Markdown)."
-        ),
-    )
-    limits.add_argument("--json", action="store_true", help="print the rows as JSON instead")
-    limits.add_argument(
-        "--variant",
-        choices=METHODS,
-        default="full",
-        help="which variant to push to its limits (default: full, the paper's)",
-    )
-    _add_budget_option(limits, "limits")
-
-    sweep = commands.add_parser(
-        "sweep",
-        help="run V_max x reference x variant; print the table, write CSV and a figure",
-        description=(
-            "Run every V_max x reference x variant of the grid (the options, or a grid file) on "
-            "the scenario (the paper's, or --scenario), each run long enough to settle, and "
-            "write into DIR: sweep.csv (one row per run), sweep.md (per variant and V_max: the "
-            "worst peak rate / V_max, collisions, unsettled runs, the worst settle delay after "
-            "the reference ends) and sweep_peak_rate.png. The table is printed too."
-        ),
-    )
-    sweep.add_argument("--scenario", metavar="FILE", help="the scenario (default: the paper's)")
-    sweep.add_argument(
-        "--grid",
-        metavar="FILE",
-        help="a grid file (TOML): vmax = [...], references = [...], random = N, seed = S, "
-        "variants = [...]; options given as well override it",
-    )
-    sweep.add_argument(
-        "--vmax",
-        type=_bounded("control.vmax"),
-        nargs="+",
-        metavar="V",
-        help="the V_max values, rad/s (default: 1 1.5 2 3 4 5 6 8)",
-    )
-    sweep.add_argument(
-        "--references",
-        nargs="+",
-        choices=REFERENCE_NAMES,
-        help="paper: (38); reverse: (38) backwards; B: the Limits table's diagonal; random: "
-        "references across S1 (default: all four)",
-    )
-    sweep.add_argument(
-        "--random",
-        type=_bounded_int("--random"),
-        metavar="N",
-        help="how many random references (default: 10)",
-    )
-    sweep.add_argument(
-        "--seed", type=_bounded_int("--seed"), metavar="S", help="their seed (default: 0)"
-    )
-    sweep.add_argument(
-        "--variants",
-        nargs="+",
-        choices=METHODS,
-        help="which variants (default: full governed)",
-    )
-    sweep.add_argument(
-        "--out", default="results/sweep", metavar="DIR", help="output folder (default: %(default)s)"
-    )
-    sweep.add_argument("--force", action="store_true", help="replace DIR if Swerve wrote it")
-    sweep.add_argument("--json", action="store_true", help="print the rows as JSON instead")
-    _add_budget_option(sweep, "sweep")
-
-    scenes = commands.add_parser(
-        "scenes",
-        help="run random scenes of several cylinders (seeded); print the table, write CSV",
-        description=(
-            "Draw COUNT random scenes of 2 or 3 cylinders (--obstacles) with their regions "
-            "fitted from the geometry and a random reference that crosses an S1 "
-            "(swerve.analysis.scenes gives the ranges), refuse the scenes whose regions cannot "
-            "be kept apart, run the others with each variant and output map, and write into "
-            "DIR: scenes.csv (one row per run), scenes.md (collisions, peak rate / V_max, the "
-            "share settled within 0.05 rad, the share refused) and scene-NNN.toml, each a "
-            "scenario file that `swerve simulate --scenario` reruns."
-        ),
-    )
-    scenes.add_argument(
-        "--count",
-        type=_bounded_int("--count"),
-        default=200,
-        metavar="N",
-        help="how many scenes (default: %(default)s)",
-    )
-    scenes.add_argument(
-        "--seed",
-        type=_bounded_int("--seed"),
-        default=0,
-        metavar="S",
-        help="the seed (default: %(default)s); scene i of seed S is the same in any run",
-    )
-    scenes.add_argument(
-        "--obstacles",
-        type=_bounded_int("--obstacles"),
-        nargs="+",
-        default=[2, 3],
-        metavar="N",
-        help="the numbers of cylinders a scene draws from (default: 2 3)",
-    )
-    scenes.add_argument(
-        "--variants",
-        nargs="+",
-        choices=(*ANY_PSI_VARIANTS, *BASELINES),
-        default=["governed"],
-        help="which variants (default: governed; full needs one region)",
-    )
-    scenes.add_argument(
-        "--output-maps",
-        nargs="+",
-        choices=OUTPUT_MAPS,
-        default=["polar"],
-        help="psi's output maps P to run (default: polar)",
-    )
-    scenes.add_argument(
-        "--grid",
-        type=_bounded_int("region.grid"),
-        default=200,
-        metavar="N",
-        help="the fit's grid (default: %(default)s)",
-    )
-    scenes.add_argument(
-        "--out",
-        default="results/scenes",
-        metavar="DIR",
-        help="output folder (default: %(default)s)",
-    )
-    scenes.add_argument("--force", action="store_true", help="replace DIR if Swerve wrote it")
-    _add_budget_option(scenes, "scenes")
-
-    bench = commands.add_parser(
-        "bench",
-        help="run every method on random problems, on Dask; write the table and figures",
-        description=(
-            "Draw N single-cylinder problems (seeded; swerve.analysis.bench), run every method "
-            "on every problem on a Dask cluster (a LocalCluster of P worker processes, or "
-            "--scheduler ADDRESS), and write into DIR: bench.csv (one row per run), summary.md "
-            "and summary.csv (each method's success rate with its 95 % interval, collisions, "
-            "clearance, peak rate / V_max, settle time), bench.png and problem-NNN.toml, each a "
-            "scenario file that `swerve simulate --scenario` reruns. A worker that dies has "
-            "its runs retried; the table is complete or nothing is written."
-        ),
-    )
-    bench.add_argument(
-        "--problems",
-        type=_bounded_int("--count"),
-        default=200,
-        metavar="N",
-        help="how many problems (default: %(default)s)",
-    )
-    bench.add_argument(
-        "--seed",
-        type=_bounded_int("--seed"),
-        default=0,
-        metavar="S",
-        help="the seed (default: %(default)s); the same seed gives the same problems and table",
-    )
-    bench.add_argument(
-        "--methods",
-        nargs="+",
-        choices=METHODS,
-        default=list(METHODS),
-        help="which methods (default: all of them)",
-    )
-    bench.add_argument(
-        "--workers",
-        type=_bounded_int("--workers"),
-        metavar="P",
-        help="worker processes of the local cluster (default: the cores)",
-    )
-    bench.add_argument(
-        "--scheduler",
-        metavar="ADDRESS",
-        help="join an existing Dask cluster (e.g. tcp://10.0.0.1:8786) instead",
-    )
-    bench.add_argument(
-        "--out", default="results/bench", metavar="DIR", help="output folder (default: %(default)s)"
-    )
-    bench.add_argument("--force", action="store_true", help="replace DIR if Swerve wrote it")
-    _add_budget_option(bench, "bench")
-
-    fit = commands.add_parser(
-        "fit",
-        help="fit the joint-space region to the scenario's geometry; print it as TOML",
-        description=(
-            "Pose the arm on a grid over the joint-space torus, measure the clearance with the "
-            "scenario's SceneGraph geometry, and fit S1 (the minimum-area ellipse around the "
-            "colliding configurations, grown by one grid cell) and k (the largest k <= 2 with "
-            "S2 inside its 2 pi square and the start and goal outside S2). Prints a [region] "
-            "table ready to paste, with the coverage, the area, the free share inside S1, k and "
-            "what bound k."
-        ),
-    )
-    fit.add_argument("--scenario", metavar="FILE", help="the scenario (default: the paper's)")
-    fit.add_argument(
-        "--grid",
-        type=_bounded_int("region.grid"),
-        default=400,
-        metavar="N",
-        help="the torus sampled N x N (default: %(default)s)",
-    )
-    fit.add_argument(
-        "--margin",
-        type=_bounded("region.margin", low=0, low_open=False),
-        default=0.0,
-        metavar="M",
-        help="count configurations closer than M m to the obstacle as colliding (default: 0)",
-    )
-    fit.add_argument(
-        "--verify",
-        type=_bounded_int("region.grid"),
-        metavar="N",
-        help="also measure, on an independent N x N grid, the share of colliding configurations "
-        "the fitted S1 and the scenario's own S1 cover",
-    )
-    fit.add_argument("--out", metavar="FILE.toml", help="also write the [region] table there")
-    fit.add_argument("--force", action="store_true", help="replace FILE.toml if Swerve wrote it")
-    fit.add_argument("--json", action="store_true", help="print one JSON object instead")
-    _add_budget_option(fit, "fit")
+    for name, (add_parser, _) in COMMANDS.items():
+        add_parser(commands)
+        commands.choices[name].set_defaults(command=name)
     return parser
 
 
-def _scenario(args):
-    """The scenario the options describe; raises BadInput."""
-    from swerve.diagrams.scenario_file import ScenarioFileError, load_scenario
+def _scenario(args, *, runs_variant: bool = True):
+    """The scenario the options describe, every option's value in place of
+    the file's before any check; with ``runs_variant``, checked with the
+    models for the scenario's variant. Raises BadInput naming where a refused
+    value came from (the option, or the file)."""
+    from swerve.diagrams.scenario_file import ScenarioFileError, load_scenario, source_of
     from swerve.diagrams.swerve_diagram import check_scenario
 
+    overrides = scenario_overrides(args)
+    path = getattr(args, "scenario", None)
     try:
-        scenario = load_scenario(args.scenario) if args.scenario is not None else PAPER
+        scenario = load_scenario(path, overrides)
     except ScenarioFileError as err:
         raise BadInput(str(err)) from None
-    overrides = {
-        "variant": getattr(args, "variant", None),
-        "vmax": args.vmax,
-        "gamma": tuple(args.gamma) if args.gamma else None,
-        "duration": args.duration,
-        "control_period": args.control_period,
-    }
     try:
-        scenario = scenario.replace(**overrides)
-        check_scenario(scenario)
+        check_scenario(scenario, variant=runs_variant)
     except ScenarioError as err:
-        where = f"{args.scenario}: " if args.scenario else ""
-        raise BadInput(f"{where}{err}") from None
+        raise BadInput(f"{source_of(err, path, overrides)}: {err}") from None
     return scenario
 
 
@@ -516,36 +240,36 @@ def save_failed_traces(result, label: str, command: str) -> Path | None:
     return path
 
 
-def _format_table(summary: dict) -> str:
-    def fmt(value):
-        if value is None:
-            return "never"
-        if isinstance(value, bool):
-            return "yes" if value else "no"
-        if isinstance(value, float):
-            return f"{value:.4g}"
-        if isinstance(value, list):
-            return ", ".join(fmt(v) for v in value)
-        return str(value)
-
-    rows = [
-        ("variant", summary.get("variant")),
-        ("V_max (rad/s)", summary.get("vmax")),
-        ("controller", summary.get("controller")),
-        ("peak joint rate (rad/s)", summary.get("max_joint_rate")),
-        ("rate above V_max (rad/s)", summary.get("rate_violation")),
-        ("time above V_max (s)", summary.get("time_above_vmax_s")),
-        ("min clearance (m)", summary.get("min_clearance_m")),
-        ("reference's min clearance (m)", summary.get("reference_min_clearance_m")),
-        ("collided", summary.get("collided")),
-        ("entered S1", summary.get("entered_s1")),
-        ("settle time (s)", summary.get("settle_time_s")),
-        ("final error (rad)", summary.get("final_error_rad")),
-        ("peak torque (N m)", summary.get("peak_torque_nm")),
-        ("simulation wall time (s)", summary.get("sim_wall_s")),
-    ]
-    width = max(len(k) for k, _ in rows)
-    return "\n".join(f"{k:<{width}}  {fmt(v)}" for k, v in rows)
+def _simulate_parser(commands) -> None:
+    parser = commands.add_parser(
+        "simulate",
+        help="run one variant of the experiment and print its summary",
+        description=(
+            "Simulate the paper's experiment (or a scenario file): the 2-link arm follows the "
+            "reference past the cylindrical obstacle, with the chosen time scaling. Prints peak "
+            "joint rates, clearance to the obstacle, settle time and final error. Options "
+            "override the scenario's values."
+        ),
+    )
+    _add_scenario_options(parser)
+    _add_budget_option(parser, "simulate")
+    parser.add_argument(
+        "--traces",
+        metavar="FILE",
+        help="also write the run's traces as CSV (one column per signal, units in the header)",
+    )
+    parser.add_argument("--force", action="store_true", help="replace the --traces file if it exists")
+    parser.add_argument(
+        "--check",
+        action="store_true",
+        help="exit with code 3 when the run collides with the obstacle or a joint rate exceeds "
+        "V_max (a warning line on stderr says which, with or without --check)",
+    )
+    parser.add_argument(
+        "--json",
+        action="store_true",
+        help=json_help(),
+    )
 
 
 def _simulate(args) -> int:
@@ -576,8 +300,8 @@ def _simulate(args) -> int:
             )
             print(f"swerve simulate: traces written to {traces_path}", file=sys.stderr)
         elif code:
-            save_failed_traces(result, result.summary.get("variant") or "run", "simulate")
-    print(json.dumps(result.summary) if args.json else _format_table(result.summary))
+            save_failed_traces(result, result.summary.variant or "run", "simulate")
+    print(json.dumps(result.summary.as_dict()) if args.json else result.summary.table())
     warnings = run_warnings(result)
     for line in warnings:
         print(f"swerve simulate: warning: {line}", file=sys.stderr)
@@ -590,20 +314,46 @@ def run_warnings(result) -> list[str]:
     """What a finished run did that the method promises it would not."""
     s, traces = result.summary, result.traces
     out = []
-    if s.get("collided"):
+    if s.collided:
         i = int(traces["clearance"].argmin())
         out.append(
-            f"the arm collided with the obstacle: clearance {s['min_clearance_m']:.4f} m at "
-            f"t = {traces['t'][i]:.3f} s"
+            f"the arm collided with the obstacle: clearance {s.min_clearance_m:.4f} m at "
+            f"t = {traces.t[i]:.3f} s"
         )
-    if s.get("rate_violation"):
-        rates = s["max_joint_rate"]
+    if s.rate_violation:
+        rates = s.max_joint_rate
         out.append(
-            f"a joint rate exceeded V_max = {s['vmax']:g} rad/s: peak "
+            f"a joint rate exceeded V_max = {s.vmax:g} rad/s: peak "
             f"{max(rates):.3f} rad/s (joint {rates.index(max(rates)) + 1}), "
-            f"{s['time_above_vmax_s']:.3f} s above it"
+            f"{s.time_above_vmax_s:.3f} s above it"
         )
     return out
+
+
+def _paper_parser(commands) -> None:
+    parser = commands.add_parser(
+        "paper",
+        help="run every variant and write the paper's figures and a report",
+        description=(
+            "Run the experiment (the paper's, or a scenario file's) in every variant (the paper's "
+            "none, feedforward and full, and Swerve's governed) and write into DIR: the diagram "
+            "graph, Figures 4-8, clearance, "
+            "time scales and torques, a summary table (Markdown and CSV), the traces (CSV), a "
+            "Meshcat animation of the full variant (HTML) and report.md linking them."
+        ),
+    )
+    _add_scenario_options(parser, variant=False)
+    _add_budget_option(parser, "paper")
+    parser.add_argument(
+        "--out",
+        default="results/paper",
+        metavar="DIR",
+        help="the report folder (default: %(default)s); written whole or not at all",
+    )
+    parser.add_argument("--force", action="store_true", help="replace DIR if it exists")
+    parser.add_argument(
+        "--no-animation", action="store_true", help="skip the Meshcat animation (saves ~4 s)"
+    )
 
 
 def _paper(args) -> int:
@@ -614,7 +364,7 @@ def _paper(args) -> int:
     out = check_report_folder(
         args.out, force=args.force, what=f"--out {args.out}", protect=_inputs(args)
     )
-    scenario = _scenario(args)
+    scenario = _scenario(args, runs_variant=False)
     try:
         out, _ = write_paper_report(
             out,
@@ -625,7 +375,7 @@ def _paper(args) -> int:
         )
     except SimulationError as err:
         print(f"swerve paper: {err}; nothing written to {out}", file=sys.stderr)
-        save_failed_traces(err.result, err.result.summary.get("variant") or "run", "paper")
+        save_failed_traces(err.result, err.result.summary.variant or "run", "paper")
         return EXIT_RUN_FAILED
     print(out / "report.md")
     return 0
@@ -639,12 +389,37 @@ def _inputs(args) -> list:
     if getattr(args, "scenario", None):
         inputs.append(args.scenario)
         try:
-            url = load_scenario(args.scenario).arm_url
+            url = load_scenario(args.scenario).arm.urdf
             if "://" not in url:
                 inputs.append(url)
         except ScenarioFileError:
             pass  # reported by _scenario
     return inputs
+
+
+def _graph_parser(commands) -> None:
+    parser = commands.add_parser(
+        "graph",
+        help="write the diagram graph (SVG, PNG, PDF or DOT)",
+        description=(
+            "Draw the Swerve diagram (Drake's GetGraphvizString, laid out by Graphviz's dot; "
+            "the loggers left out) into FILE, in the format of its suffix: .svg, .png, .pdf "
+            "or .dot."
+        ),
+    )
+    parser.add_argument(
+        "--out", default="diagram.svg", metavar="FILE", help="output file (default: %(default)s)"
+    )
+    _add_scenario_options(parser)
+    parser.add_argument(
+        "--max-depth",
+        type=_bounded_int("--max-depth"),
+        default=1,
+        metavar="N",
+        help="how deep to draw nested diagrams (default: %(default)s)",
+    )
+    parser.add_argument("--force", action="store_true", help="replace FILE if it exists")
+    _add_budget_option(parser, "graph")
 
 
 def _graph(args) -> int:
@@ -657,11 +432,30 @@ def _graph(args) -> int:
             f"--out {args.out}: the suffix must be one of {', '.join('.' + f for f in FORMATS)}"
         )
     out = check_new_file(out, force=args.force, what=f"--out {args.out}")
-    write_diagram_graph(
-        out, PAPER, variant=args.variant, max_depth=args.max_depth, force=args.force
-    )
+    scenario = _scenario(args)
+    write_diagram_graph(out, scenario, max_depth=args.max_depth, force=args.force)
     print(out)
     return 0
+
+
+def _limits_parser(commands) -> None:
+    parser = commands.add_parser(
+        "limits",
+        help="run the full variant where the method is pushed to its limits; print the table",
+        description=(
+            "Run the full variant with the controller's model off by +-20 %, torque saturation "
+            "at 60 and 25 N m, sensor noise, a digital controller at 1 and 5 ms, a second "
+            "reference and V_max of 4 and 6, and print the README's Limits table (Markdown)."
+        ),
+    )
+    parser.add_argument("--json", action="store_true", help="print the rows as JSON instead")
+    parser.add_argument(
+        "--variant",
+        choices=METHODS,
+        default="full",
+        help="which variant to push to its limits (default: full, the paper's)",
+    )
+    _add_budget_option(parser, "limits")
 
 
 def _limits(args) -> int:
@@ -675,22 +469,80 @@ def _limits(args) -> int:
         on_failure=failed,
         variant=args.variant,
     )
+    if args.json:
+        rows = [row | {"summary": row["summary"].as_dict()} for row in rows]
     print(json.dumps(rows) if args.json else limits_markdown(rows))
     return 0
+
+
+def _sweep_parser(commands) -> None:
+    parser = commands.add_parser(
+        "sweep",
+        help="run V_max x reference x variant; print the table, write CSV and a figure",
+        description=(
+            "Run every V_max x reference x variant of the grid (the options, or a grid file) on "
+            "the scenario (the paper's, or --scenario), each run long enough to settle, and "
+            "write into DIR: sweep.csv (one row per run), sweep.md (per variant and V_max: the "
+            "worst peak rate / V_max, collisions, unsettled runs, the worst settle delay after "
+            "the reference ends) and sweep_peak_rate.png. The table is printed too."
+        ),
+    )
+    parser.add_argument("--scenario", metavar="FILE", help="the scenario (default: the paper's)")
+    parser.add_argument(
+        "--grid",
+        metavar="FILE",
+        help="a grid file (TOML): vmax = [...], references = [...], random = N, seed = S, "
+        "variants = [...]; options given as well override it",
+    )
+    parser.add_argument(
+        "--vmax",
+        type=_bounded("control.vmax"),
+        nargs="+",
+        metavar="V",
+        help="the V_max values, rad/s (default: 1 1.5 2 3 4 5 6 8)",
+    )
+    parser.add_argument(
+        "--references",
+        nargs="+",
+        choices=REFERENCE_NAMES,
+        help="paper: (38); reverse: (38) backwards; B: the Limits table's diagonal; random: "
+        "references across S1 (default: all four)",
+    )
+    parser.add_argument(
+        "--random",
+        type=_bounded_int("--random"),
+        metavar="N",
+        help="how many random references (default: 10)",
+    )
+    parser.add_argument(
+        "--seed", type=_bounded_int("--seed"), metavar="S", help="their seed (default: 0)"
+    )
+    parser.add_argument(
+        "--variants",
+        nargs="+",
+        choices=METHODS,
+        help="which variants (default: full governed)",
+    )
+    parser.add_argument(
+        "--out", default="results/sweep", metavar="DIR", help="output folder (default: %(default)s)"
+    )
+    parser.add_argument("--force", action="store_true", help="replace DIR if Swerve wrote it")
+    parser.add_argument("--json", action="store_true", help="print the rows as JSON instead")
+    _add_budget_option(parser, "sweep")
 
 
 def _sweep(args) -> int:
     import dataclasses
 
     from swerve.analysis.sweep import grid_from_dict, run_sweep, sweep_markdown, write_sweep
-    from swerve.diagrams.scenario_file import ScenarioFileError, load_scenario, read_toml
+    from swerve.diagrams.scenario_file import ScenarioFileError, read_toml
     from swerve.output import check_report_folder, output_lock
 
     out = check_report_folder(
         args.out, force=args.force, what=f"--out {args.out}", protect=_inputs(args)
     )
+    base = _scenario(args, runs_variant=False)
     try:
-        base = load_scenario(args.scenario) if args.scenario is not None else PAPER
         grid = (
             grid_from_dict(read_toml(args.grid, "grid file"), "") if args.grid is not None else None
         )
@@ -722,6 +574,55 @@ def _sweep(args) -> int:
     return 0
 
 
+def _fit_parser(commands) -> None:
+    parser = commands.add_parser(
+        "fit",
+        help="fit the joint-space region to the scenario's geometry; print it as TOML",
+        description=(
+            "Pose the arm on a grid over the joint-space torus, measure the clearance with the "
+            "scenario's SceneGraph geometry, and fit S1 (the minimum-area ellipse around the "
+            "colliding configurations, grown by one grid cell) and k (the largest k <= 2 with "
+            "S2 inside its 2 pi square and the start and goal outside S2). Prints a [region] "
+            "table ready to paste, with the coverage, the area, the free share inside S1, k and "
+            "what bound k."
+        ),
+    )
+    parser.add_argument(
+        "--scenario",
+        metavar="FILE",
+        help="the scenario (default: the paper's); the options below replace its values",
+    )
+    parser.set_defaults(**{SCENARIO_KEYS: {}})
+    _scenario_option(
+        parser,
+        "--grid",
+        "region.grid",
+        type=_bounded_int("region.grid"),
+        metavar="N",
+        help="the torus sampled N x N (default: the scenario's region.grid, 400)",
+    )
+    _scenario_option(
+        parser,
+        "--margin",
+        "region.margin",
+        type=_bounded("region.margin", low=0, low_open=False),
+        metavar="M",
+        help="count configurations closer than M m to the obstacle as colliding (default: the "
+        "scenario's region.margin, 0)",
+    )
+    parser.add_argument(
+        "--verify",
+        type=_bounded_int("region.grid"),
+        metavar="N",
+        help="also measure, on an independent N x N grid, the share of colliding configurations "
+        "the fitted S1 and the scenario's own S1 cover",
+    )
+    parser.add_argument("--out", metavar="FILE.toml", help="also write the [region] table there")
+    parser.add_argument("--force", action="store_true", help="replace FILE.toml if Swerve wrote it")
+    parser.add_argument("--json", action="store_true", help="print one JSON object instead")
+    _add_budget_option(parser, "fit")
+
+
 def _fit(args) -> int:
     from swerve.diagrams.region_fit import coverage, fit_regions, regions_toml
     from swerve.diagrams.scenario_file import ScenarioFileError, load_scenario
@@ -733,11 +634,11 @@ def _fit(args) -> int:
             args.out, force=args.force, what=f"--out {args.out}", suffixes=(".toml",)
         )
     try:
-        scenario = load_scenario(args.scenario) if args.scenario is not None else PAPER
+        scenario = load_scenario(args.scenario, scenario_overrides(args))
     except ScenarioFileError as err:
         raise BadInput(str(err)) from None
     try:
-        fits = fit_regions(scenario, grid=args.grid, margin=args.margin)
+        fits = fit_regions(scenario, grid=scenario.fit.grid, margin=scenario.fit.margin)
     except ScenarioError as err:
         where = f"{args.scenario}: " if args.scenario else ""
         raise BadInput(f"{where}{err}") from None
@@ -774,6 +675,73 @@ def _fit(args) -> int:
     return 0
 
 
+def _scenes_parser(commands) -> None:
+    parser = commands.add_parser(
+        "scenes",
+        help="run random scenes of several cylinders (seeded); print the table, write CSV",
+        description=(
+            "Draw COUNT random scenes of 2 or 3 cylinders (--obstacles) with their regions "
+            "fitted from the geometry and a random reference that crosses an S1 "
+            "(swerve.analysis.scenes gives the ranges), refuse the scenes whose regions cannot "
+            "be kept apart, run the others with each variant and output map, and write into "
+            "DIR: scenes.csv (one row per run), scenes.md (collisions, peak rate / V_max, the "
+            "share settled within 0.05 rad, the share refused) and scene-NNN.toml, each a "
+            "scenario file that `swerve simulate --scenario` reruns."
+        ),
+    )
+    parser.add_argument(
+        "--count",
+        type=_bounded_int("--count"),
+        default=200,
+        metavar="N",
+        help="how many scenes (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--seed",
+        type=_bounded_int("--seed"),
+        default=0,
+        metavar="S",
+        help="the seed (default: %(default)s); scene i of seed S is the same in any run",
+    )
+    parser.add_argument(
+        "--obstacles",
+        type=_bounded_int("--obstacles"),
+        nargs="+",
+        default=[2, 3],
+        metavar="N",
+        help="the numbers of cylinders a scene draws from (default: 2 3)",
+    )
+    parser.add_argument(
+        "--variants",
+        nargs="+",
+        choices=(*ANY_PSI_VARIANTS, *BASELINES),
+        default=["governed"],
+        help="which variants (default: governed; full needs one region)",
+    )
+    parser.add_argument(
+        "--output-maps",
+        nargs="+",
+        choices=OUTPUT_MAPS,
+        default=["polar"],
+        help="psi's output maps P to run (default: polar)",
+    )
+    parser.add_argument(
+        "--grid",
+        type=_bounded_int("region.grid"),
+        default=200,
+        metavar="N",
+        help="the fit's grid (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--out",
+        default="results/scenes",
+        metavar="DIR",
+        help="output folder (default: %(default)s)",
+    )
+    parser.add_argument("--force", action="store_true", help="replace DIR if Swerve wrote it")
+    _add_budget_option(parser, "scenes")
+
+
 def _scenes(args) -> int:
     from swerve.analysis.scenes import run_scenes, scenes_markdown, summarize_scenes, write_scenes
     from swerve.output import check_report_folder, output_lock
@@ -805,6 +773,59 @@ def _save_bench_rows(rows) -> Path:
     return unique_file(
         _failed_dir(), f"{stamp}-bench-{os.getpid()}", ".csv", lambda tmp: write_csv(tmp, rows)
     )
+
+
+def _bench_parser(commands) -> None:
+    parser = commands.add_parser(
+        "bench",
+        help="run every method on random problems, on Dask; write the table and figures",
+        description=(
+            "Draw N single-cylinder problems (seeded; swerve.analysis.bench), run every method "
+            "on every problem on a Dask cluster (a LocalCluster of P worker processes, or "
+            "--scheduler ADDRESS), and write into DIR: bench.csv (one row per run), summary.md "
+            "and summary.csv (each method's success rate with its 95 % interval, collisions, "
+            "clearance, peak rate / V_max, settle time), bench.png and problem-NNN.toml, each a "
+            "scenario file that `swerve simulate --scenario` reruns. A worker that dies has "
+            "its runs retried; the table is complete or nothing is written."
+        ),
+    )
+    parser.add_argument(
+        "--problems",
+        type=_bounded_int("--count"),
+        default=200,
+        metavar="N",
+        help="how many problems (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--seed",
+        type=_bounded_int("--seed"),
+        default=0,
+        metavar="S",
+        help="the seed (default: %(default)s); the same seed gives the same problems and table",
+    )
+    parser.add_argument(
+        "--methods",
+        nargs="+",
+        choices=METHODS,
+        default=list(METHODS),
+        help="which methods (default: all of them)",
+    )
+    parser.add_argument(
+        "--workers",
+        type=_bounded_int("--workers"),
+        metavar="P",
+        help="worker processes of the local cluster (default: the cores)",
+    )
+    parser.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="join an existing Dask cluster (e.g. tcp://10.0.0.1:8786) instead",
+    )
+    parser.add_argument(
+        "--out", default="results/bench", metavar="DIR", help="output folder (default: %(default)s)"
+    )
+    parser.add_argument("--force", action="store_true", help="replace DIR if Swerve wrote it")
+    _add_budget_option(parser, "bench")
 
 
 def _bench(args) -> int:
@@ -867,18 +888,21 @@ def _bench(args) -> int:
     return 0
 
 
+COMMANDS = {
+    "simulate": (_simulate_parser, _simulate),
+    "paper": (_paper_parser, _paper),
+    "graph": (_graph_parser, _graph),
+    "limits": (_limits_parser, _limits),
+    "sweep": (_sweep_parser, _sweep),
+    "scenes": (_scenes_parser, _scenes),
+    "bench": (_bench_parser, _bench),
+    "fit": (_fit_parser, _fit),
+}
+"""Each command: the function that adds its parser, and its handler."""
+
+
 def main(argv=None) -> int:
     args = _build_parser().parse_args(argv)
-    commands = {
-        "simulate": _simulate,
-        "paper": _paper,
-        "graph": _graph,
-        "limits": _limits,
-        "sweep": _sweep,
-        "fit": _fit,
-        "scenes": _scenes,
-        "bench": _bench,
-    }
     from swerve.diagrams import budget
     from swerve.output import OutputRefused, WriteFailed
 
@@ -890,7 +914,7 @@ def main(argv=None) -> int:
 
     try:
         with budget.handle_signals(), budget.wall_budget(args.max_wall_s):
-            return commands[args.command](args)
+            return COMMANDS[args.command][1](args)
     except KeyboardInterrupt:
         return interrupted("interrupted")
     except budget.Terminated:

@@ -95,8 +95,9 @@ def add_swerve_controller(
     """
     if not isinstance(scenario, Scenario):
         raise ScenarioError("scenario", type(scenario).__name__, "must be a Scenario")
+    key = "control.variant" if variant is None else "variant"
     name = scenario.control.variant if variant is None else variant
-    spec = spec_of(check_variant_supported(scenario, name, key="variant"), "variant")
+    spec = spec_of(check_variant_supported(scenario, name, key=key), key)
     if not plant.is_finalized():
         raise ScenarioError("plant", plant.get_name(), "must be finalized (plant.Finalize())")
     arm = _default_arm(plant) if arm is None else arm

@@ -369,9 +369,9 @@ def _in_s1_copy(region: JointSpaceRegion, points) -> np.ndarray:
 
 
 def check_region(scenario: Scenario, *, grid: int | None = None) -> None:
-    """The checks every run passes before it starts (SPEC sections 8 and 9),
-    for fitted or hand-given regions, each region in turn. Raises
-    ScenarioError, whose message says what is wrong and what to do:
+    """The checks every run passes before it starts (docs/reading.md,
+    sections 8 and 9), for fitted or hand-given regions, each region in turn.
+    Raises ScenarioError, whose message says what is wrong and what to do:
 
     (e) no waypoint, not the initial state and no reference segment lies in a
         2 pi copy of an S1 (psi squeezes the copy about theta0 only);
@@ -382,7 +382,7 @@ def check_region(scenario: Scenario, *, grid: int | None = None) -> None:
     (a) the S1 cover at least COVERAGE_MIN of it.
 
     The geometry is sampled on a ``grid`` x ``grid`` grid (by default the
-    scenario's region_grid).
+    scenario's region.grid).
     """
     grid = scenario.fit.grid if grid is None else grid
     regions = scenario.regions
@@ -393,48 +393,8 @@ def check_region(scenario: Scenario, *, grid: int | None = None) -> None:
     for n, region in enumerate(regions):
         key_k = f"regions[{n}].k" if several else "region.k"
         s1 = f"S1 of regions[{n}]" if several else "S1"
-        for key, theta in [("initial.theta", start)] + [
-            (f"reference.waypoints[{i}]", w) for i, w in enumerate(waypoints)
-        ]:
-            if _in_s1_copy(region, theta):
-                raise ScenarioError(
-                    key,
-                    [round(float(v), 6) for v in theta],
-                    f"lies in a 2 pi copy of the obstacle region {s1} (joint angles are "
-                    "periodic: it is S1 about theta0 + 2 pi n); move it out of S1",
-                )
-        for i, (a, b) in enumerate(zip(waypoints, waypoints[1:], strict=False)):
-            m = max(2, int(np.abs(b - a).max() / 0.01) + 1)
-            samples = a + np.outer(np.linspace(0.0, 1.0, m), b - a)
-            hits = np.nonzero(_in_s1_copy(region, samples))[0]
-            if len(hits):
-                raise ScenarioError(
-                    "reference.waypoints",
-                    [a.tolist(), b.tolist()],
-                    f"segment {i + 1} passes through a 2 pi copy of {s1} at theta = "
-                    f"{np.round(samples[hits[0]], 3).tolist()}; psi squeezes only the copy about "
-                    f"theta0 = {np.round(region.theta0, 4).tolist()}, so the arm would follow the "
-                    "reference into the obstacle there: shift theta0 by 2 pi, or the reference",
-                )
-        for key, theta, what in (
-            ("initial.theta", start, "the arm would start off it"),
-            (
-                f"reference.waypoints[{len(waypoints) - 1}]",
-                waypoints[-1],
-                "the arm would settle at psi^-1(P(goal)), not at the goal",
-            ),
-        ):
-            phi, r = fit.polar_about(region, theta)
-            m = float(fit.mu_of(region, phi))
-            if r < region.k * m:
-                raise ScenarioError(
-                    key,
-                    [round(float(v), 6) for v in theta],
-                    f"lies inside {s1.replace('S1', 'S2')} (r = {r:.3f} < k mu = "
-                    f"{region.k * m:.3f}), where psi deforms the reference, so {what}; "
-                    "move it further from the obstacle in joint space, or lower "
-                    f"{key_k} below {r / m:.3f}",
-                )
+        _check_off_s1_copies(region, s1, start, waypoints)
+        _check_outside_s2(region, s1, key_k, start, waypoints)
         square = fit.k_square_limit(region)
         if region.k >= square:
             raise ScenarioError(
@@ -443,24 +403,7 @@ def check_region(scenario: Scenario, *, grid: int | None = None) -> None:
                 f"S2 = k S1 reaches beyond the 2 pi square about theta0 (and meets its own 2 pi "
                 f"copies) for k >= {square:.3f}; lower {key_k} or shrink the region",
             )
-    for i in range(len(regions)):
-        for j in range(i + 1, len(regions)):
-            if fit.overlap(regions[i], regions[i].k, regions[j], regions[j].k):
-                touching = fit.overlap(regions[i], 1.0, regions[j], 1.0)
-                raise ScenarioError(
-                    "regions",
-                    f"regions[{i}] and regions[{j}]",
-                    "their S2 meet (2 pi copies counted); each squeeze needs an S2 of its own "
-                    "(SPEC section 9): "
-                    + (
-                        "their S1 meet too, so no k separates them: these obstacles are too "
-                        "close in joint space for one region each; fit one region to both, or "
-                        "move them apart"
-                        if touching
-                        else f"lower regions[{i}].k or regions[{j}].k (or set [region] fit = "
-                        "true, which chooses them)"
-                    ),
-                )
+    _check_apart(regions)
     # (b) and (a) from the geometry.
     covered = coverage(scenario, grid=grid)
     if covered < COVERAGE_MIN:
@@ -472,6 +415,80 @@ def check_region(scenario: Scenario, *, grid: int | None = None) -> None:
             "where S1 does not reach): set [region] fit = true to fit it to the geometry, or "
             "run `swerve fit` and paste its tables",
         )
+
+
+def _check_off_s1_copies(region, s1: str, start, waypoints) -> None:
+    """(e): the start, the waypoints and the segments between them stay out
+    of every 2 pi copy of S1."""
+    for key, theta in [("initial.theta", start)] + [
+        (f"reference.waypoints[{i}]", w) for i, w in enumerate(waypoints)
+    ]:
+        if _in_s1_copy(region, theta):
+            raise ScenarioError(
+                key,
+                [round(float(v), 6) for v in theta],
+                f"lies in a 2 pi copy of the obstacle region {s1} (joint angles are "
+                "periodic: it is S1 about theta0 + 2 pi n); move it out of S1",
+            )
+    for i, (a, b) in enumerate(zip(waypoints, waypoints[1:], strict=False)):
+        m = max(2, int(np.abs(b - a).max() / 0.01) + 1)
+        samples = a + np.outer(np.linspace(0.0, 1.0, m), b - a)
+        hits = np.nonzero(_in_s1_copy(region, samples))[0]
+        if len(hits):
+            raise ScenarioError(
+                "reference.waypoints",
+                [a.tolist(), b.tolist()],
+                f"segment {i + 1} passes through a 2 pi copy of {s1} at theta = "
+                f"{np.round(samples[hits[0]], 3).tolist()}; psi squeezes only the copy about "
+                f"theta0 = {np.round(region.theta0, 4).tolist()}, so the arm would follow the "
+                "reference into the obstacle there: shift theta0 by 2 pi, or the reference",
+            )
+
+
+def _check_outside_s2(region, s1: str, key_k: str, start, waypoints) -> None:
+    """(d): the start and the final waypoint lie outside S2."""
+    for key, theta, what in (
+        ("initial.theta", start, "the arm would start off it"),
+        (
+            f"reference.waypoints[{len(waypoints) - 1}]",
+            waypoints[-1],
+            "the arm would settle at psi^-1(P(goal)), not at the goal",
+        ),
+    ):
+        phi, r = fit.polar_about(region, theta)
+        m = float(fit.mu_of(region, phi))
+        if r < region.k * m:
+            raise ScenarioError(
+                key,
+                [round(float(v), 6) for v in theta],
+                f"lies inside {s1.replace('S1', 'S2')} (r = {r:.3f} < k mu = "
+                f"{region.k * m:.3f}), where psi deforms the reference, so {what}; "
+                "move it further from the obstacle in joint space, or lower "
+                f"{key_k} below {r / m:.3f}",
+            )
+
+
+def _check_apart(regions) -> None:
+    """(c): the S2 closures are pairwise disjoint, 2 pi copies counted."""
+    for i in range(len(regions)):
+        for j in range(i + 1, len(regions)):
+            if not fit.overlap(regions[i], regions[i].k, regions[j], regions[j].k):
+                continue
+            touching = fit.overlap(regions[i], 1.0, regions[j], 1.0)
+            raise ScenarioError(
+                "regions",
+                f"regions[{i}] and regions[{j}]",
+                "their S2 meet (2 pi copies counted); each squeeze needs an S2 of its own "
+                "(docs/reading.md, section 9): "
+                + (
+                    "their S1 meet too, so no k separates them: these obstacles are too "
+                    "close in joint space for one region each; fit one region to both, or "
+                    "move them apart"
+                    if touching
+                    else f"lower regions[{i}].k or regions[{j}].k (or set [region] fit = "
+                    "true, which chooses them)"
+                ),
+            )
 
 
 def k_for_reference(scenario: Scenario) -> Scenario:

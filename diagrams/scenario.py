@@ -148,7 +148,8 @@ class FitSettings:
         fit: true: the regions (theta0, a, b, phi0; k unless given) are
             fitted to the joint-space obstacle when the file is loaded.
         margin: configurations closer than this to an obstacle count as
-            colliding in the fit, m.
+            colliding in the fit (at load with fit = true, and in swerve
+            fit), m.
         grid: the N of the N x N grid over the joint-space torus on which
             the regions are fitted and checked.
     """
@@ -352,7 +353,6 @@ class Scenario:
         if self.sensor.noise is not None:
             self._check_samples("sensor.period", self.sensor.period)
         self._check_reference()
-        check_variant_supported(self, self.control.variant)
 
     def _check_arrays(self) -> None:
         for name, cls in ARRAYS.items():

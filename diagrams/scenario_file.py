@@ -208,13 +208,6 @@ def scenario_from_dict(data: dict, base_dir: Path = Path(".")) -> Scenario:
     fit_names = {f.name for f in dataclasses.fields(TABLES["fit"])}
     fit_values = {k: region.pop(k) for k in list(region) if k in fit_names}
     fitting = fit_values.get("fit", False) is True
-    for key in set(fit_values) - {"fit", "grid"}:
-        if not fitting:
-            raise ScenarioError(
-                f"region.{key}",
-                fit_values[key],
-                f"applies with region.fit = true only; add it, or drop region.{key}",
-            )
     k = None
     if fitting:
         given = sorted(set(region) - {"k"})
@@ -325,7 +318,7 @@ def with_overrides(data: dict, overrides: dict) -> dict:
     return data
 
 
-def _source(err: ScenarioError, path, overrides: dict) -> str:
+def source_of(err: ScenarioError, path, overrides: dict) -> str:
     """Where a refused value came from: the option that set it, or the file."""
     for key, (_, option) in overrides.items():
         if err.key == key or err.key.startswith(f"{key}["):
@@ -355,7 +348,7 @@ def load_scenario(path=None, overrides: dict | None = None) -> Scenario:
         data = with_overrides(read_toml(path), values)
         return scenario_from_dict(data, Path(path).parent)
     except ScenarioError as err:
-        raise ScenarioFileError(f"{_source(err, path, overrides)}: {err}") from None
+        raise ScenarioFileError(f"{source_of(err, path, overrides)}: {err}") from None
 
 
 def keys_markdown() -> str:

@@ -348,16 +348,19 @@ def check_start(swerve: SwerveDiagram) -> None:
         )
 
 
-def check_scenario(scenario: Scenario) -> None:
+def check_scenario(scenario: Scenario, *, variant: bool = True) -> None:
     """Everything about a scenario that needs the models, checked without
-    simulating: the arm's URDF loads as a 2-joint actuated arm of revolute
-    joints about the plane's normal, the arm does not start in collision, and
-    the region passes the checks of SPEC section 8 (region_fit.check_region).
-    Raises ScenarioError."""
+    simulating: the arm's model loads as an arm the method can drive, the
+    scenario's variant runs its psi (with ``variant``; a command that runs
+    variants of its own passes False), the arm does not start in collision,
+    and the regions pass the checks of region_fit.check_region. Raises
+    ScenarioError."""
     from swerve.diagrams.region_fit import check_region
 
     try:
-        swerve = make_swerve_diagram(scenario, log_period=None)
+        swerve = make_swerve_diagram(
+            scenario, variant=None if variant else "none", log_period=None
+        )
     except ScenarioError:
         raise
     except (RuntimeError, ValueError) as err:

@@ -22,16 +22,16 @@ def runs():
 
 def test_tracking_follows_the_reference_into_the_obstacle(runs):
     s = runs["tracking"]
-    assert s["collided"] and s["min_clearance_m"] == pytest.approx(-0.139, abs=2e-3)
-    assert s["final_error_rad"] < 1e-6  # it tracks the reference, obstacle or not
+    assert s.collided and s.min_clearance_m == pytest.approx(-0.139, abs=2e-3)
+    assert s.final_error_rad < 1e-6  # it tracks the reference, obstacle or not
 
 
 @pytest.mark.parametrize("method", ["potential_field", "cbf_qp"])
 def test_the_avoiding_baselines_do_not_collide(runs, method):
     s = runs[method]
-    assert not s["collided"] and s["min_clearance_m"] > 0.004, s
-    assert max(s["max_joint_rate"]) <= PAPER.vmax  # peak rates: see the closing note
-    assert s["failure"] is None
+    assert not s.collided and s.min_clearance_m > 0.004, s
+    assert max(s.max_joint_rate) <= PAPER.control.vmax  # peak rates: see the closing note
+    assert s.failure is None
 
 
 def test_the_cbf_filter_counts_its_programs(runs):
@@ -133,7 +133,7 @@ def test_the_cbf_filter_relaxes_and_counts_an_infeasible_program():
     controller.nearest = lambda query, plant_context, theta_dot: (-1.0, np.array([1.0, 0.0]), 0.0)
     before = dict(controller.qp_counts)
     a, slack = controller._filter(
-        SimpleNamespace(), None, np.array([PAPER.vmax, 0.0]), np.array([0.0, 0.0])
+        SimpleNamespace(), None, np.array([PAPER.control.vmax, 0.0]), np.array([0.0, 0.0])
     )
     assert slack > 0.0 and a[0] <= 1e-6
     assert controller.qp_counts["solved"] == before["solved"] + 1
@@ -164,6 +164,6 @@ def test_the_cbf_filter_keeps_clear_where_the_fixed_point_model_collided(problem
     from swerve.diagrams.scenario_file import load_scenario
 
     path = Path(__file__).parent / "data" / f"bench_problem_{problem}.toml"
-    s = simulate(load_scenario(path).replace(variant="cbf_qp")).summary
-    assert not s["collided"] and s["min_clearance_m"] > 0.004, s
-    assert s["failure"] is None
+    s = simulate(load_scenario(path).replace(**{"control.variant": "cbf_qp"})).summary
+    assert not s.collided and s.min_clearance_m > 0.004, s
+    assert s.failure is None

@@ -32,10 +32,10 @@ def test_the_generator_draws_one_cylinder_problems_across_s1(drawn):
     for data in drawn:
         scenario = scenario_from_dict(data)
         assert len(scenario.obstacles) == 1 and len(scenario.regions) == 1
-        region = scenario.region
-        start, goal = scenario.theta_initial(), scenario.reference_waypoints[-1]
+        region = scenario.regions[0]
+        start, goal = scenario.theta_initial(), scenario.reference.waypoints[-1]
         assert not fit.inside(region, [start, goal], wrapped=False, scale=region.k).any()
-        w = scenario.reference_waypoints
+        w = scenario.reference.waypoints
         segment = [
             tuple(a + u * (b - a) for a, b in zip(w[1], w[2], strict=True))
             for u in [i / 400 for i in range(401)]

@@ -7,7 +7,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from swerve.analysis.joint_space import measure_joint_space_obstacle
-from swerve.diagrams.scenario import PAPER
+from swerve.diagrams.scenario import PAPER, Obstacle
 from swerve.diagrams.swerve_diagram import clearance_along, make_swerve_diagram
 from swerve.systems.clearance import core_feature, distance_curvature
 
@@ -97,7 +97,7 @@ def test_the_clearance_is_smooth_along_a_path_where_fcl_jumped():
 
 
 def test_clearance_follows_the_scenario_geometry():
-    scenario = PAPER.replace(link_radius=0.1, obstacle_radius=0.05, obstacle_center=(0.2, 0.6))
+    scenario = PAPER.replace(obstacles=[Obstacle(center=(0.2, 0.6), radius=0.05)], **{"arm.link_radius": 0.1})
     swerve = make_swerve_diagram(scenario)
     thetas = np.array([[0.5, 0.4], [1.0, -0.3], [np.pi / 2, 0.0]])
     expected = [centre_line_clearance(t, centre=(0.2, 0.6), pad=0.15) for t in thetas]

@@ -23,18 +23,18 @@ def test_simulate_json(variant):
     assert done.returncode == 0, done.stderr
     summary = json.loads(done.stdout)
     assert KEYS <= summary.keys()
-    assert summary["variant"] == variant
-    assert len(summary["max_joint_rate"]) == 2
-    assert summary["duration_s"] == pytest.approx(1.5)
-    assert isinstance(summary["collided"], bool)
+    assert summary.variant == variant
+    assert len(summary.max_joint_rate) == 2
+    assert summary.duration_s == pytest.approx(1.5)
+    assert isinstance(summary.collided, bool)
 
 
 def test_simulate_digital_controller():
     done = swerve("simulate", "--control-period", "0.005", "--duration", "1", "--json")
     assert done.returncode == 0, done.stderr
     summary = json.loads(done.stdout)
-    assert summary["control_period_s"] == 0.005
-    assert summary["controller"].startswith("digital")
+    assert summary.control_period_s == 0.005
+    assert summary.controller.startswith("digital")
 
 
 def test_simulate_table():

@@ -85,9 +85,9 @@ def test_a_failure_inside_initialize_is_a_simulation_error_with_its_traces():
         with pytest.raises(SimulationError, match="the controller broke") as caught:
             simulate(PAPER.replace(duration=0.5))
     assert "stopped at t = 0.0000 s" in str(caught.value)  # before any step: in Initialize
-    assert caught.value.result.summary["failure"] == str(caught.value)
+    assert caught.value.result.summary.failure == str(caught.value)
     assert len(caught.value.result.traces["t"]) == 0
-    assert caught.value.result.summary["max_joint_rate"] is None
+    assert caught.value.result.summary.max_joint_rate is None
 
 
 def test_a_failure_in_post_processing_is_a_simulation_error_with_its_traces():
@@ -126,8 +126,8 @@ def test_a_diverging_run_is_reported_as_failed(tmp_path):
     done = swerve("simulate", "--scenario", "s.toml", "--duration", "3", "--json", cwd=tmp_path)
     assert done.returncode == 1 and no_traceback(done)
     summary = json.loads(done.stdout)
-    assert "joint rates diverged" in summary["failure"]
-    assert max(summary["max_joint_rate"]) > 1000.0
+    assert "joint rates diverged" in summary.failure
+    assert max(summary.max_joint_rate) > 1000.0
 
 
 # 2. Every input is checked against its bound, with a message.
@@ -465,7 +465,7 @@ def test_entered_s1_agrees_with_a_stop_deep_inside_s1(tmp_path):
     (tmp_path / "s.toml").write_text(FAILING)
     done = swerve("simulate", "--scenario", "s.toml", "--json", cwd=tmp_path)
     summary = json.loads(done.stdout)
-    assert "deep inside S1" in summary["failure"]
-    stated = float(summary["failure"].split("r / mu = ")[1].split(";")[0])
-    assert summary["entered_s1"] is True
-    assert summary["min_r_over_mu"] <= stated + 5e-4
+    assert "deep inside S1" in summary.failure
+    stated = float(summary.failure.split("r / mu = ")[1].split(";")[0])
+    assert summary.entered_s1 is True
+    assert summary.min_r_over_mu <= stated + 5e-4

@@ -119,21 +119,21 @@ def test_the_leaf_system():
 @pytest.mark.parametrize("vmax", [1.5, 3.0, 5.0])
 @pytest.mark.parametrize("reference", ["paper", "reverse"])
 def test_governed_keeps_every_joint_rate_under_vmax(vmax, reference):
-    base = PAPER if reference == "paper" else PAPER.replace(reference_waypoints=REVERSE)
+    base = PAPER if reference == "paper" else PAPER.replace(**{"reference.waypoints": REVERSE})
     scenario = reference_scenario(base, vmax)
     s = simulate(scenario, variant="governed").summary
-    assert max(s["max_joint_rate"]) <= 1.01 * vmax, s["max_joint_rate"]
-    assert not s["collided"] and s["min_clearance_m"] > 0
-    assert s["settle_time_s"] is not None and s["settle_time_s"] < s["duration_s"] - 0.5
-    assert s["failure"] is None
+    assert max(s.max_joint_rate) <= 1.01 * vmax, s.max_joint_rate
+    assert not s.collided and s.min_clearance_m > 0
+    assert s.settle_time_s is not None and s.settle_time_s < s.duration_s - 0.5
+    assert s.failure is None
 
 
 def test_full_keeps_the_papers_figures(paper_runs):
     s = paper_runs["full"].summary
-    assert s["max_joint_rate"] == pytest.approx([3.821, 3.582], abs=1e-3)
-    assert s["min_clearance_m"] == pytest.approx(0.008916, abs=2e-6)
-    assert s["settle_time_s"] == pytest.approx(4.233, abs=1e-3)
-    assert s["max_s_feedback"] == pytest.approx([10.82, 3.981], abs=1e-2)
+    assert s.max_joint_rate == pytest.approx([3.821, 3.582], abs=1e-3)
+    assert s.min_clearance_m == pytest.approx(0.008916, abs=2e-6)
+    assert s.settle_time_s == pytest.approx(4.233, abs=1e-3)
+    assert s.max_s_feedback == pytest.approx([10.82, 3.981], abs=1e-2)
 
 
 def test_the_minimum_clearance_is_found_between_steps():
@@ -141,7 +141,7 @@ def test_the_minimum_clearance_is_found_between_steps():
 
     run = simulate(PAPER.replace(duration=3.0), variant="governed")
     t, c = run.traces["t"], run.traces["clearance"]
-    refined = run.summary["min_clearance_m"]
+    refined = run.summary.min_clearance_m
     assert refined <= c.min()  # between the samples, never above them
     swerve_diagram = make_swerve_diagram(PAPER.replace(duration=3.0), variant="governed")
     assert refined == refined_min_clearance(
@@ -153,5 +153,5 @@ def test_the_minimum_clearance_is_found_between_steps():
     )
     tight = simulate(
         PAPER.replace(duration=3.0), variant="governed", accuracy=1e-7, max_step=1e-3
-    ).summary["min_clearance_m"]
+    ).summary.min_clearance_m
     assert refined == pytest.approx(tight, abs=2e-5)

@@ -107,7 +107,7 @@ def test_f_a_non_planar_arm_is_refused(tmp_path, joint2, words):
 
 def test_the_python_simulate_checks_too():
     with pytest.raises(ScenarioError, match="beyond the 2 pi square"):
-        simulate(PAPER.replace(region=PAPER.region.__class__(k=3.0)), duration=0.1)
+        simulate(PAPER.replace(region=PAPER.regions[0].__class__(k=3.0)), duration=0.1)
 
 
 def test_the_papers_hand_region_passes():
@@ -115,7 +115,7 @@ def test_the_papers_hand_region_passes():
 
 
 def test_k_is_lowered_for_a_reference_that_starts_in_s2():
-    b = PAPER.replace(reference_waypoints=((2.6, -0.5), (2.6, -0.5), (0.4, 0.6)))
+    b = PAPER.replace(**{"reference.waypoints": ((2.6, -0.5), (2.6, -0.5), (0.4, 0.6))})
     with pytest.raises(ScenarioError, match="lies inside S2"):
         check_region(b)
     lowered = k_for_reference(b)
@@ -125,7 +125,7 @@ def test_k_is_lowered_for_a_reference_that_starts_in_s2():
 
 def test_the_fit_on_the_papers_obstacle():
     fitted = fit_region(PAPER)
-    region = fitted.region
+    region = fitted.regions[0]
     assert np.allclose(region.theta0, (math.pi / 2, 0.0), atol=0.02)
     assert region.a >= region.b and -math.pi / 2 < region.phi0 <= math.pi / 2
     assert fitted.area <= 1.10 * 2.349
@@ -151,7 +151,7 @@ def test_a_fitted_scenario_file_runs(tmp_path):
     import json
 
     s = json.loads(done.stdout)
-    assert not s["collided"] and s["settle_time_s"] < 4.5
+    assert not s.collided and s.settle_time_s < 4.5
 
 
 def test_fit_prints_a_region_table_ready_to_paste(tmp_path):
@@ -189,10 +189,10 @@ def test_fitted_scenarios_beyond_the_paper_avoid_and_settle(tmp_path, name):
     path.write_text(edited(*edits, text=(REPO / "scenarios" / file).read_text()))
     scenario = load_scenario(path)
     s = simulate(scenario, variant="full").summary
-    assert s["reference_min_clearance_m"] < 0  # the reference itself would collide
-    assert not s["collided"] and s["min_clearance_m"] > 0
-    assert s["settle_time_s"] is not None
-    assert s["settle_time_s"] <= scenario.path().end_time + 1.0
+    assert s.reference_min_clearance_m < 0  # the reference itself would collide
+    assert not s.collided and s.min_clearance_m > 0
+    assert s.settle_time_s is not None
+    assert s.settle_time_s <= scenario.path().end_time + 1.0
 
 
 def test_torus_components_join_across_the_seams_and_detect_wrapping():

@@ -19,7 +19,7 @@ VMAX_LINE = next(i for i, line in enumerate(PAPER_TOML.splitlines(), 1) if line.
 
 def test_the_paper_file_is_the_builtin_default():
     scenario = load_scenario(REPO / "scenarios" / "paper.toml")
-    assert scenario == PAPER.replace(initial_theta=(0.0, 0.1))
+    assert scenario == PAPER.replace(**{"initial.theta": (0.0, 0.1), "initial.theta_dot": (0.0, 0.0)})
 
 
 def edited(text: str, old: str, new: str) -> str:
@@ -53,7 +53,7 @@ def test_a_scenario_file_runs_and_options_override_it(tmp_path):
     done = run_in(tmp_path, text, "--vmax", "4", "--json")
     assert done.returncode == 0, done.stderr
     summary = json.loads(done.stdout)
-    assert summary["vmax"] == 4.0 and summary["duration_s"] == pytest.approx(1.0)
+    assert summary.vmax == 4.0 and summary.duration_s == pytest.approx(1.0)
     assert (tmp_path / "out.csv").read_text().startswith("t [s],")
 
 
@@ -200,7 +200,7 @@ def test_a_failed_run_stops_clearly_and_keeps_its_traces(tmp_path):
     assert done.returncode == 1
     assert "stopped at t = " in done.stderr and "deep inside S1" in done.stderr
     summary = json.loads(done.stdout)
-    assert summary["failure"] and summary["entered_s1"] is True
+    assert summary.failure and summary.entered_s1 is True
     rows = (tmp_path / "out.csv").read_text().splitlines()
     assert rows[0].startswith("t [s],") and len(rows) > 20
 

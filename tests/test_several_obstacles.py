@@ -43,7 +43,7 @@ def test_every_component_gets_its_own_region_kept_apart(two):
     first, second = two.regions
     assert not fit.overlap(first, first.k, second, second.k)
     assert all(r.k > fit.K_SEPARATED_MIN for r in two.regions)
-    fits = fit_regions(two, grid=two.region_grid)
+    fits = fit_regions(two, grid=two.fit.grid)
     assert [f.obstacles for f in fits] == [(0,), (1,)]
     assert all(f.coverage == 1.0 for f in fits)
     check_region(two)  # the checks every run makes pass
@@ -78,19 +78,19 @@ def test_the_paper_variants_of_several_regions(two):
     with pytest.raises(ScenarioError, match="use one of none, feedforward, governed"):
         make_swerve_diagram(two, variant="full")
     with pytest.raises(ScenarioError, match="control.variant"):
-        two.replace(variant="full")
+        two.replace(**{"control.variant": "full"})
     for variant in ("none", "feedforward", "governed"):
         s = simulate(two, variant=variant).summary
-        assert s["reference_min_clearance_m"] < -0.1
-        assert not s["collided"] and s["min_clearance_m"] > 0.005
-        assert s["final_error_rad"] < 1e-6
-    assert max(s["max_joint_rate"]) <= two.vmax
+        assert s.reference_min_clearance_m < -0.1
+        assert not s.collided and s.min_clearance_m > 0.005
+        assert s.final_error_rad < 1e-6
+    assert max(s.max_joint_rate) <= two.control.vmax
 
 
 def test_the_identity_output_map_runs_the_same_scene(two):
-    s = simulate(two.replace(output_map="identity")).summary
-    assert not s["collided"] and max(s["max_joint_rate"]) <= two.vmax
-    assert s["final_error_rad"] < 1e-6
+    s = simulate(two.replace(**{"control.output_map": "identity"})).summary
+    assert not s.collided and max(s.max_joint_rate) <= two.control.vmax
+    assert s.final_error_rad < 1e-6
 
 
 ERRORS = [
@@ -151,7 +151,7 @@ def test_a_goal_inside_the_second_s2_is_refused(two):
     phi = 0.5
     r = 1.3 * float(fit.mu_of(second, phi))  # beyond S1, inside S2 (k = 1.73)
     goal = tuple(np.array(second.theta0) + r * np.array([np.cos(phi), np.sin(phi)]))
-    s = two.replace(reference_waypoints=(*two.reference_waypoints[:-1], goal))
+    s = two.replace(**{"reference.waypoints": (*two.reference.waypoints[:-1], goal)})
     with pytest.raises(ScenarioError, match=r"inside S2 of regions\[1\].*regions\[1\]\.k"):
         check_region(s)
 
@@ -228,8 +228,8 @@ def test_random_scenes_avoid_every_obstacle_within_vmax(scenes):
         if r["refused"]:
             assert "cannot be kept apart" in r["refused"] and "peak_over_vmax" not in r
     summary = summarize_scenes(rows)
-    assert {s["output_map"] for s in summary} == {"polar", "identity"}
-    assert all(s["scenes"] == SUBSET for s in summary)
+    assert {s.control.output_map for s in summary} == {"polar", "identity"}
+    assert all(s.scenes == SUBSET for s in summary)
 
 
 def test_a_scene_file_reruns_the_same_run(scenes, tmp_path):

@@ -78,7 +78,7 @@ def test_a_bad_grid_file_exits_2_and_writes_nothing(tmp_path):
 
 
 def test_random_references_cross_s1_from_clear_starts_and_goals():
-    region = PAPER.region
+    region = PAPER.regions[0]
     refs = random_references(PAPER, n=10, seed=3)
     assert refs == random_references(PAPER, n=10, seed=3)  # deterministic
     assert refs != random_references(PAPER, n=10, seed=4)
@@ -94,8 +94,8 @@ def test_random_references_cross_s1_from_clear_starts_and_goals():
 
 
 def test_a_sweep_run_starts_on_its_reference():
-    base = PAPER.replace(initial_theta=(0.0, 0.1), initial_theta_dot=(1.0, 0.0))
-    reverse = reference_scenario(base.replace(reference_waypoints=((3.14, 0.4),) * 3), 2.0)
+    base = PAPER.replace(**{"initial.theta": (0.0, 0.1), "initial.theta_dot": (1.0, 0.0)})
+    reverse = reference_scenario(base.replace(**{"reference.waypoints": ((3.14, 0.4),) * 3}), 2.0)
     assert reverse.theta_initial().tolist() == [3.14, 0.4]
     assert tuple(reverse.initial_theta_dot) == (0, 0)
 
