@@ -1,7 +1,7 @@
 """Where the method stops working: the full variant under model error, torque
 saturation, sensor noise, a digital controller, another reference and other V_max.
 
-``swerve limits`` runs every case and prints the table the README shows.
+``swerve limits`` runs every case and prints the table docs/limits.md shows.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ class Case:
 
     def scenario(self, base: Scenario = PAPER, variant: str = "full") -> Scenario:
         """The case's scenario; k is lowered where the case's reference starts
-        or ends inside S2 (SPEC section 8's rule; reference B's start does)."""
+        or ends inside S2 (docs/reading.md, section 8's rule; reference B's start does)."""
         return k_for_reference(base.replace(**{"control.variant": variant}, **self.changes))
 
 

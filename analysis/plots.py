@@ -173,7 +173,13 @@ def _draw_obstacle(ax, scenario: Scenario):
 def featured(runs) -> str:
     """The variant the single-run figures show: full (the paper's), or
     governed where full does not run (several regions)."""
-    return "full" if "full" in runs else "governed" if "governed" in runs else next(iter(runs))
+    from swerve.diagrams.variants import CONTROLLERS
+
+    for wanted in ("paper_scales", "governed"):
+        for variant in runs:
+            if getattr(CONTROLLERS[variant], wanted):
+                return variant
+    return next(iter(runs))
 
 
 def _finish_workspace(ax, created, title, swerve: SwerveDiagram | None = None) -> Figure:
@@ -628,7 +634,7 @@ def figure8_workspace(scenario: Scenario, swerve: SwerveDiagram, runs, *, ax=Non
     cmap = ListedColormap([shade(n) for n in range(len(segments))])
     sm = ScalarMappable(cmap=cmap, norm=Normalize(t[picks[0]], t[picks[-1]]))
     ax.figure.colorbar(sm, ax=ax, label=f"snapshot time (s), {shown} variant", shrink=0.8)
-    clearance = full.summary["min_clearance_m"]
+    clearance = full.summary.min_clearance_m
     title = f"Figure 8: the arm in the work space (min clearance {clearance:.4f} m)"
     return _finish_workspace(ax, created, title, swerve)
 

@@ -23,6 +23,8 @@ from swerve.diagrams import budget
 from swerve.diagrams.region_fit import fit_regions
 from swerve.diagrams.run import SimulationResult, simulate
 from swerve.diagrams.scenario import PAPER, Scenario, supported_variants
+from swerve.diagrams.summary import report_columns
+from swerve.diagrams.variants import CONTROLLERS
 from swerve.diagrams.swerve_diagram import make_swerve_diagram
 from swerve.output import check_report_folder, output_lock, place_folder, temporary_folder
 from swerve.systems.checks import ScenarioError
@@ -58,33 +60,19 @@ TRACE_COLUMNS = [
     ("reference_clearance", "m", "reference_clearance", None),
 ]
 
-# (header, unit, how to read it from a summary) of the summary table.
-SUMMARY_COLUMNS = [
-    ("variant", "", lambda s: s["variant"]),
-    ("peak rate joint 1", "rad/s", lambda s: s["max_joint_rate"][0]),
-    ("peak rate joint 2", "rad/s", lambda s: s["max_joint_rate"][1]),
-    ("time above V_max", "s", lambda s: s["time_above_vmax_s"]),
-    ("min clearance", "m", lambda s: s["min_clearance_m"]),
-    ("settle time", "s", lambda s: s["settle_time_s"]),
-    ("final error", "rad", lambda s: s["final_error_rad"]),
-    ("peak torque joint 1", "N m", lambda s: s["peak_torque_nm"][0]),
-    ("peak torque joint 2", "N m", lambda s: s["peak_torque_nm"][1]),
-]
-
-
 def summary_rows(runs: dict[str, SimulationResult]) -> list[list]:
     """The summary table's rows, one per variant, as numbers (None: never settled)."""
-    return [[read(run.summary) for _, _, read in SUMMARY_COLUMNS] for run in runs.values()]
+    return report_columns([run.summary for run in runs.values()])[1]
 
 
-def _headers():
-    return [f"{name} ({unit})" if unit else name for name, unit, _ in SUMMARY_COLUMNS]
+def _headers(runs):
+    return report_columns([run.summary for run in runs.values()])[0]
 
 
 def write_summary_csv(path: Path, runs) -> Path:
     with open(path, "w", newline="") as f:
         writer = csv.writer(f)
-        writer.writerow(_headers())
+        writer.writerow(_headers(runs))
         for row in summary_rows(runs):
             writer.writerow(
                 ["" if v is None else (repr(v) if isinstance(v, float) else v) for v in row]
@@ -98,7 +86,8 @@ def summary_markdown(runs) -> str:
             return "never"
         return f"{v:.4g}" if isinstance(v, float) else str(v)
 
-    lines = ["| " + " | ".join(_headers()) + " |", "|" + "---|" * len(SUMMARY_COLUMNS)]
+    headers = _headers(runs)
+    lines = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
     lines += ["| " + " | ".join(cell(v) for v in row) + " |" for row in summary_rows(runs)]
     return "\n".join(lines)
 
@@ -178,7 +167,7 @@ def write_animation(path: Path, scenario: Scenario, variant: str = "full") -> Pa
 
 def _report_intro(runs, scenario: Scenario) -> list[str]:
     """The report's title and what was run."""
-    if "full" in runs:
+    if any(CONTROLLERS[variant].paper_scales for variant in runs):
         return [
             "# Swerve: the paper's experiment",
             "",
@@ -192,7 +181,7 @@ def _report_intro(runs, scenario: Scenario) -> list[str]:
         f"# Swerve: {len(scenario.obstacles)} obstacles, {len(scenario.regions)} regions",
         "",
         f"V_max = {scenario.control.vmax:g} rad/s, {scenario.duration:g} s simulated, psi = P o D "
-        f"with one squeeze per region and the {scenario.control.output_map} output map P (SPEC "
+        f"with one squeeze per region and the {scenario.control.output_map} output map P (docs/reading.md, "
         f"section 9), in the variants that work for any psi: {', '.join(runs)}. The "
         "paper's feedback scales (full) are defined for one region only.",
     ]
@@ -259,7 +248,7 @@ def _report_data(files: dict[str, str], runs, shown: str) -> list[str]:
 
 
 def _report_markdown(files: dict[str, str], runs, scenario: Scenario, coverage: float) -> str:
-    reference_min = next(iter(runs.values())).summary["reference_min_clearance_m"]
+    reference_min = next(iter(runs.values())).summary.reference_min_clearance_m
     shown = plots.featured(runs)
     lines = [
         *_report_intro(runs, scenario),

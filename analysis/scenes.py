@@ -1,6 +1,6 @@
 """``swerve scenes``: random scenes of several cylinders, seeded, on real runs.
 
-Each scene (SPEC section 9; the acceptance of the issue "Several obstacles"):
+Each scene (docs/reading.md, section 9; docs/several_obstacles.md reads the results):
 
 - n cylinders (n drawn from the counts asked for) with radii in SCENE_RADII,
   their axes SCENE_DISTANCE from the arm's base at uniform angles, at least

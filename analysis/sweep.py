@@ -26,7 +26,7 @@ from swerve.systems import fit
 from swerve.systems.checks import MAX_DURATION
 
 VMAXES = (1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0)
-"""rad/s: the V_max of the issue's sweep."""
+"""rad/s: the V_max values of the default sweep (docs/limits.md)."""
 
 SWEEP_VARIANTS = ("full", "governed")
 

@@ -36,7 +36,7 @@ TARGETS = {
     "digital_1ms_over_baseline": 12.0,
     "controller_eval_us": 40.0,
 }
-"""The speed goals (issue 13), each measured in one run against its baseline."""
+"""The speed goals (docs/performance.md), each measured in one run against its baseline."""
 
 # The summary figures compared against the reference run, and how close they must be.
 TOLERANCES = {
@@ -354,8 +354,8 @@ def measure_accuracy() -> dict:
 
     out, tight = {}, {}
     for variant in ("none", "feedforward", "full", "governed"):
-        fast = simulate(variant=variant).summary
-        tight[variant] = simulate(variant=variant, accuracy=1e-8, max_step=1e-3).summary
+        fast = simulate(variant=variant).summary.as_dict()
+        tight[variant] = simulate(variant=variant, accuracy=1e-8, max_step=1e-3).summary.as_dict()
         out[variant] = {
             "figures": compare(fast, tight[variant]),
             "fast_wall_s": fast["sim_wall_s"],

@@ -1,4 +1,4 @@
-"""The measurements behind the README's "where the time goes" and
+"""The measurements behind docs/performance.md's "where the time goes" and
 docs/baselines.md's clearance finding: ``python -m benchmarks.findings``, from
 the repository root. Deterministic except the profile's shares.
 
@@ -180,7 +180,7 @@ def accuracy_sweep(accuracies=(1e-4, 2e-4, 3e-4, 5e-4)) -> dict:
         tight = simulate(variant=variant, accuracy=1e-8, max_step=1e-3).summary
         for accuracy in accuracies:
             s = simulate(variant=variant, accuracy=accuracy).summary
-            rows = compare(s, tight)
+            rows = compare(s.as_dict(), tight.as_dict())
             out[f"{variant} at {accuracy:g}"] = {
                 "derivative_evaluations": s.derivative_evaluations,
                 "steps": s.steps,

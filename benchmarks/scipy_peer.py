@@ -4,7 +4,7 @@ NumPy and SciPy, as a user who does not want Drake would write it.
 The same equations as Swerve's `full` variant: the reference (38), eta (16)-(19),
 psi (14) with J and h, the feedback scales (28)-(32) with a and B, the PD (37),
 the linearizing torque (27) with the closed-form M and k of the paper's arm
-(SPEC section 1), and the plant M theta_ddot + k = tau; integrated with
+(docs/reading.md, section 1), and the plant M theta_ddot + k = tau; integrated with
 ``scipy.integrate.solve_ivp`` (RK23, the same order as Swerve's RK3, at the
 same relative accuracy). The controller's formulas are Swerve's plain functions
 (swerve.systems.region, scaling, control, reference), which use no Drake: the
@@ -29,7 +29,7 @@ OBSTACLE = (0.0, 0.70)
 
 
 def mass_and_bias(q2, v1, v2):
-    """M(theta) and k(theta, theta_dot) of the paper's arm (SPEC section 1)."""
+    """M(theta) and k(theta, theta_dot) of the paper's arm (docs/reading.md, section 1)."""
     c2, s2 = math.cos(q2), math.sin(q2)
     m12 = RHO2 + L1 * RHO3 * c2
     M = ((RHO1 + RHO2 + 2 * L1 * RHO3 * c2, m12), (m12, RHO2))

@@ -445,7 +445,7 @@ def _limits_parser(commands) -> None:
         description=(
             "Run the full variant with the controller's model off by +-20 %, torque saturation "
             "at 60 and 25 N m, sensor noise, a digital controller at 1 and 5 ms, a second "
-            "reference and V_max of 4 and 6, and print the README's Limits table (Markdown)."
+            "reference and V_max of 4 and 6, and print the Limits table of docs/limits.md (Markdown)."
         ),
     )
     parser.add_argument("--json", action="store_true", help="print the rows as JSON instead")

@@ -1,4 +1,4 @@
-"""The region fitted from the scenario's own geometry (SPEC section 8).
+"""The region fitted from the scenario's own geometry (docs/reading.md, section 8).
 
 The arm is posed on an N x N grid over the joint-space torus and measured with
 the diagram's own SceneGraph query (ClearanceMonitor's); the math of the fit
@@ -24,7 +24,7 @@ from swerve.systems.region import JointSpaceRegion
 
 DEFAULT_GRID = REGION_GRID
 COVERAGE_MIN = 0.99
-"""The share of colliding configurations S1 must cover (SPEC section 8; the
+"""The share of colliding configurations S1 must cover (docs/reading.md, section 8; the
 paper's hand fit covers 99.6 %)."""
 
 _GRIDS: dict = {}
@@ -263,7 +263,7 @@ def fit_regions(
 ) -> list[RegionFit]:
     """One region per component of the joint-space obstacle, each fitted to
     its component with its own k (see the module and swerve.systems.fit),
-    ordered by their obstacles. Each k is the largest that SPEC section 8
+    ordered by their obstacles. Each k is the largest that docs/reading.md, section 8
     allows the region alone; where two S2 would meet, fit.separate_k lowers
     both. Raises ScenarioError, naming the region key, when nothing
     collides, a component wraps around the torus, two regions cannot be
@@ -493,7 +493,7 @@ def _check_apart(regions) -> None:
 
 def k_for_reference(scenario: Scenario) -> Scenario:
     """``scenario`` with each k lowered, where needed, so that its initial
-    state and final waypoint lie outside every S2 (SPEC section 8's rule, as
+    state and final waypoint lie outside every S2 (docs/reading.md, section 8's rule, as
     the fit chooses k): for runs that swap the reference under the same
     regions (sweep, limits)."""
     named = {

@@ -82,9 +82,13 @@ class Arm:
     """The arm: its model and its collision geometry ([arm]).
 
     Attributes:
-        urdf: the arm's model, a package://swerve/ URL or a file path.
-        link_radius: the radius of the capsules around the link centre
-            lines, m (the paper pads its obstacle by it).
+        urdf: the arm's model: a package://swerve/ URL (two_link_arm.urdf,
+            the paper's; two_link_arm_b.urdf, links of 0.35 m and 0.25 m) or
+            a file path (relative to the scenario file). It must have one
+            actuated revolute joint about the plane's normal (z) per joint of
+            the reference; its collision capsules are resized to link_radius.
+        link_radius: the radius of the collision capsules around the link
+            centre lines, m (the paper pads its obstacle by it).
     """
 
     urdf: str = ARM_URL
@@ -102,11 +106,13 @@ class Obstacle:
     each [[obstacles]] table). Units: m, rad.
 
     Attributes:
-        shape: "cylinder" or "box".
-        center: its axis (x, y), m.
-        radius: a cylinder's radius, m.
-        size: a box's sides (sx, sy) before its turn, m.
-        yaw: a box's turn about the vertical axis, rad.
+        shape: "cylinder" or "box": a vertical cylinder or a vertical box;
+            the fit, the clearance, the figures and the replay use it.
+        center: its axis [x, y] in the base frame, m.
+        radius: a cylinder's radius, m (a cylinder only).
+        size: a box's sides [sx, sy] along x and y before its turn, m (a box
+            only, and required for one).
+        yaw: a box's turn about the vertical axis, rad (a box only).
     """
 
     shape: str = "cylinder"
@@ -145,13 +151,18 @@ class FitSettings:
     a hand-given region's.
 
     Attributes:
-        fit: true: the regions (theta0, a, b, phi0; k unless given) are
-            fitted to the joint-space obstacle when the file is loaded.
+        fit: true: fit S1 to the scenario's own geometry when the file is
+            loaded (the minimum-area ellipse around the colliding
+            configurations of the torus, grown by one grid cell), one region
+            per connected component of the joint-space obstacle; theta0, a,
+            b and phi0 must then be absent, and k is the fit's choice unless
+            given. `swerve fit` prints the regions it finds.
         margin: configurations closer than this to an obstacle count as
             colliding in the fit (at load with fit = true, and in swerve
             fit), m.
-        grid: the N of the N x N grid over the joint-space torus on which
-            the regions are fitted and checked.
+        grid: the torus is sampled grid x grid for the fit and for the
+            checks every run makes (cached per arm and obstacle in
+            ~/.cache/swerve).
     """
 
     fit: bool = False
@@ -174,10 +185,15 @@ class Control:
     """The controller ([control]). Units: rad/s, N m, s.
 
     Attributes:
-        variant: the controller, one of swerve.diagrams.variants.METHODS.
+        variant: the controller: "none", "feedforward", "full" (the paper's
+            three), "governed" (eta and a feedback time scale that keeps
+            every joint rate under V_max, docs/governed.md), or a baseline
+            "tracking", "potential_field", "cbf_qp" (docs/baselines.md).
+            swerve paper runs every variant the scenario supports.
         vmax: the joint-rate bound V_max of (19), rad/s.
         gamma: (gamma1, gamma2) of (30)-(31), the paper's feedback scales.
-        kp: the PD's proportional gain of (37), one, or one per coordinate.
+        kp: the PD's proportional gain of (37), one, or one per coordinate;
+            > 0 with kd for a stable e'' + kd e' + kp e = 0.
         kd: the PD's derivative gain of (37), one, or one per coordinate.
         period: absent for the continuous-time controller; a period T, s,
             for a digital controller sampled every T with a zero-order hold
@@ -188,8 +204,11 @@ class Control:
             inertias relative to the plant's (1: exact).
         governor_q: the exponent q of the governed variant's barrier
             s = (1 - sigma^8)^(-q).
-        output_map: psi's output map P of psi = P o D: "polar" (psi0 about
-            the first region's theta0: the paper) or "identity" (x = D(theta)).
+        output_map: psi's output map P of psi = P o D (D squeezes each
+            region's S1 into its theta0): "polar", the polar map psi0 about
+            the first region's theta0 (the paper's psi for one region), or
+            "identity", x = D(theta). full needs one region and polar; none,
+            feedforward and governed run any.
     """
 
     variant: str = "full"
@@ -244,8 +263,11 @@ class Reference:
     after the last ([reference]).
 
     Attributes:
-        times: strictly increasing times, s.
-        waypoints: one joint-space point per time, rad.
+        times: the waypoints' times, strictly increasing, s.
+        waypoints: one joint-space point per time, rad; theta_r is
+            piecewise linear between them, held before the first and after
+            the last. Each lies outside every S1, no segment passes through
+            a theta0, and the last lies outside every S2.
     """
 
     times: tuple[float, ...] = PAPER_TIMES
@@ -284,7 +306,8 @@ class Initial:
     """The arm's initial state ([initial]).
 
     Attributes:
-        theta: the joint angles, rad; the first waypoint when absent.
+        theta: the joint angles, rad; the first waypoint when absent. It
+            lies outside every S2 and not in collision.
         theta_dot: the joint rates, rad/s; at rest when absent.
     """
 
@@ -322,7 +345,7 @@ class Scenario:
         sensor: the measured state [sensor].
         reference: theta_r [reference].
         initial: the initial state [initial].
-        duration: simulated time, s.
+        duration: the simulated time, s.
 
     ``replace`` changes fields or file keys; ``transform()`` is psi = P o D.
     """

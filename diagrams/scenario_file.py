@@ -37,7 +37,7 @@ from swerve.diagrams.scenario import (
     Scenario,
     file_keys,
 )
-from swerve.systems.checks import ScenarioError
+from swerve.systems.checks import ScenarioError, format_value
 
 MAX_FILE_BYTES = 1 << 20
 """A scenario file holds a few dozen keys; anything over 1 MiB is not one."""
@@ -351,12 +351,49 @@ def load_scenario(path=None, overrides: dict | None = None) -> Scenario:
         raise ScenarioFileError(f"{source_of(err, path, overrides)}: {err}") from None
 
 
+def _toml(value) -> str:
+    """A default as the file writes it."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return f'"{value}"'
+    return format_value(value)
+
+
+def _default(cls, name: str) -> str:
+    for f in dataclasses.fields(cls):
+        if f.name == name:
+            return "absent" if f.default is None else f"`{_toml(f.default)}`"
+    raise KeyError(name)
+
+
 def keys_markdown() -> str:
-    """The table of scenario-file keys that docs/scenario.md shows."""
-    lines = ["| key | meaning |", "|---|---|"]
+    """The table of scenario-file keys that docs/scenario.md shows, from the
+    Scenario's dataclasses: each key, its default and its docstring."""
+    lines = ["| key | default | meaning |", "|---|---|---|"]
+    fields = {f.name: f for f in dataclasses.fields(Scenario)}
+    _, arrays = _layout()
+    done = set()
     for key in file_keys().values():
-        lines.append(f"| `{key.key}` | {key.doc} |")
+        field = fields[key.field]
+        if key.table is None:
+            default = f"`{_toml(field.default)}`"
+            lines.append(f"| `{key.key}` | {default} | {key.doc} |")
+            continue
+        cls = ARRAYS.get(key.field) or TABLES[key.field]
+        lines.append(f"| `[{key.table}] {key.name}` | {_default(cls, key.name)} | {key.doc} |")
+        if key.field in arrays and key.field not in done and key == _last_key(key.field):
+            done.add(key.field)
+            lines.append(
+                f"| `[[{key.field}]]` | absent | several: one `[[{key.field}]]` table each, with "
+                f"the keys of `[{arrays[key.field]}]`; give either `[{arrays[key.field]}]` or "
+                f"`[[{key.field}]]`. Errors name them `{key.field}[i].key` (from 0) |"
+            )
     return "\n".join(lines)
+
+
+def _last_key(field: str):
+    return [k for k in file_keys().values() if k.field == field][-1]
 
 
 if __name__ == "__main__":  # pragma: no cover - the docs' generator

@@ -2,7 +2,7 @@
 
 The diagram factory, the runner and the summary read what a variant does from
 its spec (which blocks it builds, which ports it connects, which figures it
-reports), so a variant is one row of ``SPECS``, not a branch in every stage.
+reports), so a variant is one row of ``CONTROLLERS``, not a branch in every stage.
 """
 
 from __future__ import annotations
@@ -47,7 +47,7 @@ class VariantSpec:
         return not self.paper_scales
 
 
-SPECS = {
+CONTROLLERS = {
     spec.name: spec
     for spec in (
         VariantSpec("none", "no time scaling", paper=True),
@@ -78,19 +78,19 @@ SPECS = {
 }
 """Every controller by name: Swerve's four, then the baselines."""
 
-METHODS = tuple(SPECS)
+METHODS = tuple(CONTROLLERS)
 """Everything ``--variant`` (and ``swerve bench --methods``) takes."""
 
-VARIANTS = tuple(name for name, spec in SPECS.items() if spec.baseline is None)
+VARIANTS = tuple(name for name, spec in CONTROLLERS.items() if spec.baseline is None)
 """Swerve's own controllers: the paper's three and ``governed``."""
 
-BASELINES = tuple(name for name, spec in SPECS.items() if spec.baseline is not None)
+BASELINES = tuple(name for name, spec in CONTROLLERS.items() if spec.baseline is not None)
 """The baselines to compare with (docs/baselines.md)."""
 
-PAPER_VARIANTS = tuple(name for name, spec in SPECS.items() if spec.paper)
+PAPER_VARIANTS = tuple(name for name, spec in CONTROLLERS.items() if spec.paper)
 """The paper's three variants (Section 4.3), which its figures compare."""
 
-ANY_PSI_VARIANTS = tuple(name for name in VARIANTS if SPECS[name].any_psi)
+ANY_PSI_VARIANTS = tuple(name for name in VARIANTS if CONTROLLERS[name].any_psi)
 """Swerve's variants that run any psi = P o D: eta needs only psi^-1, the
 governed scale only J and h (docs/reading.md, section 9)."""
 
@@ -99,11 +99,11 @@ def spec_of(variant, key: str = "control.variant") -> VariantSpec:
     """The VariantSpec of a variant's name; raises ScenarioError naming ``key``."""
     if isinstance(variant, VariantSpec):
         return variant
-    if not isinstance(variant, str) or variant not in SPECS:
+    if not isinstance(variant, str) or variant not in CONTROLLERS:
         raise ScenarioError(key, variant, f"must be one of {', '.join(METHODS)}")
-    return SPECS[variant]
+    return CONTROLLERS[variant]
 
 
 def variants_help() -> str:
     """The variants, one clause each, for the command line's help."""
-    return "; ".join(f"{spec.name}: {spec.help}" for spec in SPECS.values())
+    return "; ".join(f"{spec.name}: {spec.help}" for spec in CONTROLLERS.values())

@@ -52,7 +52,6 @@ from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from swerve.systems.clearance import closest_pair, core_feature, distance_curvature
 
-BASELINES = ("tracking", "potential_field", "cbf_qp")
 
 D0 = 0.10
 """m: the potential field's influence distance."""
@@ -135,9 +134,10 @@ class BaselineController(LeafSystem):
 
     def __init__(self, method, controller_plant, pairs, arm_frames, shapes, kp, kd, vmax):
         super().__init__()
-        if method not in BASELINES:
-            raise ValueError(f"method must be one of {', '.join(BASELINES)}, got {method!r}")
+        if method not in COMMANDS:
+            raise ValueError(f"method must be one of {', '.join(COMMANDS)}, got {method!r}")
         self._method = method
+        self._command_of = COMMANDS[method]
         self._plant = controller_plant
         self._pairs = list(pairs)
         self._frames = dict(arm_frames)
@@ -240,20 +240,26 @@ class BaselineController(LeafSystem):
         ref = self._reference.Eval(context)
         plant_context, _ = self._plant_context.Eval(context)
         a_nom = self._kp * (ref[:2] - theta) + self._kd * (ref[2:] - theta_dot)
-        slack = 0.0
-        if self._method == "tracking":
-            a = a_nom
-        elif self._method == "potential_field":
-            d, grad, _ = self.nearest(self._query.Eval(context), plant_context)
-            repulsion = np.zeros(2)
-            if 0.0 < d < D0:
-                repulsion = self._eta * (1.0 / d - 1.0 / D0) / (d * d) * grad
-            elif d <= 0.0:
-                repulsion = self._eta * (1.0 / 1e-3 - 1.0 / D0) / 1e-6 * grad
-            a = khatib_acceleration(theta_dot, a_nom, repulsion, self._kd_min, self._vmax)
-        else:
-            a, slack = self._filter(self._query.Eval(context), plant_context, theta_dot, a_nom)
+        a, slack = self._command_of(self, context, plant_context, theta_dot, a_nom)
         value.set_value((np.asarray(a, dtype=float), float(slack)))
+
+    def _track(self, context, plant_context, theta_dot, a_nom):
+        """Computed-torque tracking: the nominal command, unfiltered."""
+        return a_nom, 0.0
+
+    def _repel(self, context, plant_context, theta_dot, a_nom):
+        """Khatib's potential field and velocity limiting on the nominal command."""
+        d, grad, _ = self.nearest(self._query.Eval(context), plant_context)
+        repulsion = np.zeros(2)
+        if 0.0 < d < D0:
+            repulsion = self._eta * (1.0 / d - 1.0 / D0) / (d * d) * grad
+        elif d <= 0.0:
+            repulsion = self._eta * (1.0 / 1e-3 - 1.0 / D0) / 1e-6 * grad
+        return khatib_acceleration(theta_dot, a_nom, repulsion, self._kd_min, self._vmax), 0.0
+
+    def _safety_filter(self, context, plant_context, theta_dot, a_nom):
+        """The CBF-QP safety filter on the nominal command."""
+        return self._filter(self._query.Eval(context), plant_context, theta_dot, a_nom)
 
     def _filter(self, query, plant_context, theta_dot, a_nom):
         """The CBF-QP: hard barriers first; only where they are infeasible,
@@ -332,3 +338,11 @@ class BaselineController(LeafSystem):
 
     def _calc_slack(self, context, output):
         output.SetAtIndex(0, self._command.Eval(context)[1])
+
+
+COMMANDS = {
+    "tracking": BaselineController._track,
+    "potential_field": BaselineController._repel,
+    "cbf_qp": BaselineController._safety_filter,
+}
+"""Each baseline method's command: the nominal tracking command, filtered or not."""

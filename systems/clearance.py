@@ -16,7 +16,7 @@ class ClearanceMonitor(LeafSystem):
     one by one, so collision filters (e.g. between a link and the body it is
     jointed to) do not hide any of them. With the paper's capsules (radius
     0.21 m) and cylinder (0.09 m) it equals the distance from the links'
-    centre lines to the cylinder's axis minus 0.30 m (SPEC section 2), to
+    centre lines to the cylinder's axis minus 0.30 m (docs/reading.md, section 2), to
     round-off: for an arm of in-plane capsules and spheres the diagram gives
     each vertical cylinder the proximity shape of a sphere of its radius in
     the plane, at the same distance and computed in closed form by Drake,

@@ -1,4 +1,4 @@
-"""Several regions: psi = P o D, one radial squeeze per region (SPEC section 9).
+"""Several regions: psi = P o D, one radial squeeze per region (docs/reading.md, section 9).
 
 The paper's psi factors as psi0 o D1 with the radial squeeze
 
@@ -186,7 +186,7 @@ class Transform:
 
     def output_terms(self, q1, q2, w1, w2) -> tuple:
         """P(theta) and its rate for theta moving at w: x_r of a reference
-        theta_r (SPEC section 9: x_r = P(theta_r), so the arm follows
+        theta_r (docs/reading.md, section 9: x_r = P(theta_r), so the arm follows
         D^-1(theta_r), the reference pushed out of every S1)."""
         if self.output == "identity":
             return q1, q2, w1, w2
@@ -242,7 +242,7 @@ def composed_inverse(regions, x, output: str = "polar") -> np.ndarray:
 
 
 def psi_value(regions, theta, output: str = "polar"):
-    """x = psi(theta) = P(D(theta)) from the definitions of SPEC sections 3 and
+    """x = psi(theta) = P(D(theta)) from the definitions of docs/reading.md, section 3 and
     9, for any scalar type with sin, cos, tan, atan2 and sqrt (float or
     pydrake's AutoDiffXd): nu(r, phi) = k mu - (k mu / a2) tan(a2 (1 - r / (k mu)))
     in S2, D(theta) = theta0 + nu e_r there. Written apart from the closed

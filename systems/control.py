@@ -20,7 +20,7 @@ PAPER_KD = 30.0
 def pd_law(desired_state, x_state, s_feedback, kp, kd) -> list[float]:
     """v = Kp (x_ref - x) + Kd s (x_ref_rate - x_rate), the phi error wrapped.
 
-    (37) read with the sign of (33) (SPEC section 6): the s_i turn the time
+    (37) read with the sign of (33) (docs/reading.md, section 6): the s_i turn the time
     derivatives into derivatives in the new time scales tau_i, so that in
     tau_i the error obeys e'' + Kd e' + Kp e = 0. ``desired_state`` and
     ``x_state`` are (value, rate) stacked; kp and kd are pairs.
@@ -51,7 +51,7 @@ def check_gains(kp, kd) -> tuple[tuple[float, float], tuple[float, float]]:
 
 
 class PdController(LeafSystem):
-    """The linear controller K of (33), as the PD law (37) (SPEC section 6).
+    """The linear controller K of (33), as the PD law (37) (docs/reading.md, section 6).
 
     .. pydrake_system::
 

@@ -1,4 +1,4 @@
-"""The region fitted from geometry (SPEC section 8), as plain functions.
+"""The region fitted from geometry (docs/reading.md, section 8), as plain functions.
 
 From a boolean grid of colliding configurations on the joint-space torus:
 
@@ -226,7 +226,7 @@ close."""
 
 def separate_k(ellipses, ks, k_min: float = K_SEPARATED_MIN):
     """k per region so that the S2 closures are pairwise disjoint on the
-    torus (SPEC section 9), from the k each would have alone.
+    torus (docs/reading.md, section 9), from the k each would have alone.
 
     Where two S2 meet, both k shrink toward k_min by the same fraction of
     their range, k = k_min + t (k_alone - k_min), t the largest (by

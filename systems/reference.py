@@ -1,7 +1,7 @@
 """The reference generator: theta_r(tau) from waypoints, in polar form.
 
 Implements the "reference" block of the paper's Figure 2 and the experiment's
-reference (38) (SPEC section 7), which is piecewise linear in time.
+reference (38) (docs/reading.md, section 7), which is piecewise linear in time.
 """
 
 from __future__ import annotations
@@ -85,7 +85,7 @@ def reference_terms(
     as floats. With one region and the polar output map P = psi0, x_r =
     (phi_r, r_r), the paper's reference (10), (15).
 
-    The reference is taken through the output map P, not psi (SPEC sections 3
+    The reference is taken through the output map P, not psi (docs/reading.md, section 3
     and 9): the controller drives x = psi(theta) to x_r, so the arm follows
     psi^-1(x_r) = D^-1(theta_r), the reference pushed out of every S1.
     """

@@ -1,7 +1,7 @@
 """The joint-space obstacle region and the coordinate transformation psi.
 
 Plain functions of floats, no Drake: the math of the paper's Section 2.2 as
-read in ../shared/SPEC.md section 3.
+read in docs/reading.md, section 3.
 
     phi = atan2(theta2 - theta02, theta1 - theta01)                  (8)
     r   = |theta - theta0|                                           (9)
@@ -12,7 +12,7 @@ read in ../shared/SPEC.md section 3.
     psi(theta) = (phi, nu(r, phi))                                   (14)
 
 with a2 the root of tan(a2 (1 - 1/k)) = a2, which makes nu satisfy (13) and be
-C2 at r = k mu (the printed (Step 3) formula does not; see SPEC section 3).
+C2 at r = k mu (the printed (Step 3) formula does not; see docs/reading.md, section 3).
 J = d psi / d theta and h_i = theta_dot' H_i theta_dot (6) are in closed form.
 
 S1 (the obstacle, r <= mu) and S2 (the deformation domain, r < k mu) are
@@ -35,7 +35,7 @@ from swerve.systems.checks import number, pair
 def solve_a2(k: float) -> float:
     """The root a2 in (0, pi / (2 (1 - 1/k))) of tan(a2 (1 - 1/k)) = a2.
 
-    This is the constant that makes nu(mu) = 0 (SPEC section 3); k = 2 gives
+    This is the constant that makes nu(mu) = 0 (docs/reading.md, section 3); k = 2 gives
     a2 = 2.33112, the paper's printed 2.33.
     """
     if not k > 1.0 or not math.isfinite(k):
@@ -60,10 +60,14 @@ class JointSpaceRegion:
     """The elliptic obstacle region S1 (35) and deformation domain S2 (12).
 
     Attributes:
-        theta0: the centre theta0 in joint space, rad.
-        a, b: semi-axes of the ellipse S1, rad.
+        theta0: the centre theta0 of S1 and S2 in joint space, rad.
+        a, b: the semi-axes of the ellipse S1 (35), rad.
         phi0: the angle of the ellipse's a-axis, rad.
-        k: S2's boundary is k mu(phi), k > 1 (a constant, as in (36)).
+        k: S2's boundary is k mu(phi), k > 1 (a constant, as in (36)); a2
+            of nu is derived from it. With fit = true: the k of every
+            region, or absent to let the fit choose the largest k <= 2 that
+            keeps S2 inside its 2 pi square and the start and goal outside
+            S2 (lowering the k of two regions whose S2 would meet).
     """
 
     theta0: tuple[float, float] = (0.5 * math.pi, 0.0)
@@ -229,7 +233,7 @@ def r_of_nu_derivatives(region: JointSpaceRegion, phi: float, nu: float):
     """The inverse radius r(phi, nu) and what the time scaling needs of it.
 
     r(phi, nu) = k mu (1 - arctan(a2 (1 - nu / (k mu))) / a2) for nu < k mu,
-    r = nu beyond (SPEC section 3). Returns an InverseRadius: r, r_phi, r_nu,
+    r = nu beyond (docs/reading.md, section 3). Returns an InverseRadius: r, r_phi, r_nu,
     r_nunu and the partials of r_phi, r_nu and r_nunu in phi and nu
     (r_phi_phi, r_phi_nu, r_nu_phi, r_nunu_phi, r_nunu_nu; r_nu_nu is
     r_nunu), plus mu, K = k mu, K1 = dK/dphi and w = 1 - nu / (k mu) (0

@@ -1,11 +1,11 @@
 """The time-scale transformations of the paper's Section 3, as plain functions.
 
-Feedforward (Section 3.1, (16)-(19); SPEC section 4): the reference runs on its
+Feedforward (Section 3.1, (16)-(19); docs/reading.md, section 4): the reference runs on its
 own clock tau with dtau/dt = 1/s, where
 
     theta_d = psi^-1(x_r),  V = max_i |d theta_d,i / d tau|,  s = max(1, V / V_max).
 
-Feedback (Section 3.2, (20)-(32); SPEC section 5): two state-dependent time
+Feedback (Section 3.2, (20)-(32); docs/reading.md, section 5): two state-dependent time
 scales dt/dtau_i = s_i(x, x_dot) with
 
     s1 = alpha1 sqrt(r_phi^2 + 1) / r_nu + beta1 (|phi_dot| - 1)^2     (28), (30)
@@ -37,7 +37,7 @@ def feedforward_scale_flat(
     """s of (19) from the reference x_r and its tau-rate, as floats.
 
     It needs only psi^-1 and its rate, so it holds for any psi = P o D
-    (SPEC section 9): ``transform`` is a Transform or, for the paper's psi,
+    (docs/reading.md, section 9): ``transform`` is a Transform or, for the paper's psi,
     its one region.
     """
     t = as_transform(transform).inverse_terms(x_r1, x_r2, x_rate1, x_rate2)
@@ -197,7 +197,7 @@ def feedback_terms(region: JointSpaceRegion, x, x_dot, gamma):
 
 
 # The rate-governed feedback time scale (Swerve's `governed` variant;
-# docs/governed.md derives it, SPEC section 10 proposed its q = 1/p form).
+# docs/governed.md derives it; docs/reading.md, section 10, gives its q = 1/p form).
 #
 #     sigma = ||theta_dot||_p / V_max,   s = (1 - sigma^p)^(-q)
 #
@@ -210,7 +210,7 @@ def feedback_terms(region: JointSpaceRegion, x, x_dot, gamma):
 #
 #     a = -s (g' J^-1 h) x_dot,    B = s^2 I + s x_dot (J^-T g)'.
 #
-# q = 1/p (SPEC) puts sigma within 1e-9 of 1 once s is about 10, where an
+# q = 1/p (the form first proposed) puts sigma within 1e-9 of 1 once s is about 10, where an
 # error-controlled integrator steps past the barrier; q = 1 gives the same
 # bound with sigma = 0.987 at s = 10 (docs/governed.md compares them).
 

@@ -31,7 +31,7 @@ class FeedforwardTimeScaling(LeafSystem):
     Holds the reference clock tau as its continuous state, tau(0) = 0, with
     dtau/dt = 1/s (16), where s = max(1, V / V_max) (19) and V is the largest
     joint rate, per unit tau, of the deformed reference
-    theta_d = psi^-1(x_r) (18) (SPEC section 4). Outputs the scaled reference
+    theta_d = psi^-1(x_r) (18) (docs/reading.md, section 4). Outputs the scaled reference
     x_ref(t) = x_r(tau(t)) (17) and its time derivative (dx_r/dtau) / s.
 
     .. pydrake_system::
@@ -65,7 +65,7 @@ class FeedforwardTimeScaling(LeafSystem):
     ``transform`` is psi (a swerve.systems.composition.Transform: one squeeze
     per region and an output map) or, for the paper's psi, its one
     JointSpaceRegion. eta needs only psi^-1 and its rate, so it works for any
-    psi (SPEC section 9).
+    psi (docs/reading.md, section 9).
 
     With ``enabled=False``, s = 1 and tau = t. With a ``period`` T, tau is a
     discrete state sampled like a digital controller's clock:
@@ -217,7 +217,7 @@ class FeedbackTimeScaling(_FeedbackTerms):
     From the transformed state (x, x_dot) = ((phi, nu), its rate), computes
     the time-scale factors s_i = dt/dtau_i of (28)-(32) and the terms a, B of
     (22) with which d^2 x_i/dtau_i^2 = a_i + (B x_ddot)_i. The dots lost in
-    (23)-(24) are restored by the chain rule (SPEC section 5); for these s_i,
+    (23)-(24) are restored by the chain rule (docs/reading.md, section 5); for these s_i,
     B is diagonal.
 
     .. pydrake_system::

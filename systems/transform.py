@@ -14,8 +14,8 @@ class CoordinateTransform(LeafSystem):
 
     For the paper (one region), psi maps the joint angles to the modified
     polar coordinate (phi, nu) about theta0, squeezing the obstacle region S1
-    to the point nu = 0 (SPEC section 3); outside S2 it is the polar map
-    psi0 (10). For several regions psi = P o D (SPEC section 9): D squeezes
+    to the point nu = 0 (docs/reading.md, section 3); outside S2 it is the polar map
+    psi0 (10). For several regions psi = P o D (docs/reading.md, section 9): D squeezes
     each region's S1 into its theta0 on that region's S2 and is the identity
     elsewhere; P is the polar map about the first theta0 or the identity.
     J = d psi/d theta and h_i = theta_dot' H_i theta_dot (6), in closed form,

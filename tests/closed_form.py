@@ -1,4 +1,4 @@
-"""Independent closed forms from ../shared/SPEC.md, for the tests to compare against."""
+"""Independent closed forms of docs/reading.md, for the tests to compare against."""
 
 import math
 
@@ -10,14 +10,14 @@ D1, D2 = 0.2415, 0.2457
 
 
 def mass_matrix(theta):
-    """M(theta) of the paper's Section 4.1 (SPEC section 1)."""
+    """M(theta) of the paper's Section 4.1 (docs/reading.md, section 1)."""
     c2 = math.cos(theta[1])
     m12 = RHO2 + L1 * RHO3 * c2
     return np.array([[RHO1 + RHO2 + 2 * L1 * RHO3 * c2, m12], [m12, RHO2]])
 
 
 def bias(theta, theta_dot):
-    """k(theta, theta_dot): Coriolis, centrifugal and damping terms (SPEC section 1)."""
+    """k(theta, theta_dot): Coriolis, centrifugal and damping terms (docs/reading.md, section 1)."""
     s2 = math.sin(theta[1])
     w1, w2 = theta_dot
     return np.array(

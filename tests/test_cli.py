@@ -4,6 +4,7 @@ import json
 
 import pytest
 from cli_runner import swerve
+from swerve.diagrams.summary import Summary
 
 KEYS = {
     "variant",
@@ -21,7 +22,7 @@ KEYS = {
 def test_simulate_json(variant):
     done = swerve("simulate", "--variant", variant, "--duration", "1.5", "--json")
     assert done.returncode == 0, done.stderr
-    summary = json.loads(done.stdout)
+    summary = Summary(**json.loads(done.stdout))
     assert KEYS <= summary.keys()
     assert summary.variant == variant
     assert len(summary.max_joint_rate) == 2
@@ -32,7 +33,7 @@ def test_simulate_json(variant):
 def test_simulate_digital_controller():
     done = swerve("simulate", "--control-period", "0.005", "--duration", "1", "--json")
     assert done.returncode == 0, done.stderr
-    summary = json.loads(done.stdout)
+    summary = Summary(**json.loads(done.stdout))
     assert summary.control_period_s == 0.005
     assert summary.controller.startswith("digital")
 

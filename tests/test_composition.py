@@ -1,4 +1,4 @@
-"""Several regions: psi = P o D (SPEC section 9). One region with the polar
+"""Several regions: psi = P o D (docs/reading.md, section 9). One region with the polar
 output map is exactly the paper's psi; J against AutoDiffXd and h against
 AutoDiffXd Jacobians for two regions, inside each S2 and outside both; the
 inverse; eta for any psi."""

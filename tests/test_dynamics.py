@@ -1,4 +1,4 @@
-"""The URDF arm reproduces the paper's dynamics (SPEC section 1)."""
+"""The URDF arm reproduces the paper's dynamics (docs/reading.md, section 1)."""
 
 import numpy as np
 import pytest

@@ -24,6 +24,7 @@ from cli_runner import command, swerve
 
 from swerve.diagrams import PAPER, SimulationError, simulate
 from swerve.systems.checks import ScenarioError, bounds_markdown
+from swerve.diagrams.summary import Summary
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER_TOML = (REPO / "scenarios" / "paper.toml").read_text()
@@ -125,7 +126,7 @@ def test_a_diverging_run_is_reported_as_failed(tmp_path):
     (tmp_path / "s.toml").write_text(text)
     done = swerve("simulate", "--scenario", "s.toml", "--duration", "3", "--json", cwd=tmp_path)
     assert done.returncode == 1 and no_traceback(done)
-    summary = json.loads(done.stdout)
+    summary = Summary(**json.loads(done.stdout))
     assert "joint rates diverged" in summary.failure
     assert max(summary.max_joint_rate) > 1000.0
 
@@ -464,7 +465,7 @@ def test_a_collision_shorter_than_a_millisecond_is_not_missed():
 def test_entered_s1_agrees_with_a_stop_deep_inside_s1(tmp_path):
     (tmp_path / "s.toml").write_text(FAILING)
     done = swerve("simulate", "--scenario", "s.toml", "--json", cwd=tmp_path)
-    summary = json.loads(done.stdout)
+    summary = Summary(**json.loads(done.stdout))
     assert "deep inside S1" in summary.failure
     stated = float(summary.failure.split("r / mu = ")[1].split(";")[0])
     assert summary.entered_s1 is True

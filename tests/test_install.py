@@ -76,7 +76,7 @@ def test_the_scipy_peer_agrees_with_swerve():
     rows = _benchmark_json(
         "from benchmarks.scipy_peer import peer_run; from benchmarks.__main__ import compare; "
         "from swerve.diagrams import simulate",
-        "compare(peer_run(), simulate().summary)",
+        "compare(peer_run(), simulate().summary.as_dict())",
     )
     assert len(rows) == 5
     for key, row in rows.items():

@@ -5,13 +5,14 @@ import json
 
 import pytest
 from test_cli import swerve
+from swerve.diagrams.summary import Summary
 
 
 @pytest.fixture(scope="module")
 def rows():
     done = swerve("limits", "--json")
     assert done.returncode == 0, done.stderr
-    return {row["case"]: row for row in json.loads(done.stdout)}
+    return {row["case"]: row | {"summary": Summary(**row["summary"])} for row in json.loads(done.stdout)}
 
 
 def holds(row, vmax):

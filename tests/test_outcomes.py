@@ -1,4 +1,4 @@
-"""The paper's outcomes (SPEC section 7), each asserted on a real closed-loop run."""
+"""The paper's outcomes (docs/reading.md, section 7), each asserted on a real closed-loop run."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""psi, its inverse, J and h (SPEC section 3), and the time-scaling math (sections 4-5)."""
+"""psi, its inverse, J and h (docs/reading.md, section 3), and the time-scaling math (sections 4-5)."""
 
 import math
 
@@ -37,7 +37,7 @@ def test_mu_is_the_ellipse_35():
     # On the a-axis mu = a; on the b-axis mu = b.
     assert R.mu(REGION, REGION.phi0) == pytest.approx(1.78)
     assert R.mu(REGION, REGION.phi0 + math.pi / 2) == pytest.approx(0.42)
-    # The SPEC's check point theta = (0.65, 1.50) lies within about 1 % of the boundary.
+    # The reading's check point theta = (0.65, 1.50) lies within about 1 % of the boundary.
     phi, r = R.psi0(REGION, (0.65, 1.50))
     assert abs(r / R.mu(REGION, phi) - 1) < 0.011
     # The derivatives of mu against central differences.

@@ -1,4 +1,4 @@
-"""The checks every run passes before it starts (SPEC section 8), for a fitted or
+"""The checks every run passes before it starts (docs/reading.md, section 8), for a fitted or
 a hand-given region: each refuses with its message, exit 2 and nothing written;
 and the region fitted from the geometry on the paper's obstacle."""
 
@@ -13,6 +13,7 @@ from swerve.diagrams import PAPER, simulate
 from swerve.diagrams.region_fit import check_region, fit_region, k_for_reference, torus_clearance
 from swerve.systems.checks import ScenarioError
 from swerve.systems.region import in_s1
+from swerve.diagrams.summary import Summary
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER_TOML = (REPO / "scenarios" / "paper.toml").read_text()
@@ -150,7 +151,7 @@ def test_a_fitted_scenario_file_runs(tmp_path):
     assert done.returncode == 0, done.stderr
     import json
 
-    s = json.loads(done.stdout)
+    s = Summary(**json.loads(done.stdout))
     assert not s.collided and s.settle_time_s < 4.5
 
 

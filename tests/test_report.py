@@ -10,7 +10,7 @@ import pytest
 from PIL import Image
 from test_cli import swerve
 
-from swerve.analysis.report import SUMMARY_COLUMNS, TRACE_COLUMNS, summary_rows
+from swerve.analysis.report import TRACE_COLUMNS, summary_rows
 
 FIGURES = {
     # name: the smallest (width, height) in pixels at the report's 110 dpi (the
@@ -114,7 +114,8 @@ def test_summary_table_equals_the_simulation_api(report, paper_runs):
     out, _ = report
     with open(out / "summary.csv") as f:
         rows = list(csv.reader(f))
-    assert rows[0][0] == "variant" and len(rows[0]) == len(SUMMARY_COLUMNS)
+    assert rows[0][:3] == ["variant", "peak rate joint 1 (rad/s)", "peak rate joint 2 (rad/s)"]
+    assert len(rows[0]) == 9
     expected = summary_rows(paper_runs)
     assert len(rows) == 1 + len(expected)
     for row, want in zip(rows[1:], expected, strict=True):

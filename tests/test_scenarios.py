@@ -11,6 +11,7 @@ import pytest
 
 from swerve.diagrams.scenario import PAPER
 from swerve.diagrams.scenario_file import ScenarioFileError, load_scenario
+from swerve.diagrams.summary import Summary
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER_TOML = (REPO / "scenarios" / "paper.toml").read_text()
@@ -52,7 +53,7 @@ def test_a_scenario_file_runs_and_options_override_it(tmp_path):
     text = edited(PAPER_TOML, "duration = 6.0", "duration = 1.0")
     done = run_in(tmp_path, text, "--vmax", "4", "--json")
     assert done.returncode == 0, done.stderr
-    summary = json.loads(done.stdout)
+    summary = Summary(**json.loads(done.stdout))
     assert summary.vmax == 4.0 and summary.duration_s == pytest.approx(1.0)
     assert (tmp_path / "out.csv").read_text().startswith("t [s],")
 
@@ -199,7 +200,7 @@ def test_a_failed_run_stops_clearly_and_keeps_its_traces(tmp_path):
     done = run_in(tmp_path, text, "--json")
     assert done.returncode == 1
     assert "stopped at t = " in done.stderr and "deep inside S1" in done.stderr
-    summary = json.loads(done.stdout)
+    summary = Summary(**json.loads(done.stdout))
     assert summary.failure and summary.entered_s1 is True
     rows = (tmp_path / "out.csv").read_text().splitlines()
     assert rows[0].startswith("t [s],") and len(rows) > 20

@@ -1,4 +1,4 @@
-"""Several obstacles (SPEC section 9): [[obstacles]] and [[regions]], one
+"""Several obstacles (docs/reading.md, section 9): [[obstacles]] and [[regions]], one
 fitted region per joint-space component kept apart from the others, the checks
 per region and pairwise, psi = P o D in the closed loop, the variants that
 support it, the report, and a seeded subset of the random-scene acceptance."""

@@ -242,7 +242,7 @@ def test_linearizing_torque_is_27():
             feedback_terms=np.concatenate((a, B.ravel())),
             linearization=np.concatenate((J.ravel(), h)),
         )
-        # (27) with the paper's closed-form M and k (SPEC section 1).
+        # (27) with the paper's closed-form M and k (docs/reading.md, section 1).
         u_theta = np.linalg.solve(J, -h + np.linalg.solve(B, v - a))
         expected = bias(theta, theta_dot) + mass_matrix(theta) @ u_theta
         np.testing.assert_allclose(out(dut, context, "actuation"), expected, rtol=1e-9, atol=1e-9)

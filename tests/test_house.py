@@ -1,0 +1,281 @@
+"""The structure the code promises its readers: the scenario shaped like its
+file, command-line values in place of the file's before any check, the
+controller added into a user's own diagram, one summary type, short functions
+and no variant dispatched by string."""
+
+from __future__ import annotations
+
+import ast
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from cli_runner import swerve
+
+from swerve.cli import _build_parser, scenario_overrides
+from swerve.diagrams import PAPER, add_swerve_controller, simulate
+from swerve.diagrams.scenario import Control, Scenario, file_keys
+from swerve.diagrams.scenario_file import ScenarioFileError, load_scenario
+from swerve.diagrams.summary import Summary
+from swerve.systems.checks import ScenarioError
+
+REPO = Path(__file__).resolve().parent.parent
+PACKAGE_DIRS = ("cli", "diagrams", "systems", "analysis")
+
+
+def _two_cylinders(tmp_path: Path, variant: str) -> Path:
+    """scenarios/two_obstacles.toml with the file's variant set to ``variant``."""
+    text = (REPO / "scenarios" / "two_obstacles.toml").read_text()
+    path = tmp_path / "mine.toml"
+    path.write_text(text.replace('variant = "governed"', f'variant = "{variant}"', 1))
+    return path
+
+
+def test_the_command_line_variant_replaces_the_files_before_its_check(tmp_path):
+    # The paper's file says "full", which cannot run two regions; the command
+    # line asks for governed, which can: the run goes through and avoids both.
+    path = _two_cylinders(tmp_path, "full")
+    done = swerve("simulate", "--scenario", str(path), "--variant", "governed", "--json")
+    assert done.returncode == 0, done.stderr
+    summary = Summary(**json.loads(done.stdout))
+    assert summary.variant == "governed" and not summary.collided
+    assert summary.min_clearance_m > 0 and summary.rate_violation == 0
+    # Without the option, the file's own variant is refused, naming the file's key.
+    done = swerve("simulate", "--scenario", str(path), "--duration", "0.2")
+    assert done.returncode == 2
+    assert "mine.toml: control.variant = 'full'" in done.stderr
+    assert "Traceback" not in done.stderr
+
+
+# For each scenario-file key that an option can replace: the file's value and
+# the option's, both accepted, and different.
+VALUES = {
+    "control.variant": ("none", ["governed"]),
+    "control.vmax": (4.0, ["3.0"]),
+    "control.gamma": ([8.0, 4.0], ["6.0", "3.0"]),
+    "duration": (3.0, ["2.0"]),
+    "control.period": (0.002, ["0.001"]),
+    "region.grid": (300, ["200"]),
+    "region.margin": (0.01, ["0.02"]),
+}
+
+# Options whose values are not one scenario value but the axes of a sweep (one
+# run per value: they replace the file's value in each run by construction),
+# and the sweep's --grid, a file of those axes (not region.grid).
+SWEEP_AXES = {("sweep", "vmax"), ("sweep", "variants"), ("sweep", "grid")}
+
+
+def _subparsers():
+    parser = _build_parser()
+    (action,) = [a for a in parser._actions if a.dest == "command"]
+    return action.choices
+
+
+def _file_with(tmp_path: Path, key: str, value) -> Path:
+    """scenarios/paper.toml with one key set."""
+    import tomllib
+
+    from swerve.analysis.scenes import toml_text
+
+    data = tomllib.loads((REPO / "scenarios" / "paper.toml").read_text())
+    table, _, name = key.rpartition(".")
+    if table:
+        data.setdefault(table, {})[name] = value
+    else:
+        data[name] = value
+    path = tmp_path / f"{key.replace('.', '_')}.toml"
+    path.write_text(toml_text(data))
+    assert load_scenario(path), "the file itself loads"
+    return path
+
+
+def _value(scenario: Scenario, key: str):
+    place = file_keys()[key]
+    holder = getattr(scenario, place.field)
+    return holder if place.table is None else getattr(holder, place.name)
+
+
+def test_every_option_that_names_a_scenario_key_replaces_the_files_value(tmp_path):
+    walked = 0
+    for command, parser in _subparsers().items():
+        if "scenario" not in {a.dest for a in parser._actions}:
+            continue  # reads no scenario file (limits, scenes, bench: their own problems)
+        registered = parser.get_default("scenario_keys") or {}
+        known_leaves = {k.rsplit(".", 1)[-1] for k in file_keys()}
+        for action in parser._actions:
+            leaf = action.dest.replace("control_", "")
+            if leaf in known_leaves and (command, action.dest) not in SWEEP_AXES:
+                assert action.dest in registered, (
+                    f"swerve {command} {action.option_strings}: names a scenario key but does "
+                    "not replace the file's value"
+                )
+        for dest, (key, flag) in registered.items():
+            file_value, option_value = VALUES[key]
+            path = _file_with(tmp_path, key, file_value)
+            args = parser.parse_args(["--scenario", str(path), flag, *option_value])
+            scenario = load_scenario(path, scenario_overrides(args))
+            given = getattr(args, dest)
+            assert _value(scenario, key) == (tuple(given) if isinstance(given, list) else given)
+            assert _value(scenario, key) != _value(load_scenario(path), key), (command, flag)
+            walked += 1
+    assert walked >= 15  # simulate, paper, graph: 4-5 each; fit: 2
+
+
+def test_a_refused_option_value_names_the_option_not_the_file(tmp_path):
+    path = _two_cylinders(tmp_path, "governed")
+    with pytest.raises(ScenarioFileError, match=r"--vmax \(control.vmax\): control.vmax = -1"):
+        load_scenario(path, {"control.vmax": (-1.0, "--vmax")})
+    with pytest.raises(ScenarioFileError, match=r"mine.toml: control.variant = 'fulll'"):
+        load_scenario(_two_cylinders(tmp_path, "fulll"))
+    done = swerve("simulate", "--scenario", str(path), "--variant", "full")
+    assert done.returncode == 2
+    assert "--variant (control.variant): control.variant = 'full'" in done.stderr
+
+
+def test_fit_takes_the_files_grid_and_margin_unless_given(tmp_path):
+    path = _file_with(tmp_path, "region.grid", 120)
+    done = swerve("fit", "--scenario", str(path), "--json")
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout)["grid"] == 120
+    done = swerve("fit", "--scenario", str(path), "--grid", "100", "--json")
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout)["grid"] == 100
+
+
+def test_replace_takes_fields_and_file_keys_and_none_is_a_value():
+    limited = PAPER.replace(**{"control.torque_limit": 60.0})
+    assert limited.torque_limits() == (60.0, 60.0)
+    assert limited.replace(**{"control.torque_limit": None}).torque_limits() is None
+    assert PAPER.replace(control=Control(vmax=4.0)).control.vmax == 4.0
+    assert PAPER.replace(**{"region.k": 1.5}).regions[0].k == 1.5
+    with pytest.raises(ScenarioError, match="did you mean 'control.vmax'"):
+        PAPER.replace(vmax=4.0)
+
+
+@pytest.mark.parametrize(
+    "change, key",
+    [
+        ({"obstacles": []}, "obstacles"),
+        ({"obstacles": "x"}, "obstacles"),
+        ({"obstacles": ["x"]}, r"obstacles\[0\]"),
+        ({"control": 5}, "control"),
+    ],
+)
+def test_a_bad_table_is_refused_by_name(change, key):
+    with pytest.raises(ScenarioError, match=key):
+        PAPER.replace(**change)
+
+
+def test_the_scenario_has_one_spelling_per_obstacle_and_region():
+    fields = {f.name for f in dataclasses.fields(Scenario)}
+    assert fields == {
+        "arm",
+        "obstacles",
+        "regions",
+        "fit",
+        "control",
+        "sensor",
+        "reference",
+        "initial",
+        "duration",
+    }
+    assert not any(name.startswith(("obstacle_", "more_")) for name in fields)
+
+
+def test_swerves_controller_runs_around_the_users_own_plant():
+    """The README's example: the user's builder, plant and connections; the
+    run matches simulate's to integration accuracy."""
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import LogVectorOutput
+
+    from swerve.urdf import add_package
+
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
+    parser = Parser(plant)
+    add_package(parser.package_map())
+    parser.AddModelsFromUrl(PAPER.arm.urdf)
+    plant.Finalize()
+    controller = add_swerve_controller(builder, plant, scene_graph, PAPER, "governed")
+    assert controller.geometry_query is None and controller.spec.governed
+    builder.Connect(plant.get_state_output_port(), controller.estimated_state)
+    builder.Connect(controller.actuation, plant.get_actuation_input_port())
+    log = LogVectorOutput(plant.get_state_output_port(), builder)
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    plant.SetPositions(plant.GetMyMutableContextFromRoot(context), [0.0, 0.1])
+    simulator.AdvanceTo(6.0)
+    rates = log.FindLog(context).data()[2:]
+    reference = simulate(PAPER, variant="governed").summary
+    assert np.abs(rates).max(axis=1) == pytest.approx(reference.max_joint_rate, abs=0.02)
+    assert np.abs(rates).max() < PAPER.control.vmax
+
+
+def test_a_baseline_around_the_users_plant_needs_the_geometry_query():
+    from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+    from pydrake.systems.framework import DiagramBuilder
+
+    from swerve.diagrams.scene import add_plant_and_scene
+
+    builder = DiagramBuilder()
+    scene = add_plant_and_scene(builder, PAPER)
+    controller = add_swerve_controller(builder, scene.plant, scene.scene_graph, PAPER, "cbf_qp")
+    assert controller.geometry_query is not None
+    assert set(controller.blocks) == {"reference", "clock", "controller"}  # nothing unused
+    unfinalized_builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(unfinalized_builder, time_step=0.0)
+    with pytest.raises(ScenarioError, match="finalized"):
+        add_swerve_controller(unfinalized_builder, plant, scene_graph, PAPER)
+
+
+def test_the_summary_json_table_and_docs_come_from_one_type():
+    summary = simulate(PAPER, variant="full", duration=0.5).summary
+    fields = [f.name for f in dataclasses.fields(Summary)]
+    assert list(summary.as_dict()) == fields
+    labelled = [f for f in dataclasses.fields(Summary) if f.metadata["label"]]
+    assert len(summary.table().splitlines()) == len(labelled)
+    assert all(f.metadata["doc"] for f in dataclasses.fields(Summary))
+
+
+def _functions():
+    for folder in PACKAGE_DIRS:
+        for path in sorted((REPO / folder).glob("*.py")):
+            tree = ast.parse(path.read_text())
+            for node in ast.walk(tree):
+                if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                    yield path, node, tree
+
+
+def test_no_function_in_the_package_is_longer_than_80_lines():
+    long = [
+        f"{path.relative_to(REPO)}:{node.lineno} {node.name} ({node.end_lineno - node.lineno + 1})"
+        for path, node, _ in _functions()
+        if node.end_lineno - node.lineno + 1 > 80
+    ]
+    assert not long, long
+
+
+def test_no_variant_is_dispatched_by_comparing_strings_outside_the_variant_table():
+    from swerve.diagrams.variants import METHODS
+
+    names = set(METHODS)
+    found = []
+    for folder in PACKAGE_DIRS:
+        for path in sorted((REPO / folder).glob("*.py")):
+            if path.name == "variants.py":
+                continue
+            for node in ast.walk(ast.parse(path.read_text())):
+                if not isinstance(node, ast.Compare):
+                    continue
+                for side in [node.left, *node.comparators]:
+                    values = [side] + (list(side.elts) if isinstance(side, ast.Tuple) else [])
+                    for value in values:
+                        if isinstance(value, ast.Constant) and value.value in names:
+                            found.append(f"{path.relative_to(REPO)}:{node.lineno}")
+    assert not found, found
