@@ -24,8 +24,8 @@ from swerve.diagrams.region_fit import fit_regions
 from swerve.diagrams.run import SimulationResult, simulate
 from swerve.diagrams.scenario import PAPER, Scenario, supported_variants
 from swerve.diagrams.summary import report_columns
-from swerve.diagrams.variants import CONTROLLERS
 from swerve.diagrams.swerve_diagram import make_swerve_diagram
+from swerve.diagrams.variants import CONTROLLERS
 from swerve.output import check_report_folder, output_lock, place_folder, temporary_folder
 from swerve.systems.checks import ScenarioError
 
@@ -59,6 +59,7 @@ TRACE_COLUMNS = [
     ("clearance", "m", "clearance", None),
     ("reference_clearance", "m", "reference_clearance", None),
 ]
+
 
 def summary_rows(runs: dict[str, SimulationResult]) -> list[list]:
     """The summary table's rows, one per variant, as numbers (None: never settled)."""
@@ -172,7 +173,8 @@ def _report_intro(runs, scenario: Scenario) -> list[str]:
             "# Swerve: the paper's experiment",
             "",
             f"Reference (38), V_max = {scenario.control.vmax:g} rad/s, (gamma1, gamma2) = "
-            f"({scenario.control.gamma[0]:g}, {scenario.control.gamma[1]:g}), {scenario.duration:g} s simulated, "
+            f"({scenario.control.gamma[0]:g}, {scenario.control.gamma[1]:g}), "
+            f"{scenario.duration:g} s simulated, "
             "in the paper's three variants, none (no time scaling), feedforward (eta only) and "
             "full (eta and s1, s2), and Swerve's governed (eta and the rate-governed time scale, "
             "which knows V_max).",
@@ -181,8 +183,9 @@ def _report_intro(runs, scenario: Scenario) -> list[str]:
         f"# Swerve: {len(scenario.obstacles)} obstacles, {len(scenario.regions)} regions",
         "",
         f"V_max = {scenario.control.vmax:g} rad/s, {scenario.duration:g} s simulated, psi = P o D "
-        f"with one squeeze per region and the {scenario.control.output_map} output map P (docs/reading.md, "
-        f"section 9), in the variants that work for any psi: {', '.join(runs)}. The "
+        f"with one squeeze per region and the {scenario.control.output_map} output map P "
+        f"(docs/reading.md, section 9), in the variants that work for any psi: "
+        f"{', '.join(runs)}. The "
         "paper's feedback scales (full) are defined for one region only.",
     ]
 
@@ -314,9 +317,9 @@ def _write_report_files(tmp: Path, scenario: Scenario, animation: bool, progress
         runs[variant] = run
         s = run.summary
         progress(
-            f"[{i}/{len(variants)}] {variant:<11} {s['duration_s']:g} s simulated in "
+            f"[{i}/{len(variants)}] {variant:<11} {s.duration_s:g} s simulated in "
             f"{time.perf_counter() - t0:.1f} s: peak rate "
-            f"{max(s['max_joint_rate']):.3f} rad/s, min clearance {s['min_clearance_m']:.4f} m"
+            f"{max(s.max_joint_rate):.3f} rad/s, min clearance {s.min_clearance_m:.4f} m"
         )
     t0 = time.perf_counter()
     obstacle = measure_joint_space_obstacle(scenario)

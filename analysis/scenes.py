@@ -164,7 +164,9 @@ def random_scene(index: int, seed: int, counts=(2, 3), base: Scenario = PAPER, g
     rng = np.random.default_rng([seed, index])
     n = int(rng.choice(counts))
     obstacles = _random_obstacles(rng, n, base, grid)
-    provisional = base.replace(obstacles=obstacles, regions=[_NOWHERE], **{"control.variant": "none"})
+    provisional = base.replace(
+        obstacles=obstacles, regions=[_NOWHERE], **{"control.variant": "none"}
+    )
     _, _, components, ellipses = fit_ellipses(provisional, grid=grid)
     for i in range(len(ellipses)):
         for j in range(i + 1, len(ellipses)):
@@ -209,7 +211,9 @@ def run_scene(scene: Scene, variant="governed", output_map="polar") -> dict:
     row = {"scene": scene.index, "obstacles": scene.obstacles, "variant": variant}
     if scene.data is None:
         return row | {"output_map": output_map, "refused": scene.refused}
-    scenario = scene.scenario().replace(**{"control.variant": variant, "control.output_map": output_map})
+    scenario = scene.scenario().replace(
+        **{"control.variant": variant, "control.output_map": output_map}
+    )
     row["output_map"] = output_map
     try:
         s = simulate(scenario).summary

@@ -157,7 +157,9 @@ def run_sweep(grid: SweepGrid, base: Scenario = PAPER, progress=None, on_failure
     total = len(cases) * len(grid.vmaxes) * len(grid.variants)
     start = time.perf_counter()
     for name, waypoints in cases:
-        reference = base.replace(**{"reference.waypoints": waypoints, "reference.times": (0.0, 1.0, 4.0)})
+        reference = base.replace(
+            **{"reference.waypoints": waypoints, "reference.times": (0.0, 1.0, 4.0)}
+        )
         for vmax in grid.vmaxes:
             scenario = reference_scenario(reference, vmax)
             for variant in grid.variants:

@@ -110,7 +110,9 @@ def peer_run(scenario=None, *, rtol: float = 1e-4, atol: float = 1e-7) -> dict:
     wall = time.perf_counter() - start
     t, y = sol.t, sol.y.T
     path = scenario.path()
-    target = psi_inverse(scenario.regions[0], reference_terms(scenario.regions[0], path, path.end_time)[:2])
+    target = psi_inverse(
+        scenario.regions[0], reference_terms(scenario.regions[0], path, path.end_time)[:2]
+    )
     # The minimum clearance between the steps: the dense output on a 0.1 ms grid.
     fine = np.arange(0.0, scenario.duration, 1e-4)
     return {

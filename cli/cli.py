@@ -258,7 +258,9 @@ def _simulate_parser(commands) -> None:
         metavar="FILE",
         help="also write the run's traces as CSV (one column per signal, units in the header)",
     )
-    parser.add_argument("--force", action="store_true", help="replace the --traces file if it exists")
+    parser.add_argument(
+        "--force", action="store_true", help="replace the --traces file if it exists"
+    )
     parser.add_argument(
         "--check",
         action="store_true",
@@ -318,7 +320,7 @@ def run_warnings(result) -> list[str]:
         i = int(traces["clearance"].argmin())
         out.append(
             f"the arm collided with the obstacle: clearance {s.min_clearance_m:.4f} m at "
-            f"t = {traces.t[i]:.3f} s"
+            f"t = {traces['t'][i]:.3f} s"
         )
     if s.rate_violation:
         rates = s.max_joint_rate
@@ -445,7 +447,8 @@ def _limits_parser(commands) -> None:
         description=(
             "Run the full variant with the controller's model off by +-20 %, torque saturation "
             "at 60 and 25 N m, sensor noise, a digital controller at 1 and 5 ms, a second "
-            "reference and V_max of 4 and 6, and print the Limits table of docs/limits.md (Markdown)."
+            "reference and V_max of 4 and 6, and print the Limits table of docs/limits.md "
+            "(Markdown)."
         ),
     )
     parser.add_argument("--json", action="store_true", help="print the rows as JSON instead")

@@ -190,7 +190,9 @@ def _add_swerve_blocks(
         connect(psi.GetOutputPort("linearization"), feedback.GetInputPort("linearization"))
         connect(feedback.GetOutputPort("s_feedback"), eta.GetInputPort("s_feedback"))
         connect(eta.GetOutputPort("desired_acceleration"), pd.GetInputPort("desired_acceleration"))
-    blocks = dict(eta=eta, psi=psi, feedback_time_scaling=feedback, pd=pd, linearizing_torque=torque)
+    blocks = dict(
+        eta=eta, psi=psi, feedback_time_scaling=feedback, pd=pd, linearizing_torque=torque
+    )
     outputs = {name: eta.GetOutputPort(name) for name in ("desired_state", "s", "tau", "theta_d")}
     outputs |= {
         "x_state": psi.GetOutputPort("x_state"),
@@ -208,7 +210,11 @@ def _add_baseline(
     arm_indices = set(plant.GetBodyIndices(arm))
     arm_bodies = [plant.get_body(i) for i in plant.GetBodyIndices(arm)]
     arm_geometries = [g for b in arm_bodies for g in plant.GetCollisionGeometriesForBody(b)]
-    others = [plant.get_body(BodyIndex(i)) for i in range(plant.num_bodies()) if BodyIndex(i) not in arm_indices]
+    others = [
+        plant.get_body(BodyIndex(i))
+        for i in range(plant.num_bodies())
+        if BodyIndex(i) not in arm_indices
+    ]
     obstacle_geometries = [g for b in others for g in plant.GetCollisionGeometriesForBody(b)]
     # The controller plant's body and the geometry's pose in it, for each arm
     # geometry: the witness point's Jacobian comes from there.
@@ -236,6 +242,8 @@ def _add_baseline(
         reference.GetOutputPort("theta_r_state"), controller.GetInputPort("reference_state")
     )
     outputs = {"slack": controller.GetOutputPort("slack")}
-    return {"clock": clock, "controller": controller}, outputs, controller.GetInputPort(
-        "geometry_query"
+    return (
+        {"clock": clock, "controller": controller},
+        outputs,
+        controller.GetInputPort("geometry_query"),
     )

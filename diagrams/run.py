@@ -394,7 +394,9 @@ def _variant_figures(swerve: SwerveDiagram, traces) -> dict:
     return figures
 
 
-def summarize(swerve: SwerveDiagram, traces, sim_wall_s: float, last: dict | None = None) -> Summary:
+def summarize(
+    swerve: SwerveDiagram, traces, sim_wall_s: float, last: dict | None = None
+) -> Summary:
     """The run's figures (swerve.diagrams.summary.Summary documents each).
 
     ``last``: the state a failed run stopped at (t, theta, theta_dot), which

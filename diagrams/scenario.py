@@ -74,7 +74,7 @@ def _vector(key: str, value, unit: str, n: int | None = None) -> tuple[float, ..
         raise ScenarioError(key, value, f"must be a list of numbers, one per joint ({unit})")
     if n is not None and len(value) != n:
         raise ScenarioError(key, value, f"must be {n} numbers, one per joint ({unit})")
-    return tuple(number(f"{key}[{i}]", v, unit=unit, bounded=False) for i, v in enumerate(value))
+    return tuple(number(f"{key}[{i}]", v, unit=unit) for i, v in enumerate(value))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -286,7 +286,7 @@ class Reference:
             raise ScenarioError(
                 "reference.waypoints",
                 waypoints,
-                f"must be one joint-space point per time: {len(times)} times given",
+                f"must be one [theta1, theta2, ...] per time: {len(times)} times given",
             )
         n = len(waypoints[0]) if isinstance(waypoints[0], tuple) else None
         for i, w in enumerate(waypoints):
@@ -420,8 +420,10 @@ class Scenario:
 
     def _check_reference(self) -> None:
         n = self.reference.num_joints
-        for key, value in (("initial.theta", self.initial.theta), ("initial.theta_dot",
-                           self.initial.theta_dot)):
+        for key, value in (
+            ("initial.theta", self.initial.theta),
+            ("initial.theta_dot", self.initial.theta_dot),
+        ):
             if value is not None and len(value) != n:
                 raise ScenarioError(key, value, f"must be {n} numbers, one per joint")
         for i, region in enumerate(self.regions):
@@ -433,7 +435,11 @@ class Scenario:
                 )
         several = len(self.regions) > 1
         for n_region, region in enumerate(self.regions):
-            name = f"regions[{n_region}]" if several else "the obstacle region"
+            name = (
+                f"the obstacle region S1 of regions[{n_region}]"
+                if several
+                else "the obstacle region S1"
+            )
             _check_outside_s1(region, name, self.reference.waypoints, self.theta_initial())
 
     def transform(self) -> Transform:
@@ -516,13 +522,13 @@ def keys_of_field(field: str) -> str:
 def _check_outside_s1(region, name, waypoints, theta) -> None:
     """Waypoints, the segments between them and the start stay off S1 and theta0."""
     theta0 = np.array(region.theta0)
-    about = f"(r <= mu(phi) about theta0 = {format_value(list(region.theta0))})"
+    about = f"theta0 = {format_value(list(region.theta0))}"
     for i, p in enumerate(waypoints):
         if in_s1(region, p):
             raise ScenarioError(
                 f"reference.waypoints[{i}]",
                 list(p),
-                f"lies inside S1 of {name} {about}; waypoints must lie outside it",
+                f"lies inside {name} (r <= mu(phi) about {about}); waypoints must lie outside it",
             )
     for i in range(len(waypoints) - 1):
         a, b = np.array(waypoints[i]), np.array(waypoints[i + 1])
@@ -539,7 +545,7 @@ def _check_outside_s1(region, name, waypoints, theta) -> None:
         raise ScenarioError(
             "initial.theta",
             theta.tolist(),
-            f"lies inside S1 of {name} {about}, where psi is not defined; start outside it",
+            f"lies inside {name} about {about}, where psi is not defined; start outside it",
         )
 
 

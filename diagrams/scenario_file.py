@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import functools
 import os
 import stat
 import sys
@@ -56,9 +57,7 @@ def _layout() -> tuple[dict[str, set[str]], dict[str, str]]:
     tables: dict[str, set[str]] = {}
     for key in file_keys().values():
         tables.setdefault(key.table, set()).add(key.name)
-    arrays = {
-        f.name: f.metadata[SINGLE] for f in dataclasses.fields(Scenario) if f.name in ARRAYS
-    }
+    arrays = {f.name: f.metadata[SINGLE] for f in dataclasses.fields(Scenario) if f.name in ARRAYS}
     return tables, arrays
 
 
@@ -155,10 +154,10 @@ def _obstacle(table: dict, key: str) -> Obstacle:
     return Obstacle(**table).check(key)
 
 
-def _element(cls, table: dict, key: str, single: str):
-    """One element of an array of tables; the errors name ``key`` (regions[1].k)."""
+def _region(table: dict, key: str, single: str):
+    """A JointSpaceRegion of [region] or [[regions]]; the errors name ``key`` (regions[1].k)."""
     try:
-        return cls(**table)
+        return ARRAYS["regions"](**table)
     except ScenarioError as err:
         raise ScenarioError(
             err.key.replace(f"{single}.", f"{key}.", 1), err.value, err.accepted
@@ -173,7 +172,7 @@ def _arrays(tables: dict, lists: dict, fitting: bool) -> dict:
     for name, single in arrays.items():
         own = {f.name for f in dataclasses.fields(ARRAYS[name])}
         given = {k: v for k, v in tables.pop(single, {}).items() if k in own}
-        if name in lists and given:
+        if name in lists and (given or (name == "regions" and fitting)):
             raise ScenarioError(
                 name, "...", f"give either one [{single}] table or [[{name}]] tables, not both"
             )
@@ -186,12 +185,9 @@ def _arrays(tables: dict, lists: dict, fitting: bool) -> dict:
                     "component its region)",
                 )
             continue
-        several = len(lists.get(name, ())) > 1
-        make = _obstacle if name == "obstacles" else lambda t, k: _element(ARRAYS[name], t, k, single)
-        if name in lists:
-            out[name] = tuple(
-                make(t, f"{name}[{i}]" if several else single) for i, t in enumerate(lists[name])
-            )
+        make = _obstacle if name == "obstacles" else functools.partial(_region, single=single)
+        if name in lists:  # the errors name the tables as written: obstacles[1].radius
+            out[name] = tuple(make(t, f"{name}[{i}]") for i, t in enumerate(lists[name]))
         elif given or name == "obstacles":
             out[name] = (make(given, single),)
     return out

@@ -27,7 +27,7 @@ from pydrake.systems.primitives import (
 )
 
 from swerve.diagrams.controller import SwerveController, add_swerve_controller
-from swerve.diagrams.scenario import PAPER, MAX_SAMPLES, Scenario
+from swerve.diagrams.scenario import MAX_SAMPLES, PAPER, Scenario
 from swerve.diagrams.scene import (
     Scene,
     add_plant_and_scene,
@@ -358,14 +358,10 @@ def check_scenario(scenario: Scenario, *, variant: bool = True) -> None:
     from swerve.diagrams.region_fit import check_region
 
     try:
-        swerve = make_swerve_diagram(
-            scenario, variant=None if variant else "none", log_period=None
-        )
+        swerve = make_swerve_diagram(scenario, variant=None if variant else "none", log_period=None)
     except ScenarioError:
         raise
     except (RuntimeError, ValueError) as err:
         raise ScenarioError("arm.urdf", scenario.arm.urdf, f"could not be used: {err}") from None
     check_start(swerve)
     check_region(scenario)
-
-

@@ -65,7 +65,9 @@ CONTROLLERS = {
             eta=True,
             governed=True,
         ),
-        VariantSpec("tracking", "baseline: computed-torque tracking of theta_r", baseline="tracking"),
+        VariantSpec(
+            "tracking", "baseline: computed-torque tracking of theta_r", baseline="tracking"
+        ),
         VariantSpec(
             "potential_field",
             "baseline: tracking with Khatib's potential field",

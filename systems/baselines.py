@@ -52,7 +52,6 @@ from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from swerve.systems.clearance import closest_pair, core_feature, distance_curvature
 
-
 D0 = 0.10
 """m: the potential field's influence distance."""
 

@@ -11,6 +11,6 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 def paper_runs():
     """The paper's experiment, 6 s, in each variant, through the simulation API."""
     from swerve.diagrams.run import simulate
-    from swerve.diagrams.scenario import VARIANTS
+    from swerve.diagrams.variants import VARIANTS
 
     return {variant: simulate(variant=variant) for variant in VARIANTS}

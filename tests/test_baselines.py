@@ -1,5 +1,5 @@
 """The baselines in the same harness as the paper's variants, on the paper's
-experiment (issue "Compare and scale out"): tracking follows the reference into
+experiment: tracking follows the reference into
 the obstacle; the potential field and the CBF-QP filter do not collide."""
 
 import numpy as np
@@ -41,10 +41,10 @@ def test_the_cbf_filter_counts_its_programs(runs):
     # relaxations counted before were Clarabel stalling on a barrier row of
     # zeros (test_a_barrier_the_acceleration_does_not_enter_is_no_row).
     cbf = runs["cbf_qp"]
-    assert cbf["cbf_qp_evaluations"] == cbf["derivative_evaluations"] + cbf["steps"] + 1
-    assert cbf["cbf_qp_relaxed_evaluations"] == cbf["cbf_qp_failed_evaluations"] == 0
-    assert 0 < cbf["cbf_qp_nominal_evaluations"] < cbf["cbf_qp_evaluations"]
-    assert cbf["cbf_relaxed_share"] == 0.0
+    assert cbf.cbf_qp_evaluations == cbf.derivative_evaluations + cbf.steps + 1
+    assert cbf.cbf_qp_relaxed_evaluations == cbf.cbf_qp_failed_evaluations == 0
+    assert 0 < cbf.cbf_qp_nominal_evaluations < cbf.cbf_qp_evaluations
+    assert cbf.cbf_relaxed_share == 0.0
 
 
 def test_a_barrier_the_acceleration_does_not_enter_is_no_row():
@@ -80,8 +80,10 @@ def test_the_harness_is_the_same():
     full = make_swerve_diagram(PAPER, variant="full")
     cbf = make_swerve_diagram(PAPER, variant="cbf_qp")
     assert isinstance(cbf.blocks["controller"], BaselineController)
-    assert "pd" not in cbf.blocks and "linearizing_torque" not in cbf.blocks
-    assert set(full.loggers) <= set(cbf.loggers)
+    # A baseline builds only what it uses: no eta, psi, feedback scaling or PD;
+    # the harness's own signals are logged alike.
+    assert not {"eta", "psi", "feedback_time_scaling", "pd", "linearizing_torque"} & set(cbf.blocks)
+    assert {"state", "torque", "clearance", "theta_r"} <= set(full.loggers) & set(cbf.loggers)
     assert cbf.plant.num_positions() == full.plant.num_positions()
 
 

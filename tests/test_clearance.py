@@ -47,7 +47,7 @@ def test_an_in_plane_arm_measures_a_cylinder_as_a_sphere_in_its_plane():
     from pydrake.geometry import Cylinder, Role, Sphere
     from pydrake.math import RigidTransform, RotationMatrix
 
-    from swerve.diagrams.swerve_diagram import _in_plane_round
+    from swerve.diagrams.scene import _in_plane_round
 
     first = PAPER.obstacles[0]
     scenario = PAPER.replace(obstacles=[first, dataclasses.replace(first, center=(-0.7, 0.0))])
@@ -60,7 +60,7 @@ def test_an_in_plane_arm_measures_a_cylinder_as_a_sphere_in_its_plane():
         (proximity,) = plant.GetCollisionGeometriesForBody(body)
         (visual,) = plant.GetVisualGeometriesForBody(body)
         assert isinstance(inspector.GetShape(proximity), Sphere)
-        assert inspector.GetShape(proximity).radius() == PAPER.obstacle_radius
+        assert inspector.GetShape(proximity).radius() == PAPER.obstacles[0].radius
         assert isinstance(inspector.GetShape(visual), Cylinder)
         assert inspector.GetProperties(visual, Role.kIllustration) is not None
     # What keeps the cylinder: a geometry out of the plane, or not round.
@@ -97,7 +97,9 @@ def test_the_clearance_is_smooth_along_a_path_where_fcl_jumped():
 
 
 def test_clearance_follows_the_scenario_geometry():
-    scenario = PAPER.replace(obstacles=[Obstacle(center=(0.2, 0.6), radius=0.05)], **{"arm.link_radius": 0.1})
+    scenario = PAPER.replace(
+        obstacles=[Obstacle(center=(0.2, 0.6), radius=0.05)], **{"arm.link_radius": 0.1}
+    )
     swerve = make_swerve_diagram(scenario)
     thetas = np.array([[0.5, 0.4], [1.0, -0.3], [np.pi / 2, 0.0]])
     expected = [centre_line_clearance(t, centre=(0.2, 0.6), pad=0.15) for t in thetas]

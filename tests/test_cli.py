@@ -4,6 +4,7 @@ import json
 
 import pytest
 from cli_runner import swerve
+
 from swerve.diagrams.summary import Summary
 
 KEYS = {
@@ -23,7 +24,7 @@ def test_simulate_json(variant):
     done = swerve("simulate", "--variant", variant, "--duration", "1.5", "--json")
     assert done.returncode == 0, done.stderr
     summary = Summary(**json.loads(done.stdout))
-    assert KEYS <= summary.keys()
+    assert KEYS <= summary.as_dict().keys()
     assert summary.variant == variant
     assert len(summary.max_joint_rate) == 2
     assert summary.duration_s == pytest.approx(1.5)

@@ -23,8 +23,8 @@ import pytest
 from cli_runner import command, swerve
 
 from swerve.diagrams import PAPER, SimulationError, simulate
-from swerve.systems.checks import ScenarioError, bounds_markdown
 from swerve.diagrams.summary import Summary
+from swerve.systems.checks import ScenarioError, bounds_markdown
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER_TOML = (REPO / "scenarios" / "paper.toml").read_text()
@@ -71,7 +71,7 @@ def test_limits_cases_that_fail_keep_their_traces(tmp_path):
         [c for c in CASES if c.name == "torque saturation 25 N m"],
         on_failure=lambda case, result: failed.append((case.name, len(result.traces["t"]))),
     )
-    assert rows[0]["summary"]["failure"]
+    assert rows[0]["summary"].failure
     assert failed and failed[0][1] > 10
 
 
@@ -98,7 +98,7 @@ def test_a_failure_in_post_processing_is_a_simulation_error_with_its_traces():
         with pytest.raises(SimulationError, match="post-processing failed: summary broke") as c:
             simulate(PAPER.replace(duration=0.5))
     assert len(c.value.result.traces["t"]) > 10
-    assert json.dumps(c.value.result.summary)  # valid JSON: no NaN
+    assert json.dumps(c.value.result.summary.as_dict(), allow_nan=False)  # valid JSON: no NaN
 
 
 @pytest.mark.parametrize(
@@ -450,8 +450,10 @@ def test_a_collision_shorter_than_a_millisecond_is_not_missed():
 
     # Across the obstacle in 0.4 ms: a 1 ms grid poses the arm only before and after.
     scenario = PAPER.replace(
-        reference_times=(0.0, 0.0006, 0.001, 1.0),
-        reference_waypoints=((0.0, 0.4), (0.0, 0.4), (3.14, 0.4), (3.14, 0.4)),
+        **{
+            "reference.times": (0.0, 0.0006, 0.001, 1.0),
+            "reference.waypoints": ((0.0, 0.4), (0.0, 0.4), (3.14, 0.4), (3.14, 0.4)),
+        }
     )
     swerve_diagram = make_swerve_diagram(scenario)
     path = scenario.path()

@@ -41,7 +41,7 @@ FIGURES = {
         "ax",
         lambda d: (d["scenario"], d["swerve"], d["t"], d["reference"], d["reference_clearance"]),
     ),
-    "figure5_joint_rates": ("fig", lambda d: (d["runs"], d["scenario"].vmax)),
+    "figure5_joint_rates": ("fig", lambda d: (d["runs"], d["scenario"].control.vmax)),
     "figure6_joint_angles": ("fig", lambda d: (d["runs"], d["t"], d["reference"])),
     "figure7_phi_r": ("ax", lambda d: (d["scenario"], d["runs"], d["reference"])),
     "figure8_workspace": ("ax", lambda d: (d["scenario"], d["swerve"], d["runs"])),

@@ -5,6 +5,7 @@ import json
 
 import pytest
 from test_cli import swerve
+
 from swerve.diagrams.summary import Summary
 
 
@@ -12,7 +13,9 @@ from swerve.diagrams.summary import Summary
 def rows():
     done = swerve("limits", "--json")
     assert done.returncode == 0, done.stderr
-    return {row["case"]: row | {"summary": Summary(**row["summary"])} for row in json.loads(done.stdout)}
+    return {
+        row["case"]: row | {"summary": Summary(**row["summary"])} for row in json.loads(done.stdout)
+    }
 
 
 def holds(row, vmax):
@@ -59,7 +62,7 @@ def test_sensor_noise_is_tolerated(rows):
 @pytest.mark.parametrize("case", ["digital controller 1 ms", "digital controller 5 ms"])
 def test_a_digital_controller_holds(rows, case):
     holds(rows[case], 5.0)
-    assert rows[case]["summary"]["control_period_s"] in (1e-3, 5e-3)
+    assert rows[case]["summary"].control_period_s in (1e-3, 5e-3)
 
 
 def test_a_second_reference_grazes_the_tip_the_hand_fit_leaves_out(rows):
@@ -76,7 +79,7 @@ def test_a_second_reference_grazes_the_tip_the_hand_fit_leaves_out(rows):
 @pytest.mark.parametrize("case, vmax", [("V_max = 4 rad/s", 4.0), ("V_max = 6 rad/s", 6.0)])
 def test_other_vmax_hold(rows, case, vmax):
     holds(rows[case], vmax)
-    assert rows[case]["summary"]["vmax"] == vmax
+    assert rows[case]["summary"].vmax == vmax
 
 
 @pytest.mark.parametrize("case", ["controller's rho +20 %", "controller's rho -20 %"])
@@ -86,5 +89,5 @@ def test_governed_holds_under_model_error_where_full_does_not(case):
     (this,) = [c for c in CASES if c.name == case]
     row = run_case(this, variant="governed")
     s = row["summary"]
-    assert s.control.variant == "governed" and row["verdict"] == "holds"
+    assert s.variant == "governed" and row["verdict"] == "holds"
     assert not s.collided and s.rate_violation == 0.0

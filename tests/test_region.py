@@ -1,4 +1,5 @@
-"""psi, its inverse, J and h (docs/reading.md, section 3), and the time-scaling math (sections 4-5)."""
+"""psi, its inverse, J and h (docs/reading.md, section 3), and the time-scaling math
+(sections 4-5)."""
 
 import math
 

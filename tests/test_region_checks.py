@@ -11,9 +11,9 @@ from cli_runner import swerve
 
 from swerve.diagrams import PAPER, simulate
 from swerve.diagrams.region_fit import check_region, fit_region, k_for_reference, torus_clearance
+from swerve.diagrams.summary import Summary
 from swerve.systems.checks import ScenarioError
 from swerve.systems.region import in_s1
-from swerve.diagrams.summary import Summary
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER_TOML = (REPO / "scenarios" / "paper.toml").read_text()
@@ -108,7 +108,7 @@ def test_f_a_non_planar_arm_is_refused(tmp_path, joint2, words):
 
 def test_the_python_simulate_checks_too():
     with pytest.raises(ScenarioError, match="beyond the 2 pi square"):
-        simulate(PAPER.replace(region=PAPER.regions[0].__class__(k=3.0)), duration=0.1)
+        simulate(PAPER.replace(**{"region.k": 3.0}), duration=0.1)
 
 
 def test_the_papers_hand_region_passes():
@@ -120,13 +120,13 @@ def test_k_is_lowered_for_a_reference_that_starts_in_s2():
     with pytest.raises(ScenarioError, match="lies inside S2"):
         check_region(b)
     lowered = k_for_reference(b)
-    assert 1.0 < lowered.region.k < 1.6
+    assert 1.0 < lowered.regions[0].k < 1.6
     check_region(lowered)
 
 
 def test_the_fit_on_the_papers_obstacle():
     fitted = fit_region(PAPER)
-    region = fitted.regions[0]
+    region = fitted.region
     assert np.allclose(region.theta0, (math.pi / 2, 0.0), atol=0.02)
     assert region.a >= region.b and -math.pi / 2 < region.phi0 <= math.pi / 2
     assert fitted.area <= 1.10 * 2.349

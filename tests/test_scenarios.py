@@ -20,7 +20,9 @@ VMAX_LINE = next(i for i, line in enumerate(PAPER_TOML.splitlines(), 1) if line.
 
 def test_the_paper_file_is_the_builtin_default():
     scenario = load_scenario(REPO / "scenarios" / "paper.toml")
-    assert scenario == PAPER.replace(**{"initial.theta": (0.0, 0.1), "initial.theta_dot": (0.0, 0.0)})
+    assert scenario == PAPER.replace(
+        **{"initial.theta": (0.0, 0.1), "initial.theta_dot": (0.0, 0.0)}
+    )
 
 
 def edited(text: str, old: str, new: str) -> str:
@@ -78,7 +80,7 @@ BAD = [
         "lengths differ",
         "times = [0.0, 1.0, 4.0]",
         "times = [0.0, 1.0, 4.0, 5.0]",
-        ["reference.waypoints", "one [theta1, theta2] per time: 4 times"],
+        ["reference.waypoints", "one [theta1, theta2, ...] per time: 4 times"],
     ),
     (
         "initial state in S1",
@@ -190,7 +192,7 @@ def test_a_relative_urdf_resolves_against_the_scenario_file(tmp_path):
     path.write_text(
         edited(PAPER_TOML, 'urdf = "package://swerve/two_link_arm.urdf"', 'urdf = "arms/arm.urdf"')
     )
-    assert load_scenario(path).arm_url == str((tmp_path / "arms" / "arm.urdf").resolve())
+    assert load_scenario(path).arm.urdf == str((tmp_path / "arms" / "arm.urdf").resolve())
 
 
 def test_a_failed_run_stops_clearly_and_keeps_its_traces(tmp_path):

@@ -77,8 +77,8 @@ def test_the_paper_variants_of_several_regions(two):
     a collision where the reference itself collides, governed within V_max."""
     with pytest.raises(ScenarioError, match="use one of none, feedforward, governed"):
         make_swerve_diagram(two, variant="full")
-    with pytest.raises(ScenarioError, match="control.variant"):
-        two.replace(**{"control.variant": "full"})
+    with pytest.raises(ScenarioError, match="control.variant = 'full'"):
+        simulate(two.replace(**{"control.variant": "full"}))
     for variant in ("none", "feedforward", "governed"):
         s = simulate(two, variant=variant).summary
         assert s.reference_min_clearance_m < -0.1
@@ -98,7 +98,7 @@ ERRORS = [
         dict(obstacle={"center": [0.0, 0.7], "radius": 0.09}),
         r"give either one \[obstacle\] table or \[\[obstacles\]\] tables",
     ),
-    (dict(obstacles=[{"center": [0.45, 0.536], "radius": -1.0}]), r"obstacle\.radius"),
+    (dict(obstacles=[{"center": [0.45, 0.536], "radius": -1.0}]), r"obstacles\[0\]\.radius"),
     (
         dict(obstacles=[{"center": [0.45, 0.536]}, {"center": [0.5, 0.5], "radius": -1.0}]),
         r"obstacles\[1\]\.radius = -1.0: must be a number > 0",
@@ -228,8 +228,8 @@ def test_random_scenes_avoid_every_obstacle_within_vmax(scenes):
         if r["refused"]:
             assert "cannot be kept apart" in r["refused"] and "peak_over_vmax" not in r
     summary = summarize_scenes(rows)
-    assert {s.control.output_map for s in summary} == {"polar", "identity"}
-    assert all(s.scenes == SUBSET for s in summary)
+    assert {s["output_map"] for s in summary} == {"polar", "identity"}
+    assert all(s["scenes"] == SUBSET for s in summary)
 
 
 def test_a_scene_file_reruns_the_same_run(scenes, tmp_path):
@@ -239,8 +239,8 @@ def test_a_scene_file_reruns_the_same_run(scenes, tmp_path):
     path.write_text(toml_text(scene.data))
     again = simulate(load_scenario(path)).summary
     row = next(r for r in rows if r["scene"] == scene.index and r["output_map"] == "polar")
-    assert max(again["max_joint_rate"]) / again["vmax"] == pytest.approx(row["peak_over_vmax"])
-    assert again["min_clearance_m"] == pytest.approx(row["min_clearance_m"])
+    assert max(again.max_joint_rate) / again.vmax == pytest.approx(row["peak_over_vmax"])
+    assert again.min_clearance_m == pytest.approx(row["min_clearance_m"])
 
 
 def test_scenes_are_deterministic():

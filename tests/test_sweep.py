@@ -97,7 +97,7 @@ def test_a_sweep_run_starts_on_its_reference():
     base = PAPER.replace(**{"initial.theta": (0.0, 0.1), "initial.theta_dot": (1.0, 0.0)})
     reverse = reference_scenario(base.replace(**{"reference.waypoints": ((3.14, 0.4),) * 3}), 2.0)
     assert reverse.theta_initial().tolist() == [3.14, 0.4]
-    assert tuple(reverse.initial_theta_dot) == (0, 0)
+    assert tuple(reverse.theta_dot_initial()) == (0, 0)
 
 
 def test_runs_last_long_enough_at_low_vmax():
