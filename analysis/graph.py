@@ -16,6 +16,7 @@ from pathlib import Path
 
 from swerve.diagrams.scenario import PAPER, Scenario
 from swerve.diagrams.swerve_diagram import SwerveDiagram, make_swerve_diagram
+from swerve.systems.checks import ScenarioError, instance, number
 
 FORMATS = ("svg", "png", "pdf", "dot")
 """What ``render_dot`` writes, chosen by the file's suffix."""
@@ -45,6 +46,10 @@ def find_dot() -> list[str]:
 def diagram_dot(swerve: SwerveDiagram, max_depth: int = 1) -> str:
     """Drake's Graphviz source for the diagram, the plant split into its
     outputs (left) and inputs (right) so the signal flows as in Figure 2."""
+    instance("swerve", swerve, SwerveDiagram)
+    if isinstance(max_depth, bool) or not isinstance(max_depth, int):
+        raise ScenarioError("max_depth", max_depth, "must be a whole number")
+    number("--max-depth", max_depth)
     return swerve.diagram.GetGraphvizString(max_depth=max_depth, options={"plant/split": "I/O"})
 
 

@@ -10,6 +10,7 @@ import dataclasses
 
 from swerve.diagrams.region_fit import k_for_reference
 from swerve.diagrams.run import SimulationError, simulate
+from swerve.diagrams import budget
 from swerve.diagrams.scenario import PAPER, Scenario
 from swerve.diagrams.summary import Summary
 
@@ -82,6 +83,9 @@ def run_limits(
     rows = []
     for i, case in enumerate(cases, 1):
         rows.append(run_case(case, base, on_failure, variant))
+        # A run the command's budget cut keeps its traces (on_failure), and
+        # the command stops: its verdict would be the deadline's, not the case's.
+        budget.check("after a case")
         if progress:
             s = rows[-1]["summary"]
             progress(

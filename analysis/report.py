@@ -327,7 +327,7 @@ def _write_report_files(tmp: Path, scenario: Scenario, animation: bool, progress
         f"joint-space obstacle measured in {time.perf_counter() - t0:.1f} s "
         f"(S1 covers {100 * obstacle.coverage:.2f} %)"
     )
-    budget.check("swerve paper")
+    budget.check("before the report")
     shown = plots.featured(runs)
     swerve = make_swerve_diagram(scenario, variant=shown, log_period=None)
     files = {}

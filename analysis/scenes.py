@@ -251,7 +251,7 @@ def run_scenes(
     scenes, rows = [], []
     start = time.perf_counter()
     for index in range(count):
-        budget.check("swerve scenes")
+        budget.check("between scenes")
         scene = random_scene(index, seed, counts, grid=grid)
         scenes.append(scene)
         for variant in variants:

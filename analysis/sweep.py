@@ -134,6 +134,31 @@ class SweepGrid:
     seed: int = 0
     variants: tuple[str, ...] = SWEEP_VARIANTS
 
+    def check(self) -> SweepGrid:
+        """Refuses a grid that would run a value twice or run nothing;
+        raises ScenarioError naming the grid key (vmax, references, random,
+        variants)."""
+        from swerve.systems.checks import ScenarioError
+
+        for key, values in (
+            ("vmax", self.vmaxes),
+            ("references", self.references),
+            ("variants", self.variants),
+        ):
+            twice = [v for i, v in enumerate(values) if v in values[:i]]
+            if twice:
+                raise ScenarioError(
+                    key, list(values), f"{twice[0]} is given twice; give each value at most once"
+                )
+        if self.random == 0 and set(self.references) == {"random"}:
+            raise ScenarioError(
+                "random",
+                0,
+                "with the random references only, the sweep would run nothing: give at least "
+                "one random reference, or another reference",
+            )
+        return self
+
     def cases(self, base: Scenario = PAPER):
         """(reference name, waypoints) for every reference of the grid."""
         out = []
@@ -163,7 +188,7 @@ def run_sweep(grid: SweepGrid, base: Scenario = PAPER, progress=None, on_failure
         for vmax in grid.vmaxes:
             scenario = reference_scenario(reference, vmax)
             for variant in grid.variants:
-                budget.check("swerve sweep")
+                budget.check("between runs")
                 try:
                     summary = simulate(scenario, variant=variant).summary
                 except SimulationError as err:
@@ -352,7 +377,10 @@ def grid_from_dict(data: dict, where: str = "") -> SweepGrid:
                 f"{where}variants", variants, f"must be a list of names from {', '.join(VARIANTS)}"
             )
         fields["variants"] = tuple(variants)
-    return SweepGrid(**fields)
+    try:
+        return SweepGrid(**fields).check()
+    except ScenarioError as err:
+        raise ScenarioError(f"{where}{err.key}", err.value, err.accepted) from None
 
 
 def write_sweep(out: Path, rows, *, force: bool) -> Path:

@@ -34,10 +34,13 @@ def limit() -> float | None:
     return _limit
 
 
-def check(what: str) -> None:
-    """Raises WallTimeExceeded if the open budget is spent."""
+def check(where: str) -> None:
+    """Raises WallTimeExceeded if the open budget is spent; ``where`` says
+    where the command stopped ("between runs")."""
     if remaining() <= 0.0:
-        raise WallTimeExceeded(f"{what}: the command took more than its {_limit:g} s of wall time")
+        raise WallTimeExceeded(
+            f"the command took more than its {_limit:g} s of wall time (stopped {where})"
+        )
 
 
 def _on_alarm(signum, frame):
@@ -70,7 +73,8 @@ _signalled: str | None = None
 
 
 def signalled() -> str | None:
-    """ "interrupted" (SIGINT) or "terminated" (SIGTERM) once one arrived, else None.
+    """ "interrupted" (SIGINT), "terminated" (SIGTERM) or "hung up" (SIGHUP)
+    once one arrived, else None.
 
     A signal turns into an exception in whatever Python code runs next; inside
     a pydrake callback that exception can come out changed (pybind11 reports a
@@ -81,16 +85,22 @@ def signalled() -> str | None:
 
 def raise_if_signalled() -> None:
     """Re-raises a signal that an error may have masked."""
-    if _signalled == "terminated":
+    if _signalled in ("terminated", "hung up"):
         raise Terminated()
     if _signalled == "interrupted":
         raise KeyboardInterrupt()
 
 
+TERMINATING = tuple(
+    getattr(signal, name) for name in ("SIGTERM", "SIGHUP") if hasattr(signal, name)
+)
+"""The signals that end a command as SIGTERM does: SIGHUP is a closed terminal."""
+
+
 def _on_signal(signum, frame):
     global _signalled
-    if signum == signal.SIGTERM:
-        _signalled = "terminated"
+    if signum in TERMINATING:
+        _signalled = "hung up" if signum == getattr(signal, "SIGHUP", None) else "terminated"
         raise Terminated()
     _signalled = "interrupted"
     raise KeyboardInterrupt()
@@ -98,10 +108,11 @@ def _on_signal(signum, frame):
 
 @contextlib.contextmanager
 def handle_signals():
-    """SIGINT and SIGTERM raise KeyboardInterrupt and Terminated, and are remembered."""
+    """SIGINT raises KeyboardInterrupt, SIGTERM and SIGHUP Terminated, and
+    each is remembered: every temporary output is removed on the way out."""
     global _signalled
     _signalled = None
-    previous = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    previous = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, *TERMINATING)}
     try:
         yield
     finally:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 
+from pydrake.geometry import SceneGraph
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import BodyIndex, ModelInstanceIndex
 from pydrake.systems.framework import DiagramBuilder, InputPort, OutputPort
@@ -25,7 +26,7 @@ from swerve.diagrams.scenario import Scenario, check_variant_supported
 from swerve.diagrams.scene import controller_model_context, make_controller_plant
 from swerve.diagrams.variants import VariantSpec, spec_of
 from swerve.systems.baselines import BaselineController
-from swerve.systems.checks import ScenarioError
+from swerve.systems.checks import ScenarioError, instance
 from swerve.systems.control import LinearizingTorque, PdController, check_gains
 from swerve.systems.reference import Clock, ReferenceGenerator
 from swerve.systems.time_scaling import (
@@ -93,8 +94,10 @@ def add_swerve_controller(
         ScenarioError: a variant the scenario's psi does not support, or a
             plant whose arm cannot be told.
     """
-    if not isinstance(scenario, Scenario):
-        raise ScenarioError("scenario", type(scenario).__name__, "must be a Scenario")
+    instance("builder", builder, DiagramBuilder)
+    instance("plant", plant, MultibodyPlant)
+    instance("scene_graph", scene_graph, SceneGraph)
+    instance("scenario", scenario, Scenario)
     key = "control.variant" if variant is None else "variant"
     name = scenario.control.variant if variant is None else variant
     spec = spec_of(check_variant_supported(scenario, name, key=key), key)

@@ -19,7 +19,7 @@ import numpy as np
 
 from swerve.diagrams.scenario import REGION_GRID, Scenario
 from swerve.systems import fit
-from swerve.systems.checks import ScenarioError
+from swerve.systems.checks import ScenarioError, instance
 from swerve.systems.region import JointSpaceRegion
 
 DEFAULT_GRID = REGION_GRID
@@ -254,6 +254,43 @@ def fit_ellipses(scenario: Scenario, *, grid: int = DEFAULT_GRID, margin: float 
     return axis, colliding, components, ellipses
 
 
+def check_fit_arguments(scenario, *, grid, margin, k) -> None:
+    """fit_regions' arguments, checked before any geometry is built."""
+    from swerve.systems.checks import number
+
+    if not isinstance(scenario, Scenario):
+        raise ScenarioError("scenario", type(scenario).__name__, "must be a Scenario")
+    if isinstance(grid, bool) or not isinstance(grid, int):
+        raise ScenarioError("region.grid", grid, "must be a whole number")
+    number("region.grid", grid)
+    number("region.margin", margin, low=0, low_open=False)
+    if k is not None:
+        number("region.k", k, low=1)
+
+
+def _check_ends_clear(scenario: Scenario) -> None:
+    """The arm's start and goal are clear of every obstacle."""
+    from swerve.diagrams.swerve_diagram import clearance_along, make_swerve_diagram
+
+    alone = scenario.replace(regions=[_NOWHERE], **{"control.output_map": "polar"})
+    swerve = make_swerve_diagram(alone, variant="none", log_period=None)
+    last = len(scenario.reference.waypoints) - 1
+    ends = {
+        "initial.theta": scenario.theta_initial(),
+        f"reference.waypoints[{last}]": np.asarray(scenario.reference.waypoints[-1], dtype=float),
+    }
+    for key, theta in ends.items():
+        clearance = float(clearance_along(swerve, [theta])[0])
+        if clearance < 0.0:
+            what = "starts" if key == "initial.theta" else "would end"
+            raise ScenarioError(
+                key,
+                theta.tolist(),
+                f"the arm {what} in collision with an obstacle (clearance {clearance:.4f} m): "
+                "no region can leave it outside; move it clear of the obstacles",
+            )
+
+
 def fit_regions(
     scenario: Scenario,
     *,
@@ -267,7 +304,9 @@ def fit_regions(
     allows the region alone; where two S2 would meet, fit.separate_k lowers
     both. Raises ScenarioError, naming the region key, when nothing
     collides, a component wraps around the torus, two regions cannot be
-    separated, or no k > 1 fits."""
+    separated, or no k > 1 fits; or, before any of that, when the start or
+    the goal is in collision (no region can leave either outside it)."""
+    check_fit_arguments(scenario, grid=grid, margin=margin, k=k)
     axis, colliding, components, ellipses = fit_ellipses(scenario, grid=grid, margin=margin)
     named = {
         "the initial state": scenario.theta_initial(),
@@ -280,6 +319,7 @@ def fit_regions(
         else:
             k_value, bound = float(k), "region.k (given)"
         if not k_value > 1.0:
+            _check_ends_clear(scenario)  # the likeliest cause, said plainly
             raise ScenarioError(
                 "region.k",
                 round(k_value, 4),
@@ -352,6 +392,7 @@ def coverage(scenario: Scenario, regions=None, *, grid: int = DEFAULT_GRID) -> f
     sampling of the torus) that the S1 of ``regions`` (a region or several;
     the scenario's own by default) cover, 2 pi copies counted; 1.0 when
     nothing collides. Raises ScenarioError as check_region's (b)."""
+    check_fit_arguments(scenario, grid=grid, margin=0.0, k=None)
     if regions is None:
         regions = scenario.regions
     elif isinstance(regions, JointSpaceRegion):
@@ -384,7 +425,9 @@ def check_region(scenario: Scenario, *, grid: int | None = None) -> None:
     The geometry is sampled on a ``grid`` x ``grid`` grid (by default the
     scenario's region.grid).
     """
+    instance("scenario", scenario, Scenario)
     grid = scenario.fit.grid if grid is None else grid
+    check_fit_arguments(scenario, grid=grid, margin=0.0, k=None)
     regions = scenario.regions
     several = len(regions) > 1
     start = scenario.theta_initial()

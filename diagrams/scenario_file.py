@@ -337,6 +337,10 @@ def load_scenario(path=None, overrides: dict | None = None) -> Scenario:
             value; the message names where the value came from.
     """
     overrides = overrides or {}
+    keys = file_keys()
+    for key in overrides:
+        if key not in keys:
+            raise ScenarioFileError(f"overrides: {_unknown(key, keys, '')}")
     values = {key: value for key, (value, _) in overrides.items()}
     try:
         if path is None:

@@ -22,7 +22,7 @@ from pydrake.multibody.tree import BodyIndex, JointIndex, SpatialInertia
 
 from swerve import urdf
 from swerve.diagrams.scenario import PAPER, Obstacle, Scenario
-from swerve.systems.checks import ScenarioError
+from swerve.systems.checks import ScenarioError, instance
 
 
 @dataclasses.dataclass
@@ -197,6 +197,7 @@ def exact_cylinder_distances(scene_graph, plant, arm_bodies, obstacle_bodies) ->
 
 def make_controller_plant(scenario: Scenario = PAPER) -> MultibodyPlant:
     """The controller-side model of the arm: the same URDF, alone, finalized."""
+    instance("scenario", scenario, Scenario)
     plant = MultibodyPlant(time_step=0.0)
     _load_arm(_make_parser(plant), scenario.arm.urdf)
     plant.Finalize()

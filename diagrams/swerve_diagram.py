@@ -36,7 +36,7 @@ from swerve.diagrams.scene import (
     make_controller_plant,
 )
 from swerve.diagrams.variants import VariantSpec
-from swerve.systems.checks import ScenarioError, number
+from swerve.systems.checks import ScenarioError, instance, joint_points, number
 from swerve.systems.clearance import ClearanceMonitor
 
 __all__ = [
@@ -289,8 +289,10 @@ class ClearanceScratch:
 
 def clearance_along(swerve: SwerveDiagram, thetas) -> np.ndarray:
     """The ClearanceMonitor's signed distance with the arm posed at each theta."""
+    instance("swerve", swerve, SwerveDiagram)
+    points = joint_points("thetas", thetas, swerve.plant.num_positions(swerve.arm))
     scratch = ClearanceScratch(swerve)
-    return np.array([scratch(theta) for theta in thetas], dtype=float)
+    return np.array([scratch(theta) for theta in points], dtype=float)
 
 
 def _bounding_radius(shape) -> float | None:

@@ -318,3 +318,29 @@ def bounds_markdown() -> str:
         why = "; ".join(b.why for b in items)
         lines.append(f"| `{key}` | {accepted} | {why} |")
     return "\n".join(lines)
+
+
+def instance(key: str, value, cls, what: str | None = None):
+    """``value`` if it is a ``cls`` (a class or a tuple of them); raises
+    ScenarioError naming ``key`` otherwise, before Drake sees the value."""
+    if not isinstance(value, cls):
+        names = " or ".join(c.__name__ for c in (cls if isinstance(cls, tuple) else (cls,)))
+        raise ScenarioError(key, type(value).__name__, f"must be {what or 'a ' + names}")
+    return value
+
+
+def joint_points(key: str, values, n: int) -> np.ndarray:
+    """Joint-space points as an (m, n) array of finite numbers; raises ScenarioError."""
+    try:
+        points = np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        raise ScenarioError(key, "...", f"must be a list of points of {n} joint angles") from None
+    if points.ndim == 1 and points.size == n:
+        points = points.reshape(1, n)
+    if points.ndim != 2 or points.shape[1] != n:
+        raise ScenarioError(
+            key, f"shape {points.shape}", f"must be a list of points of {n} joint angles"
+        )
+    if not np.all(np.isfinite(points)):
+        raise ScenarioError(key, "...", "must be finite numbers")
+    return points

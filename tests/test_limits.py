@@ -10,8 +10,9 @@ from swerve.diagrams.summary import Summary
 
 
 @pytest.fixture(scope="module")
-def rows():
-    done = swerve("limits", "--json")
+def rows(tmp_path_factory):
+    # The failing cases keep their traces in results/failed of the current folder.
+    done = swerve("limits", "--json", cwd=tmp_path_factory.mktemp("limits"))
     assert done.returncode == 0, done.stderr
     return {
         row["case"]: row | {"summary": Summary(**row["summary"])} for row in json.loads(done.stdout)
