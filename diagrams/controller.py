@@ -111,7 +111,9 @@ def add_swerve_controller(
     reference = builder.AddNamedSystem(
         "reference", ReferenceGenerator(scenario.transform(), scenario.path())
     )
-    add = _add_baseline if spec.baseline is not None else _add_swerve_blocks
+    add = _add_swerve_blocks
+    if spec.baseline is not None:
+        add = _add_diffik if spec.diffik else _add_baseline
     blocks, outputs, query = add(
         builder, scenario, spec, plant, scene_graph, arm, controller_plant, state, reference
     )
@@ -204,11 +206,73 @@ def _add_swerve_blocks(
     return blocks, outputs, None
 
 
-def _add_baseline(
+def _add_diffik(
     builder, scenario, spec, plant, scene_graph, arm, controller_plant, state, reference
 ):
+    """Drake's differential IK (swerve.systems.diffik) on the scenario's own
+    scene, its commanded velocity integrated into a joint reference that the
+    tracking baseline follows; returns (blocks, outputs, geometry_query)."""
+    from pydrake.planning import RobotDiagramBuilder
+
+    from swerve.diagrams.scene import populate_scene
+    from swerve.systems.baselines import D0, D_SAFE
+    from swerve.systems.diffik import TipGoal, VelocityIntegrator, make_diffik
+
+    planning = RobotDiagramBuilder(time_step=0.0)
+    model_arm = populate_scene(
+        planning.plant(), planning.scene_graph(), scenario, simulated=False
+    ).arm
+    robot = planning.Build()
+    # The one rule: the CBF's clearance d_safe, the potential field's influence d0.
+    diffik, tip = make_diffik(robot, model_arm, scenario.control.vmax, D_SAFE, D0)
+    diffik = builder.AddNamedSystem("diffik", diffik)
+    goal = builder.AddNamedSystem("tip_goal", TipGoal(robot.plant(), tip))
+    integrator = builder.AddNamedSystem(
+        "velocity_integrator", VelocityIntegrator(scenario.theta_initial())
+    )
+    connect = builder.Connect
+    connect(reference.GetOutputPort("theta_r"), goal.GetInputPort("theta_r"))
+    connect(reference.GetOutputPort("theta_r"), diffik.get_input_port_nominal_posture())
+    connect(
+        goal.GetOutputPort("desired_cartesian_poses"),
+        diffik.get_input_port_desired_cartesian_poses(),
+    )
+    connect(integrator.GetOutputPort("position"), diffik.get_input_port_position())
+    connect(
+        diffik.get_output_port_commanded_velocity(), integrator.GetInputPort("commanded_velocity")
+    )
+    blocks, outputs, query = _add_baseline(
+        builder,
+        scenario,
+        spec,
+        plant,
+        scene_graph,
+        arm,
+        controller_plant,
+        state,
+        reference,
+        reference_state=integrator.GetOutputPort("reference_state"),
+    )
+    blocks |= {"diffik": diffik, "tip_goal": goal, "velocity_integrator": integrator}
+    outputs |= {"diffik_reference": integrator.GetOutputPort("reference_state")}
+    return blocks, outputs, query
+
+
+def _add_baseline(
+    builder,
+    scenario,
+    spec,
+    plant,
+    scene_graph,
+    arm,
+    controller_plant,
+    state,
+    reference,
+    reference_state=None,
+):
     """A baseline: theta_r on a plain clock (tau = t) into its
-    BaselineController; returns (blocks, outputs, its geometry_query input)."""
+    BaselineController (or, given ``reference_state``, that joint reference);
+    returns (blocks, outputs, its geometry_query input)."""
     inspector = scene_graph.model_inspector()
     arm_indices = set(plant.GetBodyIndices(arm))
     arm_bodies = [plant.get_body(i) for i in plant.GetBodyIndices(arm)]
@@ -241,9 +305,9 @@ def _add_baseline(
     clock = builder.AddNamedSystem("clock", Clock())
     builder.Connect(clock.GetOutputPort("tau"), reference.GetInputPort("tau"))
     builder.Connect(state.get_output_port(), controller.GetInputPort("estimated_state"))
-    builder.Connect(
-        reference.GetOutputPort("theta_r_state"), controller.GetInputPort("reference_state")
-    )
+    if reference_state is None:
+        reference_state = reference.GetOutputPort("theta_r_state")
+    builder.Connect(reference_state, controller.GetInputPort("reference_state"))
     outputs = {"slack": controller.GetOutputPort("slack")}
     return (
         {"clock": clock, "controller": controller},

@@ -18,7 +18,7 @@ from pydrake.geometry import (
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
-from pydrake.multibody.tree import BodyIndex, JointIndex, SpatialInertia
+from pydrake.multibody.tree import BodyIndex, FixedOffsetFrame, JointIndex, SpatialInertia
 
 from swerve import urdf
 from swerve.diagrams.scenario import PAPER, Obstacle, Scenario
@@ -51,6 +51,17 @@ def add_plant_and_scene(builder, scenario: Scenario) -> Scene:
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
     plant.set_name("plant")
     scene_graph.set_name("scene_graph")
+    return populate_scene(plant, scene_graph, scenario)
+
+
+def populate_scene(
+    plant: MultibodyPlant, scene_graph: SceneGraph, scenario: Scenario, *, simulated: bool = True
+) -> Scene:
+    """Loads the arm and the obstacles into an unfinalized plant registered
+    with ``scene_graph``, finalizes it and shapes the collision geometry (as
+    add_plant_and_scene; a planning model, e.g. a RobotDiagramBuilder's, is
+    populated the same way with ``simulated=False``: its collision checker
+    must see the arm-obstacle pairs that the simulated plant filters out)."""
     parser = _make_parser(plant)
     arm = _load_arm(parser, scenario.arm.urdf)
     # One model instance per obstacle: "obstacle", then "obstacle_1", ...
@@ -62,6 +73,7 @@ def add_plant_and_scene(builder, scenario: Scenario) -> Scene:
         cx, cy = obstacle.center
         plant.WeldFrames(plant.world_frame(), body.body_frame(), RigidTransform([cx, cy, 0.0]))
         obstacle_bodies.append(body)
+    add_tip_frame(plant, scene_graph, arm)
     plant.Finalize()
     check_arm(plant, arm, scenario)
     arm_bodies = [plant.get_body(i) for i in plant.GetBodyIndices(arm)]
@@ -83,12 +95,40 @@ def add_plant_and_scene(builder, scenario: Scenario) -> Scene:
     obstacle_geometries = [
         g for b in obstacle_bodies for g in plant.GetCollisionGeometriesForBody(b)
     ]
-    scene_graph.collision_filter_manager().Apply(
-        CollisionFilterDeclaration().ExcludeBetween(
-            GeometrySet(arm_geometries), GeometrySet(obstacle_geometries)
+    if simulated:
+        scene_graph.collision_filter_manager().Apply(
+            CollisionFilterDeclaration().ExcludeBetween(
+                GeometrySet(arm_geometries), GeometrySet(obstacle_geometries)
+            )
         )
-    )
     return Scene(plant, scene_graph, arm, arm_geometries, obstacle_geometries)
+
+
+TIP_FRAME = "swerve_tip"
+"""The frame at the arm's tip that the scene adds to every arm."""
+
+
+def add_tip_frame(plant: MultibodyPlant, scene_graph: SceneGraph, arm):
+    """Adds TIP_FRAME to the unfinalized plant: on the arm's outermost body
+    (the child of the joint farthest from the base), at the far end of that
+    body's collision capsule (its axis end farthest from the body's origin),
+    or at the body's origin where it has no capsule."""
+    joints = [plant.get_joint(JointIndex(i)) for i in plant.GetJointIndices(arm)]
+    parent = {j.child_body().index(): j.parent_body().index() for j in joints}
+
+    def depth(index):
+        return 0 if index not in parent else 1 + depth(parent[index])
+
+    body = plant.get_body(max(plant.GetBodyIndices(arm), key=depth))
+    inspector = scene_graph.model_inspector()
+    ends = [np.zeros(3)]
+    for geometry in plant.GetCollisionGeometriesForBody(body):
+        shape = inspector.GetShape(geometry)
+        if isinstance(shape, Capsule):
+            X_BG = inspector.GetPoseInFrame(geometry)
+            ends += [X_BG @ np.array([0.0, 0.0, z * shape.length() / 2]) for z in (-1.0, 1.0)]
+    tip = max(ends, key=np.linalg.norm)
+    return plant.AddFrame(FixedOffsetFrame(TIP_FRAME, body.body_frame(), RigidTransform(tip)))
 
 
 def check_arm(plant: MultibodyPlant, arm, scenario: Scenario) -> None:

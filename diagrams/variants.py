@@ -29,6 +29,9 @@ class VariantSpec:
         baseline: the BaselineController method of a baseline (computed
             torque on theta_r, without psi or time scaling), or None for
             Swerve's own controller (psi, PD and the linearizing torque).
+        diffik: the baseline tracks the joint reference that Drake's
+            differential IK makes of theta_r (swerve.systems.diffik), not
+            theta_r itself.
         paper: one of the paper's three variants (Section 4.3).
     """
 
@@ -38,6 +41,7 @@ class VariantSpec:
     paper_scales: bool = False
     governed: bool = False
     baseline: str | None = None
+    diffik: bool = False
     paper: bool = False
 
     @property
@@ -75,6 +79,13 @@ CONTROLLERS = {
         ),
         VariantSpec(
             "cbf_qp", "baseline: tracking through a CBF-QP safety filter", baseline="cbf_qp"
+        ),
+        VariantSpec(
+            "diffik",
+            "baseline: Drake's differential IK (the tip along the reference, its collision and "
+            "V_max constraints), tracked by computed torque",
+            baseline="tracking",
+            diffik=True,
         ),
     )
 }
