@@ -13,6 +13,7 @@ from pydrake.systems.framework import EventStatus
 from swerve.diagrams import budget
 from swerve.diagrams.region_fit import check_region
 from swerve.diagrams.scenario import MAX_SAMPLES, PAPER, Scenario
+from swerve.diagrams.scene import TIP_FRAME
 from swerve.diagrams.summary import Summary
 from swerve.diagrams.swerve_diagram import (
     DEFAULT_LOG_PERIOD,
@@ -40,6 +41,10 @@ DIVERGED_RATE = 1000.0
 
 SETTLE_TOLERANCE = 0.01
 """rad: the arm has settled once every joint stays this close to the final reference."""
+
+GOAL_TOLERANCE = 0.05
+"""rad: the arm has reached the goal once every joint stays this close to the
+final reference (the bench's success threshold, and time to goal's)."""
 
 INTEGRATOR = "runge_kutta3"
 FIXED_STEP_INTEGRATORS = ("explicit_euler", "runge_kutta2", "semi_explicit_euler")
@@ -448,8 +453,39 @@ def summarize(
         "max_s": float(s.max()) if s is not None and len(s) else None,
         "max_s_feedback": _peak(traces, "s_feedback"),
         "peak_torque_nm": _peak(traces, "torque"),
+        "time_to_goal_s": settle_time(t, theta, target, GOAL_TOLERANCE),
+        "joint_path_rad": float(np.linalg.norm(np.diff(theta, axis=0), axis=1).sum()),
+        "tip_path_m": tip_path_length(swerve, theta),
     }
+    figures |= _controller_times(swerve)
     return Summary(**(figures | _variant_figures(swerve, traces)))
+
+
+def tip_path_length(swerve: SwerveDiagram, theta) -> float:
+    """The length of the path of the arm's tip (the scene's tip frame), m."""
+    plant = swerve.plant
+    context = plant.CreateDefaultContext()
+    frame = plant.GetFrameByName(TIP_FRAME, swerve.arm)
+    points = []
+    for q in theta:
+        plant.SetPositions(context, swerve.arm, q)
+        points.append(frame.CalcPoseInWorld(context).translation())
+    return float(np.linalg.norm(np.diff(np.asarray(points), axis=0), axis=1).sum())
+
+
+def _controller_times(swerve: SwerveDiagram) -> dict:
+    """The controller's time per control update, us (median and 99th
+    percentile), where the run timed it: each differential-IK solve for
+    diffik, each evaluation of the torque for the others."""
+    block = swerve.blocks.get("velocity_integrator") or swerve.blocks.get("controller_timer")
+    durations = getattr(block, "durations", None)
+    if not durations or "controller_timer" not in swerve.blocks:
+        return {}
+    micro = 1e6 * np.asarray(durations)
+    return {
+        "controller_time_median_us": float(np.median(micro)),
+        "controller_time_p99_us": float(np.percentile(micro, 99)),
+    }
 
 
 # Errors with which a run fails (Drake reports integrator and monitor failures
@@ -469,10 +505,13 @@ def simulate(
     max_step: float = MAX_STEP,
     meshcat=None,
     max_wall_s: float = MAX_WALL_S,
+    time_controller: bool = False,
 ) -> SimulationResult:
     """Builds the diagram for ``scenario`` and ``variant``, simulates it and
     returns its traces and summary. With a ``meshcat``, the run is recorded
     and the recording published there, to replay (e.g. ``meshcat.StaticHtml()``).
+    With ``time_controller``, the summary gives the controller's time per
+    evaluation (controller_time_median_us, controller_time_p99_us).
 
     Raises:
         ScenarioError: an argument out of its range (BOUNDS), or a scenario
@@ -491,7 +530,13 @@ def simulate(
         max_step=max_step,
         max_wall_s=max_wall_s,
     )
-    swerve = make_swerve_diagram(scenario, variant=variant, meshcat=meshcat, log_period=log_period)
+    swerve = make_swerve_diagram(
+        scenario,
+        variant=variant,
+        meshcat=meshcat,
+        log_period=log_period,
+        time_controller=time_controller,
+    )
     check_start(swerve)
     check_region(scenario)
     simulator = Simulator(swerve.diagram)

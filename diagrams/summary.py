@@ -104,6 +104,22 @@ class Summary:
         sampled=True,
         column="peak torque",
     )
+    time_to_goal_s: float | None = _field(
+        "s",
+        "when every joint stays within 0.05 rad of the final reference (the bench's "
+        "success threshold); null: never",
+        sampled=True,
+    )
+    joint_path_rad: float | None = _field(
+        "rad", "the length of the arm's path in joint space, sum of |d theta|", sampled=True
+    )
+    tip_path_m: float | None = _field("m", "the length of the tip's path in space", sampled=True)
+    controller_time_median_us: float | None = _field(
+        "us",
+        "with time_controller: the median wall time of one control update (one evaluation of "
+        "the torque; one differential-IK solve for diffik)",
+    )
+    controller_time_p99_us: float | None = _field("us", "with time_controller: its 99th percentile")
     sim_wall_s: float | None = _field(
         "s", "the simulation's wall time", label="simulation wall time"
     )

@@ -38,6 +38,7 @@ from swerve.diagrams.scene import (
 from swerve.diagrams.variants import VariantSpec
 from swerve.systems.checks import ScenarioError, instance, joint_points, number
 from swerve.systems.clearance import ClearanceMonitor
+from swerve.systems.timer import EvaluationTimer
 
 __all__ = [
     "DEFAULT_LOG_PERIOD",
@@ -122,6 +123,7 @@ def make_swerve_diagram(
     meshcat=None,
     log_period: float | None = DEFAULT_LOG_PERIOD,
     controller_plant: MultibodyPlant | None = None,
+    time_controller: bool = False,
 ) -> SwerveDiagram:
     """Builds the paper's Figure 2 as a Drake Diagram.
 
@@ -136,6 +138,8 @@ def make_swerve_diagram(
             diagram picture).
         controller_plant: the controller's model of the arm; defaults to the
             scenario's URDF (a perfect model).
+        time_controller: time every evaluation of the controller's torque (an
+            EvaluationTimer between the controller and the actuation).
 
     Raises:
         ScenarioError: an argument refused, or a model the method cannot use.
@@ -161,7 +165,15 @@ def make_swerve_diagram(
     builder.Connect(measured, controller.estimated_state)
     if controller.geometry_query is not None:
         builder.Connect(scene.scene_graph.get_query_output_port(), controller.geometry_query)
-    applied = _add_actuation(builder, scenario, scene, controller.actuation)
+    actuation = controller.actuation
+    if time_controller:
+        timer = builder.AddNamedSystem(
+            "controller_timer", EvaluationTimer(scene.plant.num_actuated_dofs(scene.arm))
+        )
+        builder.Connect(actuation, timer.get_input_port())
+        actuation = timer.get_output_port()
+        controller.blocks["controller_timer"] = timer
+    applied = _add_actuation(builder, scenario, scene, actuation)
     clearance = _add_clearance(builder, scene)
     # The loggers and the visualisation.
     signals = {

@@ -26,6 +26,7 @@ import contextlib
 import logging
 import os
 import sys
+import time
 
 import numpy as np
 from pydrake.common.value import AbstractValue, Value
@@ -190,7 +191,8 @@ class VelocityIntegrator(LeafSystem):
     - ``position`` (n): q_cmd, the position the differential IK starts from, rad.
     - ``reference_state`` (2n): (q_cmd, v_cmd), what computed torque tracks.
 
-    The state starts at ``theta0`` at rest.
+    The state starts at ``theta0`` at rest. ``durations``: the wall time of
+    every differential-IK solve, s (a diagnostic, not state of the system).
     """
 
     def __init__(self, theta0, period: float = PERIOD):
@@ -198,6 +200,7 @@ class VelocityIntegrator(LeafSystem):
         theta0 = np.asarray(theta0, dtype=float)
         n = len(theta0)
         self._period = float(period)
+        self.durations: list[float] = []
         self._v = self.DeclareVectorInputPort("commanded_velocity", n)
         self._state = self.DeclareDiscreteState(np.concatenate([theta0, np.zeros(n)]))
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
@@ -214,8 +217,10 @@ class VelocityIntegrator(LeafSystem):
     def _update(self, context, state):
         x = context.get_discrete_state(self._state).value()
         n = len(x) // 2
+        start = time.perf_counter()
         with _quiet_stdout():  # the QP is solved here, when v_next is evaluated
             v = np.asarray(self._v.Eval(context), dtype=float)
+        self.durations.append(time.perf_counter() - start)
         state.get_mutable_vector(self._state).SetFromVector(
             np.concatenate([x[:n] + self._period * v, v])
         )
