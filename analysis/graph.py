@@ -58,14 +58,17 @@ def _has_system_dot() -> bool:
 
 
 def _run_dot(dot_source: str, fmt: str, path: Path) -> None:
-    command = find_dot() + [f"-T{fmt}", "-Gdpi=110", "-o", str(path)]
+    # dot writes to its stdout and Python writes the file: a write error (a full
+    # disk) is then an OSError, which swerve.output reports as such.
+    command = find_dot() + [f"-T{fmt}", "-Gdpi=110"]
     try:
         done = subprocess.run(command, input=dot_source.encode(), capture_output=True, timeout=60)
     except subprocess.TimeoutExpired:
         raise RuntimeError(f"{command[0]} took more than 60 s to draw {path.name}") from None
-    if done.returncode != 0 or not path.exists() or path.stat().st_size == 0:
+    if done.returncode != 0 or not done.stdout:
         error = done.stderr.decode().strip()
         raise RuntimeError(f"{command[0]} failed to draw {path.name}: {error}")
+    path.write_bytes(done.stdout)
 
 
 def _png_to_pdf(png: Path, pdf: Path) -> None:

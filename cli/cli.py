@@ -3,7 +3,8 @@
 Exit codes: 0 done; 1 a run failed (its traces are saved) or an output could
 not be written; 2 bad input (nothing was run or written); 3 (simulate
 --check) the run collided or exceeded V_max; 130 interrupted
-(Ctrl-C) and 143 terminated (SIGTERM), with nothing written. No path prints a
+(Ctrl-C), 143 terminated (SIGTERM) and 129 hung up (SIGHUP: the terminal
+closed), with nothing written. No path prints a
 traceback (set SWERVE_DEBUG=1 to see one for an internal error).
 """
 
@@ -29,6 +30,13 @@ EXIT_BAD_INPUT = 2
 EXIT_CHECK_FAILED = 3
 EXIT_INTERRUPTED = 130
 EXIT_TERMINATED = 143
+EXIT_HUNG_UP = 129
+EXIT_SIGNALLED = {
+    "interrupted": EXIT_INTERRUPTED,
+    "terminated": EXIT_TERMINATED,
+    "hung up": EXIT_HUNG_UP,
+}
+"""128 + the signal's number, as a shell reports a command the signal ended."""
 
 WALL_BUDGET_S = {
     "simulate": 300.0,
@@ -49,6 +57,21 @@ FAILED_DIR = Path("results", "failed")
 
 class BadInput(Exception):
     """Input the command refuses before running anything."""
+
+
+class Distinct(argparse.Action):
+    """A list option (nargs="+") whose values must differ: a value given twice
+    would be run and counted twice, so it is refused (exit 2, naming it)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        seen = set()
+        for value in values:
+            if value in seen:
+                raise argparse.ArgumentError(
+                    self, f"{value} is given twice; give each value at most once"
+                )
+            seen.add(value)
+        setattr(namespace, self.dest, values)
 
 
 def _bounded(key: str, *, low=None, low_open=True):
@@ -208,24 +231,31 @@ def _scenario(args, *, runs_variant: bool = True):
 
 
 def _failed_dir() -> Path:
-    """results/failed under the current folder, or the system's temporary
-    folder when the current one takes no files."""
-    from swerve.output import OutputRefused, check_writable_folder
+    """results/failed under the current folder or, when the current one takes
+    no files, a folder of the system's temporary folder only this user can
+    enter (swerve.output.private_folder: never one a link planted there by
+    someone else points elsewhere). Raises OSError when neither can be made."""
+    from swerve.output import OutputRefused, WriteFailed, check_writable_folder, private_folder
 
     try:
         FAILED_DIR.mkdir(parents=True, exist_ok=True)
         check_writable_folder(FAILED_DIR, str(FAILED_DIR))
         return FAILED_DIR
-    except (OSError, OutputRefused):
-        return Path(tempfile.gettempdir(), "swerve-failed")
+    except (OSError, OutputRefused, WriteFailed):
+        return private_folder(tempfile.gettempdir(), "swerve-failed")
 
 
 def save_failed_traces(result, label: str, command: str) -> Path | None:
-    """Keeps a failed run's traces: a new, uniquely named CSV in results/failed."""
+    """Keeps a failed run's traces: a new, uniquely named CSV in results/failed
+    (see _failed_dir), its name made of the time, ``label`` (reduced to
+    letters, digits, ``.``, ``_`` and ``-``) and the pid."""
+    import re
+
     from swerve.analysis.report import write_traces_csv
-    from swerve.output import WriteFailed, unique_file
+    from swerve.output import OutputRefused, WriteFailed, unique_file
 
     stamp = time.strftime("%Y%m%d-%H%M%S")
+    label = re.sub(r"[^A-Za-z0-9._-]+", "_", str(label)).strip("._-")[:80] or "run"
     try:
         path = unique_file(
             _failed_dir(),
@@ -233,7 +263,7 @@ def save_failed_traces(result, label: str, command: str) -> Path | None:
             ".csv",
             lambda tmp: write_traces_csv(tmp, result),
         )
-    except WriteFailed as err:
+    except (OSError, OutputRefused, WriteFailed) as err:
         print(f"swerve {command}: the failed run's traces were not kept: {err}", file=sys.stderr)
         return None
     print(f"swerve {command}: traces written to {path}", file=sys.stderr)
@@ -501,15 +531,17 @@ def _sweep_parser(commands) -> None:
         "--vmax",
         type=_bounded("control.vmax"),
         nargs="+",
+        action=Distinct,
         metavar="V",
-        help="the V_max values, rad/s (default: 1 1.5 2 3 4 5 6 8)",
+        help="the V_max values, rad/s, each at most once (default: 1 1.5 2 3 4 5 6 8)",
     )
     parser.add_argument(
         "--references",
         nargs="+",
+        action=Distinct,
         choices=REFERENCE_NAMES,
         help="paper: (38); reverse: (38) backwards; B: the Limits table's diagonal; random: "
-        "references across S1 (default: all four)",
+        "references across S1; each at most once (default: all four)",
     )
     parser.add_argument(
         "--random",
@@ -523,8 +555,9 @@ def _sweep_parser(commands) -> None:
     parser.add_argument(
         "--variants",
         nargs="+",
+        action=Distinct,
         choices=METHODS,
-        help="which variants (default: full governed)",
+        help="which variants, each at most once (default: full governed)",
     )
     parser.add_argument(
         "--out", default="results/sweep", metavar="DIR", help="output folder (default: %(default)s)"
@@ -564,6 +597,13 @@ def _sweep(args) -> int:
         "variants": tuple(args.variants) if args.variants else None,
     }
     grid = dataclasses.replace(grid, **{k: v for k, v in overrides.items() if v is not None})
+    try:
+        grid.check()
+    except ScenarioError as err:
+        flag = {"vmax": "--vmax", "references": "--references", "random": "--random"}
+        given = flag.get(err.key, "--variants")
+        source = given if getattr(args, given[2:]) is not None else args.grid or "the grid"
+        raise BadInput(f"{source}: {err}") from None
     with output_lock(out, f"--out {out}"):  # a second sweep into DIR refuses at once
         rows = run_sweep(
             grid,
@@ -710,23 +750,26 @@ def _scenes_parser(commands) -> None:
         "--obstacles",
         type=_bounded_int("--obstacles"),
         nargs="+",
+        action=Distinct,
         default=[2, 3],
         metavar="N",
-        help="the numbers of cylinders a scene draws from (default: 2 3)",
+        help="the numbers of cylinders a scene draws from, each at most once (default: 2 3)",
     )
     parser.add_argument(
         "--variants",
         nargs="+",
+        action=Distinct,
         choices=(*ANY_PSI_VARIANTS, *BASELINES),
         default=["governed"],
-        help="which variants (default: governed; full needs one region)",
+        help="which variants, each at most once (default: governed; full needs one region)",
     )
     parser.add_argument(
         "--output-maps",
         nargs="+",
+        action=Distinct,
         choices=OUTPUT_MAPS,
         default=["polar"],
-        help="psi's output maps P to run (default: polar)",
+        help="psi's output maps P to run, each at most once (default: polar)",
     )
     parser.add_argument(
         "--grid",
@@ -809,9 +852,10 @@ def _bench_parser(commands) -> None:
     parser.add_argument(
         "--methods",
         nargs="+",
+        action=Distinct,
         choices=METHODS,
         default=list(METHODS),
-        help="which methods (default: all of them)",
+        help="which methods, each at most once (default: all of them)",
     )
     parser.add_argument(
         "--workers",
@@ -822,7 +866,9 @@ def _bench_parser(commands) -> None:
     parser.add_argument(
         "--scheduler",
         metavar="ADDRESS",
-        help="join an existing Dask cluster (e.g. tcp://10.0.0.1:8786) instead",
+        help="join an existing Dask cluster instead: its scheduler's address, tcp://HOST:PORT "
+        "(or tls://, ws://, wss://; e.g. tcp://10.0.0.1:8786), which must answer Dask's "
+        "handshake within 10 s (swerve.analysis.bench.SCHEDULER_TIMEOUT_S)",
     )
     parser.add_argument(
         "--out", default="results/bench", metavar="DIR", help="output folder (default: %(default)s)"
@@ -833,8 +879,10 @@ def _bench_parser(commands) -> None:
 
 def _bench(args) -> int:
     from swerve.analysis.bench import (
+        SchedulerError,
+        bench_client,
         bench_markdown,
-        make_client,
+        check_scheduler_address,
         parallel_efficiency,
         problems,
         run_bench,
@@ -843,39 +891,56 @@ def _bench(args) -> int:
     )
     from swerve.output import check_report_folder, output_lock
 
-    out = check_report_folder(args.out, force=args.force, what=f"--out {args.out}")
-    with output_lock(out, f"--out {out}"):
-        client, cluster = make_client(args.workers, args.scheduler)
+    scheduler = args.scheduler
+    if scheduler is not None:
         try:
-            workers = len(client.scheduler_info()["workers"])
-            print(
-                f"drawing {args.problems} problems (seed {args.seed}) on {workers} Dask "
-                f"worker{'' if workers == 1 else 's'}",
-                file=sys.stderr,
-                flush=True,
-            )
-            started = time.perf_counter()
-            drawn = problems(args.problems, args.seed, client=client)
-            runs_started = time.perf_counter()
-            rows = run_bench(
-                drawn,
-                tuple(args.methods),
-                client,
-                progress=lambda line: print(f"\r{line}", end="", file=sys.stderr, flush=True),
-            )
-            print(file=sys.stderr)
-            total, runs_wall = time.perf_counter() - started, time.perf_counter() - runs_started
-            busy = parallel_efficiency(rows, workers, runs_wall)
-            print(
-                f"swerve bench: {total:.0f} s on {workers} worker{'' if workers == 1 else 's'} "
-                f"(drawing the problems {total - runs_wall:.0f} s, the {len(rows)} runs "
-                f"{runs_wall:.0f} s, the workers busy {100 * busy:.0f} % of it)",
-                file=sys.stderr,
-            )
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
+            scheduler = check_scheduler_address(scheduler)
+        except ValueError as err:
+            raise BadInput(f"--scheduler {args.scheduler!r}: {err}") from None
+    out = check_report_folder(args.out, force=args.force, what=f"--out {args.out}")
+    progress_open = False  # the progress line, drawn with \r, awaits its newline
+
+    def progress(line: str) -> None:
+        nonlocal progress_open
+        progress_open = True
+        print(f"\r{line}", end="", file=sys.stderr, flush=True)
+
+    with output_lock(out, f"--out {out}"):
+        try:
+            with bench_client(args.workers, scheduler) as client:
+                workers = len(client.scheduler_info()["workers"])
+                if workers == 0:  # its tasks would wait for a worker until the budget ends
+                    raise SchedulerError(
+                        f"the Dask scheduler at {scheduler} has no workers: start some "
+                        f"(`dask worker {scheduler}`) and run again"
+                    )
+                print(
+                    f"drawing {args.problems} problems (seed {args.seed}) on {workers} Dask "
+                    f"worker{'' if workers == 1 else 's'}",
+                    file=sys.stderr,
+                    flush=True,
+                )
+                started = time.perf_counter()
+                drawn = problems(args.problems, args.seed, client=client)
+                runs_started = time.perf_counter()
+                rows = run_bench(drawn, tuple(args.methods), client, progress=progress)
+                print(file=sys.stderr)
+                progress_open = False
+        except SchedulerError as err:
+            print(f"swerve bench: error: {err}; nothing run or written", file=sys.stderr)
+            return EXIT_RUN_FAILED
+        except BaseException:
+            if progress_open:  # the last line (Ctrl-C's, an error's) on a line of its own
+                print(file=sys.stderr, flush=True)
+            raise
+        total, runs_wall = time.perf_counter() - started, time.perf_counter() - runs_started
+        busy = parallel_efficiency(rows, workers, runs_wall)
+        print(
+            f"swerve bench: {total:.0f} s on {workers} worker{'' if workers == 1 else 's'} "
+            f"(drawing the problems {total - runs_wall:.0f} s, the {len(rows)} runs "
+            f"{runs_wall:.0f} s, the workers busy {100 * busy:.0f} % of it)",
+            file=sys.stderr,
+        )
         try:
             write_bench(out, drawn, rows, force=args.force)
         except Exception:
@@ -913,7 +978,7 @@ def main(argv=None) -> int:
 
     def interrupted(kind: str) -> int:
         print(f"{name}: {kind}, nothing written", file=sys.stderr)
-        return EXIT_TERMINATED if kind == "terminated" else EXIT_INTERRUPTED
+        return EXIT_SIGNALLED[kind]
 
     try:
         with budget.handle_signals(), budget.wall_budget(args.max_wall_s):
@@ -921,7 +986,7 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         return interrupted("interrupted")
     except budget.Terminated:
-        return interrupted("terminated")
+        return interrupted(budget.signalled() or "terminated")
     except Exception as err:
         if budget.signalled():  # an error that a signal caused (see budget.signalled)
             return interrupted(budget.signalled())

@@ -3,17 +3,24 @@
 The rules every writer in Swerve follows:
 
 - A location is checked before anything runs (``check_new_file``,
-  ``check_report_folder``): empty paths, a folder where a file belongs (or the
-  reverse), a missing or non-folder parent, a folder that refuses a test write,
-  a symbolic link, and an existing output without ``force`` are refused with
+  ``check_report_folder``): empty paths, names longer than the filesystem
+  takes (NAME_MAX, PATH_MAX), a folder where a file belongs (or the reverse), a
+  missing or non-folder parent, a folder that refuses a test write, a symbolic
+  link, and an existing output without ``force`` are refused with
   OutputRefused, which names the path and what to do.
 - A file or folder is built under a temporary name in its own folder
   (``.NAME.swerve-tmp.PID``), then renamed into place: an interrupted or
   failed write (Ctrl-C, SIGTERM, a full disk) leaves no partial output, and
   temporaries of earlier processes that died are removed on the next write.
+  When ``NAME`` is so long that a derived name would not fit in NAME_MAX, the
+  derived names use a shortened ``NAME`` and a hash of it instead.
 - Without ``force`` the final rename never replaces anything (a hard link, which
   fails if the name exists); a lock file (``.NAME.swerve-lock``) makes a second
   writer of the same output refuse while the first runs.
+- Every writer holds the output's lock while it writes, and the lock is where
+  the environment's write errors (ENOSPC, EDQUOT, EROFS, EACCES, EIO, EFBIG) of
+  whatever is written under it become WriteFailed, naming the output, once
+  what was created (temporaries, the lock) is removed.
 - ``force`` replaces only Swerve's own output: a report folder carrying the
   marker file that Swerve writes in it, holding nothing else; a file whose
   content is of the kind Swerve writes there (a traces CSV, a graph).
@@ -23,8 +30,11 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import hashlib
 import os
 import shutil
+import stat
+import tempfile
 from pathlib import Path
 
 TMP_TAG = ".swerve-tmp."
@@ -32,13 +42,51 @@ LOCK_TAG = ".swerve-lock"
 MARKER = ".swerve-report"
 """The file in a report folder that marks it as Swerve's, listing its files."""
 
+WRITE_ERRNOS = frozenset(
+    getattr(errno, name)
+    for name in ("ENOSPC", "EDQUOT", "EROFS", "EACCES", "EIO", "EFBIG")
+    if hasattr(errno, name)
+)
+"""The errors of the environment a write meets: a full disk or quota, a
+read-only filesystem, permissions, a failing device, a file-size limit."""
+
+_ONLY_WRITES = frozenset(
+    getattr(errno, name) for name in ("ENOSPC", "EDQUOT", "EROFS") if hasattr(errno, name)
+)
+"""Of WRITE_ERRNOS, those only a write can meet (EACCES and EIO also come from reads)."""
+
+_DERIVED_ROOM = len(TMP_TAG) + 10 + len(".old") + len(".png")
+"""What Swerve appends to ``.NAME`` at most: the temporary's tag and a pid,
+then ``.old`` (a replaced report folder) or ``.png`` (graph.py's PDF step)."""
+
 
 class OutputRefused(Exception):
     """An output location that cannot be used; nothing was run or written."""
 
 
 class WriteFailed(Exception):
-    """Writing an output failed (e.g. the disk is full); nothing was left behind."""
+    """Writing an output failed (e.g. the disk is full); nothing was left behind.
+
+    ``path`` is the output that could not be written, ``reason`` why (the
+    system's words), when known."""
+
+    def __init__(self, message: str, path: Path | None = None, reason: str | None = None):
+        super().__init__(message)
+        self.path = path
+        self.reason = reason
+
+
+def _write_failed(path: Path, reason: str, what: str = "") -> WriteFailed:
+    """The one message of a failed write: which output, why, nothing written."""
+    path = Path(path)
+    message = f"could not write {path}: {reason}; nothing written"
+    if what and what != str(path):
+        message = f"{what}: {message}"
+    return WriteFailed(message, path, reason)
+
+
+def _reason(err: OSError) -> str:
+    return err.strerror or str(err)
 
 
 def _pid_alive(pid: int) -> bool:
@@ -53,14 +101,64 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
+def _nearest_folder(path: Path) -> Path:
+    """The nearest folder that exists among ``path`` and its parents."""
+    for candidate in (path, *path.parents):
+        try:
+            if candidate.is_dir():
+                return candidate
+        except OSError:  # e.g. a component longer than NAME_MAX
+            continue
+    return Path(".")
+
+
+def _limit(path: Path, name: str, default: int) -> int:
+    """The filesystem's ``name`` limit (PC_NAME_MAX, PC_PATH_MAX) where
+    ``path`` is, or ``default`` where it cannot be asked."""
+    try:
+        value = os.pathconf(_nearest_folder(path), name)
+    except (OSError, ValueError, AttributeError):
+        return default
+    return value if isinstance(value, int) and value > 0 else default
+
+
+def name_max(folder: Path) -> int:
+    """The longest file name (bytes) the filesystem of ``folder`` takes."""
+    return _limit(Path(folder), "PC_NAME_MAX", 255)
+
+
+def _size(name: str) -> int:
+    return len(os.fsencode(name))
+
+
+def _hidden_stem(path: Path) -> str:
+    """``.NAME``, the start of every name Swerve derives from ``path``'s
+    (temporaries, lock); shortened, with a hash of the whole name, when a
+    derived name would not fit in the folder's NAME_MAX."""
+    stem = f".{path.name}"
+    limit = name_max(path.parent)
+    if _size(stem) + _DERIVED_ROOM <= limit:
+        return stem
+    digest = hashlib.sha256(os.fsencode(path.name)).hexdigest()[:12]
+    keep = max(limit - _DERIVED_ROOM - len(digest) - 2, 1)
+    short = path.name
+    while short and _size(short) > keep:
+        short = short[:-1]
+    return f".{short}~{digest}"
+
+
 def _temporary(path: Path) -> Path:
-    return path.with_name(f".{path.name}{TMP_TAG}{os.getpid()}")
+    return path.with_name(f"{_hidden_stem(path)}{TMP_TAG}{os.getpid()}")
+
+
+def _lock_path(path: Path) -> Path:
+    return path.with_name(f"{_hidden_stem(path)}{LOCK_TAG}")
 
 
 def remove_stale_temporaries(path: Path) -> list[Path]:
     """Removes the temporaries of ``path`` left by Swerve processes that died."""
     removed = []
-    prefix = f".{path.name}{TMP_TAG}"
+    prefix = f"{_hidden_stem(path)}{TMP_TAG}"
     try:
         entries = list(os.scandir(path.parent))
     except OSError:
@@ -81,15 +179,46 @@ def remove_stale_temporaries(path: Path) -> list[Path]:
 
 def check_writable_folder(folder: Path, what: str) -> None:
     """Refuses ``folder`` unless a file can be created in it (a real test
-    write, so read-only mounts and permissions are both caught)."""
+    write, so read-only mounts and permissions are both caught: OutputRefused).
+    A full disk that takes not even an empty file is WriteFailed."""
     probe = folder / f".swerve-probe.{os.getpid()}"
     try:
         fd = os.open(probe, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o600)
     except OSError as err:
-        reason = err.strerror or str(err)
-        raise OutputRefused(f"{what}: cannot write in folder {folder} ({reason})") from None
+        if err.errno in WRITE_ERRNOS - {errno.EROFS, errno.EACCES}:
+            raise WriteFailed(
+                f"{what}: could not write in folder {folder}: {_reason(err)}; nothing written",
+                Path(folder),
+                _reason(err),
+            ) from None
+        raise OutputRefused(f"{what}: cannot write in folder {folder} ({_reason(err)})") from None
     os.close(fd)
     os.unlink(probe)
+
+
+def check_name_lengths(path, what: str, *, folder: bool = False) -> Path:
+    """Refuses (OutputRefused) a ``path`` with a name longer than its
+    filesystem's NAME_MAX (bytes), or as a whole too long for PATH_MAX once
+    Swerve's temporaries (and, for a ``folder``, the files in it) are added."""
+    path = Path(path)
+    limit = name_max(path.parent)
+    for name in path.parts:
+        if name in (path.anchor, ".", ".."):
+            continue
+        if _size(name) > limit:
+            shown = name if len(name) <= 40 else f"{name[:20]}...{name[-12:]}"
+            raise OutputRefused(
+                f"{what}: the name {shown} is {_size(name)} bytes long; a file or folder name "
+                f"can be at most {limit} bytes here (the filesystem's NAME_MAX)"
+            )
+    path_max = _limit(path.parent, "PC_PATH_MAX", 4096)
+    room = _DERIVED_ROOM + (2 * _DERIVED_ROOM + 40 if folder else 0)
+    if _size(str(path)) + room >= path_max:
+        raise OutputRefused(
+            f"{what}: the path is {_size(str(path))} bytes long; with Swerve's temporaries "
+            f"it must stay under {path_max - room} bytes here (the filesystem's PATH_MAX)"
+        )
+    return path
 
 
 def _existing_parent(path: Path, what: str) -> Path:
@@ -126,10 +255,10 @@ def _swerve_kind(path: Path) -> str | None:
 
 
 def _given_path(path, what: str, kind: str) -> Path:
-    """``path`` as a Path; refuses an empty one and a symbolic link."""
+    """``path`` as a Path; refuses an empty one, names too long, and a symbolic link."""
     if path is None or str(path) == "":
         raise OutputRefused(f"{what}: an empty path; give a {kind} name")
-    path = Path(path)
+    path = check_name_lengths(path, what, folder=kind == "folder")
     if path.is_symlink():
         raise OutputRefused(
             f"{what}: {path} is a symbolic link; Swerve does not write through links "
@@ -227,22 +356,53 @@ def check_report_folder(out, *, force: bool, what: str, protect=()) -> Path:
     return out
 
 
+def _is_ours(filename, path: Path) -> bool:
+    """Whether ``filename`` (an OSError's) is ``path`` or one of the names
+    Swerve makes for it (its lock, its temporaries and what is in them)."""
+    if filename is None:
+        return True
+    try:
+        name = Path(os.fsdecode(filename)).absolute()
+    except (TypeError, ValueError):
+        return False
+    path = path.absolute()
+    if name == path:
+        return True
+    temporary, lock = f"{_hidden_stem(path)}{TMP_TAG}", _lock_path(path).name
+    for part in (name, *name.parents):
+        if part.parent == path.parent and (part.name.startswith(temporary) or part.name == lock):
+            return True
+    return False
+
+
+def _as_write_failed(err: BaseException, path: Path, what: str) -> WriteFailed | None:
+    """``err`` as a WriteFailed naming the output ``path``, when it is a write
+    error of the environment met while writing it; else None."""
+    if isinstance(err, WriteFailed):
+        # A file written inside this output's temporary (a report's figure)
+        # failed: the output as a whole was not written.
+        inner = err.path
+        tmp = _temporary(path).absolute()
+        if inner is not None and tmp in Path(inner).absolute().parents and err.reason:
+            return _write_failed(path, err.reason, what)
+        return None
+    if not isinstance(err, OSError) or err.errno not in WRITE_ERRNOS:
+        return None
+    filename = getattr(err, "filename", None)
+    if _is_ours(filename, path):
+        return _write_failed(path, _reason(err), what)
+    if err.errno in _ONLY_WRITES:  # a write elsewhere (e.g. a cache): name that file
+        return _write_failed(Path(os.fsdecode(filename)), _reason(err))
+    return None
+
+
 _HELD: set[Path] = set()
 
 
-@contextlib.contextmanager
-def output_lock(path: Path, what: str):
-    """Holds ``.NAME.swerve-lock`` beside ``path`` while writing it; refuses
-    (OutputRefused) while another live Swerve process holds it. Re-entrant:
-    a command that locks its output for the whole run writes it under the
-    same lock."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    lock = path.with_name(f".{path.name}{LOCK_TAG}")
-    key = lock.resolve()
-    if key in _HELD:
-        yield
-        return
+def _take_lock(lock: Path, path: Path, what: str) -> None:
+    """Creates ``lock`` holding this process's pid, or refuses (OutputRefused)
+    while a live process holds it; a lock that cannot be written is removed
+    (WriteFailed)."""
     for _ in range(3):
         try:
             fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
@@ -259,17 +419,59 @@ def output_lock(path: Path, what: str):
             lock.unlink(missing_ok=True)  # stale: its writer died
             continue
         except OSError as err:
+            if err.errno in WRITE_ERRNOS:
+                raise _write_failed(path, _reason(err), what) from None
             raise OutputRefused(
-                f"{what}: cannot write in folder {path.parent} ({err.strerror})"
+                f"{what}: cannot write in folder {path.parent} ({_reason(err)})"
             ) from None
-        with os.fdopen(fd, "w") as f:
-            f.write(str(os.getpid()))
-        break
-    else:
-        raise OutputRefused(f"{what}: could not lock {path}; try again")
+        try:
+            try:
+                data = str(os.getpid()).encode()
+                if os.write(fd, data) != len(data):
+                    raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+            finally:
+                os.close(fd)
+        except OSError as err:
+            lock.unlink(missing_ok=True)
+            raise _write_failed(path, _reason(err), what) from None
+        return
+    raise OutputRefused(f"{what}: could not lock {path}; try again")
+
+
+@contextlib.contextmanager
+def output_lock(path: Path, what: str):
+    """Holds ``.NAME.swerve-lock`` beside ``path`` while writing it; refuses
+    (OutputRefused) while another live Swerve process holds it. Re-entrant:
+    a command that locks its output for the whole run writes it under the
+    same lock.
+
+    Every writer of an output goes through here: a write error of the
+    environment (WRITE_ERRNOS) met under the lock, in the lock itself, in a
+    temporary, or in a file of a report's temporary folder, leaves as one
+    WriteFailed naming ``path``, after the lock is removed (the writers remove
+    their temporaries as the error passes)."""
+    path = Path(path)
+    what = what or str(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        if err.errno in WRITE_ERRNOS:
+            raise _write_failed(path, _reason(err), what) from None
+        raise
+    lock = _lock_path(path)
+    key = lock.resolve()
+    if key in _HELD:
+        yield
+        return
+    _take_lock(lock, path, what)
     _HELD.add(key)
     try:
         yield
+    except (OSError, WriteFailed) as err:
+        failed = _as_write_failed(err, path, what)
+        if failed is None:
+            raise
+        raise failed from None
     finally:
         _HELD.discard(key)
         lock.unlink(missing_ok=True)
@@ -316,9 +518,7 @@ def write_file(path, write, *, force: bool = False, what: str = "") -> Path:
                 os.fsync(f.fileno())
             _place(tmp, path, force, what)
         except OSError as err:
-            raise WriteFailed(
-                f"{what}: could not write {path}: {err.strerror or err}; nothing written"
-            ) from None
+            raise _write_failed(path, _reason(err), what) from None
         finally:
             tmp.unlink(missing_ok=True)
     return path
@@ -327,7 +527,10 @@ def write_file(path, write, *, force: bool = False, what: str = "") -> Path:
 def unique_file(folder: Path, stem: str, suffix: str, write) -> Path:
     """Writes a new file ``folder/stem[-N]suffix`` that takes no existing name."""
     folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise _write_failed(folder, _reason(err)) from None
     for n in range(1, 10000):
         path = folder / (f"{stem}{suffix}" if n == 1 else f"{stem}-{n}{suffix}")
         if path.exists():
@@ -337,6 +540,29 @@ def unique_file(folder: Path, stem: str, suffix: str, write) -> Path:
         except OutputRefused:
             continue  # taken meanwhile by another process
     raise WriteFailed(f"no free name for {stem}{suffix} in {folder}")
+
+
+def private_folder(parent, prefix: str) -> Path:
+    """A folder in a shared ``parent`` (the system's temporary folder) that
+    only this user can enter: ``PREFIX-UID``, created with mode 0700 if
+    missing and used only if it is a real folder (not a symbolic link) owned
+    by this user and closed to others; otherwise a new one made by mkdtemp.
+    Raises OSError when neither can be made."""
+    uid = os.geteuid()
+    folder = Path(parent, f"{prefix}-{uid}")
+    try:
+        os.mkdir(folder, 0o700)  # fails if anything, a link included, holds the name
+    except FileExistsError:
+        pass
+    except OSError:
+        return Path(tempfile.mkdtemp(prefix=f"{prefix}-", dir=parent))
+    try:
+        st = os.lstat(folder)
+    except OSError:
+        st = None
+    if st is not None and stat.S_ISDIR(st.st_mode) and st.st_uid == uid and not st.st_mode & 0o077:
+        return folder
+    return Path(tempfile.mkdtemp(prefix=f"{prefix}-", dir=parent))
 
 
 def temporary_folder(out: Path) -> Path:
@@ -357,7 +583,7 @@ def place_folder(tmp: Path, out: Path, files, *, force: bool, what: str) -> None
     if out.exists():
         if not force:
             raise OutputRefused(f"{what}: {out} appeared while running; nothing replaced")
-        old = out.with_name(f".{out.name}{TMP_TAG}{os.getpid()}.old")
+        old = _temporary(out).with_name(f"{_temporary(out).name}.old")
         os.replace(out, old)
         os.replace(tmp, out)
         shutil.rmtree(old, ignore_errors=True)

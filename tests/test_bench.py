@@ -13,7 +13,7 @@ from swerve.analysis.bench import COLUMNS, make_client, problems, run_bench, wil
 from swerve.diagrams.scenario_file import scenario_from_dict
 
 METHODS = ("full", "governed")
-TIMING = {"us_per_evaluation", "wall_s"}
+TIMING = {"us_per_evaluation", "wall_s", "controller_median_us", "controller_p99_us"}
 
 
 @pytest.fixture(scope="module")

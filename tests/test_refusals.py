@@ -163,3 +163,15 @@ def test_a_key_of_the_other_shape_is_refused(tmp_path, table, key):
     (tmp_path / "s.toml").write_text(text)
     with pytest.raises(ScenarioFileError, match=key.replace(".", r"\.") + ".*applies to shape"):
         load_scenario(tmp_path / "s.toml")
+
+
+@pytest.mark.parametrize("delay", [0.3, 0.8])
+def test_ctrl_c_while_the_command_is_still_starting_prints_one_line(tmp_path, delay):
+    # Before main() installs its handlers, while numpy and pydrake import.
+    process = start("simulate", "--duration", "100", "--traces", "t.csv", cwd=tmp_path)
+    time.sleep(delay)
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 130, err
+    assert err.strip() == "swerve simulate: interrupted, nothing written"
+    assert names(tmp_path) == []
