@@ -544,7 +544,15 @@ def simulate(
     failure, integ, wall = _advance(
         simulator, swerve, duration, integrator, accuracy, max_step, max_wall_s, last
     )
-    context = simulator.get_context()
+    result, message = _finish(swerve, simulator.get_context(), failure, integ, wall, last)
+    if message is not None:
+        raise SimulationError(message, result)
+    return result
+
+
+def _finish(swerve, context, failure, integ, wall, last):
+    """The run's traces and summary, and the failure message (None: it ran)."""
+    scenario = swerve.scenario
     where = f"the {swerve.variant} run stopped at t = {context.get_time():.4f} s"
     try:
         for visualizer in swerve.visualizers:
@@ -572,10 +580,7 @@ def simulate(
         summary = Summary(variant=swerve.variant, vmax=scenario.control.vmax)
     message = None if failure is None else f"{where}: {failure}"
     summary = Summary(**_finite_or_none(summary.as_dict() | {"failure": message}))
-    result = SimulationResult(traces=traces, summary=summary)
-    if message is not None:
-        raise SimulationError(message, result)
-    return result
+    return SimulationResult(traces=traces, summary=summary), message
 
 
 def _advance(simulator, swerve, duration, integrator, accuracy, max_step, max_wall_s, last):

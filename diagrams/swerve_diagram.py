@@ -165,14 +165,7 @@ def make_swerve_diagram(
     builder.Connect(measured, controller.estimated_state)
     if controller.geometry_query is not None:
         builder.Connect(scene.scene_graph.get_query_output_port(), controller.geometry_query)
-    actuation = controller.actuation
-    if time_controller:
-        timer = builder.AddNamedSystem(
-            "controller_timer", EvaluationTimer(scene.plant.num_actuated_dofs(scene.arm))
-        )
-        builder.Connect(actuation, timer.get_input_port())
-        actuation = timer.get_output_port()
-        controller.blocks["controller_timer"] = timer
+    actuation = _add_timer(builder, scene, controller) if time_controller else controller.actuation
     applied = _add_actuation(builder, scenario, scene, actuation)
     clearance = _add_clearance(builder, scene)
     # The loggers and the visualisation.
@@ -238,6 +231,16 @@ def _add_actuation(builder, scenario: Scenario, scene: Scene, actuation):
         applied = hold.get_output_port()
     builder.Connect(applied, scene.plant.get_actuation_input_port(scene.arm))
     return applied
+
+
+def _add_timer(builder, scene: Scene, controller: SwerveController):
+    """An EvaluationTimer on the controller's torque; returns its output."""
+    timer = builder.AddNamedSystem(
+        "controller_timer", EvaluationTimer(scene.plant.num_actuated_dofs(scene.arm))
+    )
+    builder.Connect(controller.actuation, timer.get_input_port())
+    controller.blocks["controller_timer"] = timer
+    return timer.get_output_port()
 
 
 def _add_clearance(builder, scene: Scene):
