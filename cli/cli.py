@@ -105,6 +105,24 @@ def _bounded_int(key: str):
     return parse
 
 
+def _add_draw_options(parser, flag: str, what: str, seed_note: str) -> None:
+    """How many random problems a command draws, and their seed."""
+    parser.add_argument(
+        flag,
+        type=_bounded_int("--count"),
+        default=200,
+        metavar="N",
+        help=f"how many {what} (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--seed",
+        type=_bounded_int("--seed"),
+        default=0,
+        metavar="S",
+        help=f"the seed (default: %(default)s); {seed_note}",
+    )
+
+
 def _add_budget_option(parser, command: str) -> None:
     parser.add_argument(
         "--max-wall-s",
@@ -732,20 +750,7 @@ def _scenes_parser(commands) -> None:
             "scenario file that `swerve simulate --scenario` reruns."
         ),
     )
-    parser.add_argument(
-        "--count",
-        type=_bounded_int("--count"),
-        default=200,
-        metavar="N",
-        help="how many scenes (default: %(default)s)",
-    )
-    parser.add_argument(
-        "--seed",
-        type=_bounded_int("--seed"),
-        default=0,
-        metavar="S",
-        help="the seed (default: %(default)s); scene i of seed S is the same in any run",
-    )
+    _add_draw_options(parser, "--count", "scenes", "scene i of seed S is the same in any run")
     parser.add_argument(
         "--obstacles",
         type=_bounded_int("--obstacles"),
@@ -835,19 +840,8 @@ def _bench_parser(commands) -> None:
             "its runs retried; the table is complete or nothing is written."
         ),
     )
-    parser.add_argument(
-        "--problems",
-        type=_bounded_int("--count"),
-        default=200,
-        metavar="N",
-        help="how many problems (default: %(default)s)",
-    )
-    parser.add_argument(
-        "--seed",
-        type=_bounded_int("--seed"),
-        default=0,
-        metavar="S",
-        help="the seed (default: %(default)s); the same seed gives the same problems and table",
+    _add_draw_options(
+        parser, "--problems", "problems", "the same seed gives the same problems and table"
     )
     parser.add_argument(
         "--methods",

@@ -115,7 +115,7 @@ def add_swerve_controller(
     if spec.baseline is not None:
         add = _add_diffik if spec.diffik else _add_baseline
     blocks, outputs, query = add(
-        builder, scenario, spec, plant, scene_graph, arm, controller_plant, state, reference
+        _Stage(builder, scenario, spec, plant, scene_graph, arm, controller_plant, state, reference)
     )
     return SwerveController(
         estimated_state=state.get_input_port(),
@@ -126,6 +126,21 @@ def add_swerve_controller(
         spec=spec,
         controller_plant=controller_plant,
     )
+
+
+@dataclasses.dataclass
+class _Stage:
+    """What each of the controller's stages below builds from."""
+
+    builder: DiagramBuilder
+    scenario: Scenario
+    spec: VariantSpec
+    plant: MultibodyPlant
+    scene_graph: SceneGraph
+    arm: object
+    controller_plant: MultibodyPlant
+    state: object  # the PassThrough of the estimated state
+    reference: ReferenceGenerator
 
 
 _TORQUE = {True: "linearizing_torque", False: "controller"}
@@ -157,11 +172,11 @@ def _feedback_system(scenario: Scenario, spec: VariantSpec):
     return FeedbackTimeScaling(scenario.regions[0], control.gamma, enabled=spec.paper_scales)
 
 
-def _add_swerve_blocks(
-    builder, scenario, spec, plant, scene_graph, arm, controller_plant, state, reference
-):
+def _add_swerve_blocks(stage: _Stage):
     """Figure 2: eta, psi, the feedback time scaling, the PD law (37) and the
     linearizing torque (27), wired; returns (blocks, outputs, None)."""
+    builder, scenario, spec, reference = stage.builder, stage.scenario, stage.spec, stage.reference
+    plant, arm, controller_plant = stage.plant, stage.arm, stage.controller_plant
     control, transform = scenario.control, scenario.transform()
     add = builder.AddNamedSystem
     eta = add(
@@ -179,7 +194,7 @@ def _add_swerve_blocks(
     pd = add("pd", PdController(control.kp, control.kd, acceleration_feedforward=spec.governed))
     model = controller_model_context(controller_plant, control.model_scale)
     torque = add("linearizing_torque", LinearizingTorque(controller_plant, model_context=model))
-    connect, measured = builder.Connect, state.get_output_port()
+    connect, measured = builder.Connect, stage.state.get_output_port()
     connect(eta.GetOutputPort("tau"), reference.GetInputPort("tau"))
     connect(reference.GetOutputPort("reference"), eta.GetInputPort("reference"))
     connect(measured, psi.GetInputPort("state"))
@@ -206,9 +221,7 @@ def _add_swerve_blocks(
     return blocks, outputs, None
 
 
-def _add_diffik(
-    builder, scenario, spec, plant, scene_graph, arm, controller_plant, state, reference
-):
+def _add_diffik(stage: _Stage):
     """Drake's differential IK (swerve.systems.diffik) on the scenario's own
     scene, its commanded velocity integrated into a joint reference that the
     tracking baseline follows; returns (blocks, outputs, geometry_query)."""
@@ -218,6 +231,7 @@ def _add_diffik(
     from swerve.systems.baselines import D0, D_SAFE
     from swerve.systems.diffik import TipGoal, VelocityIntegrator, make_diffik
 
+    builder, scenario, reference = stage.builder, stage.scenario, stage.reference
     planning = RobotDiagramBuilder(time_step=0.0)
     model_arm = populate_scene(
         planning.plant(), planning.scene_graph(), scenario, simulated=False
@@ -242,40 +256,22 @@ def _add_diffik(
         diffik.get_output_port_commanded_velocity(), integrator.GetInputPort("commanded_velocity")
     )
     blocks, outputs, query = _add_baseline(
-        builder,
-        scenario,
-        spec,
-        plant,
-        scene_graph,
-        arm,
-        controller_plant,
-        state,
-        reference,
-        reference_state=integrator.GetOutputPort("reference_state"),
+        stage, reference_state=integrator.GetOutputPort("reference_state")
     )
     blocks |= {"diffik": diffik, "tip_goal": goal, "velocity_integrator": integrator}
     outputs |= {"diffik_reference": integrator.GetOutputPort("reference_state")}
     return blocks, outputs, query
 
 
-def _add_baseline(
-    builder,
-    scenario,
-    spec,
-    plant,
-    scene_graph,
-    arm,
-    controller_plant,
-    state,
-    reference,
-    reference_state=None,
-):
+def _add_baseline(stage: _Stage, reference_state=None):
     """A baseline: theta_r on a plain clock (tau = t) into its
     BaselineController (or, given ``reference_state``, that joint reference);
     returns (blocks, outputs, its geometry_query input)."""
+    builder, scenario, reference = stage.builder, stage.scenario, stage.reference
+    plant, scene_graph, controller_plant = stage.plant, stage.scene_graph, stage.controller_plant
     inspector = scene_graph.model_inspector()
-    arm_indices = set(plant.GetBodyIndices(arm))
-    arm_bodies = [plant.get_body(i) for i in plant.GetBodyIndices(arm)]
+    arm_indices = set(plant.GetBodyIndices(stage.arm))
+    arm_bodies = [plant.get_body(i) for i in plant.GetBodyIndices(stage.arm)]
     arm_geometries = [g for b in arm_bodies for g in plant.GetCollisionGeometriesForBody(b)]
     others = [
         plant.get_body(BodyIndex(i))
@@ -293,7 +289,7 @@ def _add_baseline(
     controller = builder.AddNamedSystem(
         "controller",
         BaselineController(
-            spec.baseline,
+            stage.spec.baseline,
             controller_plant,
             [(a, o) for a in arm_geometries for o in obstacle_geometries],
             frames,
@@ -304,7 +300,7 @@ def _add_baseline(
     )
     clock = builder.AddNamedSystem("clock", Clock())
     builder.Connect(clock.GetOutputPort("tau"), reference.GetInputPort("tau"))
-    builder.Connect(state.get_output_port(), controller.GetInputPort("estimated_state"))
+    builder.Connect(stage.state.get_output_port(), controller.GetInputPort("estimated_state"))
     if reference_state is None:
         reference_state = reference.GetOutputPort("theta_r_state")
     builder.Connect(reference_state, controller.GetInputPort("reference_state"))
