@@ -36,6 +36,8 @@ from pathlib import Path
 
 import numpy as np
 
+from swerve.diagrams import budget
+
 TASK_RETRIES = 3
 """How many more times a task runs when its worker dies under it."""
 
@@ -378,11 +380,13 @@ def dask_setup(worker) -> None:
             os.setsid()
 
 
-_STOPS = tuple(
-    getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGALRM") if hasattr(signal, name)
+_STOPS = (
+    signal.SIGINT,
+    *budget.TERMINATING,
+    *((signal.SIGALRM,) if hasattr(signal, "SIGALRM") else ()),
 )
-"""The signals that stop a command: Ctrl-C, SIGTERM, the wall-time budget's
-timer (swerve.diagrams.budget)."""
+"""The signals that stop a command: Ctrl-C, SIGTERM and SIGHUP, the wall-time
+budget's timer (swerve.diagrams.budget)."""
 
 
 @contextlib.contextmanager

@@ -95,8 +95,11 @@ def run_limits(
 
 
 def limits_markdown(rows) -> str:
-    def num(v, fmt):
-        return "never" if v is None else format(v, fmt)
+    def num(v, fmt, none="never"):
+        return none if v is None else format(v, fmt)
+
+    def yes(v):
+        return "-" if v is None else "yes" if v else "no"
 
     lines = [
         "| case | peak rate θ̇1, θ̇2 (rad/s) | V_max | rate_violation (rad/s) | min clearance (m) "
@@ -105,10 +108,10 @@ def limits_markdown(rows) -> str:
     ]
     for row in rows:
         s = row["summary"]
+        rates = ", ".join(f"{v:.3f}" for v in s.max_joint_rate or ()) or "-"
         lines.append(
-            f"| {row['case']} | {s.max_joint_rate[0]:.3f}, {s.max_joint_rate[1]:.3f} "
-            f"| {s.vmax:g} | {s.rate_violation:.3f} | {s.min_clearance_m:.4f} "
-            f"| {'yes' if s.collided else 'no'} | {'yes' if s.entered_s1 else 'no'} "
+            f"| {row['case']} | {rates} | {s.vmax:g} | {num(s.rate_violation, '.3f', '-')} "
+            f"| {num(s.min_clearance_m, '.4f', '-')} | {yes(s.collided)} | {yes(s.entered_s1)} "
             f"| {num(s.settle_time_s, '.3f')} | {row['verdict']} |"
         )
     return "\n".join(lines)

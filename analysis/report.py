@@ -58,6 +58,11 @@ TRACE_COLUMNS = [
     ("s2", "1", "s_feedback", 1),
     ("clearance", "m", "clearance", None),
     ("reference_clearance", "m", "reference_clearance", None),
+    ("slack", "1", "slack", None),
+    ("q_cmd1", "rad", "diffik_reference", 0),
+    ("q_cmd2", "rad", "diffik_reference", 1),
+    ("v_cmd1", "rad/s", "diffik_reference", 2),
+    ("v_cmd2", "rad/s", "diffik_reference", 3),
 ]
 
 
@@ -94,11 +99,16 @@ def summary_markdown(runs) -> str:
 
 
 def write_traces_csv(path: Path, run: SimulationResult) -> Path:
-    columns = []
-    for _, _, trace, index in TRACE_COLUMNS:
+    """The run's traces as CSV, one column per signal it has (a baseline logs
+    no x, x_ref, s or tau), units in the header."""
+    columns, names = [], []
+    for name, unit, trace, index in TRACE_COLUMNS:
+        if trace not in run.traces:
+            continue
         data = run.traces[trace]
         columns.append(data if index is None else data[:, index])
-    header = ",".join(f"{name} [{unit}]" for name, unit, _, _ in TRACE_COLUMNS)
+        names.append(f"{name} [{unit}]")
+    header = ",".join(names)
     np.savetxt(
         path, np.column_stack(columns), delimiter=",", header=header, comments="", fmt="%.9g"
     )

@@ -115,7 +115,7 @@ def make_baseline():
     from pydrake.systems.primitives import LogVectorOutput
 
     from swerve import urdf
-    from swerve.diagrams.swerve_diagram import exact_cylinder_distances
+    from swerve.diagrams.scene import exact_cylinder_distances
     from swerve.systems.clearance import ClearanceMonitor
     from swerve.systems.reference import PAPER_TIMES, PAPER_WAYPOINTS, PiecewiseLinearPath
 

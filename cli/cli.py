@@ -21,7 +21,13 @@ from pathlib import Path
 
 from swerve.analysis.sweep import REFERENCE_NAMES
 from swerve.diagrams.summary import json_help
-from swerve.diagrams.variants import ANY_PSI_VARIANTS, BASELINES, METHODS, variants_help
+from swerve.diagrams.variants import (
+    ANY_PSI_VARIANTS,
+    BASELINES,
+    METHODS,
+    VARIANTS,
+    variants_help,
+)
 from swerve.systems.checks import ScenarioError, number
 from swerve.systems.composition import OUTPUT_MAPS
 
@@ -574,8 +580,8 @@ def _sweep_parser(commands) -> None:
         "--variants",
         nargs="+",
         action=Distinct,
-        choices=METHODS,
-        help="which variants, each at most once (default: full governed)",
+        choices=VARIANTS,
+        help="which of Swerve's variants, each at most once (default: full governed)",
     )
     parser.add_argument(
         "--out", default="results/sweep", metavar="DIR", help="output folder (default: %(default)s)"
@@ -939,8 +945,11 @@ def _bench(args) -> int:
             write_bench(out, drawn, rows, force=args.force)
         except Exception:
             # The runs took long: keep them whole even when the report fails.
-            saved = _save_bench_rows(rows)
-            print(f"swerve bench: the runs are kept in {saved}", file=sys.stderr)
+            try:
+                saved = _save_bench_rows(rows)
+                print(f"swerve bench: the runs are kept in {saved}", file=sys.stderr)
+            except Exception as err:  # the report's error is the one to tell
+                print(f"swerve bench: the runs could not be kept either: {err}", file=sys.stderr)
             raise
     print(bench_markdown(summarize_bench(rows)))
     print(

@@ -20,6 +20,15 @@ class WallTimeExceeded(RuntimeError):
 
 _deadline: float | None = None
 _limit: float | None = None
+_spent = False
+"""A run stopped itself for the budget (before its end, to leave time to
+write): the command is out of time, whatever remaining() says."""
+
+
+def mark_spent() -> None:
+    """Says that a run stopped for the command's budget."""
+    global _spent
+    _spent = True
 
 
 def remaining() -> float:
@@ -37,7 +46,7 @@ def limit() -> float | None:
 def check(where: str) -> None:
     """Raises WallTimeExceeded if the open budget is spent; ``where`` says
     where the command stopped ("between runs")."""
-    if remaining() <= 0.0:
+    if remaining() <= 0.0 or (_spent and _deadline is not None):
         raise WallTimeExceeded(
             f"the command took more than its {_limit:g} s of wall time (stopped {where})"
         )
@@ -50,8 +59,8 @@ def _on_alarm(signum, frame):
 @contextlib.contextmanager
 def wall_budget(seconds: float):
     """Bounds the wall time of the code inside to ``seconds``."""
-    global _deadline, _limit
-    _deadline, _limit = time.monotonic() + seconds, seconds
+    global _deadline, _limit, _spent
+    _deadline, _limit, _spent = time.monotonic() + seconds, seconds, False
     timer = hasattr(signal, "setitimer")
     if timer:
         previous = signal.signal(signal.SIGALRM, _on_alarm)
@@ -62,7 +71,7 @@ def wall_budget(seconds: float):
         if timer:
             signal.setitimer(signal.ITIMER_REAL, 0.0)
             signal.signal(signal.SIGALRM, previous)
-        _deadline, _limit = None, None
+        _deadline, _limit, _spent = None, None, False
 
 
 class Terminated(BaseException):

@@ -98,6 +98,10 @@ def add_swerve_controller(
     instance("plant", plant, MultibodyPlant)
     instance("scene_graph", scene_graph, SceneGraph)
     instance("scenario", scenario, Scenario)
+    if controller_plant is not None:
+        instance("controller_plant", controller_plant, MultibodyPlant)
+    if arm is not None:
+        instance("arm", arm, ModelInstanceIndex, "a ModelInstanceIndex of the plant")
     key = "control.variant" if variant is None else "variant"
     name = scenario.control.variant if variant is None else variant
     spec = spec_of(check_variant_supported(scenario, name, key=key), key)

@@ -184,6 +184,8 @@ def _make_monitor(swerve: SwerveDiagram, max_wall_s: float, last: dict):
                 f"(r / mu = {ratio:.3f}; psi is singular at {singular[i]:.3f})",
             )
         if time.perf_counter() - start > wall:
+            if wall != max_wall_s:
+                budget.mark_spent()  # the command stops after this run: see budget.check
             what = (
                 f"{wall:g} s of wall time (max_wall_s)"
                 if wall == max_wall_s

@@ -188,7 +188,7 @@ class Control:
         variant: the controller: "none", "feedforward", "full" (the paper's
             three), "governed" (eta and a feedback time scale that keeps
             every joint rate under V_max, docs/governed.md), or a baseline
-            "tracking", "potential_field", "cbf_qp" (docs/baselines.md).
+            "tracking", "potential_field", "cbf_qp", "diffik" (docs/baselines.md).
             swerve paper runs every variant the scenario supports.
         vmax: the joint-rate bound V_max of (19), rad/s.
         gamma: (gamma1, gamma2) of (30)-(31), the paper's feedback scales.

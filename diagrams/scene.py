@@ -104,8 +104,7 @@ def populate_scene(
     return Scene(plant, scene_graph, arm, arm_geometries, obstacle_geometries)
 
 
-TIP_FRAME = "swerve_tip"
-"""The frame at the arm's tip that the scene adds to every arm."""
+TIP_FRAME = urdf.TIP_FRAME
 
 
 def add_tip_frame(plant: MultibodyPlant, scene_graph: SceneGraph, arm):

@@ -206,7 +206,8 @@ def keys_markdown() -> str:
     """The list of summary keys that docs/summary.md shows."""
     lines = ["| key | unit | meaning |", "|---|---|---|"]
     for f in dataclasses.fields(Summary):
-        lines.append(f"| `{f.name}` | {f.metadata['unit']} | {f.metadata['doc']} |")
+        doc = f.metadata["doc"].replace("|", "\\|")  # a Markdown table's cell
+        lines.append(f"| `{f.name}` | {f.metadata['unit']} | {doc} |")
     return "\n".join(lines)
 
 

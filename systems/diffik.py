@@ -36,6 +36,8 @@ from pydrake.multibody.math import SpatialVelocity
 from pydrake.planning import DofMask, JointLimits, SceneGraphCollisionChecker
 from pydrake.systems.framework import BusValue, LeafSystem, ValueProducer
 
+from swerve.urdf import TIP_FRAME
+
 PERIOD = 0.005
 """s: the differential IK's control period T (200 Hz, as a velocity-controlled
 arm's servo loop)."""
@@ -50,9 +52,6 @@ CARTESIAN_WEIGHT = 100.0
 TRANSLATION = np.array([0.0, 0.0, 0.0, 1.0, 1.0, 1.0])
 """The tip's axis mask [wx, wy, wz, vx, vy, vz]: its position is tracked, not
 its orientation (a 2- or 3-joint arm cannot hold both)."""
-
-TIP_FRAME = "swerve_tip"
-"""The arm's tip frame, which the scene adds to every arm (diagrams.scene)."""
 
 
 def make_diffik(robot_diagram, arm, vmax: float, d_safe: float, d_influence: float):
@@ -73,7 +72,7 @@ def make_diffik(robot_diagram, arm, vmax: float, d_safe: float, d_influence: flo
         )
     finally:
         drake_log.setLevel(level)
-    tip = plant.GetFrameByName(TIP_FRAME, arm).scoped_name().get_full()
+    tip = plant.GetFrameByName(TIP_FRAME, arm).scoped_name().get_full()  # model::frame
     D = DifferentialInverseKinematicsSystem
     recipe = D.Recipe()
     cost = D.LeastSquaresCost.Config()
@@ -102,7 +101,8 @@ def make_diffik(robot_diagram, arm, vmax: float, d_safe: float, d_influence: flo
     margins.min_margin, margins.influence_margin = 0.0, 0.1
     recipe.AddIngredient(D.JointVelocityLimitConstraint(margins, rates))
     unclamped = SpatialVelocity(np.full(3, 1e6), np.full(3, 1e6))  # the QP bounds v_next
-    return D(recipe, "world", checker, DofMask(n, True), PERIOD, 1.0, unclamped), tip
+    active = DofMask.MakeFromModel(plant, arm)  # the arm's joints, whatever else the model has
+    return D(recipe, "world", checker, active, PERIOD, 1.0, unclamped), tip
 
 
 @contextlib.contextmanager
@@ -112,7 +112,11 @@ def _quiet_stdout():
     stdout on some solves; standard output is Swerve's (``--json``), so the
     file descriptor is pointed at /dev/null while it solves."""
     sys.stdout.flush()
-    saved = os.dup(1)
+    try:
+        saved = os.dup(1)
+    except OSError:  # no standard output to mute
+        yield
+        return
     try:
         with open(os.devnull, "wb") as null:
             os.dup2(null.fileno(), 1)
@@ -144,7 +148,8 @@ class TipGoal(LeafSystem):
     def __init__(self, plant, tip: str):
         super().__init__()
         self._plant, self._tip = plant, tip
-        self._frame = plant.GetFrameByName(tip.split("::")[-1])
+        model, frame = tip.split("::")
+        self._frame = plant.GetFrameByName(frame, plant.GetModelInstanceByName(model))
         n = plant.num_positions()
         self._theta_r = self.DeclareVectorInputPort("theta_r", n)
         # The planning plant's context posed at theta_r: one per Context (a
@@ -217,10 +222,10 @@ class VelocityIntegrator(LeafSystem):
     def _update(self, context, state):
         x = context.get_discrete_state(self._state).value()
         n = len(x) // 2
-        start = time.perf_counter()
         with _quiet_stdout():  # the QP is solved here, when v_next is evaluated
+            start = time.perf_counter()
             v = np.asarray(self._v.Eval(context), dtype=float)
-        self.durations.append(time.perf_counter() - start)
+            self.durations.append(time.perf_counter() - start)
         state.get_mutable_vector(self._state).SetFromVector(
             np.concatenate([x[:n] + self._period * v, v])
         )

@@ -212,7 +212,7 @@ def test_torus_components_join_across_the_seams_and_detect_wrapping():
     assert count == 1 and unwrap_component(labels, 1) is None
 
 
-def test_the_issues_moved_obstacle_is_refused_with_the_way_out(tmp_path):
+def test_the_moved_obstacle_is_refused_with_the_way_out(tmp_path):
     (tmp_path / "s.toml").write_text(edited(("center = [0.0, 0.70]", "center = [0.35, 0.60]")))
     done = swerve("simulate", "--scenario", "s.toml", cwd=tmp_path)
     assert done.returncode == 2

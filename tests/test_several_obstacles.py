@@ -1,7 +1,7 @@
 """Several obstacles (docs/reading.md, section 9): [[obstacles]] and [[regions]], one
 fitted region per joint-space component kept apart from the others, the checks
 per region and pairwise, psi = P o D in the closed loop, the variants that
-support it, the report, and a seeded subset of the random-scene acceptance."""
+support it, the report, and a seeded subset of the random scenes' check."""
 
 import dataclasses
 from pathlib import Path
@@ -212,7 +212,7 @@ def scenes():
 
 
 def test_random_scenes_avoid_every_obstacle_within_vmax(scenes):
-    """The issue's acceptance on a seeded subset: no collision, peak rate at
+    """The random scenes' check (docs/several_obstacles.md) on a seeded subset: no collision, peak rate at
     most 1.01 V_max, at least 95 % settled within 0.05 rad; the refused
     scenes are never run."""
     _, rows = scenes
