@@ -175,3 +175,13 @@ def test_ctrl_c_while_the_command_is_still_starting_prints_one_line(tmp_path, de
     assert process.returncode == 130, err
     assert err.strip() == "swerve simulate: interrupted, nothing written"
     assert names(tmp_path) == []
+
+
+def test_a_baselines_traces_hold_the_signals_it_has(tmp_path):
+    done = swerve(
+        "simulate", "--variant", "diffik", "--duration", "0.5", "--traces", "t.csv", cwd=tmp_path
+    )
+    assert done.returncode == 0, done.stderr
+    header = (tmp_path / "t.csv").read_text().splitlines()[0]
+    assert header.startswith("t [s],theta1 [rad]") and "q_cmd1 [rad]" in header
+    assert "phi [rad]" not in header  # a baseline builds no psi

@@ -212,8 +212,8 @@ def scenes():
 
 
 def test_random_scenes_avoid_every_obstacle_within_vmax(scenes):
-    """The random scenes' check (docs/several_obstacles.md) on a seeded subset: no collision, peak rate at
-    most 1.01 V_max, at least 95 % settled within 0.05 rad; the refused
+    """The random scenes' check (docs/several_obstacles.md) on a seeded subset:
+    no collision, peak rate at most 1.01 V_max, at least 95 % settled within 0.05 rad; the refused
     scenes are never run."""
     _, rows = scenes
     ran = [r for r in rows if not r["refused"]]
