@@ -877,15 +877,21 @@ def _bench_parser(commands) -> None:
     _add_budget_option(parser, "bench")
 
 
+def _cluster_failures() -> tuple:
+    """What dask.distributed raises when its workers, not a run, fail: a task
+    whose workers died more than its retries allow, a cancelled future (a
+    worker without Swerve installed, a scheduler that went away)."""
+    from distributed import KilledWorker
+    from distributed.client import FutureCancelledError
+
+    return (KilledWorker, FutureCancelledError)
+
+
 def _bench(args) -> int:
     from swerve.analysis.bench import (
         SchedulerError,
-        bench_client,
         bench_markdown,
         check_scheduler_address,
-        parallel_efficiency,
-        problems,
-        run_bench,
         summarize_bench,
         write_bench,
     )
@@ -898,49 +904,19 @@ def _bench(args) -> int:
         except ValueError as err:
             raise BadInput(f"--scheduler {args.scheduler!r}: {err}") from None
     out = check_report_folder(args.out, force=args.force, what=f"--out {args.out}")
-    progress_open = False  # the progress line, drawn with \r, awaits its newline
-
-    def progress(line: str) -> None:
-        nonlocal progress_open
-        progress_open = True
-        print(f"\r{line}", end="", file=sys.stderr, flush=True)
-
     with output_lock(out, f"--out {out}"):
         try:
-            with bench_client(args.workers, scheduler) as client:
-                workers = len(client.scheduler_info()["workers"])
-                if workers == 0:  # its tasks would wait for a worker until the budget ends
-                    raise SchedulerError(
-                        f"the Dask scheduler at {scheduler} has no workers: start some "
-                        f"(`dask worker {scheduler}`) and run again"
-                    )
-                print(
-                    f"drawing {args.problems} problems (seed {args.seed}) on {workers} Dask "
-                    f"worker{'' if workers == 1 else 's'}",
-                    file=sys.stderr,
-                    flush=True,
-                )
-                started = time.perf_counter()
-                drawn = problems(args.problems, args.seed, client=client)
-                runs_started = time.perf_counter()
-                rows = run_bench(drawn, tuple(args.methods), client, progress=progress)
-                print(file=sys.stderr)
-                progress_open = False
+            drawn, rows = _bench_on_cluster(args, scheduler)
         except SchedulerError as err:
             print(f"swerve bench: error: {err}; nothing run or written", file=sys.stderr)
             return EXIT_RUN_FAILED
-        except BaseException:
-            if progress_open:  # the last line (Ctrl-C's, an error's) on a line of its own
-                print(file=sys.stderr, flush=True)
-            raise
-        total, runs_wall = time.perf_counter() - started, time.perf_counter() - runs_started
-        busy = parallel_efficiency(rows, workers, runs_wall)
-        print(
-            f"swerve bench: {total:.0f} s on {workers} worker{'' if workers == 1 else 's'} "
-            f"(drawing the problems {total - runs_wall:.0f} s, the {len(rows)} runs "
-            f"{runs_wall:.0f} s, the workers busy {100 * busy:.0f} % of it)",
-            file=sys.stderr,
-        )
+        except _cluster_failures() as err:  # the cluster's workers, not Swerve
+            print(
+                f"swerve bench: error: the cluster lost the runs ({type(err).__name__}: {err}); "
+                "nothing written",
+                file=sys.stderr,
+            )
+            return EXIT_RUN_FAILED
         try:
             write_bench(out, drawn, rows, force=args.force)
         except Exception:
@@ -957,6 +933,60 @@ def _bench(args) -> int:
         file=sys.stderr,
     )
     return 0
+
+
+def _bench_on_cluster(args, scheduler):
+    """The problems drawn and the runs' rows, on the cluster (a local one, or
+    the scheduler's), with the progress and timing lines on stderr."""
+    from swerve.analysis.bench import (
+        SchedulerError,
+        bench_client,
+        parallel_efficiency,
+        problems,
+        run_bench,
+    )
+
+    progress_open = False  # the progress line, drawn with \r, awaits its newline
+
+    def progress(line: str) -> None:
+        nonlocal progress_open
+        progress_open = True
+        print(f"\r{line}", end="", file=sys.stderr, flush=True)
+
+    try:
+        with bench_client(args.workers, scheduler) as client:
+            workers = len(client.scheduler_info()["workers"])
+            if workers == 0:  # its tasks would wait for a worker until the budget ends
+                raise SchedulerError(
+                    f"the Dask scheduler at {scheduler} has no workers: start some "
+                    f"(`dask worker {scheduler}`) and run again"
+                )
+            plural = "" if workers == 1 else "s"
+            print(
+                f"drawing {args.problems} problems (seed {args.seed}) on {workers} Dask "
+                f"worker{plural}",
+                file=sys.stderr,
+                flush=True,
+            )
+            started = time.perf_counter()
+            drawn = problems(args.problems, args.seed, client=client)
+            runs_started = time.perf_counter()
+            rows = run_bench(drawn, tuple(args.methods), client, progress=progress)
+            print(file=sys.stderr)
+            progress_open = False
+    except BaseException:
+        if progress_open:  # the last line (Ctrl-C's, an error's) on a line of its own
+            print(file=sys.stderr, flush=True)
+        raise
+    total, runs_wall = time.perf_counter() - started, time.perf_counter() - runs_started
+    busy = parallel_efficiency(rows, workers, runs_wall)
+    print(
+        f"swerve bench: {total:.0f} s on {workers} worker{plural} (drawing the problems "
+        f"{total - runs_wall:.0f} s, the {len(rows)} runs {runs_wall:.0f} s, the workers busy "
+        f"{100 * busy:.0f} % of it)",
+        file=sys.stderr,
+    )
+    return drawn, rows
 
 
 COMMANDS = {

@@ -90,6 +90,10 @@ def add_swerve_controller(
         controller_plant: the controller's model of the arm; by default the
             scenario's arm model (a perfect model of the scenario's arm).
 
+    ``diffik`` plans on its own model of the scenario's scene (its arm and
+    obstacles, for Drake's collision checker), not on ``plant``, and its
+    command starts at the scenario's initial state at rest.
+
     Raises:
         ScenarioError: a variant the scenario's psi does not support, or a
             plant whose arm cannot be told.
