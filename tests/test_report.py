@@ -134,7 +134,11 @@ def test_summary_table_equals_the_simulation_api(report, paper_runs):
 def test_traces_have_named_columns_with_units(report, paper_runs):
     out, _ = report
     header = (out / "traces_full.csv").read_text().splitlines()[0].split(",")
-    assert header == [f"{name} [{unit}]" for name, unit, _, _ in TRACE_COLUMNS]
+    traces = paper_runs["full"].traces
+    assert header == [f"{n} [{u}]" for n, u, trace, _ in TRACE_COLUMNS if trace in traces]
+    # Every signal of Swerve's chain, none of a baseline's.
+    assert {"phi [rad]", "s [1]", "theta_d1 [rad]", "clearance [m]"} <= set(header)
+    assert not {"slack [1]", "q_cmd1 [rad]"} & set(header)
     data = np.loadtxt(out / "traces_full.csv", delimiter=",", skiprows=1)
     traces = paper_runs["full"].traces
     np.testing.assert_allclose(data[:, 0], traces["t"], rtol=1e-8)
