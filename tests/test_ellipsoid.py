@@ -1,0 +1,110 @@
+"""The squeeze D of a region in n joints (docs/reading.md, section 11): D, its
+closed-form inverse, J and h against AutoDiffXd in 3 and 7 joints, a region of
+rank m < n included; the paper's 2-D squeeze as its m = n = 2 case."""
+
+import numpy as np
+import pytest
+from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
+
+from swerve.diagrams import PAPER
+from swerve.systems.checks import ScenarioError
+from swerve.systems.composition import squeeze_terms as paper_squeeze_terms
+from swerve.systems.ellipsoid import (
+    EllipsoidRegion,
+    ellipse_region,
+    squeeze,
+    squeeze_terms,
+    unsqueeze,
+)
+
+
+def _region(n: int, m: int, seed: int) -> EllipsoidRegion:
+    rng = np.random.default_rng(seed)
+    axes, _ = np.linalg.qr(rng.normal(size=(n, n)))
+    L = np.diag(1.0 / rng.uniform(0.2, 0.8, m)) @ axes[:m]
+    return EllipsoidRegion(theta0=tuple(rng.uniform(-1, 1, n)), L=L, k=1.8)
+
+
+def _in_s2(region: EllipsoidRegion, rng) -> np.ndarray:
+    """A pose with 1 < rho < k (and a component along L's null space)."""
+    n = len(region.theta0)
+    while True:
+        direction = rng.normal(size=n)
+        rho1 = region.rho(np.asarray(region.theta0) + direction)
+        if rho1 > 1e-3:
+            target = rng.uniform(1.05, 0.95 * region.k)
+            return np.asarray(region.theta0) + direction * target / rho1
+
+
+CASES = [(3, 3), (3, 2), (7, 7), (7, 3)]
+
+
+@pytest.mark.parametrize("n, m", CASES)
+def test_d_inverse_undoes_d(n, m):
+    region, rng = _region(n, m, seed=n + m), np.random.default_rng(1)
+    for _ in range(20):
+        theta = _in_s2(region, rng)
+        assert np.allclose(unsqueeze(region, squeeze(region, theta)), theta, atol=1e-10)
+
+
+@pytest.mark.parametrize("n, m", CASES)
+def test_j_and_h_are_the_derivatives_of_d(n, m):
+    region, rng = _region(n, m, seed=n + m), np.random.default_rng(2)
+    for _ in range(10):
+        theta, theta_dot = _in_s2(region, rng), rng.normal(size=n)
+        y, J, h = squeeze_terms(region, theta, theta_dot)
+        # J against AutoDiffXd of D.
+        ad = InitializeAutoDiff(theta).flatten()
+        D = squeeze(region, ad)
+        np.testing.assert_allclose(ExtractValue(D).flatten(), y, atol=1e-12)
+        np.testing.assert_allclose(ExtractGradient(D), J, rtol=1e-9, atol=1e-10)
+        # h = d/dt (J theta_dot) along theta_dot: J of an AutoDiffXd theta seeded with it.
+        seeded = InitializeAutoDiff(theta, theta_dot.reshape(-1, 1)).flatten()
+        _, J_ad, _ = squeeze_terms(region, seeded, theta_dot)
+        h_ad = ExtractGradient(J_ad @ theta_dot).flatten()
+        np.testing.assert_allclose(h, h_ad, rtol=1e-8, atol=1e-9)
+        # det J = f^(m-1) n'(rho) > 0: D is a diffeomorphism of S2 \ S1.
+        assert np.linalg.det(J) > 0
+
+
+def test_a_rank_deficient_region_leaves_the_other_joints_alone():
+    region, rng = _region(7, 3, seed=10), np.random.default_rng(3)
+    theta = _in_s2(region, rng)
+    P = np.linalg.pinv(np.asarray(region.L)) @ np.asarray(region.L)
+    moved = squeeze(region, theta) - theta
+    assert np.allclose(P @ moved, moved, atol=1e-12)  # only along L's row space
+    assert np.linalg.matrix_rank(np.eye(7) - P) == 4
+
+
+def test_d_is_the_identity_outside_s2_and_joins_it_smoothly():
+    region = _region(3, 3, seed=6)
+    direction = np.array([1.0, 0.3, -0.2])
+    direction /= region.rho(np.asarray(region.theta0) + direction)
+    outside = np.asarray(region.theta0) + 1.2 * region.k * direction
+    y, J, h = squeeze_terms(region, outside, np.ones(3))
+    assert np.array_equal(y, outside) and np.array_equal(J, np.eye(3)) and not h.any()
+    edge = np.asarray(region.theta0) + (region.k - 1e-7) * direction
+    y, J, _ = squeeze_terms(region, edge, np.ones(3))
+    assert np.allclose(y, edge, atol=1e-6) and np.allclose(J, np.eye(3), atol=1e-5)
+
+
+def test_the_papers_squeeze_is_its_two_dimensional_case():
+    hand = PAPER.regions[0]
+    region = ellipse_region(hand.theta0, hand.a, hand.b, hand.phi0, hand.k)
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        theta, theta_dot = _in_s2(region, rng), rng.normal(size=2)
+        mine = squeeze_terms(region, theta, theta_dot)
+        paper = paper_squeeze_terms(hand, theta, theta_dot)
+        for a, b in zip(mine, paper, strict=True):
+            np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-10)
+
+
+def test_inside_s1_and_bad_regions_are_refused():
+    region = _region(3, 3, seed=5)
+    with pytest.raises(ValueError, match="lies in S1"):
+        squeeze(region, np.asarray(region.theta0) + 1e-3)
+    with pytest.raises(ScenarioError, match="full row rank"):
+        EllipsoidRegion(theta0=(0.0, 0.0, 0.0), L=[[1.0, 0.0, 0.0], [2.0, 0.0, 0.0]])
+    with pytest.raises(ScenarioError, match="region.k"):
+        EllipsoidRegion(theta0=(0.0, 0.0), L=np.eye(2), k=1.0)
