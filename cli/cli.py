@@ -439,16 +439,17 @@ def _paper(args) -> int:
 
 def _inputs(args) -> list:
     """The files a command reads, which --force must never replace."""
-    from swerve.diagrams.scenario_file import ScenarioFileError, load_scenario
+    from swerve.diagrams.scenario_file import ScenarioFileError, read_toml, resolve_urdf
 
     inputs = []
     if getattr(args, "scenario", None):
         inputs.append(args.scenario)
-        try:
-            url = load_scenario(args.scenario).arm.urdf
-            if "://" not in url:
+        try:  # the arm's model, as the file names it; not the whole scenario (its fit)
+            arm = read_toml(args.scenario).get("arm", {})
+            url = resolve_urdf(arm.get("urdf"), Path(args.scenario).parent) if "urdf" in arm else ""
+            if url and "://" not in url:
                 inputs.append(url)
-        except ScenarioFileError:
+        except (ScenarioFileError, ScenarioError, AttributeError):
             pass  # reported by _scenario
     return inputs
 

@@ -122,12 +122,12 @@ def add_swerve_controller(
     add = _add_swerve_blocks
     if spec.baseline is not None:
         add = _add_diffik if spec.diffik else _add_baseline
-    blocks, outputs, query = add(
+    blocks, outputs, query, actuation = add(
         _Stage(builder, scenario, spec, plant, scene_graph, arm, controller_plant, state, reference)
     )
     return SwerveController(
         estimated_state=state.get_input_port(),
-        actuation=blocks[_TORQUE[spec.baseline is None]].GetOutputPort("actuation"),
+        actuation=actuation,
         geometry_query=query,
         blocks={"reference": reference} | blocks,
         outputs={"theta_r": reference.GetOutputPort("theta_r")} | outputs,
@@ -149,10 +149,6 @@ class _Stage:
     controller_plant: MultibodyPlant
     state: object  # the PassThrough of the estimated state
     reference: ReferenceGenerator
-
-
-_TORQUE = {True: "linearizing_torque", False: "controller"}
-"""The block whose ``actuation`` is the controller's: Swerve's, a baseline's."""
 
 
 def _default_arm(plant: MultibodyPlant):
@@ -182,7 +178,7 @@ def _feedback_system(scenario: Scenario, spec: VariantSpec):
 
 def _add_swerve_blocks(stage: _Stage):
     """Figure 2: eta, psi, the feedback time scaling, the PD law (37) and the
-    linearizing torque (27), wired; returns (blocks, outputs, None)."""
+    linearizing torque (27), wired; returns (blocks, outputs, None, the torque)."""
     builder, scenario, spec, reference = stage.builder, stage.scenario, stage.spec, stage.reference
     plant, arm, controller_plant = stage.plant, stage.arm, stage.controller_plant
     control, transform = scenario.control, scenario.transform()
@@ -226,13 +222,13 @@ def _add_swerve_blocks(stage: _Stage):
         "x_state": psi.GetOutputPort("x_state"),
         "s_feedback": feedback.GetOutputPort("s_feedback"),
     }
-    return blocks, outputs, None
+    return blocks, outputs, None, torque.GetOutputPort("actuation")
 
 
 def _add_diffik(stage: _Stage):
     """Drake's differential IK (swerve.systems.diffik) on the scenario's own
     scene, its commanded velocity integrated into a joint reference that the
-    tracking baseline follows; returns (blocks, outputs, geometry_query)."""
+    tracking baseline follows; returns (blocks, outputs, geometry_query, the torque)."""
     from pydrake.planning import RobotDiagramBuilder
 
     from swerve.diagrams.scene import populate_scene
@@ -263,18 +259,18 @@ def _add_diffik(stage: _Stage):
     connect(
         diffik.get_output_port_commanded_velocity(), integrator.GetInputPort("commanded_velocity")
     )
-    blocks, outputs, query = _add_baseline(
+    blocks, outputs, query, actuation = _add_baseline(
         stage, reference_state=integrator.GetOutputPort("reference_state")
     )
     blocks |= {"diffik": diffik, "tip_goal": goal, "velocity_integrator": integrator}
     outputs |= {"diffik_reference": integrator.GetOutputPort("reference_state")}
-    return blocks, outputs, query
+    return blocks, outputs, query, actuation
 
 
 def _add_baseline(stage: _Stage, reference_state=None):
     """A baseline: theta_r on a plain clock (tau = t) into its
     BaselineController (or, given ``reference_state``, that joint reference);
-    returns (blocks, outputs, its geometry_query input)."""
+    returns (blocks, outputs, its geometry_query input, the torque)."""
     builder, scenario, reference = stage.builder, stage.scenario, stage.reference
     plant, scene_graph, controller_plant = stage.plant, stage.scene_graph, stage.controller_plant
     inspector = scene_graph.model_inspector()
@@ -317,4 +313,5 @@ def _add_baseline(stage: _Stage, reference_state=None):
         {"clock": clock, "controller": controller},
         outputs,
         controller.GetInputPort("geometry_query"),
+        controller.GetOutputPort("actuation"),
     )

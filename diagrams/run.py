@@ -12,14 +12,14 @@ from pydrake.systems.framework import EventStatus
 
 from swerve.diagrams import budget
 from swerve.diagrams.region_fit import check_region
-from swerve.diagrams.scenario import MAX_SAMPLES, PAPER, Scenario
-from swerve.diagrams.scene import TIP_FRAME
+from swerve.diagrams.scenario import PAPER, Scenario
 from swerve.diagrams.summary import Summary
 from swerve.diagrams.swerve_diagram import (
     DEFAULT_LOG_PERIOD,
     ClearanceScratch,
     SwerveDiagram,
     arm_reach,
+    check_log_period,
     check_start,
     clearance_along,
     make_swerve_diagram,
@@ -27,6 +27,7 @@ from swerve.diagrams.swerve_diagram import (
 from swerve.systems.checks import ScenarioError, number
 from swerve.systems.reference import reference_terms
 from swerve.systems.scaling import governed_capped_scale
+from swerve.urdf import TIP_FRAME
 
 MAX_WALL_S = 120.0
 """s: a run still going after this much wall time is stopped as failed."""
@@ -217,14 +218,7 @@ def check_run_arguments(
     if not isinstance(scenario, Scenario):
         raise ScenarioError("scenario", type(scenario).__name__, "must be a Scenario")
     duration = number("duration", scenario.duration if duration is None else duration, low=0)
-    number("log_period", log_period, low=0, low_open=False)
-    if log_period > 0 and duration / log_period > MAX_SAMPLES:
-        raise ScenarioError(
-            "log_period",
-            log_period,
-            f"gives more than {MAX_SAMPLES:.0e} samples in {duration:g} s; lengthen it, or 0 "
-            "to log every step",
-        )
+    check_log_period(log_period, duration)
     if integrator not in INTEGRATORS:
         raise ScenarioError("integrator", integrator, f"must be one of {', '.join(INTEGRATORS)}")
     number("accuracy", accuracy, low=0)

@@ -16,7 +16,9 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import functools
 import re
+import types
 import typing
 
 import numpy as np
@@ -628,6 +630,7 @@ def _table_keys(cls, table: str, field: str) -> list[FileKey]:
     ]
 
 
+@functools.cache
 def file_keys() -> dict[str, FileKey]:
     """Every key of the scenario file, in the order the docs list them."""
     keys: list[FileKey] = []
@@ -639,7 +642,7 @@ def file_keys() -> dict[str, FileKey]:
             keys += _table_keys(TABLES[f.name], f.metadata.get(TABLE, f.name), f.name)
         else:
             keys.append(FileKey(f.name, None, f.name, f.name, docs.get(f.name, "")))
-    return {k.key: k for k in keys}
+    return types.MappingProxyType({k.key: k for k in keys})
 
 
 def _unknown_key(key: str, known) -> ScenarioError:

@@ -177,14 +177,7 @@ def _arrays(tables: dict, lists: dict, fitting: bool) -> dict:
                 name, "...", f"give either one [{single}] table or [[{name}]] tables, not both"
             )
         if name == "regions" and fitting:
-            if name in lists:
-                raise ScenarioError(
-                    name,
-                    "...",
-                    "must be absent with region.fit = true (the fit gives each obstacle "
-                    "component its region)",
-                )
-            continue
+            continue  # the fit gives each obstacle component its region
         make = _obstacle if name == "obstacles" else functools.partial(_region, single=single)
         if name in lists:  # the errors name the tables as written: obstacles[1].radius
             out[name] = tuple(make(t, f"{name}[{i}]") for i, t in enumerate(lists[name]))
@@ -234,12 +227,8 @@ def _fitted_scenario(fields: dict, k) -> Scenario:
     from swerve.systems.checks import number
 
     k = number("region.k", k, low=1) if k is not None else None
-    # The variant is checked against the fitted regions, once they are known.
-    control = fields.get("control", PAPER.control)
-    provisional = Scenario(
-        **(fields | {"control": dataclasses.replace(control, variant="none")}),
-        regions=(_NOWHERE,),
-    )
+    # The geometry, before its regions are known (the variant is checked where it runs).
+    provisional = Scenario(**fields, regions=(_NOWHERE,))
     settings = provisional.fit
     fits = fit_regions(provisional, grid=settings.grid, margin=settings.margin, k=k)
     return Scenario(**fields, regions=tuple(f.region for f in fits))
@@ -373,8 +362,9 @@ def keys_markdown() -> str:
     lines = ["| key | default | meaning |", "|---|---|---|"]
     fields = {f.name: f for f in dataclasses.fields(Scenario)}
     _, arrays = _layout()
-    done = set()
-    for key in file_keys().values():
+    keys = file_keys().values()
+    last = {key.field: key for key in keys}  # each field's last key
+    for key in keys:
         field = fields[key.field]
         if key.table is None:
             default = f"`{_toml(field.default)}`"
@@ -382,18 +372,13 @@ def keys_markdown() -> str:
             continue
         cls = ARRAYS.get(key.field) or TABLES[key.field]
         lines.append(f"| `[{key.table}] {key.name}` | {_default(cls, key.name)} | {key.doc} |")
-        if key.field in arrays and key.field not in done and key == _last_key(key.field):
-            done.add(key.field)
+        if key.field in arrays and last[key.field] is key:
             lines.append(
                 f"| `[[{key.field}]]` | absent | several: one `[[{key.field}]]` table each, with "
                 f"the keys of `[{arrays[key.field]}]`; give either `[{arrays[key.field]}]` or "
                 f"`[[{key.field}]]`. Errors name them `{key.field}[i].key` (from 0) |"
             )
     return "\n".join(lines)
-
-
-def _last_key(field: str):
-    return [k for k in file_keys().values() if k.field == field][-1]
 
 
 if __name__ == "__main__":  # pragma: no cover - the docs' generator

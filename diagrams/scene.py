@@ -104,11 +104,8 @@ def populate_scene(
     return Scene(plant, scene_graph, arm, arm_geometries, obstacle_geometries)
 
 
-TIP_FRAME = urdf.TIP_FRAME
-
-
 def add_tip_frame(plant: MultibodyPlant, scene_graph: SceneGraph, arm):
-    """Adds TIP_FRAME to the unfinalized plant: on the arm's outermost body
+    """Adds urdf.TIP_FRAME to the unfinalized plant: on the arm's outermost body
     (the child of the joint farthest from the base), at the far end of that
     body's collision capsule (its axis end farthest from the body's origin),
     or at the body's origin where it has no capsule."""
@@ -127,7 +124,7 @@ def add_tip_frame(plant: MultibodyPlant, scene_graph: SceneGraph, arm):
             X_BG = inspector.GetPoseInFrame(geometry)
             ends += [X_BG @ np.array([0.0, 0.0, z * shape.length() / 2]) for z in (-1.0, 1.0)]
     tip = max(ends, key=np.linalg.norm)
-    return plant.AddFrame(FixedOffsetFrame(TIP_FRAME, body.body_frame(), RigidTransform(tip)))
+    return plant.AddFrame(FixedOffsetFrame(urdf.TIP_FRAME, body.body_frame(), RigidTransform(tip)))
 
 
 def check_arm(plant: MultibodyPlant, arm, scenario: Scenario) -> None:

@@ -94,20 +94,27 @@ class SwerveDiagram:
         return self.spec.name
 
 
+def check_log_period(log_period, duration: float) -> float:
+    """A loggers' period: >= 0 (0: every step), at most MAX_SAMPLES samples in
+    ``duration``; raises ScenarioError naming log_period."""
+    period = number("log_period", log_period, low=0, low_open=False)
+    if period > 0 and duration / period > MAX_SAMPLES:
+        raise ScenarioError(
+            "log_period",
+            log_period,
+            f"gives more than {MAX_SAMPLES:.0e} samples in {duration:g} s; lengthen it, or 0 "
+            "to log every step",
+        )
+    return period
+
+
 def check_diagram_arguments(scenario, *, log_period, meshcat, controller_plant) -> None:
     """Checks make_swerve_diagram's arguments before Drake sees them; raises
     ScenarioError naming the one refused."""
     if not isinstance(scenario, Scenario):
         raise ScenarioError("scenario", type(scenario).__name__, "must be a Scenario")
     if log_period is not None:
-        period = number("log_period", log_period, low=0, low_open=False, bounded=False)
-        if period > 0 and scenario.duration / period > MAX_SAMPLES:
-            raise ScenarioError(
-                "log_period",
-                log_period,
-                f"gives more than {MAX_SAMPLES:.0e} samples in {scenario.duration:g} s; "
-                "lengthen it, or 0 to log every step",
-            )
+        check_log_period(log_period, scenario.duration)
     if meshcat is not None and not hasattr(meshcat, "SetObject"):
         raise ScenarioError("meshcat", type(meshcat).__name__, "must be a pydrake Meshcat or None")
     if controller_plant is not None and not isinstance(controller_plant, MultibodyPlant):

@@ -236,11 +236,19 @@ def test_a_baseline_around_the_users_plant_needs_the_geometry_query():
 
 def test_the_summary_json_table_and_docs_come_from_one_type():
     summary = simulate(PAPER, variant="full", duration=0.5).summary
-    fields = [f.name for f in dataclasses.fields(Summary)]
-    assert list(summary.as_dict()) == fields
-    labelled = [f for f in dataclasses.fields(Summary) if f.metadata["label"]]
-    assert len(summary.table().splitlines()) == len(labelled)
-    assert all(f.metadata["doc"] for f in dataclasses.fields(Summary))
+    fields = dataclasses.fields(Summary)
+    assert all(f.metadata["doc"] for f in fields)
+    # The printed table: one line per labelled field, in the field's unit.
+    labelled = [f for f in fields if f.metadata["label"]]
+    lines = summary.table().splitlines()
+    assert len(lines) == len(labelled)
+    assert lines[4].startswith("rate above V_max (rad/s)")
+    # The command line's --json help names every key, and its JSON is the type's.
+    done = swerve("simulate", "--help")
+    help_text = " ".join(done.stdout.split())
+    assert all(f.name in help_text for f in fields), help_text
+    done = swerve("simulate", "--duration", "0.5", "--json")
+    assert Summary(**json.loads(done.stdout)).max_joint_rate == summary.max_joint_rate
 
 
 def _functions():
