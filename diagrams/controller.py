@@ -169,11 +169,12 @@ def _default_arm(plant: MultibodyPlant):
 def _feedback_system(scenario: Scenario, spec: VariantSpec):
     """The feedback time scaling: the governed scale, or the paper's s1, s2
     of (28)-(32) (disabled: s1 = s2 = 1, a = 0, B = I)."""
-    control = scenario.control
+    control, n = scenario.control, scenario.num_joints
     if spec.governed:
-        return RateGovernedTimeScaling(control.vmax, q=control.governor_q)
+        return RateGovernedTimeScaling(control.vmax, q=control.governor_q, num_joints=n)
     # The paper's scales: one region, polar output (check_variant_supported).
-    return FeedbackTimeScaling(scenario.regions[0], control.gamma, enabled=spec.paper_scales)
+    region = scenario.regions[0] if spec.paper_scales else None
+    return FeedbackTimeScaling(region, control.gamma, enabled=spec.paper_scales, num_joints=n)
 
 
 def _add_swerve_blocks(stage: _Stage):
@@ -195,7 +196,15 @@ def _add_swerve_blocks(stage: _Stage):
     )
     psi = add("psi", CoordinateTransform(transform, plant.num_positions(arm)))
     feedback = add("feedback_time_scaling", _feedback_system(scenario, spec))
-    pd = add("pd", PdController(control.kp, control.kd, acceleration_feedforward=spec.governed))
+    pd = add(
+        "pd",
+        PdController(
+            control.kp,
+            control.kd,
+            acceleration_feedforward=spec.governed,
+            num_joints=scenario.num_joints,
+        ),
+    )
     model = controller_model_context(controller_plant, control.model_scale)
     torque = add("linearizing_torque", LinearizingTorque(controller_plant, model_context=model))
     connect, measured = builder.Connect, stage.state.get_output_port()
@@ -298,7 +307,7 @@ def _add_baseline(stage: _Stage, reference_state=None):
             [(a, o) for a in arm_geometries for o in obstacle_geometries],
             frames,
             {g: inspector.GetShape(g).Clone() for g in arm_geometries + obstacle_geometries},
-            *check_gains(scenario.control.kp, scenario.control.kd),
+            *check_gains(scenario.control.kp, scenario.control.kd, scenario.num_joints),
             scenario.control.vmax,
         ),
     )

@@ -38,18 +38,25 @@ layout changes, so no grid measured by older code is read back."""
 _NOWHERE = JointSpaceRegion(theta0=(90.0, 90.0), a=0.01, b=0.01, phi0=0.0, k=2.0)
 
 
-def _geometry_key(scenario: Scenario, obstacle, n: int) -> str:
-    url = scenario.arm.urdf
-    if "://" in url:
-        from swerve import urdf
+def nowhere(n: int = 2):
+    """A region far from anything in n joints (_NOWHERE for two)."""
+    if n == 2:
+        return _NOWHERE
+    from swerve.systems.ellipsoid import EllipsoidRegion
 
-        path = os.path.join(urdf.MODELS_DIR, url.split("/", 3)[-1])
-    else:
-        path = url
-    content = Path(path).read_bytes()
+    return EllipsoidRegion(theta0=(90.0,) * n, L=100.0 * np.eye(n), k=2.0)
+
+
+def _geometry_key(scenario: Scenario, obstacle, n: int) -> str:
+    from swerve.urdf.robots import model_path
+
+    content = Path(model_path(scenario.arm.urdf)).read_bytes()
     h = hashlib.sha256(content)
     h.update(f"v{GRID_CACHE_VERSION}".encode())
     h.update(repr((scenario.arm.link_radius, *obstacle.key(), n)).encode())
+    arm = scenario.arm
+    if (arm.joints, arm.welded, arm.base) != (None, None, None):
+        h.update(repr(arm.key()[2:]).encode())
     return h.hexdigest()[:24]
 
 
@@ -306,6 +313,13 @@ def fit_regions(
     collides, a component wraps around the torus, two regions cannot be
     separated, or no k > 1 fits; or, before any of that, when the start or
     the goal is in collision (no region can leave either outside it)."""
+    if scenario.num_joints != 2:
+        from swerve.diagrams.joint_fit import fit_joint_regions
+
+        settings = scenario.fit
+        return fit_joint_regions(
+            scenario, margin=margin, samples=settings.samples, seed=settings.seed, k=k
+        )
     check_fit_arguments(scenario, grid=grid, margin=margin, k=k)
     axis, colliding, components, ellipses = fit_ellipses(scenario, grid=grid, margin=margin)
     named = {
@@ -426,6 +440,12 @@ def check_region(scenario: Scenario, *, grid: int | None = None) -> None:
     scenario's region.grid).
     """
     instance("scenario", scenario, Scenario)
+    from swerve.diagrams.joint_fit import check_joint_limits, check_joint_regions
+
+    if not scenario.planar_regions:
+        check_joint_regions(scenario)
+        return
+    check_joint_limits(scenario)
     grid = scenario.fit.grid if grid is None else grid
     check_fit_arguments(scenario, grid=grid, margin=0.0, k=None)
     regions = scenario.regions

@@ -395,6 +395,13 @@ def _variant_figures(swerve: SwerveDiagram, traces) -> dict:
     return figures
 
 
+def limit_violation(scenario, theta) -> float:
+    """How far the traces went past the model's position limits, rad."""
+    from swerve.diagrams.joint_fit import limit_violation as past_limits
+
+    return past_limits(scenario, np.asarray(theta))
+
+
 def summarize(
     swerve: SwerveDiagram, traces, sim_wall_s: float, last: dict | None = None
 ) -> Summary:
@@ -408,7 +415,9 @@ def summarize(
     path, transform = scenario.path(), scenario.transform()
     traces, t, theta, theta_dot = _with_last(traces, last)
     # The final reference: the last waypoint, deformed by psi^-1 like the rest.
-    target = transform.inverse(reference_terms(transform, path, path.end_time)[:2])
+    target = transform.inverse(
+        reference_terms(transform, path, path.end_time)[: scenario.num_joints]
+    )
     figures = {
         "variant": swerve.variant,
         "vmax": control.vmax,
@@ -444,6 +453,7 @@ def summarize(
         "collided": bool(min_clearance is not None and min_clearance < 0.0),
         "entered_s1": bool(s1_margin < 1.0),
         "min_r_over_mu": float(s1_margin),
+        "joint_limit_violation": limit_violation(scenario, theta),
         "settle_time_s": settle_time(t, theta, target),
         "final_error_rad": float(np.max(np.abs(theta[-1] - target))),
         "max_s": float(s.max()) if s is not None and len(s) else None,

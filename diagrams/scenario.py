@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import functools
+import math
 import re
 import types
 import typing
@@ -24,16 +25,24 @@ import typing
 import numpy as np
 
 from swerve.diagrams.variants import ANY_PSI_VARIANTS, spec_of
-from swerve.systems.checks import ScenarioError, format_value, number, number_or_pair, pair
+from swerve.systems.checks import (
+    ScenarioError,
+    format_value,
+    number,
+    number_or_vector,
+    pair,
+)
 from swerve.systems.composition import OUTPUT_MAPS, Transform
 from swerve.systems.control import PAPER_KD, PAPER_KP, check_gains
+from swerve.systems.ellipsoid import EllipsoidRegion, JointTransform, as_ellipsoid
 from swerve.systems.reference import PAPER_TIMES, PAPER_WAYPOINTS, PiecewiseLinearPath
 from swerve.systems.region import JointSpaceRegion, in_s1
 from swerve.systems.scaling import GOVERNOR_Q
 from swerve.urdf import ARM_URL
 
-OBSTACLE_SHAPES = ("cylinder", "box")
-"""The obstacle shapes: a vertical cylinder (radius) or a vertical box (size, yaw)."""
+OBSTACLE_SHAPES = ("cylinder", "box", "sphere")
+"""The obstacle shapes: a cylinder (radius, length, axis), a box (size, yaw or
+rpy) or a sphere (radius)."""
 
 REGION_GRID = 400
 """The default N of the N x N grid over the joint-space torus on which the
@@ -84,44 +93,95 @@ class Arm:
     """The arm: its model and its collision geometry ([arm]).
 
     Attributes:
-        urdf: the arm's model: a package://swerve/ URL (two_link_arm.urdf,
-            the paper's; two_link_arm_b.urdf, links of 0.35 m and 0.25 m) or
-            a file path (relative to the scenario file). It must have one
-            actuated revolute joint about the plane's normal (z) per joint of
-            the reference; its collision capsules are resized to link_radius.
-        link_radius: the radius of the collision capsules around the link
-            centre lines, m (the paper pads its obstacle by it).
+        urdf: the arm's model, URDF or SDFormat: a package:// URL
+            (package://swerve/two_link_arm.urdf, the paper's;
+            two_link_arm_b.urdf, links of 0.35 m and 0.25 m;
+            three_link_arm.urdf; spatial_arm.urdf; with the robots extra,
+            package://example-robot-data/robots/...) or a file path
+            (relative to the scenario file). A serial chain of revolute
+            joints, one driven joint per joint of the reference.
+        link_radius: absent, the model's own collision geometry; or the
+            radius, m, to which every collision capsule is resized (the
+            paper pads its obstacle by its 0.21 m).
+        joints: the joints the controller drives, by name, in the
+            reference's order; absent: every non-fixed joint of the model, in
+            its order. The model's other joints are welded at welded's
+            positions (0 when not given).
+        welded: the positions of the joints that are not driven, as a table
+            {name = position} (rad, or m for a prismatic joint).
+        base: the body welded to the world at the origin, when the model
+            does not weld itself (absent: its root body).
     """
 
     urdf: str = ARM_URL
-    link_radius: float = 0.21
+    link_radius: float | None = None
+    joints: tuple[str, ...] | None = None
+    welded: dict | None = None
+    base: str | None = None
 
     def __post_init__(self):
         if not isinstance(self.urdf, str) or not self.urdf:
             raise ScenarioError("arm.urdf", self.urdf, "must be a file path or package:// URL")
-        number("arm.link_radius", self.link_radius, low=0, unit="m")
+        if self.link_radius is not None:
+            number("arm.link_radius", self.link_radius, low=0, unit="m")
+        if self.joints is not None:
+            object.__setattr__(self, "joints", _tuples(self.joints))
+            names = self.joints
+            if (
+                not isinstance(names, tuple)
+                or not names
+                or not all(isinstance(j, str) and j for j in names)
+            ):
+                raise ScenarioError("arm.joints", names, "must be a list of joint names")
+            if len(set(names)) != len(names):
+                raise ScenarioError("arm.joints", list(names), "names a joint twice")
+        if self.welded is not None:
+            if not isinstance(self.welded, dict | types.MappingProxyType):
+                raise ScenarioError("arm.welded", self.welded, "must be a table {joint = position}")
+            welded = {}
+            for name, value in self.welded.items():
+                welded[str(name)] = number(f"arm.welded.{name}", value, bounded=False)
+            object.__setattr__(self, "welded", types.MappingProxyType(welded))
+        if self.base is not None and (not isinstance(self.base, str) or not self.base):
+            raise ScenarioError("arm.base", self.base, "must be a body's name")
+
+    def __hash__(self):
+        welded = None if self.welded is None else tuple(sorted(self.welded.items()))
+        return hash((self.urdf, self.link_radius, self.joints, welded, self.base))
+
+    def key(self) -> tuple:
+        """A hashable description of the model as loaded (for caches)."""
+        welded = None if self.welded is None else tuple(sorted(self.welded.items()))
+        return (self.urdf, self.link_radius, self.joints, welded, self.base)
 
 
 @dataclasses.dataclass(frozen=True)
 class Obstacle:
-    """One obstacle, a vertical prism through the arm's plane ([obstacle] or
-    each [[obstacles]] table). Units: m, rad.
+    """One obstacle ([obstacle] or each [[obstacles]] table). Units: m, rad.
 
     Attributes:
-        shape: "cylinder" or "box": a vertical cylinder or a vertical box;
-            the fit, the clearance, the figures and the replay use it.
-        center: its axis [x, y] in the base frame, m.
-        radius: a cylinder's radius, m (a cylinder only).
-        size: a box's sides [sx, sy] along x and y before its turn, m (a box
-            only, and required for one).
+        shape: "cylinder", "box" or "sphere"; the fit, the clearance, the
+            figures and the replay use it.
+        center: its centre in the base frame, [x, y] (on the plane z = 0, a
+            planar arm's) or [x, y, z], m.
+        radius: a cylinder's or a sphere's radius, m.
+        length: a cylinder's length along its axis, m (1 m when absent).
+        axis: a cylinder's axis, [x, y, z] (vertical, [0, 0, 1], when absent).
+        size: a box's sides before its turn, [sx, sy] (1 m tall) or
+            [sx, sy, sz], m (a box only, and required for one).
         yaw: a box's turn about the vertical axis, rad (a box only).
+        rpy: a box's full orientation as roll, pitch, yaw about the base's
+            fixed x, y, z axes, rad (a box only; instead of yaw).
     """
 
     shape: str = "cylinder"
-    center: tuple[float, float] = (0.0, 0.70)
+    center: tuple[float, ...] = (0.0, 0.70)
     radius: float = 0.09
-    size: tuple[float, float] | None = None
+    length: float | None = None
+    axis: tuple[float, float, float] | None = None
+    size: tuple[float, ...] | None = None
     yaw: float = 0.0
+    rpy: tuple[float, float, float] | None = None
 
     def __post_init__(self):
         _freeze(self)
@@ -129,22 +189,75 @@ class Obstacle:
     def check(self, key: str = "obstacle") -> Obstacle:
         """Raises ScenarioError naming ``key``.field for a bad value."""
         number(f"{key}.radius", self.radius, low=0, unit="m")
-        pair(f"{key}.center", self.center, unit="m")
+        _point(f"{key}.center", self.center, "m")
         _one_of(f"{key}.shape", self.shape, OBSTACLE_SHAPES)
         if self.shape == "box":
             if self.size is None:
                 raise ScenarioError(
-                    f"{key}.size", None, "a box needs its sides: size = [sx, sy] (m)"
+                    f"{key}.size",
+                    None,
+                    "a box needs its sides: size = [sx, sy] or [sx, sy, sz] (m)",
                 )
-            pair(f"{key}.size", self.size, low=0, unit="m")
+            _point(f"{key}.size", self.size, "m", low=0)
         elif self.size is not None:
             raise ScenarioError(f"{key}.size", self.size, 'applies to shape = "box" only')
+        for name in ("length", "axis"):
+            if getattr(self, name) is not None and self.shape != "cylinder":
+                raise ScenarioError(
+                    f"{key}.{name}", getattr(self, name), 'applies to shape = "cylinder" only'
+                )
+        for name in ("rpy",):
+            if getattr(self, name) is not None and self.shape != "box":
+                raise ScenarioError(f"{key}.{name}", self.rpy, 'applies to shape = "box" only')
+        if self.length is not None:
+            number(f"{key}.length", self.length, low=0, unit="m")
+        if self.axis is not None:
+            axis = _point(f"{key}.axis", self.axis, "", count=3)
+            if math.hypot(*axis) == 0.0:
+                raise ScenarioError(f"{key}.axis", list(axis), "must not be zero")
         number(f"{key}.yaw", self.yaw, unit="rad")
+        if self.rpy is not None:
+            if self.yaw != 0.0:
+                raise ScenarioError(f"{key}.rpy", list(self.rpy), "give rpy or yaw, not both")
+            _point(f"{key}.rpy", self.rpy, "rad", count=3)
         return self
+
+    @property
+    def position(self) -> tuple[float, float, float]:
+        """The centre in 3-D (z = 0 for a centre given as [x, y])."""
+        return (*self.center, 0.0) if len(self.center) == 2 else tuple(self.center)
+
+    @property
+    def is_planar(self) -> bool:
+        """A vertical prism centred on the plane z = 0 (the paper's kind)."""
+        vertical = self.axis is None or (self.axis[0] == 0.0 and self.axis[1] == 0.0)
+        return (
+            self.shape != "sphere"
+            and self.position[2] == 0.0
+            and vertical
+            and (self.rpy is None and (self.size is None or len(self.size) == 2))
+        )
 
     def key(self) -> tuple:
         """A hashable description of the geometry (for caches)."""
-        return (self.center, self.radius, self.shape, self.size, self.yaw)
+        return (self.center, self.radius, self.shape, self.size, self.yaw) + (
+            ()
+            if (self.length, self.axis, self.rpy) == (None, None, None)
+            else (self.length, self.axis, self.rpy)
+        )
+
+
+def _point(key: str, value, unit: str, *, count: int | None = None, low=None) -> tuple:
+    """Two or three finite numbers (``count`` of them when given)."""
+    allowed = (count,) if count else (2, 3)
+    if not isinstance(value, tuple) or len(value) not in allowed:
+        what = " or ".join(f"{c} numbers" for c in allowed)
+        raise ScenarioError(key, value, f"must be {what}{f' ({unit})' if unit else ''}")
+    if len(value) == 2 and low is None:
+        return pair(key, value, unit=unit)
+    return tuple(
+        number(f"{key}[{i}]", v, low=low, unit=unit, bounded=False) for i, v in enumerate(value)
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -162,16 +275,30 @@ class FitSettings:
         margin: configurations closer than this to an obstacle count as
             colliding in the fit (at load with fit = true, and in swerve
             fit), m.
-        grid: the torus is sampled grid x grid for the fit and for the
-            checks every run makes (cached per arm and obstacle in
+        grid: two joints: the torus is sampled grid x grid for the fit and
+            for the checks every run makes (cached per arm and obstacle in
             ~/.cache/swerve).
+        samples: more than two joints: the scrambled Sobol poses of the
+            joints' box that the fit draws (rounded up to a power of two);
+            its coverage bound is measured on an independent sample.
+        seed: more than two joints: the seed of the fit's samples.
     """
 
     fit: bool = False
     margin: float = 0.0
     grid: int = REGION_GRID
+    samples: int = 16384
+    seed: int = 0
 
     def __post_init__(self):
+        for key in ("samples", "seed"):
+            value = getattr(self, key)
+            if isinstance(value, bool) or not isinstance(value, int) or value < (key == "samples"):
+                raise ScenarioError(
+                    f"region.{key}", value, f"must be a whole number >= {int(key == 'samples')}"
+                )
+        if self.samples > 1 << 20:
+            raise ScenarioError("region.samples", self.samples, f"must be at most {1 << 20}")
         if not isinstance(self.fit, bool):
             raise ScenarioError(
                 "region.fit", self.fit, "must be true or false (true: fit S1 to the geometry)"
@@ -209,8 +336,10 @@ class Control:
         output_map: psi's output map P of psi = P o D (D squeezes each
             region's S1 into its theta0): "polar", the polar map psi0 about
             the first region's theta0 (the paper's psi for one region), or
-            "identity", x = D(theta). full needs one region and polar; none,
-            feedforward and governed run any.
+            "identity", x = D(theta). Absent: "polar" for an arm of two
+            joints with the paper's elliptic regions, "identity" for any
+            other (the polar map is two-dimensional). full needs one region
+            and polar; none, feedforward and governed run any.
     """
 
     variant: str = "full"
@@ -222,21 +351,22 @@ class Control:
     torque_limit: float | tuple[float, ...] | None = None
     model_scale: float = 1.0
     governor_q: float = GOVERNOR_Q
-    output_map: str = "polar"
+    output_map: str | None = None
 
     def __post_init__(self):
         _freeze(self)
         spec_of(self.variant)
         number("control.vmax", self.vmax, low=0, unit="rad/s")
         pair("control.gamma", self.gamma, low=0, low_open=False)
-        check_gains(self.kp, self.kd)
+        check_gains(self.kp, self.kd, None)
         if self.period is not None:
             number("control.period", self.period, low=0, unit="s")
         if self.torque_limit is not None:
-            number_or_pair("control.torque_limit", self.torque_limit, low=0, unit="N m")
+            number_or_vector("control.torque_limit", self.torque_limit, None, low=0, unit="N m")
         number("control.model_scale", self.model_scale, low=0)
         number("control.governor_q", self.governor_q, low=0)
-        _one_of("control.output_map", self.output_map, OUTPUT_MAPS)
+        if self.output_map is not None:
+            _one_of("control.output_map", self.output_map, OUTPUT_MAPS)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -380,16 +510,17 @@ class Scenario:
         self._check_reference()
 
     def _check_arrays(self) -> None:
-        for name, cls in ARRAYS.items():
+        for name, classes in ARRAYS.items():
             value = getattr(self, name)
+            what = " or ".join(cls.__name__ for cls in classes)
             if isinstance(value, list):
                 value = tuple(value)
                 object.__setattr__(self, name, value)
             if not isinstance(value, tuple) or not value:
-                raise ScenarioError(name, value, f"must be a list of one or more {cls.__name__}s")
+                raise ScenarioError(name, value, f"must be a list of one or more {what}s")
             for i, item in enumerate(value):
-                if not isinstance(item, cls):
-                    raise ScenarioError(f"{name}[{i}]", item, f"must be a {cls.__name__}")
+                if not isinstance(item, classes):
+                    raise ScenarioError(f"{name}[{i}]", item, f"must be a {what}")
         if len(self.obstacles) > MAX_OBSTACLES:
             raise ScenarioError(
                 "obstacles",
@@ -435,6 +566,22 @@ class Scenario:
                     self.reference.waypoints,
                     f"has {n} joints and regions[{i}] {len(region.theta0)}",
                 )
+        for key, value in (
+            ("control.kp", self.control.kp),
+            ("control.kd", self.control.kd),
+            ("control.torque_limit", self.control.torque_limit),
+        ):
+            if isinstance(value, tuple) and len(value) != n:
+                raise ScenarioError(
+                    key, list(value), f"must be one number, or {n} (one per joint of the reference)"
+                )
+        if n != 2 and self.control.output_map == "polar":
+            raise ScenarioError(
+                "control.output_map",
+                "polar",
+                f"the polar map is defined for two joints, and the reference has {n}: use "
+                '"identity" (or leave it out)',
+            )
         several = len(self.regions) > 1
         for n_region, region in enumerate(self.regions):
             name = (
@@ -444,9 +591,25 @@ class Scenario:
             )
             _check_outside_s1(region, name, self.reference.waypoints, self.theta_initial())
 
-    def transform(self) -> Transform:
-        """psi = P o D of the scenario's regions and output map."""
-        return Transform(self.regions, self.control.output_map)
+    @property
+    def planar_regions(self) -> bool:
+        """Two joints and the paper's elliptic regions: psi may be polar."""
+        return self.num_joints == 2 and all(isinstance(r, JointSpaceRegion) for r in self.regions)
+
+    @property
+    def output_map(self) -> str:
+        """psi's output map: control.output_map, or its default for the arm."""
+        if self.control.output_map is not None:
+            return self.control.output_map
+        return "polar" if self.planar_regions else "identity"
+
+    def transform(self) -> Transform | JointTransform:
+        """psi = P o D of the scenario's regions and output map: a Transform
+        for two joints and elliptic regions, a JointTransform (the identity
+        output map) for any other."""
+        if self.planar_regions:
+            return Transform(self.regions, self.output_map)
+        return JointTransform(tuple(as_ellipsoid(r) for r in self.regions))
 
     def path(self) -> PiecewiseLinearPath:
         """theta_r as a PiecewiseLinearPath."""
@@ -468,7 +631,7 @@ class Scenario:
     def torque_limits(self) -> tuple[float, ...] | None:
         if self.control.torque_limit is None:
             return None
-        return number_or_pair("control.torque_limit", self.control.torque_limit)
+        return number_or_vector("control.torque_limit", self.control.torque_limit, self.num_joints)
 
     def replace(self, **changes) -> Scenario:
         """A copy with some values changed, each a field (``duration=3.0``,
@@ -511,8 +674,15 @@ TABLES = {
 }
 """The Scenario fields that are tables: field name -> dataclass."""
 
-ARRAYS = {"obstacles": Obstacle, "regions": JointSpaceRegion}
-"""The Scenario fields that are arrays of tables: field name -> dataclass."""
+ARRAYS = {"obstacles": (Obstacle,), "regions": (JointSpaceRegion, EllipsoidRegion)}
+"""The Scenario fields that are arrays of tables: field name -> the
+dataclasses an element may be (a region is the paper's ellipse of two joints,
+or an ellipsoid in n)."""
+
+
+def array_keys(field: str) -> list[str]:
+    """The keys of one table of an array field, over every dataclass it may be."""
+    return list(dict.fromkeys(f.name for cls in ARRAYS[field] for f in dataclasses.fields(cls)))
 
 
 def keys_of_field(field: str) -> str:
@@ -526,11 +696,11 @@ def _check_outside_s1(region, name, waypoints, theta) -> None:
     theta0 = np.array(region.theta0)
     about = f"theta0 = {format_value(list(region.theta0))}"
     for i, p in enumerate(waypoints):
-        if in_s1(region, p):
+        if region_contains(region, p):
             raise ScenarioError(
                 f"reference.waypoints[{i}]",
                 list(p),
-                f"lies inside {name} (r <= mu(phi) about {about}); waypoints must lie outside it",
+                f"lies inside {name} (about {about}); waypoints must lie outside it",
             )
     for i in range(len(waypoints) - 1):
         a, b = np.array(waypoints[i]), np.array(waypoints[i + 1])
@@ -543,12 +713,19 @@ def _check_outside_s1(region, name, waypoints, theta) -> None:
                 f"the segment passes through theta0 = {format_value(list(region.theta0))}"
                 ", where phi is undefined; move it off theta0",
             )
-    if in_s1(region, theta):
+    if region_contains(region, theta):
         raise ScenarioError(
             "initial.theta",
             theta.tolist(),
             f"lies inside {name} about {about}, where psi is not defined; start outside it",
         )
+
+
+def region_contains(region, theta) -> bool:
+    """theta in S1 of a region (either kind)."""
+    if isinstance(region, EllipsoidRegion):
+        return float(region.rho(np.asarray(theta, dtype=float))) <= 1.0
+    return in_s1(region, theta)
 
 
 def supported_variants(scenario: Scenario) -> tuple[str, ...]:
@@ -563,9 +740,19 @@ def supported_variants(scenario: Scenario) -> tuple[str, ...]:
 def check_variant_supported(scenario: Scenario, variant, key: str = "control.variant") -> str:
     """Refuses a variant the scenario's psi does not support, saying why."""
     spec = spec_of(variant, key)
+    if not spec.any_psi and scenario.num_joints != 2:
+        raise ScenarioError(
+            key,
+            variant,
+            "the paper's polar map and its feedback time scales (28)-(32) are defined for two "
+            f"joints, and this arm has {scenario.num_joints} (docs/reading.md, section 11): use "
+            f"one of {', '.join(ANY_PSI_VARIANTS)} (governed keeps the rate bound for any arm)",
+        )
     if not spec.any_psi and not scenario.transform().is_paper:
         n = len(scenario.regions)
-        why = f"{n} regions" if n > 1 else f"the {scenario.control.output_map!r} output map"
+        why = f"{n} regions" if n > 1 else f"the {scenario.output_map!r} output map"
+        if n == 1 and not scenario.planar_regions:
+            why = "an ellipsoid region (region.L or region.semi_axes)"
         raise ScenarioError(
             key,
             variant,
@@ -637,7 +824,11 @@ def file_keys() -> dict[str, FileKey]:
     docs = attribute_docs(Scenario)
     for f in dataclasses.fields(Scenario):
         if f.name in ARRAYS:
-            keys += _table_keys(ARRAYS[f.name], f.metadata[SINGLE], f.name)
+            seen = set()
+            for cls in ARRAYS[f.name]:
+                new = [k for k in _table_keys(cls, f.metadata[SINGLE], f.name) if k.key not in seen]
+                seen |= {k.key for k in new}
+                keys += new
         elif f.name in TABLES:
             keys += _table_keys(TABLES[f.name], f.metadata.get(TABLE, f.name), f.name)
         else:

@@ -36,6 +36,7 @@ from swerve.diagrams.scenario import (
     TABLES,
     Obstacle,
     Scenario,
+    array_keys,
     file_keys,
 )
 from swerve.systems.checks import ScenarioError, format_value
@@ -43,8 +44,18 @@ from swerve.systems.checks import ScenarioError, format_value
 MAX_FILE_BYTES = 1 << 20
 """A scenario file holds a few dozen keys; anything over 1 MiB is not one."""
 
-SHAPE_KEYS = {"cylinder": ("radius",), "box": ("size", "yaw")}
-"""The obstacle keys that apply to one shape only."""
+SHAPE_KEYS = {
+    "cylinder": ("radius", "length", "axis"),
+    "box": ("size", "yaw", "rpy"),
+    "sphere": ("radius",),
+}
+"""The obstacle keys that apply to some shapes only."""
+
+TABLE_VALUED = {"arm.welded"}
+"""The keys whose value is itself a table ({joint = position})."""
+
+ELLIPSOID_KEYS = ("L", "semi_axes", "axes")
+"""The region keys that make it an ellipsoid in n joints (EllipsoidRegion)."""
 
 
 class ScenarioFileError(ValueError):
@@ -73,13 +84,23 @@ def resolve_urdf(value, base_dir: Path) -> str:
     if not isinstance(value, str) or not value:
         raise ScenarioError("arm.urdf", value, "must be a file path or a package:// URL")
     if value.startswith("package://"):
+        from swerve.urdf import robots
+
         package, _, rest = value[len("package://") :].partition("/")
-        if package != urdf.PACKAGE_NAME:
+        folders = {urdf.PACKAGE_NAME: urdf.MODELS_DIR}
+        if package == robots.EXAMPLE_ROBOT_DATA:
+            folders[package] = robots.example_robot_data_dir()
+            if folders[package] is None:
+                raise ScenarioError("arm.urdf", value, robots.missing_robot_message(value))
+        if package not in folders:
             raise ScenarioError(
-                "arm.urdf", value, f"unknown package {package!r}: only package://swerve/ is known"
+                "arm.urdf",
+                value,
+                f"unknown package {package!r}: package://{urdf.PACKAGE_NAME}/ and, with the "
+                f"robots extra, package://{robots.EXAMPLE_ROBOT_DATA}/ are known",
             )
-        if not os.path.isfile(os.path.join(urdf.MODELS_DIR, rest)):
-            raise ScenarioError("arm.urdf", value, "no such file in package://swerve/")
+        if not os.path.isfile(os.path.join(folders[package], rest)):
+            raise ScenarioError("arm.urdf", value, f"no such file in package://{package}/")
         return value
     path = Path(value)
     if not path.is_absolute():
@@ -98,7 +119,7 @@ def _checked_table(key: str, value, allowed) -> dict:
     for sub, sub_value in value.items():
         if sub not in allowed:
             raise _unknown(sub, allowed, f"{key}.")
-        if isinstance(sub_value, dict):
+        if isinstance(sub_value, dict) and f"{key}.{sub}" not in TABLE_VALUED:
             raise ScenarioError(f"{key}.{sub}", sub_value, "must be a value, not a table")
     return value
 
@@ -126,8 +147,7 @@ def _split(data: dict) -> tuple[dict, dict, dict]:
     top, tables, lists = {}, {}, {}
     for key, value in data.items():
         if key in arrays:
-            element = dataclasses.fields(ARRAYS[key])
-            lists[key] = _array_of_tables(key, arrays[key], value, {f.name for f in element})
+            lists[key] = _array_of_tables(key, arrays[key], value, set(array_keys(key)))
         elif key in tables_keys:
             tables[key] = dict(_checked_table(key, value, tables_keys[key]))
         elif key in top_keys:
@@ -145,19 +165,33 @@ def _obstacle(table: dict, key: str) -> Obstacle:
     """An Obstacle from an [obstacle] or [[obstacles]] table: a key that
     applies to another shape than the table's is refused."""
     shape = table.get("shape", Obstacle.shape)
-    for other, keys in SHAPE_KEYS.items():
-        for name in keys:
-            if other != shape and name in table:
-                raise ScenarioError(
-                    f"{key}.{name}", table[name], f'applies to shape = "{other}" only'
-                )
+    own = SHAPE_KEYS.get(shape, ())
+    for name in sorted({k for keys in SHAPE_KEYS.values() for k in keys} - set(own)):
+        if name in table:
+            shapes = [s for s, keys in SHAPE_KEYS.items() if name in keys]
+            only = " or ".join(f'shape = "{s}"' for s in shapes)
+            raise ScenarioError(f"{key}.{name}", table[name], f"applies to {only} only")
     return Obstacle(**table).check(key)
 
 
 def _region(table: dict, key: str, single: str):
-    """A JointSpaceRegion of [region] or [[regions]]; the errors name ``key`` (regions[1].k)."""
+    """A region of [region] or [[regions]]: the paper's ellipse (theta0, a, b,
+    phi0, k; a JointSpaceRegion) or, with L or semi_axes, an ellipsoid in n
+    joints (an EllipsoidRegion); the errors name ``key`` (regions[1].k)."""
+    paper, ellipsoid = ARRAYS["regions"]
     try:
-        return ARRAYS["regions"](**table)
+        if any(name in table for name in ELLIPSOID_KEYS):
+            ellipse_keys = {f.name for f in dataclasses.fields(paper)} - {"theta0", "k"}
+            for name in sorted(ellipse_keys & set(table)):
+                raise ScenarioError(
+                    f"{single}.{name}",
+                    table[name],
+                    "is the paper's ellipse: give it or L/semi_axes",
+                )
+            if "theta0" not in table:
+                raise ScenarioError(f"{single}.theta0", None, "an ellipsoid region needs theta0")
+            return ellipsoid(**table)
+        return paper(**table)
     except ScenarioError as err:
         raise ScenarioError(
             err.key.replace(f"{single}.", f"{key}.", 1), err.value, err.accepted
@@ -170,7 +204,7 @@ def _arrays(tables: dict, lists: dict, fitting: bool) -> dict:
     _, arrays = _layout()
     out = {}
     for name, single in arrays.items():
-        own = {f.name for f in dataclasses.fields(ARRAYS[name])}
+        own = set(array_keys(name))
         given = {k: v for k, v in tables.pop(single, {}).items() if k in own}
         if name in lists and (given or (name == "regions" and fitting)):
             raise ScenarioError(
@@ -223,12 +257,13 @@ def scenario_from_dict(data: dict, base_dir: Path = Path(".")) -> Scenario:
 
 def _fitted_scenario(fields: dict, k) -> Scenario:
     """The scenario with its regions fitted from its geometry ([region] fit = true)."""
-    from swerve.diagrams.region_fit import _NOWHERE, fit_regions
+    from swerve.diagrams.region_fit import fit_regions, nowhere
     from swerve.systems.checks import number
 
     k = number("region.k", k, low=1) if k is not None else None
     # The geometry, before its regions are known (the variant is checked where it runs).
-    provisional = Scenario(**fields, regions=(_NOWHERE,))
+    reference = fields.get("reference", PAPER.reference)
+    provisional = Scenario(**fields, regions=(nowhere(reference.num_joints),))
     settings = provisional.fit
     fits = fit_regions(provisional, grid=settings.grid, margin=settings.margin, k=k)
     return Scenario(**fields, regions=tuple(f.region for f in fits))
@@ -349,10 +384,13 @@ def _toml(value) -> str:
     return format_value(value)
 
 
-def _default(cls, name: str) -> str:
-    for f in dataclasses.fields(cls):
-        if f.name == name:
-            return "absent" if f.default is None else f"`{_toml(f.default)}`"
+def _default(classes, name: str) -> str:
+    for cls in classes if isinstance(classes, tuple) else (classes,):
+        for f in dataclasses.fields(cls):
+            if f.name == name:
+                if f.default is dataclasses.MISSING:
+                    return "required"
+                return "absent" if f.default is None else f"`{_toml(f.default)}`"
     raise KeyError(name)
 
 

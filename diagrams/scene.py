@@ -15,7 +15,7 @@ from pydrake.geometry import (
     SceneGraph,
     Sphere,
 )
-from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.multibody.tree import BodyIndex, FixedOffsetFrame, JointIndex, SpatialInertia
@@ -63,31 +63,31 @@ def populate_scene(
     populated the same way with ``simulated=False``: its collision checker
     must see the arm-obstacle pairs that the simulated plant filters out)."""
     parser = _make_parser(plant)
-    arm = _load_arm(parser, scenario.arm.urdf)
+    arm = load_arm(parser, plant, scenario)
     # One model instance per obstacle: "obstacle", then "obstacle_1", ...
     parser.SetAutoRenaming(True)
     obstacle_bodies = []
     for obstacle in scenario.obstacles:
         (model,) = parser.AddModelsFromUrl(urdf.OBSTACLE_URL)
         body = plant.GetBodyByName("obstacle", model)
-        cx, cy = obstacle.center
-        plant.WeldFrames(plant.world_frame(), body.body_frame(), RigidTransform([cx, cy, 0.0]))
+        plant.WeldFrames(plant.world_frame(), body.body_frame(), obstacle_pose(obstacle))
         obstacle_bodies.append(body)
     add_tip_frame(plant, scene_graph, arm)
     plant.Finalize()
     check_arm(plant, arm, scenario)
     arm_bodies = [plant.get_body(i) for i in plant.GetBodyIndices(arm)]
     radius = scenario.arm.link_radius
-    _resize(
-        scene_graph,
-        plant,
-        arm_bodies,
-        lambda shape: (
-            Capsule(radius, shape.length())
-            if isinstance(shape, Capsule) and shape.radius() != radius
-            else None
-        ),
-    )
+    if radius is not None:
+        _resize(
+            scene_graph,
+            plant,
+            arm_bodies,
+            lambda shape: (
+                Capsule(radius, shape.length())
+                if isinstance(shape, Capsule) and shape.radius() != radius
+                else None
+            ),
+        )
     for body, obstacle in zip(obstacle_bodies, scenario.obstacles, strict=True):
         _shape_obstacle(scene_graph, plant, body, obstacle)
     exact_cylinder_distances(scene_graph, plant, arm_bodies, obstacle_bodies)
@@ -128,23 +128,131 @@ def add_tip_frame(plant: MultibodyPlant, scene_graph: SceneGraph, arm):
 
 
 def check_arm(plant: MultibodyPlant, arm, scenario: Scenario) -> None:
-    """Refuses an arm the method cannot drive: as many actuated joints as the
-    reference has, each revolute about the plane's normal."""
+    """Refuses an arm the method cannot drive: as many driven joints as the
+    reference has, each revolute (load_arm refuses the others first)."""
     n = scenario.num_joints
     if plant.num_positions(arm) != n or plant.num_actuated_dofs(arm) != n:
+        names = [plant.get_joint(j).name() for j in plant.GetJointIndices(arm)]
+        driven = [name for name in names if plant.GetJointByName(name, arm).num_velocities()]
         raise ScenarioError(
             "arm.urdf",
             scenario.arm.urdf,
-            f"the arm must have {n} actuated joints (revolute, with transmissions), one per "
-            f"joint of the reference; it has {plant.num_positions(arm)} positions and "
-            f"{plant.num_actuated_dofs(arm)} actuators",
+            f"the arm drives {plant.num_positions(arm)} joints ({', '.join(driven) or 'none'}) and "
+            f"the reference moves {n}: give one waypoint coordinate per driven joint, or name "
+            "the joints to drive in arm.joints",
         )
-    check_planar_arm(plant, arm, scenario.arm.urdf)
+
+
+def load_arm(parser: Parser, plant: MultibodyPlant, scenario: Scenario):
+    """Loads the scenario's arm into an unfinalized plant and shapes it as the
+    scenario's [arm] table says: the joints not driven welded at their
+    positions, the base welded to the world, and every driven joint given an
+    actuator where the model has no transmission for it (the controller's
+    torque is then a generalized force on that joint). Refuses floating and
+    prismatic joints among the driven ones, naming them."""
+    spec = scenario.arm
+    arm = _load_arm(parser, spec.urdf)
+    joints = [plant.get_joint(j) for j in plant.GetJointIndices(arm)]
+    movable = [j for j in joints if j.num_velocities() > 0]
+    names = [j.name() for j in movable]
+    driven = list(spec.joints) if spec.joints is not None else names
+    for name in driven:
+        if name not in names:
+            raise ScenarioError(
+                "arm.joints", name, f"is not a movable joint of the model ({', '.join(names)})"
+            )
+    welded = dict(spec.welded or {})
+    for name in welded:
+        if name not in names or name in driven:
+            raise ScenarioError(
+                f"arm.welded.{name}",
+                welded[name],
+                "must name a movable joint of the model that arm.joints does not drive",
+            )
+    for joint in movable:
+        if joint.name() in driven:
+            if joint.type_name() != "revolute":
+                raise ScenarioError(
+                    "arm.joints" if spec.joints else "arm.urdf",
+                    joint.name(),
+                    f"is a {joint.type_name()} joint: the method drives revolute joints only "
+                    "(a floating base or a prismatic joint has no joint-space obstacle region of "
+                    "this kind); weld it (leave it out of arm.joints)",
+                )
+        else:
+            _weld(plant, joint, welded.get(joint.name(), 0.0))
+    _weld_base(plant, arm, spec.base)
+    # (GetJointActuatorIndices(arm) is empty before Finalize: filter them all.)
+    actuators = [plant.get_joint_actuator(a) for a in plant.GetJointActuatorIndices()]
+    actuated = {a.joint().name() for a in actuators if a.model_instance() == arm}
+    for name in driven:
+        if name not in actuated:
+            plant.AddJointActuator(f"{name}_swerve", plant.GetJointByName(name, arm))
+    return arm
+
+
+def _weld(plant: MultibodyPlant, joint, position: float) -> None:
+    """Replaces a joint by a weld at ``position`` (and drops its actuators)."""
+    for index in plant.GetJointActuatorIndices():
+        if plant.get_joint_actuator(index).joint().index() == joint.index():
+            plant.RemoveJointActuator(plant.get_joint_actuator(index))
+    if joint.num_positions() != 1:
+        raise ScenarioError(
+            "arm.joints", joint.name(), f"is a {joint.type_name()} joint, which cannot be welded"
+        )
+    for constraint in list(plant.GetConstraintIds()):
+        # A <mimic> coupler (e.g. a gripper's second finger) blocks RemoveJoint.
+        plant.RemoveConstraint(constraint)
+    joint.set_default_positions([position])
+    X_FM = joint.GetDefaultPose()
+    parent, child = joint.frame_on_parent(), joint.frame_on_child()
+    plant.RemoveJoint(joint)
+    plant.WeldFrames(parent, child, X_FM)
+
+
+def _weld_base(plant: MultibodyPlant, arm, base: str | None) -> None:
+    """Welds the arm's base body (``base``, or its root) to the world, unless
+    the model welds it already; a model with no single root is refused."""
+    bodies = plant.GetBodyIndices(arm)
+    children = {plant.get_joint(j).child_body().index() for j in plant.GetJointIndices()}
+    if base is None:
+        roots = [b for b in bodies if b not in children]
+        if not roots:
+            return  # the model is attached to the world itself
+        if len(roots) > 1:
+            names = ", ".join(plant.get_body(b).name() for b in roots)
+            raise ScenarioError(
+                "arm.base", None, f"the model has several free bodies ({names}): name its base"
+            )
+        body = plant.get_body(roots[0])
+    else:
+        if not plant.HasBodyNamed(base, arm):
+            names = ", ".join(plant.get_body(b).name() for b in bodies)
+            raise ScenarioError("arm.base", base, f"is not a body of the model ({names})")
+        body = plant.GetBodyByName(base, arm)
+        if body.index() in children:
+            raise ScenarioError("arm.base", base, "is moved by a joint; the base is the root body")
+    plant.WeldFrames(plant.world_frame(), body.body_frame())
+
+
+def obstacle_pose(obstacle: Obstacle) -> RigidTransform:
+    """The obstacle's body pose in the world: at its centre, turned so that
+    its shape's own z axis is the cylinder's axis (or the box's rpy or yaw)."""
+    p = np.asarray(obstacle.position, dtype=float)
+    if obstacle.axis is not None:
+        z = np.asarray(obstacle.axis, dtype=float) / np.linalg.norm(obstacle.axis)
+        return RigidTransform(RotationMatrix.MakeFromOneVector(z, 2), p)
+    if obstacle.rpy is not None:
+        return RigidTransform(RollPitchYaw(*obstacle.rpy), p)
+    return RigidTransform(p)
 
 
 def _make_parser(plant: MultibodyPlant) -> Parser:
+    from swerve.urdf.robots import add_robot_packages
+
     parser = Parser(plant)
     urdf.add_package(parser.package_map())
+    add_robot_packages(parser.package_map())  # the optional model collection, if installed
     return parser
 
 
@@ -168,8 +276,9 @@ def _resize(scene_graph, plant, bodies, make_shape):
 
 def _shape_obstacle(scene_graph, plant, body, obstacle: Obstacle) -> None:
     """Gives the obstacle's collision and visual geometry its shape: the
-    URDF's cylinder resized, or a box of the given sides and yaw (the same
-    height, 1 m, centred on the arm's plane)."""
+    URDF's cylinder resized (length 1 m unless given), a box of the given
+    sides (1 m tall when two are given) and yaw (its body is posed by
+    obstacle_pose), or a sphere."""
     inspector = scene_graph.model_inspector()
     geometries = list(plant.GetCollisionGeometriesForBody(body)) + list(
         plant.GetVisualGeometriesForBody(body)
@@ -178,13 +287,21 @@ def _shape_obstacle(scene_graph, plant, body, obstacle: Obstacle) -> None:
         old = inspector.GetShape(geometry_id)
         height = old.length() if isinstance(old, Cylinder) else 1.0
         if obstacle.shape == "box":
-            sx, sy = obstacle.size
+            sx, sy, *sz = obstacle.size
             X_FG = RigidTransform(RotationMatrix.MakeZRotation(obstacle.yaw))
-            scene_graph.ChangeShape(plant.get_source_id(), geometry_id, Box(sx, sy, height), X_FG)
-        elif not isinstance(old, Cylinder) or old.radius() != obstacle.radius:
-            scene_graph.ChangeShape(
-                plant.get_source_id(), geometry_id, Cylinder(obstacle.radius, height)
-            )
+            shape = Box(sx, sy, sz[0] if sz else height)
+            scene_graph.ChangeShape(plant.get_source_id(), geometry_id, shape, X_FG)
+        elif obstacle.shape == "sphere":
+            scene_graph.ChangeShape(plant.get_source_id(), geometry_id, Sphere(obstacle.radius))
+        else:
+            length = obstacle.length if obstacle.length is not None else height
+            if not isinstance(old, Cylinder) or (old.radius(), old.length()) != (
+                obstacle.radius,
+                length,
+            ):
+                scene_graph.ChangeShape(
+                    plant.get_source_id(), geometry_id, Cylinder(obstacle.radius, length)
+                )
 
 
 def _in_plane_round(shape, X_WG: RigidTransform) -> bool:
@@ -232,10 +349,11 @@ def exact_cylinder_distances(scene_graph, plant, arm_bodies, obstacle_bodies) ->
 
 
 def make_controller_plant(scenario: Scenario = PAPER) -> MultibodyPlant:
-    """The controller-side model of the arm: the same URDF, alone, finalized."""
+    """The controller-side model of the arm: the same model, shaped the same
+    way (load_arm), alone, finalized."""
     instance("scenario", scenario, Scenario)
     plant = MultibodyPlant(time_step=0.0)
-    _load_arm(_make_parser(plant), scenario.arm.urdf)
+    load_arm(_make_parser(plant), plant, scenario)
     plant.Finalize()
     return plant
 
@@ -255,30 +373,3 @@ def controller_model_context(controller_plant: MultibodyPlant, scale: float):
                 context, SpatialInertia(scale * M.get_mass(), M.get_com(), M.get_unit_inertia())
             )
     return context
-
-
-def check_planar_arm(plant: MultibodyPlant, arm, url: str) -> None:
-    """Refuses an arm whose joints are not revolute about the plane's normal
-    (the world z axis): psi and the clearance live in the plane of theta."""
-
-    context = plant.CreateDefaultContext()
-    for index in plant.GetJointIndices(arm):
-        joint = plant.get_joint(JointIndex(index))
-        if joint.num_velocities() == 0:
-            continue  # welds
-        if joint.type_name() != "revolute":
-            raise ScenarioError(
-                "arm.urdf",
-                url,
-                f"joint {joint.name()!r} is {joint.type_name()}: the method needs revolute "
-                "joints about the plane's normal",
-            )
-        R_WF = joint.frame_on_parent().CalcPoseInWorld(context).rotation().matrix()
-        axis = R_WF @ np.asarray(joint.revolute_axis())
-        if abs(abs(axis[2]) - 1.0) > 1e-9:
-            raise ScenarioError(
-                "arm.urdf",
-                url,
-                f"joint {joint.name()!r} turns about {np.round(axis, 4).tolist()} in the world, "
-                "not about the plane's normal (0, 0, 1): the arm must move in the x-y plane",
-            )

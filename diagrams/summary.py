@@ -79,6 +79,12 @@ class Summary:
     min_r_over_mu: float | None = _field(
         "1", "the smallest r / mu(phi) over the run (< 1: inside S1)", sampled=True
     )
+    joint_limit_violation: float | None = _field(
+        "rad",
+        "the most any joint went past the model's position limits (0: never)",
+        label="past a joint limit",
+        sampled=True,
+    )
     settle_time_s: float | None = _field(
         "s",
         "when every joint stays within 0.01 rad of the final reference; null: never",

@@ -10,6 +10,7 @@ clearance monitor, the loggers and the visualisation.
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 from pydrake.common import RandomDistribution
@@ -31,7 +32,6 @@ from swerve.diagrams.scenario import MAX_SAMPLES, PAPER, Scenario
 from swerve.diagrams.scene import (
     Scene,
     add_plant_and_scene,
-    check_planar_arm,
     controller_model_context,
     make_controller_plant,
 )
@@ -45,7 +45,6 @@ __all__ = [
     "SwerveController",
     "SwerveDiagram",
     "add_swerve_controller",
-    "check_planar_arm",
     "controller_model_context",
     "make_controller_plant",
     "make_swerve_diagram",
@@ -342,6 +341,8 @@ def arm_reach(swerve: SwerveDiagram, samples: int = 73) -> float:
     the reach). Shapes without a closed-form bound (meshes) fall back to 2 m.
     """
     plant, arm = swerve.plant, swerve.arm
+    if plant.num_positions(arm) != 2:
+        return chain_reach(swerve)
     inspector = swerve.scene_graph.model_inspector()
     context = plant.CreateDefaultContext()
     reach = 0.0
@@ -356,6 +357,50 @@ def arm_reach(swerve: SwerveDiagram, samples: int = 73) -> float:
                     return 2.0
                 p = (X_WB @ inspector.GetPoseInFrame(geometry_id)).translation()
                 reach = max(reach, float(np.hypot(p[0], p[1])) + radius)
+    return reach
+
+
+def chain_reach(swerve: SwerveDiagram) -> float:
+    """An upper bound on the distance of any point of the arm's collision
+    geometry from the world origin, m, over every pose, for any serial arm:
+    along the chain, the distances from each joint's origin to the next
+    (fixed by the links) add up, plus each body's geometry about its joint's
+    origin (bounding spheres; 2 m for shapes without one). Every joint axis
+    passes within that bound of the origin, so a point moves at most
+    2 reach |d theta|_1 for a joint step d theta, as arm_reach says."""
+    plant, arm = swerve.plant, swerve.arm
+    inspector = swerve.scene_graph.model_inspector()
+    context = plant.CreateDefaultContext()
+    parent_joint = {}
+    for index in plant.GetJointIndices():
+        joint = plant.get_joint(index)
+        parent_joint[joint.child_body().index()] = joint
+
+    def origin(body):
+        return plant.EvalBodyPoseInWorld(context, body).translation()
+
+    @functools.cache
+    def chain(index) -> float:
+        """The chain's length from the world origin to the body's origin."""
+        joint = parent_joint.get(index)
+        if joint is None or joint.parent_body().index() == plant.world_body().index():
+            return float(np.linalg.norm(origin(plant.get_body(index))))
+        parent = joint.parent_body()
+        step = np.linalg.norm(origin(plant.get_body(index)) - origin(parent))
+        return chain(parent.index()) + float(step)
+
+    reach = 0.0
+    for index in plant.GetBodyIndices(arm):
+        body = plant.get_body(index)
+        X_WB = plant.EvalBodyPoseInWorld(context, body)
+        for geometry_id in plant.GetCollisionGeometriesForBody(body):
+            radius = _bounding_radius(inspector.GetShape(geometry_id))
+            if radius is None:
+                return 2.0
+            p = (X_WB @ inspector.GetPoseInFrame(geometry_id)).translation()
+            reach = max(
+                reach, chain(index) + float(np.linalg.norm(p - X_WB.translation())) + radius
+            )
     return reach
 
 

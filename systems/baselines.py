@@ -110,10 +110,11 @@ class BaselineController(LeafSystem):
         - actuation
         - slack
 
-    - ``estimated_state`` (4): (theta, theta_dot) of the arm.
-    - ``reference_state`` (4): theta_r and its rate, from ReferenceGenerator.
+    - ``estimated_state`` (2n): (theta, theta_dot) of the arm's n joints.
+    - ``reference_state`` (2n): theta_r and its rate, from ReferenceGenerator.
     - ``geometry_query``: SceneGraph's QueryObject (the signed distance).
-    - ``actuation`` (2): N m.
+    - ``actuation`` (n): the generalized forces, N m (n: the controller
+      plant's joints).
     - ``slack`` (1): the CBF's relaxation delta (0 for the other methods).
 
     ``pairs``: (arm geometry, obstacle geometry) ids; ``arm_frames``: for each
@@ -143,13 +144,14 @@ class BaselineController(LeafSystem):
         self._shapes = dict(shapes)
         self._kp, self._kd = np.asarray(kp, dtype=float), np.asarray(kd, dtype=float)
         self._vmax = float(vmax)
+        n = self._n = controller_plant.num_velocities()
         self._kd_min = float(np.min(self._kd))
         self._eta = potential_gain(float(np.min(self._kp)))
         self._alpha = barrier_rates(float(np.min(self._kp)), self._kd_min)
         self._solver = ClarabelSolver()
         self.qp_counts = {"solved": 0, "nominal": 0, "relaxed": 0, "failed": 0}
-        self._state = self.DeclareVectorInputPort("estimated_state", 4)
-        self._reference = self.DeclareVectorInputPort("reference_state", 4)
+        self._state = self.DeclareVectorInputPort("estimated_state", 2 * n)
+        self._reference = self.DeclareVectorInputPort("reference_state", 2 * n)
         self._query = self.DeclareAbstractInputPort(
             "geometry_query", AbstractValue.Make(QueryObject())
         )
@@ -170,13 +172,13 @@ class BaselineController(LeafSystem):
         self._command = self.DeclareCacheEntry(
             "acceleration and slack",
             ValueProducer(
-                allocate=lambda: AbstractValue.Make((np.zeros(2), 0.0)), calc=self._calc_command
+                allocate=lambda: AbstractValue.Make((np.zeros(n), 0.0)), calc=self._calc_command
             ),
             prerequisites_of_calc=inputs,
         )
         ticket = {self._command.ticket()}
         self.DeclareVectorOutputPort(
-            "actuation", 2, self._calc_actuation, prerequisites_of_calc=ticket
+            "actuation", n, self._calc_actuation, prerequisites_of_calc=ticket
         )
         self.DeclareVectorOutputPort("slack", 1, self._calc_slack, prerequisites_of_calc=ticket)
 
@@ -185,7 +187,7 @@ class BaselineController(LeafSystem):
         self._plant.SetPositionsAndVelocities(plant_context, self._state.Eval(context))
 
     def nearest(self, query, plant_context, theta_dot=None):
-        """(d, grad d (2), bias): the smallest signed distance of the pairs,
+        """(d, grad d (n), bias): the smallest signed distance of the pairs,
         its gradient in theta and, given theta_dot (the CBF's need; 0
         otherwise), the part of its second derivative that the joint
         accelerations do not give, d'' = grad d . theta_ddot + bias, at the
@@ -203,13 +205,13 @@ class BaselineController(LeafSystem):
             if pair is not None and (best is None or pair.distance < best[0].distance):
                 best = (pair, a, o)
         if best is None:
-            return math.inf, np.zeros(2), 0.0
+            return math.inf, np.zeros(self._n), 0.0
         pair, a, o = best
         n = np.asarray(pair.nhat_BA_W)
         if not np.all(np.isfinite(n)):
             # Touching shapes can give no normal (NaN): no direction to keep
             # away in, for this evaluation (Drake's constraints abort on NaN).
-            return math.inf, np.zeros(2), 0.0
+            return math.inf, np.zeros(self._n), 0.0
         arm_kind, P_A, u_A = core_feature(self._shapes[a], pair.p_ACa)
         frame, X_BG = self._frames[a]
         world = self._plant.world_frame()
@@ -235,10 +237,11 @@ class BaselineController(LeafSystem):
 
     def _calc_command(self, context, value):
         x = self._state.Eval(context)
-        theta, theta_dot = x[:2], x[2:]
+        n = self._n
+        theta, theta_dot = x[:n], x[n:]
         ref = self._reference.Eval(context)
         plant_context, _ = self._plant_context.Eval(context)
-        a_nom = self._kp * (ref[:2] - theta) + self._kd * (ref[2:] - theta_dot)
+        a_nom = self._kp * (ref[:n] - theta) + self._kd * (ref[n:] - theta_dot)
         a, slack = self._command_of(self, context, plant_context, theta_dot, a_nom)
         value.set_value((np.asarray(a, dtype=float), float(slack)))
 
@@ -249,7 +252,7 @@ class BaselineController(LeafSystem):
     def _repel(self, context, plant_context, theta_dot, a_nom):
         """Khatib's potential field and velocity limiting on the nominal command."""
         d, grad, _ = self.nearest(self._query.Eval(context), plant_context)
-        repulsion = np.zeros(2)
+        repulsion = np.zeros(self._n)
         if 0.0 < d < D0:
             repulsion = self._eta * (1.0 / d - 1.0 / D0) / (d * d) * grad
         elif d <= 0.0:
@@ -287,17 +290,18 @@ class BaselineController(LeafSystem):
             distance = (np.asarray(grad, dtype=float), -bias - (a1 + a2) * h_dot - a1 * a2 * h)
             if not relaxed:
                 barriers.append(distance)
-        for j in range(2):
+        n = self._n
+        for j in range(n):
             # b = V_max^2 - theta_dot_j^2 >= 0: b' = -2 theta_dot_j a_j >= -alpha2 b.
-            row = np.zeros(2)
+            row = np.zeros(n)
             row[j] = -2.0 * theta_dot[j]
             barriers.append((row, -a2 * (self._vmax**2 - theta_dot[j] ** 2)))
         if not relaxed and all(row @ a_nom >= low for row, low in barriers):
             self.qp_counts["nominal"] += 1
             return np.asarray(a_nom, dtype=float), 0.0  # the nominal command is safe: the optimum
         prog = MathematicalProgram()
-        a = prog.NewContinuousVariables(2, "a")
-        prog.AddQuadraticErrorCost(np.eye(2), a_nom, a)
+        a = prog.NewContinuousVariables(n, "a")
+        prog.AddQuadraticErrorCost(np.eye(n), a_nom, a)
         for row, low in barriers:
             # A barrier the acceleration does not enter (a witness point on a
             # joint's axis, a joint at rest) holds or fails whatever a is;

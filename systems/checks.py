@@ -307,6 +307,22 @@ def number_or_pair(key, value, **bounds):
     return pair(key, value, **bounds)
 
 
+def number_or_vector(key, value, n: int | None = 2, **bounds) -> tuple[float, ...]:
+    """A number (the same for every joint) or one number per joint, as an
+    n-tuple; with n None, any number of them (a lone number gives one)."""
+    if _is_number(value):
+        v = number(key, value, **bounds)
+        return (v,) * (n or 1)
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if n == 2 or (n is None and isinstance(value, list | tuple) and len(value) == 2):
+        return pair(key, value, **bounds)
+    if not isinstance(value, list | tuple) or not value or (n is not None and len(value) != n):
+        count = "one" if n is None else str(n)
+        raise ScenarioError(key, value, f"must be a number, or {count} per joint")
+    return tuple(number(f"{key}[{i}]", v, **bounds) for i, v in enumerate(value))
+
+
 def bounds_markdown() -> str:
     """The table of BOUNDS that docs/scenario.md shows."""
     lines = ["| key | accepted | why |", "|---|---|---|"]

@@ -122,6 +122,7 @@ class Transform:
         self.regions = regions
         self.output = output
         self.center = regions[0].theta0
+        self.num_joints = 2
         if len(regions) == 1 and output == "polar":
             # The paper's psi, with no composition in the hot path.
             self.terms = partial(psi_terms, regions[0])
@@ -224,8 +225,11 @@ class Transform:
 
 
 def as_transform(region_or_transform) -> Transform:
-    """A Transform from a JointSpaceRegion (the paper's psi) or a Transform."""
-    if isinstance(region_or_transform, Transform):
+    """A Transform from a JointSpaceRegion (the paper's psi), or the Transform
+    or JointTransform (n joints) given."""
+    from swerve.systems.ellipsoid import JointTransform
+
+    if isinstance(region_or_transform, Transform | JointTransform):
         return region_or_transform
     return Transform((region_or_transform,))
 

@@ -10,7 +10,7 @@ from pydrake.systems.controllers import InverseDynamics
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import MatrixGain
 
-from swerve.systems.checks import ScenarioError, number_or_pair
+from swerve.systems.checks import ScenarioError, number_or_vector
 from swerve.systems.region import wrap_angle
 
 PAPER_KP = 200.0
@@ -23,8 +23,20 @@ def pd_law(desired_state, x_state, s_feedback, kp, kd) -> list[float]:
     (37) read with the sign of (33) (docs/reading.md, section 6): the s_i turn the time
     derivatives into derivatives in the new time scales tau_i, so that in
     tau_i the error obeys e'' + Kd e' + Kp e = 0. ``desired_state`` and
-    ``x_state`` are (value, rate) stacked; kp and kd are pairs.
+    ``x_state`` are (value, rate) stacked; kp and kd one per coordinate.
+
+    With two coordinates the first (the paper's phi, or theta1) is an angle
+    and its error is wrapped into (-pi, pi]; with n != 2 the coordinates are
+    joint angles on their own ranges (docs/reading.md, section 11), compared
+    as they are.
     """
+    n = len(s_feedback)
+    if n != 2:
+        return [
+            kp[i] * (desired_state[i] - x_state[i])
+            + kd[i] * s_feedback[i] * (desired_state[n + i] - x_state[n + i])
+            for i in range(n)
+        ]
     return [
         kp[0] * wrap_angle(desired_state[0] - x_state[0])
         + kd[0] * s_feedback[0] * (desired_state[2] - x_state[2]),
@@ -33,12 +45,13 @@ def pd_law(desired_state, x_state, s_feedback, kp, kd) -> list[float]:
     ]
 
 
-def check_gains(kp, kd) -> tuple[tuple[float, float], tuple[float, float]]:
-    """The PD gains as pairs; raises ScenarioError (naming control.kp or
-    control.kd) unless each is finite and e'' + kd e' + kp e = 0 is stable."""
+def check_gains(kp, kd, n: int | None = 2) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """The PD gains, one per coordinate of n (any number when None); raises
+    ScenarioError (naming control.kp or control.kd) unless each is finite and
+    e'' + kd e' + kp e = 0 is stable."""
     gains = {}
     for key, value, other in (("control.kp", kp, "kd"), ("control.kd", kd, "kp")):
-        pair = number_or_pair(key, value)
+        pair = number_or_vector(key, value, n)
         if min(pair) <= 0:
             raise ScenarioError(
                 key,
@@ -64,29 +77,39 @@ class PdController(LeafSystem):
         output_ports:
         - v
 
-    - ``desired_state`` (4): (x_ref, its rate) from the feedforward time
+    - ``desired_state`` (2n): (x_ref, its rate) from the feedforward time
       scaling, rad and rad/s.
-    - ``x_state`` (4): (phi, nu) and its rate, from psi.
-    - ``s_feedback`` (2): (s1, s2) from the feedback time scaling.
-    - ``desired_acceleration`` (2): with ``acceleration_feedforward`` (the
+    - ``x_state`` (2n): x ((phi, nu) for the paper) and its rate, from psi.
+    - ``s_feedback`` (n): (s1, s2) from the feedback time scaling.
+    - ``desired_acceleration`` (n): with ``acceleration_feedforward`` (the
       governed variant), x_ref'' in the scaled time, added to v so that the
       error obeys e'' + Kd e' + Kp e = 0 (docs/governed.md).
-    - ``v`` (2): the new input of (25)-(26).
+    - ``v`` (n): the new input of (25)-(26).
+
+    n is the number of joints, 2 by default.
     """
 
-    def __init__(self, kp=PAPER_KP, kd=PAPER_KD, *, acceleration_feedforward: bool = False):
+    def __init__(
+        self,
+        kp=PAPER_KP,
+        kd=PAPER_KD,
+        *,
+        acceleration_feedforward: bool = False,
+        num_joints: int = 2,
+    ):
         super().__init__()
-        self._gains = check_gains(kp, kd)
-        self._desired = self.DeclareVectorInputPort("desired_state", 4)
-        self._x_state = self.DeclareVectorInputPort("x_state", 4)
-        self._s = self.DeclareVectorInputPort("s_feedback", 2)
+        n = num_joints
+        self._gains = check_gains(kp, kd, n)
+        self._desired = self.DeclareVectorInputPort("desired_state", 2 * n)
+        self._x_state = self.DeclareVectorInputPort("x_state", 2 * n)
+        self._s = self.DeclareVectorInputPort("s_feedback", n)
         inputs = [self._desired, self._x_state, self._s]
         self._acceleration = None
         if acceleration_feedforward:
-            self._acceleration = self.DeclareVectorInputPort("desired_acceleration", 2)
+            self._acceleration = self.DeclareVectorInputPort("desired_acceleration", n)
             inputs.append(self._acceleration)
         self.DeclareVectorOutputPort(
-            "v", 2, self._calc_v, prerequisites_of_calc={p.ticket() for p in inputs}
+            "v", n, self._calc_v, prerequisites_of_calc={p.ticket() for p in inputs}
         )
 
     def _calc_v(self, context, output):
@@ -98,7 +121,7 @@ class PdController(LeafSystem):
         )
         if self._acceleration is not None:
             a = self._acceleration.Eval(context)
-            v = [v[0] + a[0], v[1] + a[1]]
+            v = [vi + ai for vi, ai in zip(v, a, strict=True)]
         output.SetFromVector(v)
 
 
@@ -106,11 +129,16 @@ def linearized_acceleration(v, feedback_terms, linearization) -> np.ndarray:
     """u_theta = J^-1 (B^-1 (v - a) - h), from (5) and (25), in closed form.
 
     Args:
-        v: the PD law's output (2).
+        v: the PD law's output (n).
         feedback_terms: (a1, a2, B11, B12, B21, B22): B in full (the
-            rate-governed scale's B is not diagonal; the paper's is).
-        linearization: (J11, J12, J21, J22, h1, h2).
+            rate-governed scale's B is not diagonal; the paper's is); for n
+            joints, a (n) then B (n x n) row-major.
+        linearization: (J11, J12, J21, J22, h1, h2); for n joints, J (n x n)
+            row-major then h (n).
     """
+    n = len(v)
+    if n != 2:
+        return _linearized_acceleration_n(v, feedback_terms, linearization)
     a1, a2, b11, b12, b21, b22 = feedback_terms
     J11, J12, J21, J22, h1, h2 = linearization
     e1, e2 = v[0] - a1, v[1] - a2
@@ -132,6 +160,18 @@ def linearized_acceleration(v, feedback_terms, linearization) -> np.ndarray:
     return np.array([(J22 * u1 - J12 * u2) / det, (J11 * u2 - J21 * u1) / det])
 
 
+def _linearized_acceleration_n(v, feedback_terms, linearization) -> np.ndarray:
+    """linearized_acceleration for n joints, by two linear solves."""
+    n = len(v)
+    a, B = np.asarray(feedback_terms[:n]), np.asarray(feedback_terms[n:]).reshape(n, n)
+    J, h = np.asarray(linearization[: n * n]).reshape(n, n), np.asarray(linearization[n * n :])
+    for name, matrix in (("the time scaling's B", B), ("the Jacobian of psi", J)):
+        det = float(np.linalg.det(matrix))
+        if not math.isfinite(det) or det == 0.0:
+            raise RuntimeError(f"{name} is singular (det = {det})")
+    return np.linalg.solve(J, np.linalg.solve(B, np.asarray(v) - a) - h)
+
+
 class LinearizedAcceleration(LeafSystem):
     """The joint acceleration the linearization asks for, u_theta =
     J^-1 (B^-1 (v - a) - h) of (5) and (25): the Python half of the
@@ -147,21 +187,27 @@ class LinearizedAcceleration(LeafSystem):
         output_ports:
         - desired_acceleration
 
-    - ``v`` (2): from the PD law.
-    - ``feedback_terms`` (6): (a, B row-major) from the feedback time scaling.
-    - ``linearization`` (6): (J row-major, h) from psi.
-    - ``desired_acceleration`` (2): u_theta, rad/s^2.
+    - ``v`` (n): from the PD law.
+    - ``feedback_terms`` (n + n^2): (a, B row-major) from the feedback time
+      scaling.
+    - ``linearization`` (n^2 + n): (J row-major, h) from psi.
+    - ``desired_acceleration`` (n): u_theta, rad/s^2.
     """
 
-    def __init__(self):
+    def __init__(self, num_joints: int = 2):
         super().__init__()
+        n = num_joints
         self._inputs = [
             self.DeclareVectorInputPort(name, size)
-            for name, size in (("v", 2), ("feedback_terms", 6), ("linearization", 6))
+            for name, size in (
+                ("v", n),
+                ("feedback_terms", n + n * n),
+                ("linearization", n * n + n),
+            )
         ]
         self.DeclareVectorOutputPort(
             "desired_acceleration",
-            2,
+            n,
             self._calc,
             prerequisites_of_calc={p.ticket() for p in self._inputs},
         )
@@ -191,10 +237,13 @@ class LinearizingTorque(Diagram):
         - actuation
 
     - ``estimated_state`` (2n): (theta, theta_dot) of the arm.
-    - ``v`` (2): from the PD law.
-    - ``feedback_terms`` (6): (a, B row-major) from the feedback time scaling.
-    - ``linearization`` (6): (J row-major, h) from psi.
+    - ``v`` (n): from the PD law.
+    - ``feedback_terms`` (n + n^2): (a, B row-major) from the feedback time
+      scaling.
+    - ``linearization`` (n^2 + n): (J row-major, h) from psi.
     - ``actuation`` (n): the motor torques, N m, in the plant's actuator order.
+
+    n is the controller plant's number of joints (each actuated).
     """
 
     def __init__(self, controller_plant: MultibodyPlant, model_context=None):
@@ -205,15 +254,17 @@ class LinearizingTorque(Diagram):
         if not controller_plant.is_finalized():
             raise ValueError("the controller plant must be finalized")
         nq, nv = controller_plant.num_positions(), controller_plant.num_velocities()
-        if nq != 2 or nv != 2:
-            raise ValueError(f"the linearizing torque needs a 2-joint arm, got nq={nq}, nv={nv}")
+        if nq != nv or nq < 1:
+            raise ValueError(
+                f"the linearizing torque needs an arm of revolute joints, got nq={nq}, nv={nv}"
+            )
         B_act = controller_plant.MakeActuationMatrix()
         if B_act.shape != (nv, nv):
             raise ValueError(f"every joint must be actuated; actuation matrix is {B_act.shape}")
         # InverseDynamics keeps a pointer to the plant: it lives as long as this.
         self._controller_plant = controller_plant
         builder = DiagramBuilder()
-        acceleration = builder.AddNamedSystem("acceleration", LinearizedAcceleration())
+        acceleration = builder.AddNamedSystem("acceleration", LinearizedAcceleration(nv))
         dynamics = builder.AddNamedSystem(
             "inverse_dynamics",
             InverseDynamics(

@@ -39,32 +39,64 @@ class EllipsoidRegion:
 
     Attributes:
         theta0: the centre theta0 in joint space, rad (n numbers).
-        L: the m x n matrix of rank m <= n that makes rho = |L (theta - theta0)|
-            (its rows: the ellipsoid's axes over their semi-axes), 1/rad.
+        L: an ellipsoid region's m x n matrix of rank m <= n that makes
+            rho = |L (theta - theta0)| (its rows: the ellipsoid's axes over
+            their semi-axes), 1/rad; or give semi_axes (and axes).
         k: S2 is rho < k, k > 1; a2 of the squeeze is derived from it.
+        semi_axes: instead of L, the ellipsoid's m semi-axes, rad.
+        axes: with semi_axes, the m orthogonal axes they lie along, each n
+            numbers (the first m joint axes when absent); a joint that no
+            axis moves along is one that does not matter.
     """
 
     theta0: tuple
-    L: tuple
+    L: tuple | None = None
     k: float = 2.0
+    semi_axes: tuple | None = None
+    axes: tuple | None = None
 
     def __post_init__(self):
         theta0 = np.asarray(self.theta0, dtype=float)
-        L = np.atleast_2d(np.asarray(self.L, dtype=float))
-        if theta0.ndim != 1 or not np.all(np.isfinite(theta0)):
+        if theta0.ndim != 1 or not len(theta0) or not np.all(np.isfinite(theta0)):
             raise ScenarioError("region.theta0", self.theta0, "must be n finite numbers (rad)")
-        if L.shape[1] != len(theta0) or not np.all(np.isfinite(L)):
+        if self.L is None:
+            if self.semi_axes is None:
+                raise ScenarioError(
+                    "region.L", None, "an ellipsoid region needs L, or semi_axes (and axes)"
+                )
+            L = _axes_matrix(theta0, self.semi_axes, self.axes)
+        else:
+            if self.semi_axes is not None or self.axes is not None:
+                raise ScenarioError(
+                    "region.semi_axes", self.semi_axes, "give L or semi_axes (and axes), not both"
+                )
+            try:
+                L = np.atleast_2d(np.asarray(self.L, dtype=float))
+            except (TypeError, ValueError):
+                raise ScenarioError("region.L", self.L, "must be a matrix of numbers") from None
+        if L.ndim != 2 or L.shape[1] != len(theta0) or not np.all(np.isfinite(L)):
             raise ScenarioError(
                 "region.L", self.L, f"must be a finite m x {len(theta0)} matrix (1/rad)"
             )
-        if np.linalg.matrix_rank(L) != L.shape[0]:
+        if L.shape[0] > L.shape[1] or np.linalg.matrix_rank(L) != L.shape[0]:
             raise ScenarioError("region.L", self.L, "must have full row rank m <= n")
         number("region.k", self.k, low=1)
-        object.__setattr__(self, "theta0", tuple(theta0))
-        object.__setattr__(self, "L", tuple(map(tuple, L)))
+        object.__setattr__(self, "theta0", tuple(theta0.tolist()))
+        if self.L is not None:
+            object.__setattr__(self, "L", tuple(map(tuple, L.tolist())))
+        else:
+            object.__setattr__(self, "semi_axes", tuple(np.asarray(self.semi_axes, float).tolist()))
+            if self.axes is not None:
+                axes = np.atleast_2d(np.asarray(self.axes, dtype=float))
+                object.__setattr__(self, "axes", tuple(map(tuple, axes.tolist())))
         object.__setattr__(self, "_L", L)
         object.__setattr__(self, "_P", np.linalg.pinv(L) @ L)
         object.__setattr__(self, "_a2", solve_a2(self.k))
+
+    @property
+    def matrix(self) -> np.ndarray:
+        """L as an array (m x n)."""
+        return self._L
 
     @property
     def a2(self) -> float:
@@ -95,15 +127,21 @@ def squeeze(region: EllipsoidRegion, theta):
     return squeeze_terms(region, theta, np.zeros(len(region.theta0)))[0]
 
 
-def squeeze_terms(region: EllipsoidRegion, theta, theta_dot):
-    """(D(theta), J = dD/dtheta, h = J_dot theta_dot) at (theta, theta_dot)."""
+def squeeze_terms(region: EllipsoidRegion, theta, theta_dot, *, strict: bool = True):
+    """(D(theta), J = dD/dtheta, h = J_dot theta_dot) at (theta, theta_dot).
+
+    Inside S1 (rho <= 1) D is not a squeeze any more: ``strict`` raises
+    ValueError there; otherwise D's formula is continued (n(rho) < 0 for
+    rho < 1, the point thrown through theta0, as the paper's nu is for
+    r < mu), which only a run that has already entered S1 evaluates; theta0
+    itself (rho = 0) raises either way."""
     theta = np.asarray(theta)
     theta_dot = np.asarray(theta_dot)
     n = len(region.theta0)
     rho = region.rho(theta)
     if _value(rho) >= region.k:
         return theta, np.eye(n), np.zeros(n)
-    if _value(rho) <= 1.0:
+    if _value(rho) <= (1.0 if strict else 0.0):
         raise ValueError(f"theta = {theta} lies in S1 (rho = {_value(rho):.4f} <= 1)")
     L, P = region._L, region._P
     w = theta - np.asarray(region.theta0)
@@ -140,8 +178,140 @@ def unsqueeze(region: EllipsoidRegion, y):
     return np.asarray(region.theta0) + (z - z_par) + (rho / t) * z_par
 
 
+def _axes_matrix(theta0, semi_axes, axes) -> np.ndarray:
+    """L = diag(1 / semi_axes) axes (unit rows), checked."""
+    try:
+        semi = np.asarray(semi_axes, dtype=float)
+    except (TypeError, ValueError):
+        semi = np.array([np.nan])
+    if semi.ndim != 1 or not len(semi) or not np.all(np.isfinite(semi)) or np.any(semi <= 0):
+        raise ScenarioError("region.semi_axes", semi_axes, "must be positive numbers (rad)")
+    n = len(theta0)
+    if axes is None:
+        if len(semi) > n:
+            raise ScenarioError("region.semi_axes", semi_axes, f"must be at most {n} numbers")
+        axes = np.eye(n)[: len(semi)]
+    try:
+        axes = np.atleast_2d(np.asarray(axes, dtype=float))
+    except (TypeError, ValueError):
+        axes = np.full((1, 1), np.nan)
+    if axes.shape != (len(semi), n) or not np.all(np.isfinite(axes)):
+        raise ScenarioError(
+            "region.axes", axes.tolist(), f"must be {len(semi)} axes of {n} numbers each"
+        )
+    norms = np.linalg.norm(axes, axis=1)
+    unit = axes / np.where(norms == 0, 1.0, norms)[:, None]
+    if np.any(norms == 0) or not np.allclose(unit @ unit.T, np.eye(len(semi)), atol=1e-6):
+        raise ScenarioError("region.axes", axes.tolist(), "must be mutually orthogonal axes")
+    return np.diag(1.0 / semi) @ unit
+
+
+def axes_region(theta0, semi_axes, axes=None, k: float = 2.0) -> EllipsoidRegion:
+    """The region whose S1 has the given semi-axes (rad) along the given
+    orthogonal axes (rows; the first joint axes when None)."""
+    return EllipsoidRegion(theta0=tuple(theta0), semi_axes=tuple(semi_axes), axes=axes, k=k)
+
+
 def ellipse_region(theta0, a: float, b: float, phi0: float, k: float) -> EllipsoidRegion:
     """The paper's ellipse (35) as an EllipsoidRegion: L = diag(1/a, 1/b) R(-phi0)."""
     c, s = np.cos(phi0), np.sin(phi0)
     L = np.diag([1.0 / a, 1.0 / b]) @ np.array([[c, s], [-s, c]])
     return EllipsoidRegion(theta0=tuple(theta0), L=L, k=k)
+
+
+def as_ellipsoid(region) -> EllipsoidRegion:
+    """An EllipsoidRegion, or the paper's elliptic JointSpaceRegion as one."""
+    if isinstance(region, EllipsoidRegion):
+        return region
+    return ellipse_region(region.theta0, region.a, region.b, region.phi0, region.k)
+
+
+def semi_axes(region: EllipsoidRegion) -> tuple[np.ndarray, np.ndarray]:
+    """(semi-axes, unit axes as rows) of S1, largest first: L = diag(1/s) V'."""
+    _, sv, Vt = np.linalg.svd(region._L, full_matrices=False)
+    order = np.argsort(sv)
+    return 1.0 / sv[order], Vt[order]
+
+
+class JointTransform:
+    """psi = D in n joints, the identity output map (docs/reading.md, section
+    11): D = D_i on S2_i of each region (their S2 closures pairwise disjoint),
+    the identity elsewhere; x = D(theta) is in joint coordinates. The same
+    hot-path interface as swerve.systems.composition.Transform (flat floats
+    in, flat tuples out), sized by ``num_joints``.
+
+    Args:
+        regions: one or more EllipsoidRegions of the same number of joints.
+    """
+
+    output = "identity"
+    is_paper = False
+
+    def __init__(self, regions):
+        regions = (regions,) if isinstance(regions, EllipsoidRegion) else tuple(regions)
+        if not regions or not all(isinstance(r, EllipsoidRegion) for r in regions):
+            raise ValueError(f"regions must be one or more EllipsoidRegions, got {regions!r}")
+        n = len(regions[0].theta0)
+        if any(len(r.theta0) != n for r in regions):
+            raise ValueError("every region must have as many joints as the first")
+        self.regions = regions
+        self.num_joints = n
+        self.center = regions[0].theta0
+
+    def __repr__(self) -> str:
+        return f"JointTransform({len(self.regions)} region(s), {self.num_joints} joints)"
+
+    def _holding(self, theta):
+        for region in self.regions:
+            if region.rho(theta) < region.k:
+                return region
+        return None
+
+    def values(self, theta, theta_dot):
+        """(x, x_dot, J, h) as arrays."""
+        theta = np.asarray(theta, dtype=float)
+        theta_dot = np.asarray(theta_dot, dtype=float)
+        region = self._holding(theta)
+        if region is None:
+            n = self.num_joints
+            return theta, theta_dot, np.eye(n), np.zeros(n)
+        y, J, h = squeeze_terms(region, theta, theta_dot, strict=False)
+        return y, J @ theta_dot, J, h
+
+    def terms(self, *state) -> tuple:
+        """x, x_dot, J (row-major) and h at (theta, theta_dot): n (n + 3) floats."""
+        n = self.num_joints
+        x, x_dot, J, h = self.values(state[:n], state[n:])
+        return (*x.tolist(), *x_dot.tolist(), *J.ravel().tolist(), *h.tolist())
+
+    def inverse_terms(self, *x_and_rate) -> tuple:
+        """theta = D^-1(x) and its rate J(theta)^-1 x_rate: 2n floats."""
+        n = self.num_joints
+        y = np.asarray(x_and_rate[:n], dtype=float)
+        rate = np.asarray(x_and_rate[n:], dtype=float)
+        for region in self.regions:
+            v = region._L @ (y - np.asarray(region.theta0))
+            if float(np.sqrt(v @ v)) < region.k:
+                theta = unsqueeze(region, y)
+                _, J, _ = squeeze_terms(region, theta, np.zeros(n), strict=False)
+                return (*theta.tolist(), *np.linalg.solve(J, rate).tolist())
+        return tuple(x_and_rate)
+
+    def inverse(self, x) -> np.ndarray:
+        """theta = psi^-1(x)."""
+        n = self.num_joints
+        return np.array(self.inverse_terms(*np.asarray(x, dtype=float)[:n], *([0.0] * n))[:n])
+
+    def output_terms(self, *state) -> tuple:
+        """x_r = P(theta_r) and its rate: the identity."""
+        return tuple(state)
+
+    def output_acceleration(self, *x_and_rate) -> tuple:
+        """h_P of the identity output map: zero."""
+        return (0.0,) * self.num_joints
+
+    def s1_ratio(self, theta) -> tuple[float, int]:
+        """(min_i rho_i(theta), i): < 1 inside that region's S1."""
+        rhos = [float(r.rho(np.asarray(theta, dtype=float))) for r in self.regions]
+        i = int(np.argmin(rhos))
+        return rhos[i], i

@@ -32,9 +32,9 @@ class PiecewiseLinearPath:
     def __init__(self, times, waypoints):
         times = [float(t) for t in times]
         waypoints = np.asarray(waypoints, dtype=float)
-        if waypoints.ndim != 2 or waypoints.shape[0] != len(times) or waypoints.shape[1] != 2:
+        if waypoints.ndim != 2 or waypoints.shape[0] != len(times) or waypoints.shape[1] < 1:
             raise ValueError(
-                "reference needs one (theta1, theta2) waypoint per time: got "
+                "reference needs one (theta1, ..., theta_n) waypoint per time: got "
                 f"{len(times)} times and waypoints of shape {waypoints.shape}"
             )
         if len(times) < 1:
@@ -45,28 +45,31 @@ class PiecewiseLinearPath:
             raise ValueError(f"reference times must be strictly increasing, got {times}")
         self.times = tuple(times)
         self.waypoints = waypoints
+        self.num_joints = waypoints.shape[1]
+        self._rest = (0.0,) * self.num_joints
         self._points = [tuple(float(v) for v in p) for p in waypoints]
         self._slopes = [
             tuple(float(v) for v in (waypoints[i + 1] - waypoints[i]) / (times[i + 1] - times[i]))
             for i in range(len(times) - 1)
         ]
 
-    def terms(self, t: float) -> tuple[float, float, float, float]:
-        """(theta_r1, theta_r2, and their rates) at t, as floats (hot-path form)."""
+    def terms(self, t: float) -> tuple[float, ...]:
+        """(theta_r, then its rate) at t, 2n floats (hot-path form)."""
         times = self.times
         if t < times[0]:
-            return (*self._points[0], 0.0, 0.0)
+            return (*self._points[0], *self._rest)
         i = bisect.bisect_right(times, t) - 1
         if i >= len(self._slopes):
-            return (*self._points[-1], 0.0, 0.0)
-        (p1, p2), (w1, w2) = self._points[i], self._slopes[i]
+            return (*self._points[-1], *self._rest)
+        points, slopes = self._points[i], self._slopes[i]
         dt = t - times[i]
-        return p1 + w1 * dt, p2 + w2 * dt, w1, w2
+        return (*(p + w * dt for p, w in zip(points, slopes, strict=True)), *slopes)
 
     def value_and_rate(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """theta_r(t) and d theta_r / dt."""
         t = self.terms(t)
-        return np.array(t[:2]), np.array(t[2:])
+        n = self.num_joints
+        return np.array(t[:n]), np.array(t[n:])
 
     def value(self, t: float) -> np.ndarray:
         """theta_r(t)."""
@@ -90,9 +93,8 @@ def reference_terms(
     psi^-1(x_r) = D^-1(theta_r), the reference pushed out of every S1.
     """
     transform = as_transform(transform)
-    q1, q2, w1, w2 = path.terms(tau)
     try:
-        return transform.output_terms(q1, q2, w1, w2)
+        return transform.output_terms(*path.terms(tau))
     except ValueError:
         raise ValueError(
             f"the reference passes through theta0 = {transform.center} at tau = {tau}, "
@@ -120,12 +122,15 @@ class ReferenceGenerator(LeafSystem):
         - theta_r_state
 
     - ``tau`` (1): the reference clock, s (the state of FeedforwardTimeScaling).
-    - ``reference`` (4): x_r and its tau-rate, stacked as Drake stacks a
+    - ``reference`` (2n): x_r and its tau-rate, stacked as Drake stacks a
       state: (phi_r, r_r, dphi_r/dtau, dr_r/dtau) for the polar output map,
       rad and rad/s.
-    - ``theta_r`` (2): the undeformed joint-space reference theta_r(tau), rad.
-    - ``theta_r_state`` (4): theta_r(tau) and d theta_r / d tau (what the
+    - ``theta_r`` (n): the undeformed joint-space reference theta_r(tau), rad.
+    - ``theta_r_state`` (2n): theta_r(tau) and d theta_r / d tau (what the
       baselines track), rad and rad/s.
+
+    n is the number of joints: 2 for the polar output map, any for the
+    identity (swerve.systems.ellipsoid.JointTransform).
 
     ``transform`` is psi (a Transform) or, for the paper's psi, its one
     JointSpaceRegion. With the polar output map the reference must not pass
@@ -138,14 +143,18 @@ class ReferenceGenerator(LeafSystem):
         super().__init__()
         self._transform = as_transform(transform)
         self._path = path if path is not None else PiecewiseLinearPath(PAPER_TIMES, PAPER_WAYPOINTS)
+        n = self._path.num_joints
+        if n != self._transform.num_joints:
+            raise ValueError(f"the reference has {n} joints and psi {self._transform.num_joints}")
+        self._n = n
         self._tau = self.DeclareVectorInputPort("tau", 1)
         ticket = {self._tau.ticket()}
         self.DeclareVectorOutputPort(
-            "reference", 4, self._calc_reference, prerequisites_of_calc=ticket
+            "reference", 2 * n, self._calc_reference, prerequisites_of_calc=ticket
         )
-        self.DeclareVectorOutputPort("theta_r", 2, self._calc_theta_r, prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort("theta_r", n, self._calc_theta_r, prerequisites_of_calc=ticket)
         self.DeclareVectorOutputPort(
-            "theta_r_state", 4, self._calc_theta_r_state, prerequisites_of_calc=ticket
+            "theta_r_state", 2 * n, self._calc_theta_r_state, prerequisites_of_calc=ticket
         )
 
     @property
@@ -161,7 +170,7 @@ class ReferenceGenerator(LeafSystem):
 
     def _calc_theta_r(self, context, output):
         tau = float(self._tau.Eval(context)[0])
-        output.SetFromVector(self._path.terms(tau)[:2])
+        output.SetFromVector(self._path.terms(tau)[: self._n])
 
 
 class Clock(LeafSystem):

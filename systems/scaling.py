@@ -31,17 +31,18 @@ from swerve.systems.composition import Transform, as_transform
 from swerve.systems.region import JointSpaceRegion, r_of_nu_derivatives
 
 
-def feedforward_scale_flat(
-    transform: Transform | JointSpaceRegion, x_r1, x_r2, x_rate1, x_rate2, vmax
-) -> float:
-    """s of (19) from the reference x_r and its tau-rate, as floats.
+def feedforward_scale_flat(transform: Transform | JointSpaceRegion, *reference_and_vmax) -> float:
+    """s of (19) from the reference x_r and its tau-rate (2n floats), then
+    V_max: ``feedforward_scale_flat(transform, *x_r, *x_r_rate, vmax)``.
 
-    It needs only psi^-1 and its rate, so it holds for any psi = P o D
-    (docs/reading.md, section 9): ``transform`` is a Transform or, for the paper's psi,
-    its one region.
+    It needs only psi^-1 and its rate, so it holds for any psi = P o D and
+    any number of joints (docs/reading.md, sections 9 and 11): ``transform``
+    is a Transform, a JointTransform or, for the paper's psi, its one region.
     """
-    t = as_transform(transform).inverse_terms(x_r1, x_r2, x_rate1, x_rate2)
-    return max(1.0, max(abs(t[2]), abs(t[3])) / vmax)
+    *reference, vmax = reference_and_vmax
+    transform = as_transform(transform)
+    t = transform.inverse_terms(*reference)
+    return max(1.0, max(abs(v) for v in t[transform.num_joints :]) / vmax)
 
 
 def feedforward_scale(transform: Transform | JointSpaceRegion, x_r, x_r_rate_tau, vmax: float):
@@ -58,9 +59,11 @@ def feedforward_scale(transform: Transform | JointSpaceRegion, x_r, x_r_rate_tau
         theta_d = psi^-1(x_r) and d theta_d / d tau.
     """
     transform = as_transform(transform)
-    s = feedforward_scale_flat(transform, x_r[0], x_r[1], x_r_rate_tau[0], x_r_rate_tau[1], vmax)
-    t = transform.inverse_terms(x_r[0], x_r[1], x_r_rate_tau[0], x_r_rate_tau[1])
-    return s, np.array(t[:2]), np.array(t[2:])
+    reference = [*np.asarray(x_r, dtype=float).tolist(), *np.asarray(x_r_rate_tau).tolist()]
+    s = feedforward_scale_flat(transform, *reference, vmax)
+    t = transform.inverse_terms(*reference)
+    n = transform.num_joints
+    return s, np.array(t[:n]), np.array(t[n:])
 
 
 ACCELERATION_STEP = 1e-6
@@ -100,21 +103,28 @@ def reference_acceleration(
     floats; ``s``, eta's scale there when the caller has it already.
     """
     transform = as_transform(transform)
-    x1, x2, v1, v2 = reference
-    a1, a2 = transform.output_acceleration(x1, x2, v1, v2)
+    n = transform.num_joints
+    x, v = list(reference[:n]), list(reference[n:])
+    a = transform.output_acceleration(*x, *v)
     if not enabled:
-        return a1, a2
+        return tuple(a)
     h = ACCELERATION_STEP
     if s is None:
-        s = feedforward_scale_flat(transform, x1, x2, v1, v2, vmax)
+        s = feedforward_scale_flat(transform, *x, *v, vmax)
     ahead = feedforward_scale_flat(
-        transform, x1 + h * v1, x2 + h * v2, v1 + h * a1, v2 + h * a2, vmax
+        transform,
+        *(xi + h * vi for xi, vi in zip(x, v, strict=True)),
+        *(vi + h * ai for vi, ai in zip(v, a, strict=True)),
+        vmax,
     )
     behind = feedforward_scale_flat(
-        transform, x1 - h * v1, x2 - h * v2, v1 - h * a1, v2 - h * a2, vmax
+        transform,
+        *(xi - h * vi for xi, vi in zip(x, v, strict=True)),
+        *(vi - h * ai for vi, ai in zip(v, a, strict=True)),
+        vmax,
     )
     ds = max(0.0, (ahead - behind) / (2.0 * h))
-    return (a1 / s - v1 * ds / (s * s)) / s, (a2 / s - v2 * ds / (s * s)) / s
+    return tuple((ai / s - vi * ds / (s * s)) / s for ai, vi in zip(a, v, strict=True))
 
 
 def alpha_terms(region: JointSpaceRegion, phi: float, nu: float) -> tuple:
@@ -285,3 +295,33 @@ def governed_terms_flat(
         s * x_dot2 * w1,
         s2 + s * x_dot2 * w2,
     )
+
+
+def governed_scale_vector(theta_dot, vmax, p=GOVERNOR_P, q=GOVERNOR_Q, cap=GOVERNOR_SIGMA_CAP):
+    """(s, g, capped) of governed_scale for any number of joints: the time
+    scale and its gradient g = ds/dtheta_dot (an array)."""
+    theta_dot = np.asarray(theta_dot, dtype=float)
+    u = np.abs(theta_dot) / vmax
+    big = float(u.max()) if len(u) else 0.0
+    if big == 0.0:
+        return 1.0, np.zeros_like(theta_dot), False
+    sigma_p = big**p * float(np.sum((u / big) ** p)) if big < 1e30 else math.inf
+    cap_p = cap**p
+    if sigma_p >= cap_p:
+        return (1.0 - cap_p) ** (-q), np.zeros_like(theta_dot), True
+    s = (1.0 - sigma_p) ** (-q)
+    g = q * p * s ** ((q + 1.0) / q) / vmax * np.sign(theta_dot) * u ** (p - 1)
+    return s, g, False
+
+
+def governed_terms(x_dot, J, h, vmax, p=GOVERNOR_P, q=GOVERNOR_Q) -> tuple:
+    """(s, a, B) of the rate-governed time scale for any number of joints,
+    from x_dot, J and h of psi (arrays): the n-joint form of
+    governed_terms_flat, a = -s (g' J^-1 h) x_dot, B = s^2 I + s x_dot (J^-T g)'."""
+    x_dot, J, h = np.asarray(x_dot), np.asarray(J), np.asarray(h)
+    det = float(np.linalg.det(J))
+    if not math.isfinite(det) or det == 0.0:
+        raise ArithmeticError(f"the Jacobian of psi is singular (det J = {det})")
+    s, g, _ = governed_scale_vector(np.linalg.solve(J, x_dot), vmax, p, q)
+    w = np.linalg.solve(J.T, g)
+    return s, -s * float(w @ h) * x_dot, s * s * np.eye(len(x_dot)) + s * np.outer(x_dot, w)

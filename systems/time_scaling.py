@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
@@ -20,6 +21,7 @@ from swerve.systems.scaling import (
     GOVERNOR_Q,
     feedback_terms_flat,
     feedforward_scale_flat,
+    governed_terms,
     governed_terms_flat,
     reference_acceleration,
 )
@@ -47,17 +49,20 @@ class FeedforwardTimeScaling(LeafSystem):
         - theta_d
         - desired_acceleration
 
-    - ``reference`` (4): x_r at tau and d x_r / d tau, from ReferenceGenerator
+    n is the number of joints (2 for the paper's psi, any for a
+    JointTransform).
+
+    - ``reference`` (2n): x_r at tau and d x_r / d tau, from ReferenceGenerator
       (which reads ``tau``).
-    - ``s_feedback`` (2): with ``feedback_clock``, the feedback time scales
-      (s, s) of the governed variant, which slow the clock as well.
+    - ``s_feedback`` (n): with ``feedback_clock``, the feedback time scales
+      (s, ..., s) of the governed variant, which slow the clock as well.
     - ``tau`` (1): the reference clock, s. Depends on the state only.
-    - ``desired_state`` (4): (x_ref, d x_ref / dt), the reference of the
+    - ``desired_state`` (2n): (x_ref, d x_ref / dt), the reference of the
       closed loop, rad and rad/s.
     - ``s`` (1): the time-scale factor dt/dtau >= 1.
-    - ``theta_d`` (2): psi^-1(x_ref), the obstacle-avoidance trajectory in
+    - ``theta_d`` (n): psi^-1(x_ref), the obstacle-avoidance trajectory in
       joint space (Figures 7-8), rad.
-    - ``desired_acceleration`` (2): the second derivative of x_ref per unit
+    - ``desired_acceleration`` (n): the second derivative of x_ref per unit
       of the arm's time (t, or the governed variant's scaled time), rad/s^2
       (scaling.reference_acceleration): what the governed variant's PD
       feeds forward.
@@ -72,7 +77,7 @@ class FeedforwardTimeScaling(LeafSystem):
     tau[k+1] = tau[k] + T / s[k] (the forward-Euler form of (16)).
 
     With ``feedback_clock=True`` (the governed variant) an input port
-    ``s_feedback`` (2) takes the common feedback time scale s_f, and the
+    ``s_feedback`` (n) takes the common feedback time scale s_f, and the
     clock runs at dtau/dt = 1/(s s_f), the reference rate with it: the
     reference waits for the arm whenever the feedback scaling slows the arm,
     so that in the arm's scaled time the reference's derivatives stay those
@@ -97,8 +102,9 @@ class FeedforwardTimeScaling(LeafSystem):
         self._vmax = float(vmax)
         self._enabled = bool(enabled)
         self._period = period
-        self._reference = self.DeclareVectorInputPort("reference", 4)
-        self._feedback = self.DeclareVectorInputPort("s_feedback", 2) if feedback_clock else None
+        n = self._n = self._transform.num_joints
+        self._reference = self.DeclareVectorInputPort("reference", 2 * n)
+        self._feedback = self.DeclareVectorInputPort("s_feedback", n) if feedback_clock else None
         if period is None:
             self._tau_state = self.DeclareContinuousState(1)
         else:
@@ -117,14 +123,14 @@ class FeedforwardTimeScaling(LeafSystem):
             scale.add(self._feedback.ticket())
         self.DeclareStateOutputPort("tau", self._tau_state)
         self.DeclareVectorOutputPort(
-            "desired_state", 4, self._calc_desired_state, prerequisites_of_calc=scale
+            "desired_state", 2 * n, self._calc_desired_state, prerequisites_of_calc=scale
         )
         self.DeclareVectorOutputPort("s", 1, self._calc_s, prerequisites_of_calc=scale)
         self.DeclareVectorOutputPort(
-            "theta_d", 2, self._calc_theta_d, prerequisites_of_calc=reference
+            "theta_d", n, self._calc_theta_d, prerequisites_of_calc=reference
         )
         self.DeclareVectorOutputPort(
-            "desired_acceleration", 2, self._calc_acceleration, prerequisites_of_calc=reference
+            "desired_acceleration", n, self._calc_acceleration, prerequisites_of_calc=reference
         )
 
     @property
@@ -159,7 +165,8 @@ class FeedforwardTimeScaling(LeafSystem):
     def _calc_desired_state(self, context, output):
         reference = self._reference.Eval(context).tolist()
         s = self._clock_scale(context)
-        output.SetFromVector([reference[0], reference[1], reference[2] / s, reference[3] / s])
+        n = self._n
+        output.SetFromVector([*reference[:n], *(v / s for v in reference[n:])])
 
     def _calc_s(self, context, output):
         output.SetAtIndex(0, self._scale.Eval(context))
@@ -176,27 +183,27 @@ class FeedforwardTimeScaling(LeafSystem):
         )
 
     def _calc_theta_d(self, context, output):
-        output.SetFromVector(self._transform.inverse(self._reference.Eval(context)[:2]))
+        output.SetFromVector(self._transform.inverse(self._reference.Eval(context)[: self._n]))
 
 
 class _FeedbackTerms(LeafSystem):
-    """What both feedback time scalings share: (s1, s2, a, B) computed once
-    per input change into a cache entry, and the two output ports that slice
-    it, ``s_feedback`` (2) and ``feedback_terms`` (6: a, then B row-major).
+    """What both feedback time scalings share: (s, a, B) computed once per
+    input change into a cache entry, and the two output ports that slice it,
+    ``s_feedback`` (n) and ``feedback_terms`` (n + n^2: a, then B row-major).
     Subclasses declare their input ports, then call _declare_outputs with
-    them, and compute the 8-tuple in _terms_of(context)."""
+    them, and compute the n (n + 2)-tuple in _terms_of(context)."""
 
-    def _declare_outputs(self, inputs) -> None:
+    def _declare_outputs(self, inputs, n: int = 2) -> None:
         self._terms = self.DeclareCacheEntry(
             "s, a, B",
             ValueProducer(
-                allocate=lambda: AbstractValue.Make(IDENTITY),
+                allocate=lambda: AbstractValue.Make(identity_terms(n)),
                 calc=lambda context, value: value.set_value(self._terms_of(context)),
             ),
             prerequisites_of_calc={port.ticket() for port in inputs},
         )
         terms = {self._terms.ticket()}
-        for name, first, size in (("s_feedback", 0, 2), ("feedback_terms", 2, 6)):
+        for name, first, size in (("s_feedback", 0, n), ("feedback_terms", n, n + n * n)):
             self.DeclareVectorOutputPort(
                 name, size, self._make_calc(first, size), prerequisites_of_calc=terms
             )
@@ -235,19 +242,29 @@ class FeedbackTimeScaling(_FeedbackTerms):
       then B of (24) row-major (diagonal here): what the linearizing torque
       needs, on one wire.
 
-    With ``enabled=False``: s1 = s2 = 1, a = 0, B = I.
+    With ``enabled=False``: s1 = s2 = 1, a = 0, B = I (the `none` and
+    `feedforward` variants); only then may ``num_joints`` be other than 2
+    (the ports are then 2n, n and n + n^2), and ``region`` is unused.
     """
 
-    def __init__(self, region: JointSpaceRegion, gamma, *, enabled: bool = True):
+    def __init__(
+        self, region: JointSpaceRegion | None, gamma, *, enabled: bool = True, num_joints: int = 2
+    ):
         super().__init__()
+        if enabled and num_joints != 2:
+            raise ValueError(
+                "the paper's feedback scales (28)-(32) are defined for two joints, got "
+                f"{num_joints}"
+            )
         gamma = tuple(float(g) for g in gamma)
         if len(gamma) != 2 or not all(g >= 0 and math.isfinite(g) for g in gamma):
             raise ValueError(f"gamma must be two finite numbers >= 0, got {gamma!r}")
         self._region = region
         self._gamma = gamma
         self._enabled = bool(enabled)
-        self._x_state = self.DeclareVectorInputPort("x_state", 4)
-        self._declare_outputs([self._x_state])
+        self._identity = identity_terms(num_joints)
+        self._x_state = self.DeclareVectorInputPort("x_state", 2 * num_joints)
+        self._declare_outputs([self._x_state], num_joints)
 
     @property
     def enabled(self) -> bool:
@@ -255,7 +272,7 @@ class FeedbackTimeScaling(_FeedbackTerms):
 
     def _terms_of(self, context) -> tuple:
         if not self._enabled:
-            return IDENTITY
+            return self._identity
         phi, nu, phi_dot, nu_dot = self._x_state.Eval(context).tolist()
         s1, s2, a1, a2, b11, b22 = feedback_terms_flat(
             self._region, phi, nu, phi_dot, nu_dot, *self._gamma
@@ -279,7 +296,7 @@ class RateGovernedTimeScaling(_FeedbackTerms):
 
     B is not diagonal. Under exact linearization |theta_dot_j| < V_max for
     every finite state, for any psi (it needs only J and h of psi), any
-    reference and any V_max.
+    reference, any V_max and any number of joints n.
 
     .. pydrake_system::
 
@@ -291,28 +308,49 @@ class RateGovernedTimeScaling(_FeedbackTerms):
         - s_feedback
         - feedback_terms
 
-    - ``x_state`` (4): x and its rate, from psi.
-    - ``linearization`` (6): J row-major and h, from psi.
-    - ``s_feedback`` (2): (s, s), dimensionless, >= 1.
-    - ``feedback_terms`` (6): a (2), then B (2x2) row-major.
+    - ``x_state`` (2n): x and its rate, from psi.
+    - ``linearization`` (n^2 + n): J row-major and h, from psi.
+    - ``s_feedback`` (n): (s, ..., s), dimensionless, >= 1.
+    - ``feedback_terms`` (n + n^2): a (n), then B (n x n) row-major.
     """
 
-    def __init__(self, vmax: float, p: int = GOVERNOR_P, q: float = GOVERNOR_Q):
+    def __init__(
+        self, vmax: float, p: int = GOVERNOR_P, q: float = GOVERNOR_Q, *, num_joints: int = 2
+    ):
         super().__init__()
         if not (vmax > 0 and math.isfinite(vmax)):
             raise ValueError(f"vmax must be a finite number > 0 (rad/s), got {vmax!r}")
         if not (isinstance(p, int) and p >= 2):
             raise ValueError(f"p must be an integer >= 2, got {p!r}")
         self._vmax, self._p, self._q = float(vmax), p, float(q)
-        self._x_state = self.DeclareVectorInputPort("x_state", 4)
-        self._linearization = self.DeclareVectorInputPort("linearization", 6)
-        self._declare_outputs([self._x_state, self._linearization])
+        n = self._n = int(num_joints)
+        self._x_state = self.DeclareVectorInputPort("x_state", 2 * n)
+        self._linearization = self.DeclareVectorInputPort("linearization", n * n + n)
+        self._declare_outputs([self._x_state, self._linearization], n)
 
     def _terms_of(self, context) -> tuple:
-        _, _, x_dot1, x_dot2 = self._x_state.Eval(context).tolist()
-        linearization = self._linearization.Eval(context).tolist()
-        return governed_terms_flat(x_dot1, x_dot2, *linearization, self._vmax, self._p, self._q)
+        n = self._n
+        x_dot = self._x_state.Eval(context)[n:]
+        linearization = self._linearization.Eval(context)
+        if n == 2:
+            return governed_terms_flat(
+                *x_dot.tolist(), *linearization.tolist(), self._vmax, self._p, self._q
+            )
+        s, a, B = governed_terms(
+            x_dot,
+            linearization[: n * n].reshape(n, n),
+            linearization[n * n :],
+            self._vmax,
+            self._p,
+            self._q,
+        )
+        return ((s,) * n) + tuple(a.tolist()) + tuple(B.ravel().tolist())
 
 
-IDENTITY = (1.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0)
+def identity_terms(n: int) -> tuple:
+    """(s, a, B row-major) with no feedback time scaling, for n joints."""
+    return (1.0,) * n + (0.0,) * n + tuple(np.eye(n).ravel().tolist())
+
+
+IDENTITY = identity_terms(2)
 """(s1, s2, a1, a2, B11, B12, B21, B22) with no feedback time scaling."""

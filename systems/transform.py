@@ -30,26 +30,33 @@ class CoordinateTransform(LeafSystem):
         - x_state
         - linearization
 
-    - ``state`` (4): the plant state (theta1, theta2, theta1_dot, theta2_dot).
-    - ``x_state`` (4): x = psi(theta) ((phi, nu) for the paper) and its rate
+    - ``state`` (2n): the plant state (theta, theta_dot) of the n joints.
+    - ``x_state`` (2n): x = psi(theta) ((phi, nu) for the paper) and its rate
       J theta_dot, rad and rad/s.
-    - ``linearization`` (6): J row-major (J11, J12, J21, J22), then h of
-      (6), rad/s^2: what the linearizing torque needs of psi, on one wire.
+    - ``linearization`` (n^2 + n): J row-major (J11, J12, J21, J22 for two
+      joints), then h of (6), rad/s^2: what the linearizing torque needs of
+      psi, on one wire.
+
+    For n joints other than two, ``transform`` is a JointTransform (psi = D,
+    the identity output map; docs/reading.md, section 11).
     """
 
-    def __init__(self, transform: Transform | JointSpaceRegion, num_positions: int = 2):
+    def __init__(self, transform: Transform | JointSpaceRegion, num_positions: int | None = None):
         super().__init__()
-        if num_positions != 2:
-            raise ValueError(f"psi is defined for a 2-joint arm, got {num_positions} positions")
-        self._terms = as_transform(transform).terms
-        self._state = self.DeclareVectorInputPort("state", 2 * num_positions)
+        transform = as_transform(transform)
+        n = transform.num_joints
+        if num_positions is not None and num_positions != n:
+            raise ValueError(f"psi is defined for {n} joints, got {num_positions} positions")
+        self._terms = transform.terms
+        self._state = self.DeclareVectorInputPort("state", 2 * n)
+        size = n * (n + 3)
         self._psi = self.DeclareCacheEntry(
             "x, x_rate, J, h",
-            ValueProducer(allocate=lambda: AbstractValue.Make((0.0,) * 10), calc=self._calc_psi),
+            ValueProducer(allocate=lambda: AbstractValue.Make((0.0,) * size), calc=self._calc_psi),
             prerequisites_of_calc={self._state.ticket()},
         )
         ticket = {self._psi.ticket()}
-        for name, first, size in (("x_state", 0, 4), ("linearization", 4, 6)):
+        for name, first, size in (("x_state", 0, 2 * n), ("linearization", 2 * n, n * n + n)):
             self.DeclareVectorOutputPort(
                 name, size, self._make_calc(first, size), prerequisites_of_calc=ticket
             )

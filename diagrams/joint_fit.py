@@ -1,0 +1,457 @@
+"""Regions in n joints: fitted from sampled collisions, and checked before a run
+(docs/reading.md, section 11).
+
+The paper's 2-D grid over the torus (swerve.diagrams.region_fit) does not
+scale to n joints (400^n poses). Here the joints' box is sampled with a
+scrambled Sobol sequence instead, each pose measured with SceneGraph against
+the arm's own collision geometry (swerve.systems.sampled_fit has the math):
+
+- the box: each driven joint's position limits, or a 2 pi interval centred on
+  the reference's mid-range for a joint without limits;
+- the fit: one ellipsoid per obstacle, in the joints that move a link the
+  obstacle touches (the others are left free: S1 is a cylinder along them),
+  grown by the sampling resolution; its coverage is reported as a one-sided
+  95 % lower confidence bound on an independent sample;
+- the checks every run passes: that bound at least COVERAGE_MIN, the start and
+  the goal outside every S2, each S2 inside the box, the S2 pairwise
+  disjoint, and the deformed reference D^-1(theta_r) inside the joints'
+  position limits.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from swerve.diagrams.scenario import Scenario
+from swerve.systems import sampled_fit
+from swerve.systems.checks import ScenarioError
+from swerve.systems.ellipsoid import EllipsoidRegion, JointTransform, as_ellipsoid
+
+COVERAGE_MIN = 0.99
+"""The one-sided 95 % lower confidence bound S1 must reach on the colliding
+poses of an independent sample."""
+
+K_MAX = 2.0
+"""The largest k the fit chooses (the paper's)."""
+
+K_MIN = 1.05
+"""The smallest k the fit accepts: below it the squeeze is too steep to follow."""
+
+LIMIT_TOLERANCE = 1e-9
+"""How far past a position limit (rad) the deformed reference may go."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Planning:
+    """The scenario's arm and obstacles in a planning model, for posing."""
+
+    diagram: object
+    plant: object
+    scene_graph: object
+    arm: object
+    arm_geometries: list
+    obstacle_geometries: list
+    lower: np.ndarray  # the joints' box
+    upper: np.ndarray
+    limits: tuple  # the model's position limits (lower, upper), +-inf where none
+    ancestors: dict  # body index -> the driven joints (coordinates) that move it
+
+
+def _geometry_key(scenario: Scenario) -> tuple:
+    return (
+        scenario.arm.key(),
+        tuple(o.key() for o in scenario.obstacles),
+        tuple(map(tuple, scenario.reference.waypoints)),
+    )
+
+
+_PLANNING: dict = {}
+
+
+def planning(scenario: Scenario) -> Planning:
+    """The planning model of the scenario's geometry (cached per geometry)."""
+    key = _geometry_key(scenario)
+    if key in _PLANNING:
+        return _PLANNING[key]
+    from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+    from pydrake.systems.framework import DiagramBuilder
+
+    from swerve.diagrams.scene import populate_scene
+
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
+    scene = populate_scene(plant, scene_graph, scenario, simulated=False)
+    diagram = builder.Build()
+    lower = plant.GetPositionLowerLimits()
+    upper = plant.GetPositionUpperLimits()
+    limits = (
+        np.where(np.abs(lower) > sampled_fit.UNBOUNDED_LIMIT, -np.inf, lower),
+        np.where(np.abs(upper) > sampled_fit.UNBOUNDED_LIMIT, np.inf, upper),
+    )
+    centre = np.asarray(scenario.reference.waypoints, dtype=float)
+    centre = 0.5 * (centre.min(axis=0) + centre.max(axis=0))
+    box = sampled_fit.joint_box(lower, upper, centre=centre)
+    ancestors = _ancestors(plant, scene.arm)
+    if len(_PLANNING) >= 8:
+        _PLANNING.clear()
+    _PLANNING[key] = Planning(
+        diagram, plant, scene_graph, scene.arm, scene.arm_geometries,
+        scene.obstacle_geometries, box[0], box[1], limits, ancestors,
+    )  # fmt: skip
+    return _PLANNING[key]
+
+
+def _ancestors(plant, arm) -> dict:
+    """body index -> the set of position coordinates whose joints move it."""
+    out = {int(b): set() for b in plant.GetBodyIndices(arm)}
+    for index in plant.GetJointIndices(arm):
+        joint = plant.get_joint(index)
+        if joint.num_positions() == 0:
+            continue
+        for body in plant.GetBodiesKinematicallyAffectedBy([index]):
+            if int(body) in out:
+                out[int(body)].add(joint.position_start())
+    return out
+
+
+def collisions(scenario: Scenario, margin: float = 0.0, obstacle: int | None = None):
+    """The collision oracle of the scenario's geometry: poses (N x n) ->
+    (colliding mask, the set of touching arm bodies per colliding pose). A
+    pose collides where an arm geometry is within ``margin`` of an obstacle
+    (of ``obstacle`` alone, when given)."""
+    model = planning(scenario)
+    plant, diagram = model.plant, model.diagram
+    context = diagram.CreateDefaultContext()
+    plant_context = plant.GetMyContextFromRoot(context)
+    sg_context = model.scene_graph.GetMyContextFromRoot(context)
+    inspector = model.scene_graph.model_inspector()
+    arm = set(model.arm_geometries)
+    obstacles = model.obstacle_geometries
+    if obstacle is not None:
+        obstacles = list(plant.GetCollisionGeometriesForBody(_obstacle_body(model, obstacle)))
+    wanted = set(obstacles)
+    body_of = {g: int(plant.GetBodyFromFrameId(inspector.GetFrameId(g)).index()) for g in arm}
+
+    def collides(poses):
+        mask, touching = np.zeros(len(poses), dtype=bool), []
+        for i, q in enumerate(np.asarray(poses, dtype=float)):
+            plant.SetPositions(plant_context, q)
+            query = model.scene_graph.get_query_output_port().Eval(sg_context)
+            hits = set()
+            for pair in query.ComputeSignedDistancePairwiseClosestPoints(margin):
+                if pair.distance > margin:
+                    continue
+                a, b = pair.id_A, pair.id_B
+                if a in arm and b in wanted:
+                    hits.add(body_of[a])
+                elif b in arm and a in wanted:
+                    hits.add(body_of[b])
+            if hits:
+                mask[i] = True
+                touching.append(hits)
+        return mask, touching
+
+    return collides
+
+
+def _obstacle_body(model: Planning, index: int):
+    from pydrake.multibody.tree import ModelInstanceIndex
+
+    names = ["obstacle"] + [f"obstacle_{i}" for i in range(1, 64)]
+    instance = model.plant.GetModelInstanceByName(names[index])
+    assert isinstance(instance, ModelInstanceIndex)
+    return model.plant.GetBodyByName("obstacle", instance)
+
+
+@dataclasses.dataclass(frozen=True)
+class JointRegionFit:
+    """One region fitted in n joints, with the figures the fit reports.
+
+    Attributes:
+        region: the EllipsoidRegion (theta0, L, k).
+        k_bound: what limits k.
+        fit: the sampled fit (swerve.systems.sampled_fit.SampledFit).
+        obstacles: the indices of the obstacles it covers.
+        margin: the clearance counted as collision, m.
+    """
+
+    region: EllipsoidRegion
+    k_bound: str
+    fit: sampled_fit.SampledFit
+    obstacles: tuple
+    margin: float
+
+    def toml(self, table: str = "[region]") -> str:
+        """The region as a scenario file's table."""
+        theta0 = ", ".join(f"{v:.6g}" for v in self.region.theta0)
+        rows = ",\n    ".join(
+            "[" + ", ".join(f"{v:.6g}" for v in row) + "]" for row in self.region.L
+        )
+        return f"{table}\ntheta0 = [{theta0}]\nL = [\n    {rows},\n]\nk = {self.region.k:.4g}\n"
+
+    def as_dict(self) -> dict:
+        f = self.fit
+        return {
+            "theta0": list(self.region.theta0),
+            "L": [list(r) for r in self.region.L],
+            "k": self.region.k,
+            "k_bound": self.k_bound,
+            "joints": [int(j) for j in np.nonzero(f.joints)[0]],
+            "samples": f.samples,
+            "colliding": f.colliding,
+            "coverage": f.coverage,
+            "coverage_bound": f.coverage_bound,
+            "check_samples": f.check_samples,
+            "box_share": f.box_share,
+            "fit_wall_s": f.wall_s,
+            "obstacles": list(self.obstacles),
+            "margin": self.margin,
+        }
+
+
+def k_limit(region: EllipsoidRegion, lower, upper, named: dict) -> tuple[float, str, int | None]:
+    """(k, why, joint): the largest k <= K_MAX that keeps S2 inside the box
+    [lower, upper] (and inside one 2 pi period of each joint) and each named
+    point outside S2, what bounds it, and the joint whose room bounds it
+    (None when it is not the box)."""
+    L = region.matrix
+    extent = np.linalg.norm(np.linalg.pinv(L), axis=1)  # S1's half-width along each joint
+    theta0 = np.asarray(region.theta0)
+    k, why, joint = K_MAX, f"k <= {K_MAX:g}", None
+    for j in np.nonzero(extent > 1e-12)[0]:
+        room = min(theta0[j] - lower[j], upper[j] - theta0[j], math.pi)
+        if room / extent[j] < k:
+            k, why, joint = room / extent[j], f"S2 inside the box of joint {j + 1}", int(j)
+    for name, theta in named.items():
+        rho = float(region.rho(np.asarray(theta, dtype=float)))
+        if rho < k:
+            k, why, joint = rho, f"{name} outside S2", None
+    return k, why, joint
+
+
+def fit_joint_regions(
+    scenario: Scenario,
+    *,
+    margin: float | None = None,
+    samples: int | None = None,
+    seed: int | None = None,
+    k: float | None = None,
+) -> list[JointRegionFit]:
+    """One region per obstacle, fitted to the poses where the arm hits it,
+    with the largest k the checks allow (k_limit, 0.98 of it), or ``k``.
+
+    Raises:
+        ScenarioError: nothing collides with an obstacle, the start or the goal
+            collides, or no k > K_MIN fits.
+    """
+    settings = scenario.fit
+    margin = settings.margin if margin is None else margin
+    samples = settings.samples if samples is None else samples
+    seed = settings.seed if seed is None else seed
+    named = {
+        "the initial state": scenario.theta_initial(),
+        "the final waypoint": np.asarray(scenario.reference.waypoints[-1], dtype=float),
+    }
+    fits = []
+    for index in range(len(scenario.obstacles)):
+        oracle = collisions(scenario, margin, obstacle=index)
+        for name, theta in named.items():
+            if oracle(theta[None, :])[0][0]:
+                key = "initial.theta" if "initial" in name else "reference.waypoints"
+                raise ScenarioError(
+                    key, np.round(theta, 4).tolist(), f"{name} collides with obstacle {index}"
+                )
+        fit, region, bound, why = _fit_one(scenario, oracle, index, named, samples, seed)
+        chosen = min(K_MAX, 0.98 * bound) if k is None else float(k)
+        if not chosen > K_MIN:
+            raise ScenarioError(
+                "region.k",
+                round(chosen, 4),
+                f"no k > {K_MIN:g} fits the region of obstacle {index} ({why} allows at most "
+                f"{bound:.3f}; the region fills {100 * fit.box_share:.1f} % of the joints' box): "
+                "move the start or the goal away from it in joint space",
+            )
+        region = dataclasses.replace(region, k=chosen)
+        fits.append(JointRegionFit(region, why if k is None else "region.k (given)", fit,
+                                   (index,), margin))  # fmt: skip
+    return fits
+
+
+def _fit_one(scenario, oracle, index, named, samples, seed):
+    """(fit, region, k bound, why) of one obstacle. Where S2 cannot fit in the
+    box along a joint (the colliding poses span its whole range, e.g. a joint
+    that turns a link which also hits with the joint anywhere), that joint is
+    dropped and the fit repeated: S1 is then a cylinder along it."""
+    model = planning(scenario)
+    joints = None
+    while True:
+        try:
+            fit = sampled_fit.fit_sampled(
+                oracle, model.lower, model.upper, ancestors=model.ancestors,
+                count=samples, seed=seed, joints=joints,
+            )  # fmt: skip
+        except ValueError as err:
+            raise ScenarioError("region.fit", True, f"obstacle {index}: {err}") from None
+        region = EllipsoidRegion(theta0=tuple(fit.theta0), L=fit.L, k=K_MAX)
+        bound, why, joint = k_limit(region, model.lower, model.upper, named)
+        if 0.98 * bound > K_MIN or joint is None or np.count_nonzero(fit.joints) == 1:
+            return fit, region, bound, why
+        joints = fit.joints.copy()
+        joints[joint] = False
+
+
+def _regions_meet(first: EllipsoidRegion, second: EllipsoidRegion, scale: float) -> bool:
+    """Whether the closures of the two regions' {rho <= scale k} meet."""
+    from pydrake.geometry.optimization import Hyperellipsoid
+
+    sets = [Hyperellipsoid(r.matrix / (scale * r.k), np.asarray(r.theta0)) for r in (first, second)]
+    return bool(sets[0].IntersectsWith(sets[1]))
+
+
+_COVERAGE: dict = {}
+
+
+CHECK_BATCH = 4096
+"""Poses per batch of the coverage check."""
+
+CHECK_MAX = 1 << 17
+"""The most poses the coverage check draws."""
+
+
+def joint_coverage(scenario: Scenario, *, seed: int = 1) -> tuple:
+    """(point estimate, one-sided 95 % lower bound, colliding poses, poses) of
+    the share of colliding poses that the scenario's S1 cover, on i.i.d.
+    uniform poses of the joints' box drawn in batches until 1.5 x
+    samples_for_bound() of them collide (or CHECK_MAX are drawn); cached per
+    geometry and regions."""
+    key = (_geometry_key(scenario), scenario.regions, seed)
+    if key in _COVERAGE:
+        return _COVERAGE[key]
+    model = planning(scenario)
+    rng = np.random.default_rng(seed)
+    oracle = collisions(scenario)
+    wanted = 1.5 * sampled_fit.samples_for_bound(COVERAGE_MIN)
+    hits, drawn = [], 0
+    while drawn < CHECK_MAX and sum(len(h) for h in hits) < wanted:
+        poses = rng.uniform(model.lower, model.upper, size=(CHECK_BATCH, len(model.lower)))
+        hits.append(poses[oracle(poses)[0]])
+        drawn += CHECK_BATCH
+    hits = np.vstack(hits)
+    covered = np.zeros(len(hits), dtype=bool)
+    for region in scenario.regions:
+        r = as_ellipsoid(region)
+        covered |= sampled_fit.in_s1(r.matrix, np.asarray(r.theta0), hits)
+    total = len(hits)
+    result = (
+        float(covered.mean()) if total else 1.0,
+        sampled_fit.coverage_bound(int(covered.sum()), total) if total else 1.0,
+        total,
+        drawn,
+    )
+    if len(_COVERAGE) >= 64:
+        _COVERAGE.clear()
+    _COVERAGE[key] = result
+    return result
+
+
+def check_joint_regions(scenario: Scenario) -> None:
+    """The checks every n-joint run passes (see the module). Raises
+    ScenarioError saying what is wrong and what to do."""
+    model = planning(scenario)
+    regions = [as_ellipsoid(r) for r in scenario.regions]
+    several = len(regions) > 1
+    named = {
+        "initial.theta": scenario.theta_initial(),
+        f"reference.waypoints[{len(scenario.reference.waypoints) - 1}]": np.asarray(
+            scenario.reference.waypoints[-1], dtype=float
+        ),
+    }
+    for i, region in enumerate(regions):
+        key_k = f"regions[{i}].k" if several else "region.k"
+        for key, theta in named.items():
+            rho = float(region.rho(theta))
+            if rho < region.k:
+                raise ScenarioError(
+                    key,
+                    np.round(theta, 4).tolist(),
+                    f"lies inside S2 (rho = {rho:.3f} < k = {region.k:g}), where psi deforms "
+                    f"the reference: move it further from the obstacle, or lower {key_k} below "
+                    f"{rho:.3f}",
+                )
+        bound, why, _ = k_limit(region, model.lower, model.upper, {})
+        if region.k > bound + 1e-9:
+            raise ScenarioError(
+                key_k, region.k, f"S2 must stay inside the joints' box: {why} allows {bound:.3f}"
+            )
+    for i in range(len(regions)):
+        for j in range(i + 1, len(regions)):
+            if _regions_meet(regions[i], regions[j], 1.0):
+                raise ScenarioError(
+                    "regions",
+                    f"regions[{i}] and regions[{j}]",
+                    "their S2 meet; each squeeze needs an S2 of its own: lower their k",
+                )
+    estimate, lower_bound, total, poses = joint_coverage(scenario)
+    if lower_bound < COVERAGE_MIN:
+        raise ScenarioError(
+            "regions" if several else "region",
+            f"coverage bound {100 * lower_bound:.2f} %",
+            f"S1 covers {100 * estimate:.2f} % of the {total} colliding poses of {poses} "
+            f"sampled, a one-sided 95 % lower bound of {100 * lower_bound:.2f} % (at least "
+            f"{100 * COVERAGE_MIN:g} % is needed): set [region] fit = true, or run `swerve fit`",
+        )
+    check_joint_limits(scenario)
+
+
+LIMIT_SAMPLES_PER_S = 2000
+"""Poses per second of reference on which check_joint_limits evaluates D^-1."""
+
+
+def check_joint_limits(scenario: Scenario) -> None:
+    """Refuses a deformed reference D^-1(theta_r) that leaves the model's
+    position limits, naming the joint, the time and by how much (the paper
+    has no position limits; docs/reading.md, section 11)."""
+    model = planning(scenario)
+    lower, upper = model.limits
+    transform = scenario.transform()
+    path = scenario.path()
+    end = path.end_time
+    times = np.linspace(
+        path.times[0], end, max(2, int(LIMIT_SAMPLES_PER_S * (end - path.times[0])))
+    )
+    for t in times:
+        theta = deformed(transform, path.value(t))
+        over = np.maximum(theta - upper, lower - theta)
+        j = int(np.argmax(over))
+        if over[j] > LIMIT_TOLERANCE:
+            side = "upper" if theta[j] > upper[j] else "lower"
+            limit = upper[j] if side == "upper" else lower[j]
+            raise ScenarioError(
+                "reference.waypoints",
+                f"joint {j + 1} at t = {t:.3f} s",
+                f"the deformed reference psi^-1(x_r) = {np.round(theta, 3).tolist()} passes "
+                f"joint {j + 1}'s {side} limit {limit:.4f} rad by {over[j]:.4f} rad: the arm "
+                "would have to leave its range to go around the obstacle; move the reference "
+                "or the obstacle, or lower k",
+            )
+
+
+def deformed(transform, theta_r) -> np.ndarray:
+    """psi^-1(P(theta_r)): the pose the arm is asked to follow."""
+    if isinstance(transform, JointTransform):
+        return transform.inverse(theta_r)
+    x = transform.output_terms(*theta_r, 0.0, 0.0)
+    return transform.inverse(x[:2])
+
+
+def limit_violation(scenario: Scenario, theta: np.ndarray) -> float:
+    """The most any joint of the traces ``theta`` (N x n) goes past its
+    position limit, rad (0 within them)."""
+    lower, upper = planning(scenario).limits
+    if not len(theta):
+        return 0.0
+    over = np.maximum(theta - upper, lower - theta)
+    return float(max(0.0, over.max()))
