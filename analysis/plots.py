@@ -29,6 +29,7 @@ from matplotlib.patches import Polygon
 
 from swerve.analysis.joint_space import JointSpaceObstacle
 from swerve.diagrams.scenario import Obstacle, Scenario
+from swerve.diagrams.scene import link_radius
 from swerve.diagrams.swerve_diagram import SwerveDiagram
 from swerve.systems.region import mu, psi0
 
@@ -121,13 +122,13 @@ def obstacle_outline(obstacle: Obstacle, pad: float = 0.0, n: int = 720) -> np.n
     """An obstacle's outline in the plane, grown by ``pad`` (the links'
     capsule radius gives the padded region (34) the link centre lines must
     stay out of), as an (n, 2) closed polygon."""
-    c = np.asarray(obstacle.center, dtype=float)
+    c = np.asarray(obstacle.center, dtype=float)[:2]
     angles = np.linspace(0.0, 2 * math.pi, n)
-    if obstacle.shape == "cylinder":
+    if obstacle.shape in ("cylinder", "sphere"):
         radius = obstacle.radius + pad
         return c + radius * np.column_stack([np.cos(angles), np.sin(angles)])
     # A box grown by pad: its corners joined by quarter circles of radius pad.
-    hx, hy = 0.5 * np.asarray(obstacle.size, dtype=float)
+    hx, hy = 0.5 * np.asarray(obstacle.size, dtype=float)[:2]
     yaw = obstacle.yaw
     R = np.array([[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]])
     points = []
@@ -141,11 +142,12 @@ def obstacle_outline(obstacle: Obstacle, pad: float = 0.0, n: int = 720) -> np.n
 
 def padded_outlines(scenario: Scenario) -> np.ndarray:
     """Every obstacle's padded outline (34), stacked: what a view must hold."""
-    return np.vstack([obstacle_outline(o, scenario.arm.link_radius) for o in scenario.obstacles])
+    pad = link_radius(scenario)
+    return np.vstack([obstacle_outline(o, pad) for o in scenario.obstacles])
 
 
 def _draw_obstacle(ax, scenario: Scenario):
-    pad = scenario.arm.link_radius
+    pad = link_radius(scenario)
     several = len(scenario.obstacles) > 1
     for i, obstacle in enumerate(scenario.obstacles):
         ax.add_patch(

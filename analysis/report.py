@@ -23,6 +23,7 @@ from swerve.diagrams import budget
 from swerve.diagrams.region_fit import fit_regions
 from swerve.diagrams.run import SimulationResult, simulate
 from swerve.diagrams.scenario import PAPER, Scenario, supported_variants
+from swerve.diagrams.scene import link_radius
 from swerve.diagrams.summary import report_columns
 from swerve.diagrams.swerve_diagram import make_swerve_diagram
 from swerve.diagrams.variants import CONTROLLERS
@@ -124,7 +125,7 @@ def draw_padded_regions(meshcat, scenario: Scenario) -> list[str]:
 
     paths = []
     for i, obstacle in enumerate(scenario.obstacles):
-        ring = obstacle_outline(obstacle, scenario.arm.link_radius, n=180)
+        ring = obstacle_outline(obstacle, link_radius(scenario), n=180)
         paths.append(f"padded_region/{i}")
         meshcat.SetLine(
             paths[-1],

@@ -119,12 +119,13 @@ def scene_dict(scenario: Scenario, grid: int) -> dict:
     obstacles, ``[region] fit = true`` and its reference and V_max."""
     return {
         "duration": scenario.duration,
-        "arm": {"urdf": scenario.arm.urdf, "link_radius": scenario.arm.link_radius},
+        "arm": {"urdf": scenario.arm.urdf}
+        | ({} if scenario.arm.link_radius is None else {"link_radius": scenario.arm.link_radius}),
         "obstacles": [{"center": list(o.center), "radius": o.radius} for o in scenario.obstacles],
         "region": {"fit": True, "grid": grid},
         "control": {
             "variant": "governed",
-            "output_map": scenario.control.output_map,
+            "output_map": scenario.output_map,
             "vmax": scenario.control.vmax,
         },
         "reference": {

@@ -249,8 +249,8 @@ def fit_joint_regions(
     """
     settings = scenario.fit
     margin = settings.margin if margin is None else margin
-    samples = settings.samples if samples is None else samples
-    seed = settings.seed if seed is None else seed
+    samples = settings.fit_samples if samples is None else samples
+    seed = settings.fit_seed if seed is None else seed
     named = {
         "the initial state": scenario.theta_initial(),
         "the final waypoint": np.asarray(scenario.reference.waypoints[-1], dtype=float),

@@ -313,13 +313,8 @@ def fit_regions(
     collides, a component wraps around the torus, two regions cannot be
     separated, or no k > 1 fits; or, before any of that, when the start or
     the goal is in collision (no region can leave either outside it)."""
-    if scenario.num_joints != 2:
-        from swerve.diagrams.joint_fit import fit_joint_regions
-
-        settings = scenario.fit
-        return fit_joint_regions(
-            scenario, margin=margin, samples=settings.samples, seed=settings.seed, k=k
-        )
+    if scenario.num_joints != 2:  # sampled, in n joints (swerve.diagrams.joint_fit)
+        return _fit_in_joints(scenario, margin, k)
     check_fit_arguments(scenario, grid=grid, margin=margin, k=k)
     axis, colliding, components, ellipses = fit_ellipses(scenario, grid=grid, margin=margin)
     named = {
@@ -379,6 +374,12 @@ def fit_regions(
             )
         )
     return fits
+
+
+def _fit_in_joints(scenario: Scenario, margin: float, k):
+    from swerve.diagrams.joint_fit import fit_joint_regions
+
+    return fit_joint_regions(scenario, margin=margin, k=k)
 
 
 def fit_region(

@@ -251,7 +251,7 @@ def _point(key: str, value, unit: str, *, count: int | None = None, low=None) ->
     """Two or three finite numbers (``count`` of them when given)."""
     allowed = (count,) if count else (2, 3)
     if not isinstance(value, tuple) or len(value) not in allowed:
-        what = " or ".join(f"{c} numbers" for c in allowed)
+        what = "three numbers [x, y, z]" if count else "two numbers [x, y] or three [x, y, z]"
         raise ScenarioError(key, value, f"must be {what}{f' ({unit})' if unit else ''}")
     if len(value) == 2 and low is None:
         return pair(key, value, unit=unit)
@@ -278,27 +278,27 @@ class FitSettings:
         grid: two joints: the torus is sampled grid x grid for the fit and
             for the checks every run makes (cached per arm and obstacle in
             ~/.cache/swerve).
-        samples: more than two joints: the scrambled Sobol poses of the
-            joints' box that the fit draws (rounded up to a power of two);
-            its coverage bound is measured on an independent sample.
-        seed: more than two joints: the seed of the fit's samples.
+        fit_samples: more than two joints: the scrambled Sobol poses of
+            the joints' box that the fit draws (rounded up to a power of
+            two); its coverage bound is measured on an independent sample.
+        fit_seed: more than two joints: the seed of the fit's samples.
     """
 
     fit: bool = False
     margin: float = 0.0
     grid: int = REGION_GRID
-    samples: int = 16384
-    seed: int = 0
+    fit_samples: int = 16384
+    fit_seed: int = 0
 
     def __post_init__(self):
-        for key in ("samples", "seed"):
-            value = getattr(self, key)
-            if isinstance(value, bool) or not isinstance(value, int) or value < (key == "samples"):
-                raise ScenarioError(
-                    f"region.{key}", value, f"must be a whole number >= {int(key == 'samples')}"
-                )
-        if self.samples > 1 << 20:
-            raise ScenarioError("region.samples", self.samples, f"must be at most {1 << 20}")
+        for key in ("fit_samples", "fit_seed"):
+            value, low = getattr(self, key), int(key == "fit_samples")
+            if isinstance(value, bool) or not isinstance(value, int) or value < low:
+                raise ScenarioError(f"region.{key}", value, f"must be a whole number >= {low}")
+        if self.fit_samples > 1 << 20:
+            raise ScenarioError(
+                "region.fit_samples", self.fit_samples, f"must be at most {1 << 20}"
+            )
         if not isinstance(self.fit, bool):
             raise ScenarioError(
                 "region.fit", self.fit, "must be true or false (true: fit S1 to the geometry)"

@@ -173,11 +173,12 @@ def load_arm(parser: Parser, plant: MultibodyPlant, scenario: Scenario):
         if joint.name() in driven:
             if joint.type_name() != "revolute":
                 raise ScenarioError(
-                    "arm.joints" if spec.joints else "arm.urdf",
-                    joint.name(),
-                    f"is a {joint.type_name()} joint: the method drives revolute joints only "
-                    "(a floating base or a prismatic joint has no joint-space obstacle region of "
-                    "this kind); weld it (leave it out of arm.joints)",
+                    "arm.urdf",
+                    spec.urdf,
+                    f"joint {joint.name()} is a {joint.type_name()} joint: the method drives "
+                    "revolute joints only (the region, the squeeze and the joint-rate bound are "
+                    "in joint angles); name the joints to drive in arm.joints, and the others "
+                    "are welded",
                 )
         else:
             _weld(plant, joint, welded.get(joint.name(), 0.0))
@@ -211,28 +212,40 @@ def _weld(plant: MultibodyPlant, joint, position: float) -> None:
 
 
 def _weld_base(plant: MultibodyPlant, arm, base: str | None) -> None:
-    """Welds the arm's base body (``base``, or its root) to the world, unless
-    the model welds it already; a model with no single root is refused."""
+    """Welds the arm's base body (``base``, or its one root) to the world,
+    unless the model attaches itself to the world. Any other free body (a
+    floating joint, which Drake leaves free, or no joint at all) is refused:
+    the arm must be one chain fixed to the world."""
     bodies = plant.GetBodyIndices(arm)
-    children = {plant.get_joint(j).child_body().index() for j in plant.GetJointIndices()}
-    if base is None:
-        roots = [b for b in bodies if b not in children]
-        if not roots:
-            return  # the model is attached to the world itself
-        if len(roots) > 1:
-            names = ", ".join(plant.get_body(b).name() for b in roots)
-            raise ScenarioError(
-                "arm.base", None, f"the model has several free bodies ({names}): name its base"
-            )
-        body = plant.get_body(roots[0])
-    else:
+    joints = [plant.get_joint(j) for j in plant.GetJointIndices()]
+    children = {j.child_body().index() for j in joints}
+    attached = any(
+        j.parent_body().index() == plant.world_body().index() and j.child_body().index() in bodies
+        for j in joints
+    )
+    roots = [b for b in bodies if b not in children]
+    if base is not None:
         if not plant.HasBodyNamed(base, arm):
             names = ", ".join(plant.get_body(b).name() for b in bodies)
             raise ScenarioError("arm.base", base, f"is not a body of the model ({names})")
         body = plant.GetBodyByName(base, arm)
-        if body.index() in children:
-            raise ScenarioError("arm.base", base, "is moved by a joint; the base is the root body")
-    plant.WeldFrames(plant.world_frame(), body.body_frame())
+        if body.index() not in roots:
+            raise ScenarioError("arm.base", base, "is moved by a joint; the base is a root body")
+        roots.remove(body.index())
+    elif roots and not attached:
+        body = plant.get_body(roots.pop(0))
+    else:
+        body = None
+    if roots:
+        names = ", ".join(plant.get_body(b).name() for b in roots)
+        raise ScenarioError(
+            "arm.urdf",
+            plant.GetModelInstanceName(arm),
+            f"body {names} is free (a floating joint, or no joint to the rest of the arm): the "
+            "method drives one chain of revolute joints fixed to the world",
+        )
+    if body is not None:
+        plant.WeldFrames(plant.world_frame(), body.body_frame())
 
 
 def obstacle_pose(obstacle: Obstacle) -> RigidTransform:
@@ -346,6 +359,33 @@ def exact_cylinder_distances(scene_graph, plant, arm_bodies, obstacle_bodies) ->
             scene_graph.ChangeShape(
                 plant.get_source_id(), g, Sphere(shape.radius()), inspector.GetPoseInFrame(g)
             )
+
+
+_LINK_RADII: dict = {}
+
+
+def link_radius(scenario: Scenario) -> float:
+    """The arm's link radius, m: arm.link_radius, or where it is absent the
+    largest radius of the model's collision capsules (0.21 m for the paper's
+    arm; 0 when it has none), what the figures pad the obstacles by."""
+    if scenario.arm.link_radius is not None:
+        return scenario.arm.link_radius
+    key = scenario.arm.key()
+    if key not in _LINK_RADII:
+        plant = MultibodyPlant(time_step=0.0)
+        scene_graph = SceneGraph()
+        plant.RegisterAsSourceForSceneGraph(scene_graph)
+        arm = load_arm(_make_parser(plant), plant, scenario)
+        plant.Finalize()
+        inspector = scene_graph.model_inspector()
+        radii = [
+            inspector.GetShape(g).radius()
+            for b in plant.GetBodyIndices(arm)
+            for g in plant.GetCollisionGeometriesForBody(plant.get_body(b))
+            if isinstance(inspector.GetShape(g), Capsule)
+        ]
+        _LINK_RADII[key] = max(radii, default=0.0)
+    return _LINK_RADII[key]
 
 
 def make_controller_plant(scenario: Scenario = PAPER) -> MultibodyPlant:

@@ -436,9 +436,7 @@ def fit_sampled(
         check_count: the check sample's size (rounded up to a power of two); see above.
         seed: the seed of both samples (each derives its own from it).
         confidence: the coverage bound's confidence.
-        joints: the mask of joints to fit in; by default the relevant ones
-            (``relevant_joints``). A caller drops a joint along which the
-            colliding poses span the whole box: S1 is then a cylinder along it.
+        joints: the mask of joints to fit in (default: ``relevant_joints``).
 
     Returns:
         The ``SampledFit``.
@@ -464,7 +462,6 @@ def fit_sampled(
         # 1.5 x: i.i.d. draws fall short of their expected count about half the time.
         wanted = 1.5 * samples_for_bound(confidence=confidence) / mask.mean()
         check_count = int(min(max(math.ceil(wanted), count), CHECK_COUNT_MAX))
-    # The check poses are i.i.d. uniform, so the Clopper-Pearson bound holds as stated.
     rng = np.random.default_rng(_stream_seed(seed, 1))
     check = rng.uniform(lower, upper, size=(check_count, len(lower)))
     check_mask, _ = _oracle(collides, check)

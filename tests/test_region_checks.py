@@ -76,34 +76,52 @@ def test_each_check_refuses_with_exit_2_and_nothing_written(tmp_path, what, edit
 
 
 @pytest.mark.parametrize(
-    "joint2, words",
+    "old, new, words",
     [
-        ('<joint name="joint2" type="prismatic">', "is prismatic"),
-        ('<axis xyz="0 0 1"/>\n  </joint>\n\n  <transmission', None),
+        (
+            '<joint name="joint2" type="revolute">',
+            '<joint name="joint2" type="prismatic">',
+            "joint2 is a prismatic joint",
+        ),
+        (
+            '<joint name="joint2" type="revolute">',
+            '<joint name="joint2" type="floating">',
+            "body link2 is free",
+        ),
     ],
-    ids=["prismatic", "tilted"],
+    ids=["prismatic", "floating"],
 )
-def test_f_a_non_planar_arm_is_refused(tmp_path, joint2, words):
-    urdf = ARM
-    if "prismatic" in joint2:
-        urdf = urdf.replace('<joint name="joint2" type="revolute">', joint2)
-        urdf = urdf.replace('<axis xyz="0 0 1"/>\n    <limit', '<axis xyz="0 0 1"/>\n    <limit', 1)
-    else:
-        head, tail = urdf.split('<joint name="joint2"', 1)
-        urdf = (
-            head
-            + '<joint name="joint2"'
-            + tail.replace('<axis xyz="0 0 1"/>', '<axis xyz="1 0 0"/>', 1)
-        )
-        words = "not about the plane's normal"
+def test_f_an_arm_of_other_joints_is_refused_naming_the_joint(tmp_path, old, new, words):
+    urdf = ARM.replace(old, new, 1)
+    if "floating" in new:  # Drake drops the joint: its transmission must go too
+        head, tail = urdf.split('<transmission name="joint2_transmission"', 1)
+        urdf = head + tail.split("</transmission>", 1)[1]
     (tmp_path / "arm.urdf").write_text(urdf)
     (tmp_path / "s.toml").write_text(
         edited(('urdf = "package://swerve/two_link_arm.urdf"', 'urdf = "arm.urdf"'))
     )
     done = swerve("simulate", "--scenario", "s.toml", cwd=tmp_path)
     assert done.returncode == 2, done.stderr
-    assert words in done.stderr, done.stderr
+    assert words in done.stderr and "revolute joints" in done.stderr, done.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["arm.urdf", "s.toml"]
+
+
+def test_f_a_tilted_joint_is_an_arm_like_any_other(tmp_path):
+    """A 2-joint arm need not be planar: its region is measured in 3-D; this
+    one's obstacle image wraps around the torus, which the region check says."""
+    head, tail = ARM.split('<joint name="joint2"', 1)
+    urdf = (
+        head
+        + '<joint name="joint2"'
+        + tail.replace('<axis xyz="0 0 1"/>', '<axis xyz="1 0 0"/>', 1)
+    )
+    (tmp_path / "arm.urdf").write_text(urdf)
+    (tmp_path / "s.toml").write_text(
+        edited(('urdf = "package://swerve/two_link_arm.urdf"', 'urdf = "arm.urdf"'))
+    )
+    done = swerve("simulate", "--scenario", "s.toml", cwd=tmp_path)
+    assert done.returncode == 2, done.stderr
+    assert "revolute" not in done.stderr and "wraps around the torus" in done.stderr
 
 
 def test_the_python_simulate_checks_too():

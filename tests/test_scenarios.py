@@ -65,7 +65,7 @@ BAD = [
     ("k <= 1", "k = 2.0", "k = 1.0", ["region.k = 1.0", "> 1"]),
     ("a <= 0", "a = 1.78", "a = 0.0", ["region.a = 0.0", "> 0"]),
     ("b <= 0", "b = 0.42", "b = -0.42", ["region.b = -0.42", "> 0"]),
-    ("link radius <= 0", "link_radius = 0.21", "link_radius = 0", ["arm.link_radius = 0", "> 0"]),
+    ("link radius <= 0", "[arm]", "[arm]\nlink_radius = 0", ["arm.link_radius = 0", "> 0"]),
     ("vmax <= 0", "vmax = 5.0", "vmax = 0.0", ["control.vmax = 0.0", "> 0"]),
     ("gamma < 0", "gamma = [10.0, 5.0]", "gamma = [10.0, -5.0]", ["control.gamma", ">= 0"]),
     ("unstable PD", "kd = 30.0", "kd = -30.0", ["control.kd = -30.0", "stable error equation"]),
