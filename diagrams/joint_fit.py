@@ -40,6 +40,13 @@ K_MAX = 2.0
 K_MIN = 1.05
 """The smallest k the fit accepts: below it the squeeze is too steep to follow."""
 
+MIN_COLLIDING = 200
+"""The fewest colliding poses a fit is made from: with fewer, the fit draws
+four times as many poses (up to MAX_FIT_SAMPLES)."""
+
+MAX_FIT_SAMPLES = 1 << 18
+"""The most poses a fit draws."""
+
 LIMIT_TOLERANCE = 1e-9
 """How far past a position limit (rad) the deformed reference may go."""
 
@@ -267,12 +274,19 @@ def fit_joint_regions(
         fit, region, bound, why = _fit_one(scenario, oracle, index, named, samples, seed)
         chosen = min(K_MAX, 0.98 * bound) if k is None else float(k)
         if not chosen > K_MIN:
+            advice = (
+                "the obstacle's joint-space image is too long for an S2 with room to squeeze "
+                "inside the joints' box (a link sweeps through the obstacle over a wide range of "
+                "joint angles): a smaller obstacle, or one nearer the edge of the arm's reach, "
+                "has a smaller one"
+                if "box" in why
+                else "move the start or the goal away from it in joint space"
+            )
             raise ScenarioError(
                 "region.k",
                 round(chosen, 4),
                 f"no k > {K_MIN:g} fits the region of obstacle {index} ({why} allows at most "
-                f"{bound:.3f}; the region fills {100 * fit.box_share:.1f} % of the joints' box): "
-                "move the start or the goal away from it in joint space",
+                f"{bound:.3f}; S1 fills {100 * fit.box_share:.1f} % of the joints' box): {advice}",
             )
         region = dataclasses.replace(region, k=chosen)
         fits.append(JointRegionFit(region, why if k is None else "region.k (given)", fit,
@@ -295,9 +309,14 @@ def _fit_one(scenario, oracle, index, named, samples, seed):
             )  # fmt: skip
         except ValueError as err:
             raise ScenarioError("region.fit", True, f"obstacle {index}: {err}") from None
+        if fit.colliding < MIN_COLLIDING and samples < MAX_FIT_SAMPLES:
+            samples *= 4  # a small image: sample it more densely
+            continue
         region = EllipsoidRegion(theta0=tuple(fit.theta0), L=fit.L, k=K_MAX)
         bound, why, joint = k_limit(region, model.lower, model.upper, named)
-        if 0.98 * bound > K_MIN or joint is None or np.count_nonzero(fit.joints) == 1:
+        # Never down to one joint: a region of rank 1 is a slab across joint
+        # space, which a reference that crosses it cannot go around.
+        if 0.98 * bound > K_MIN or joint is None or np.count_nonzero(fit.joints) <= 2:
             return fit, region, bound, why
         joints = fit.joints.copy()
         joints[joint] = False
@@ -317,7 +336,7 @@ _COVERAGE: dict = {}
 CHECK_BATCH = 4096
 """Poses per batch of the coverage check."""
 
-CHECK_MAX = 1 << 17
+CHECK_MAX = 1 << 19
 """The most poses the coverage check draws."""
 
 
@@ -386,6 +405,7 @@ def check_joint_regions(scenario: Scenario) -> None:
             raise ScenarioError(
                 key_k, region.k, f"S2 must stay inside the joints' box: {why} allows {bound:.3f}"
             )
+        _check_not_crossing_a_slab(scenario, region, key_k.replace(".k", ""))
     for i in range(len(regions)):
         for j in range(i + 1, len(regions)):
             if _regions_meet(regions[i], regions[j], 1.0):
@@ -404,6 +424,26 @@ def check_joint_regions(scenario: Scenario) -> None:
             f"{100 * COVERAGE_MIN:g} % is needed): set [region] fit = true, or run `swerve fit`",
         )
     check_joint_limits(scenario)
+
+
+def _check_not_crossing_a_slab(scenario: Scenario, region: EllipsoidRegion, key: str) -> None:
+    """A region of rank 1 is a slab across joint space (S1 = {|l . w| <= 1}):
+    no path goes around it, and D^-1 throws a reference that crosses it from
+    one side to the other. Refuses a reference that crosses one."""
+    if region.rank != 1:
+        return
+    path = scenario.path()
+    times = np.linspace(path.times[0], path.end_time, 2001)
+    side = np.array([region.matrix[0] @ (path.value(t) - np.asarray(region.theta0)) for t in times])
+    side = np.concatenate([[region.matrix[0] @ (scenario.theta_initial() - region.theta0)], side])
+    if side.min() < 0.0 < side.max():
+        raise ScenarioError(
+            key,
+            "rank 1",
+            "S1 is a slab across joint space (it bounds one direction of the joints only), "
+            "and the reference crosses it: no path goes around a slab. Give the region "
+            "bounds in at least two directions (L of two rows or more)",
+        )
 
 
 LIMIT_SAMPLES_PER_S = 2000

@@ -15,6 +15,7 @@ from pydrake.geometry import (
     SceneGraph,
     Sphere,
 )
+from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
@@ -204,8 +205,13 @@ def _weld(plant: MultibodyPlant, joint, position: float) -> None:
     for constraint in list(plant.GetConstraintIds()):
         # A <mimic> coupler (e.g. a gripper's second finger) blocks RemoveJoint.
         plant.RemoveConstraint(constraint)
-    joint.set_default_positions([position])
-    X_FM = joint.GetDefaultPose()
+    if joint.type_name() == "prismatic":
+        X_FM = RigidTransform(position * np.asarray(joint.translation_axis()))
+    elif joint.type_name() == "revolute":
+        X_FM = RigidTransform(AngleAxis(position, np.asarray(joint.revolute_axis())), np.zeros(3))
+    else:
+        joint.set_default_positions([position])
+        X_FM = joint.GetDefaultPose()
     parent, child = joint.frame_on_parent(), joint.frame_on_child()
     plant.RemoveJoint(joint)
     plant.WeldFrames(parent, child, X_FM)
