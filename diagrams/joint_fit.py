@@ -21,7 +21,11 @@ the arm's own collision geometry (swerve.systems.sampled_fit has the math):
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
 import math
+import os
+from pathlib import Path
 
 import numpy as np
 
@@ -258,6 +262,18 @@ def fit_joint_regions(
     margin = settings.margin if margin is None else margin
     samples = settings.fit_samples if samples is None else samples
     seed = settings.fit_seed if seed is None else seed
+    key = _fit_file_key(scenario, margin, samples, seed, k)
+    cached = _read_fits(key)
+    if cached is not None:
+        _seed_coverage(scenario, cached, margin)
+        return cached
+    fits = _fit_joint_regions(scenario, margin, samples, seed, k)
+    _write_fits(key, fits)
+    _seed_coverage(scenario, fits, margin)
+    return fits
+
+
+def _fit_joint_regions(scenario: Scenario, margin, samples, seed, k) -> list[JointRegionFit]:
     named = {
         "the initial state": scenario.theta_initial(),
         "the final waypoint": np.asarray(scenario.reference.waypoints[-1], dtype=float),
@@ -292,6 +308,89 @@ def fit_joint_regions(
         fits.append(JointRegionFit(region, why if k is None else "region.k (given)", fit,
                                    (index,), margin))  # fmt: skip
     return fits
+
+
+def _seed_coverage(scenario: Scenario, fits, margin: float) -> None:
+    """The fit's own check sample (i.i.d., independent of the fit) is the
+    run's coverage check of its one region: the run need not draw another."""
+    if len(fits) == 1 and margin == 0.0:
+        f = fits[0].fit
+        drawn = (f.coverage, f.coverage_bound, f.check_colliding, f.check_samples)
+        _COVERAGE[_coverage_key(scenario, [fits[0].region], 1)] = drawn
+
+
+FIT_CACHE_VERSION = 1
+"""Part of every cached fit's key: raise it when the fit or the oracle changes."""
+
+
+def _fit_file_key(scenario: Scenario, *settings) -> str:
+    from swerve.urdf.robots import model_path
+
+    h = hashlib.sha256(Path(model_path(scenario.arm.urdf)).read_bytes())
+    h.update(repr((FIT_CACHE_VERSION, _geometry_key(scenario), settings)).encode())
+    return h.hexdigest()[:24]
+
+
+def _fit_path(key: str) -> Path:
+    from swerve.diagrams.region_fit import _cache_dir
+
+    return _cache_dir().parent / "fits" / f"{key}.json"
+
+
+def _read_fits(key: str) -> list[JointRegionFit] | None:
+    """The cached fits of this geometry and settings, or None."""
+    try:
+        data = json.loads(_fit_path(key).read_text())
+        return [
+            JointRegionFit(
+                region=EllipsoidRegion(theta0=tuple(d["theta0"]), L=d["L"], k=d["k"]),
+                k_bound=d["k_bound"],
+                fit=sampled_fit.SampledFit(
+                    **{
+                        name: np.asarray(v) if name in ("theta0", "L", "joints") else v
+                        for name, v in d["fit"].items()
+                    }
+                ),
+                obstacles=tuple(d["obstacles"]),
+                margin=d["margin"],
+            )  # fmt: skip
+            for d in data
+        ]
+    except (OSError, ValueError, KeyError, TypeError, ScenarioError):
+        return None
+
+
+def _write_fits(key: str, fits) -> None:
+    """Caches the fits; a cache that cannot be written is no error."""
+    data = [
+        {
+            "theta0": list(f.region.theta0),
+            "L": [list(r) for r in f.region.L],
+            "k": float(f.region.k),
+            "k_bound": f.k_bound,
+            "obstacles": list(f.obstacles),
+            "margin": f.margin,
+            "fit": {
+                name: (value.tolist() if isinstance(value, np.ndarray) else value)
+                for name, value in dataclasses.asdict(f.fit).items()
+            },
+        }
+        for f in fits
+    ]
+    path = _fit_path(key)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}")
+        tmp.write_text(json.dumps(data))
+        os.replace(tmp, path)
+    except OSError:
+        pass
+
+
+def _coverage_key(scenario: Scenario, regions, seed: int) -> tuple:
+    """The coverage of S1 depends on the geometry and each S1, not on k."""
+    shapes = tuple((tuple(r.theta0), tuple(map(tuple, as_ellipsoid(r).matrix))) for r in regions)
+    return (_geometry_key(scenario), shapes, seed)
 
 
 def _fit_one(scenario, oracle, index, named, samples, seed):
@@ -346,7 +445,7 @@ def joint_coverage(scenario: Scenario, *, seed: int = 1) -> tuple:
     uniform poses of the joints' box drawn in batches until 1.5 x
     samples_for_bound() of them collide (or CHECK_MAX are drawn); cached per
     geometry and regions."""
-    key = (_geometry_key(scenario), scenario.regions, seed)
+    key = _coverage_key(scenario, scenario.regions, seed)
     if key in _COVERAGE:
         return _COVERAGE[key]
     model = planning(scenario)

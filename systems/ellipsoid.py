@@ -80,7 +80,7 @@ class EllipsoidRegion:
             )
         if L.shape[0] > L.shape[1] or np.linalg.matrix_rank(L) != L.shape[0]:
             raise ScenarioError("region.L", self.L, "must have full row rank m <= n")
-        number("region.k", self.k, low=1)
+        object.__setattr__(self, "k", number("region.k", self.k, low=1))
         object.__setattr__(self, "theta0", tuple(theta0.tolist()))
         if self.L is not None:
             object.__setattr__(self, "L", tuple(map(tuple, L.tolist())))

@@ -41,8 +41,9 @@ RANK_TOL = 1e-6
 ACTIVE_SET_TOL = 1e-6
 """A point with rho > 1 + this is outside the active set's ellipsoid and joins the set."""
 
-CHECK_COUNT_MAX = 65536
-"""The most poses ``fit_sampled`` draws for its independent coverage check."""
+CHECK_COUNT_MAX = 1 << 19
+"""The most poses ``fit_sampled`` draws for its independent coverage check (about
+10 s of SceneGraph queries for an arm of a few links)."""
 
 BOX_SHARE_SAMPLES = 2**14
 """Sobol poses ``box_share`` draws by default."""
@@ -422,7 +423,7 @@ def fit_sampled(
     uniform poses (a seed of its own): ``check_count`` poses or, by default, enough
     that about ``samples_for_bound()`` (299) colliding poses are expected from the fit
     sample's collision share, at least ``count`` and at most ``CHECK_COUNT_MAX``
-    (65536). The coverage is the share of its colliding poses inside S1, with its
+    (2^19). The coverage is the share of its colliding poses inside S1, with its
     Clopper-Pearson bound, which holds as stated because the check poses are
     independent uniform draws (scrambled Sobol poses are uniform only one at a time).
 
