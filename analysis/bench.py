@@ -100,31 +100,44 @@ simulating, summarising): both depend on the machine and its load, unlike every
 other column."""
 
 
-def draw_problem(index: int, seed: int, grid: int | None = None) -> dict | None:
+def draw_problem(index: int, seed: int, grid: int | None = None, base=None) -> dict | None:
     """Draw ``index`` of the stream ``seed``: a problem's scenario dict, or
-    None where the draw finds no reference (deterministic per index)."""
+    None where the draw finds no problem (deterministic per index). ``base``:
+    the arm's scenario (the paper's when None); an arm of two joints draws
+    cylinders as swerve.analysis.scenes does, any other spheres on the arm
+    (swerve.analysis.arm_problems)."""
     from swerve.analysis.scenes import SCENE_GRID, random_scene
 
-    scene = random_scene(index, seed, counts=(1,), grid=SCENE_GRID if grid is None else grid)
-    return scene.data
+    if base is not None and base.num_joints != 2:
+        from swerve.analysis.arm_problems import draw_arm_problem, space_of
+
+        return draw_arm_problem(index, seed, space_of(base), base.num_joints)
+    grid = SCENE_GRID if grid is None else grid
+    if base is None:
+        return random_scene(index, seed, counts=(1,), grid=grid).data
+    return random_scene(index, seed, counts=(1,), base=base, grid=grid).data
 
 
-def problems(count: int, seed: int = 0, grid: int | None = None, client=None) -> list[dict]:
-    """``count`` single-cylinder problems of the stream ``seed``, as scenario
-    dicts: the first ``count`` draws that find a reference, in index order
-    (deterministic). With a Dask ``client`` the draws run on its workers (each
-    draw fits its cylinder's region, about 0.7 s here), ``count`` at a time
-    and then as many more as were refused; the same problems either way."""
+def problems(
+    count: int, seed: int = 0, grid: int | None = None, client=None, base=None
+) -> list[dict]:
+    """``count`` single-obstacle problems of the stream ``seed`` for the arm of
+    ``base`` (the paper's when None), as scenario dicts: the first ``count``
+    draws that find a problem, in index order (deterministic). With a Dask
+    ``client`` the draws run on its workers (each draw fits its obstacle's
+    region: about 0.7 s for the paper's arm, seconds in n joints), ``count``
+    at a time and then as many more as were refused; the same problems
+    either way."""
     out: list[dict] = []
     index = 0
     while len(out) < count:
         batch = range(index, index + count - len(out))
         if client is None:
-            drawn = [draw_problem(i, seed, grid) for i in batch]
+            drawn = [draw_problem(i, seed, grid, base) for i in batch]
         else:
             futures = [
                 client.submit(
-                    draw_problem, i, seed, grid, key=f"draw-{seed}-{i}", retries=TASK_RETRIES
+                    draw_problem, i, seed, grid, base, key=f"draw-{seed}-{i}", retries=TASK_RETRIES
                 )
                 for i in batch
             ]

@@ -96,6 +96,15 @@ def link_segments(swerve: SwerveDiagram, thetas) -> np.ndarray:
 
     Returns an array of shape (len(thetas), links, 2 ends, 2 coordinates).
     """
+    return link_segments_3d(swerve, thetas)[..., :2]
+
+
+def link_segments_3d(swerve: SwerveDiagram, thetas) -> np.ndarray:
+    """The links' centre lines (capsule axes) in the world at each pose,
+    posed with the plant (any arm: the capsules of every body of the arm).
+
+    Returns an array of shape (len(thetas), links, 2 ends, 3 coordinates).
+    """
     from pydrake.geometry import Capsule
 
     plant = swerve.plant
@@ -108,13 +117,13 @@ def link_segments(swerve: SwerveDiagram, thetas) -> np.ndarray:
             shape = inspector.GetShape(geometry_id)
             if isinstance(shape, Capsule):
                 capsules.append((body, inspector.GetPoseInFrame(geometry_id), shape.length()))
-    out = np.empty((len(thetas), len(capsules), 2, 2))
+    out = np.empty((len(thetas), len(capsules), 2, 3))
     for i, theta in enumerate(thetas):
         plant.SetPositions(context, swerve.arm, theta)
         for j, (body, X_BG, length) in enumerate(capsules):
             X_WG = plant.EvalBodyPoseInWorld(context, body) @ X_BG
             for k, z in enumerate((-0.5 * length, 0.5 * length)):
-                out[i, j, k] = (X_WG @ np.array([0.0, 0.0, z]))[:2]
+                out[i, j, k] = X_WG @ np.array([0.0, 0.0, z])
     return out
 
 
@@ -426,9 +435,22 @@ def _vmax_band(ax, vmax):
         ax.axhline(v, color="tab:green", lw=1, ls="--")
 
 
+def _num_joints(runs) -> int:
+    """The joints of the runs' arm."""
+    return next(iter(runs.values())).traces["theta"].shape[1]
+
+
+def _tall(figsize, n: int) -> tuple[float, float]:
+    """``figsize`` (drawn for two joints), taller by half its height per joint beyond two."""
+    width, height = figsize
+    return (width, height) if n <= 2 else (width, height * n / 2)
+
+
 def _per_joint_figure(fig, runs, trace, ylabel, title, *, peak_format, legend, figsize, band=None):
     """One panel per joint of ``trace`` against time, the variants overlaid."""
-    fig, axes, created = _grid(fig, figsize, 2, 1, sharex=True)
+    n = _num_joints(runs)
+    fig, axes, created = _grid(fig, _tall(figsize, n), n, 1, sharex=True, squeeze=False)
+    axes = axes[:, 0]
     for j, ax in enumerate(axes):
         if band is not None:
             _vmax_band(ax, band)
@@ -454,7 +476,8 @@ def figure5_joint_rates(runs, vmax, *, fig=None) -> Figure:
     """Joint rates against time, every variant, the V_max band.
 
     One axes per joint, so it takes ``fig=`` (an empty Figure or SubFigure
-    to draw into; a new 10 x 6.5 in Figure when None) and returns the Figure.
+    to draw into; a new 10 x 6.5 in Figure when None, 3.25 in taller per
+    joint beyond two) and returns the Figure.
     """
     return _per_joint_figure(
         fig,
@@ -474,9 +497,12 @@ def figure6_joint_angles(runs, t_ref, reference, *, fig=None) -> Figure:
     avoidance trajectory of the full variant.
 
     One axes per joint, so it takes ``fig=`` (an empty Figure or SubFigure
-    to draw into; a new 10 x 6.5 in Figure when None) and returns the Figure.
+    to draw into; a new 10 x 6.5 in Figure when None, 3.25 in taller per
+    joint beyond two) and returns the Figure.
     """
-    fig, axes, created = _grid(fig, (10, 6.5), 2, 1, sharex=True)
+    n = _num_joints(runs)
+    fig, axes, created = _grid(fig, _tall((10, 6.5), n), n, 1, sharex=True, squeeze=False)
+    axes = axes[:, 0]
     shown = featured(runs)
     full = runs.get(shown)
     for j, ax in enumerate(axes):
@@ -696,18 +722,21 @@ def _feedback_scales(ax, runs):
             )
     governed = runs.get("governed")
     if governed is not None:
+        n = governed.traces["s_feedback"].shape[1]
+        same = " = ".join(f"s{j + 1}" for j in range(n)) if n <= 4 else f"s1 = ... = s{n}"
         ax.plot(
             governed.traces["t"],
             governed.traces["s_feedback"][:, 0],
             LINESTYLES["governed"],
             color=COLORS["governed"],
             lw=1.3,
-            label=f"s1 = s2, governed (max {governed.traces['s_feedback'][:, 0].max():.2f})",
+            label=f"{same}, governed (max {governed.traces['s_feedback'][:, 0].max():.2f})",
         )
 
 
 def time_scales_figure(runs, *, fig=None) -> Figure:
-    """s (eta) for the variants that use it, s1 and s2 for the full variant.
+    """s (eta) for the variants that use it, s1 and s2 for the full variant
+    (two joints only), the governed variant's one feedback scale (s1 = ... = sn).
 
     Two axes, one above the other (s; s1 and s2), so it takes ``fig=`` (an
     empty Figure or SubFigure to draw into; a new 10 x 6 in Figure when
@@ -729,7 +758,10 @@ def time_scales_figure(runs, *, fig=None) -> Figure:
     for ax in axes:
         ax.legend(loc="upper right", fontsize=8)
         ax.grid(alpha=0.3)
-    fig.suptitle("Time-scale factors: feedforward s (19), feedback s1, s2 (28)-(29)")
+    if _num_joints(runs) == 2:
+        fig.suptitle("Time-scale factors: feedforward s (19), feedback s1, s2 (28)-(29)")
+    else:  # the paper's s1, s2 are for two joints; the governed scale is one for all
+        fig.suptitle("Time-scale factors: feedforward s (19), the governed feedback scale")
     return _done(fig, created)
 
 
@@ -737,7 +769,8 @@ def torques_figure(runs, *, fig=None) -> Figure:
     """Joint torques against time.
 
     One axes per joint, so it takes ``fig=`` (an empty Figure or SubFigure
-    to draw into; a new 10 x 6 in Figure when None) and returns the Figure.
+    to draw into; a new 10 x 6 in Figure when None, 3 in taller per joint
+    beyond two) and returns the Figure.
     """
     return _per_joint_figure(
         fig,

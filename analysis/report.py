@@ -1,4 +1,4 @@
-"""``swerve paper``: the paper's figures, the diagram graph and a summary, in one folder.
+"""``swerve paper``: the figures (the paper's, or an n-joint arm's), the diagram and a summary.
 
 The folder is written whole or not at all: everything goes into a hidden
 folder beside it, which replaces the target only at the end (and only with
@@ -67,6 +67,36 @@ TRACE_COLUMNS = [
 ]
 
 
+def arm_trace_columns(n: int) -> list[tuple]:
+    """The traces files' (column, unit, trace, index) for a scenario that is
+    not the paper's kind (n joints, or ellipsoid regions): one column per
+    joint of every per-joint signal; x is in joint coordinates (psi = D)."""
+
+    def joints(name, unit, trace, first=0):
+        return [(name.format(j + 1), unit, trace, first + j) for j in range(n)]
+
+    return [
+        ("t", "s", "t", None),
+        *joints("theta{}", "rad", "theta"),
+        *joints("theta{}_dot", "rad/s", "theta_dot"),
+        *joints("torque{}", "N m", "torque"),
+        *joints("x{}", "rad", "x"),
+        *joints("x{}_dot", "rad/s", "x_rate"),
+        *joints("x_ref{}", "rad", "x_ref"),
+        *joints("x_ref{}_dot", "rad/s", "x_ref_rate"),
+        *joints("theta_d{}", "rad", "theta_d"),
+        *joints("theta_r{}", "rad", "theta_r"),
+        ("tau", "s", "tau", None),
+        ("s", "1", "s", None),
+        *joints("s{}", "1", "s_feedback"),
+        ("clearance", "m", "clearance", None),
+        ("reference_clearance", "m", "reference_clearance", None),
+        ("slack", "1", "slack", None),
+        *joints("q_cmd{}", "rad", "diffik_reference"),
+        *joints("v_cmd{}", "rad/s", "diffik_reference", n),
+    ]
+
+
 def summary_rows(runs: dict[str, SimulationResult]) -> list[list]:
     """The summary table's rows, one per variant, as numbers (None: never settled)."""
     return report_columns([run.summary for run in runs.values()])[1]
@@ -99,11 +129,12 @@ def summary_markdown(runs) -> str:
     return "\n".join(lines)
 
 
-def write_traces_csv(path: Path, run: SimulationResult) -> Path:
+def write_traces_csv(path: Path, run: SimulationResult, trace_columns=None) -> Path:
     """The run's traces as CSV, one column per signal it has (a baseline logs
-    no x, x_ref, s or tau), units in the header."""
+    no x, x_ref, s or tau), units in the header; ``trace_columns`` as
+    TRACE_COLUMNS (the paper's kind of scenario, the default) or arm_trace_columns."""
     columns, names = [], []
-    for name, unit, trace, index in TRACE_COLUMNS:
+    for name, unit, trace, index in TRACE_COLUMNS if trace_columns is None else trace_columns:
         if trace not in run.traces:
             continue
         data = run.traces[trace]
@@ -136,12 +167,59 @@ def draw_padded_regions(meshcat, scenario: Scenario) -> list[str]:
     return paths
 
 
+def _moves_in_plane(scenario: Scenario, swerve, samples: int = 49) -> bool:
+    """Whether the arm's links stay in the plane z = 0 along the reference
+    (sampled) and every obstacle is a vertical prism on it: then the replay
+    is seen from above, with the padded regions (34) in the plane."""
+    from swerve.analysis.plots import link_segments_3d
+
+    if not all(obstacle.is_planar for obstacle in scenario.obstacles):
+        return False
+    path = scenario.path()
+    poses = [path.value(t) for t in np.linspace(0.0, path.end_time, samples)]
+    return bool(np.all(np.abs(link_segments_3d(swerve, poses)[..., 2]) < 1e-9))
+
+
+def _view_from_above(meshcat, scenario: Scenario, swerve) -> None:
+    """Looks down on the arm's plane (+x right, +y up), framing the arm's
+    reach and the padded obstacles, read from the model; draws the padded
+    regions (34)."""
+    from pydrake.math import RigidTransform, RotationMatrix
+
+    from swerve.analysis.plots import padded_outlines
+    from swerve.diagrams.swerve_diagram import arm_reach
+
+    reach = arm_reach(swerve)
+    outline = padded_outlines(scenario)
+    draw_padded_regions(meshcat, scenario)
+    lo = np.minimum(outline.min(axis=0), -reach) - 0.05
+    hi = np.maximum(outline.max(axis=0), reach) + 0.05
+    meshcat.Set2dRenderMode(
+        X_WC=RigidTransform(RotationMatrix.MakeXRotation(-np.pi / 2), [0.0, 0.0, 2.0]),
+        xmin=float(lo[0]),
+        xmax=float(hi[0]),
+        ymin=float(lo[1]),
+        ymax=float(hi[1]),
+    )
+
+
+def _view_in_3d(meshcat, scenario: Scenario, swerve) -> None:
+    """An oblique camera on an arm that leaves the plane: from the front
+    right, above, aimed between the base and the obstacles."""
+    from swerve.diagrams.swerve_diagram import arm_reach
+
+    reach = arm_reach(swerve)
+    target = 0.5 * np.mean([obstacle.position for obstacle in scenario.obstacles], axis=0)
+    camera = target + reach * np.array([1.2, -1.8, 1.2])
+    meshcat.SetCameraPose(camera_in_world=camera, target_in_world=target)
+
+
 def write_animation(path: Path, scenario: Scenario, variant: str = "full") -> Path:
     """Replays a variant in Meshcat and saves it as one offline HTML file:
-    the arm, every obstacle, and each obstacle's padded region (34) as a
-    dashed outline in the arm's plane."""
+    the arm and every obstacle; an arm in the plane z = 0 (the paper's) seen
+    from above, each obstacle's padded region (34) a dashed outline in the
+    plane; an arm that leaves the plane in 3-D, from an oblique camera."""
     from pydrake.geometry import StartMeshcat
-    from pydrake.math import RigidTransform, RotationMatrix
 
     # Drake logs "Meshcat listening for connections at ..." at INFO: a server
     # nobody connects to (the replay is saved as a file), so not in the progress.
@@ -153,23 +231,11 @@ def write_animation(path: Path, scenario: Scenario, variant: str = "full") -> Pa
     finally:
         drake_log.setLevel(level)
     try:
-        # Look down on the arm's plane from above (+x right, +y up), framing the
-        # arm's reach and the padded obstacle, read from the model.
-        from swerve.analysis.plots import padded_outlines
-        from swerve.diagrams.swerve_diagram import arm_reach
-
-        reach = arm_reach(make_swerve_diagram(scenario, variant=variant, log_period=None))
-        outline = padded_outlines(scenario)
-        draw_padded_regions(meshcat, scenario)
-        lo = np.minimum(outline.min(axis=0), -reach) - 0.05
-        hi = np.maximum(outline.max(axis=0), reach) + 0.05
-        meshcat.Set2dRenderMode(
-            X_WC=RigidTransform(RotationMatrix.MakeXRotation(-np.pi / 2), [0.0, 0.0, 2.0]),
-            xmin=float(lo[0]),
-            xmax=float(hi[0]),
-            ymin=float(lo[1]),
-            ymax=float(hi[1]),
-        )
+        swerve = make_swerve_diagram(scenario, variant=variant, log_period=None)
+        if scenario.planar_regions or _moves_in_plane(scenario, swerve):
+            _view_from_above(meshcat, scenario, swerve)
+        else:
+            _view_in_3d(meshcat, scenario, swerve)
         simulate(scenario, variant=variant, meshcat=meshcat)
         path.write_text(meshcat.StaticHtml())
     finally:
@@ -261,26 +327,129 @@ def _report_data(files: dict[str, str], runs, shown: str) -> list[str]:
     return lines
 
 
-def _report_markdown(files: dict[str, str], runs, scenario: Scenario, coverage: float) -> str:
+def _arm_intro(runs, scenario: Scenario) -> list[str]:
+    """The title and what was run, for an arm that is not the paper's kind
+    (n joints, or ellipsoid regions), and its regions."""
+    from swerve.systems.ellipsoid import as_ellipsoid, semi_axes
+
+    n, obstacles, regions = scenario.num_joints, len(scenario.obstacles), len(scenario.regions)
+    how = "fitted to the geometry from sampled poses" if scenario.fit.fit else "as given"
+    lines = [
+        f"# Swerve: an arm of {n} joints, {obstacles} obstacle{'s' * (obstacles > 1)}, "
+        f"{regions} region{'s' * (regions > 1)}",
+        "",
+        f"Arm {scenario.arm.urdf}, V_max = {scenario.control.vmax:g} rad/s, "
+        f"{scenario.duration:g} s simulated, psi = D with one ellipsoid squeeze per region and "
+        "the identity output map (docs/reading.md, section 11), the regions "
+        f"{how}, in the variants that work for any arm: {', '.join(runs)}. The paper's "
+        "feedback time scales (full) need its polar map, defined for one elliptic region of "
+        "two joints.",
+        "",
+    ]
+    for i, region in enumerate(scenario.regions):
+        region = as_ellipsoid(region)
+        semi = ", ".join(f"{v:.3f}" for v in semi_axes(region)[0])
+        theta0 = ", ".join(f"{v:.3f}" for v in region.theta0)
+        lines.append(
+            f"- Region {i}: theta0 = ({theta0}) rad, S1's semi-axes ({semi}) rad, "
+            f"k = {region.k:.3f}."
+        )
+    return lines
+
+
+def _arm_captions(files: dict[str, str], shown: str) -> list[tuple[str, str]]:
+    """(file key, caption) of each figure of an n-joint report, in its order."""
+    captions = [
+        (
+            "diagram_png",
+            f"The control system (Figure 2) as a Drake diagram, {shown} variant, loggers "
+            f"left out ([SVG]({files['diagram_svg']})).",
+        ),
+        (
+            "fig5_joint_rates",
+            "Joint rates against time, one panel per joint, every variant, the V_max band (as "
+            "the paper's Figure 5).",
+        ),
+        (
+            "fig6_joint_angles",
+            "Joint angles against time, one panel per joint, with the reference theta_r and the "
+            f"{shown} run's deformed reference theta_d = psi^-1(x_ref) (as the paper's Figure 6).",
+        ),
+        (
+            "joint_space_principal",
+            "Joint space in the plane through theta0 spanned by S1's two largest principal axes "
+            "(the labels give each axis's joint weights): S1 and S2 where the plane cuts them, "
+            "in this plane also their shadows, so a path drawn outside the S1 ellipse stays "
+            "outside S1; the reference, the deformed reference theta_d and each run's arm "
+            "path, projected onto the plane.",
+        ),
+        (
+            "joint_space_reference",
+            "The same in the plane through theta0 that holds the reference (theta_r and theta_d "
+            "lie in it when the reference moves along one straight segment): S1 and S2 where "
+            "the plane cuts them; the arm paths, projected, may leave the plane.",
+        ),
+        (
+            "workspace_3d",
+            f"The arm in the 3-D work space: snapshots of the {shown} run (its links' capsule "
+            "centre lines, coloured by time), the tip path of every run and of theta_d, the "
+            "obstacles as wireframes.",
+        ),
+        (
+            "clearance",
+            "Clearance (the geometry query's signed distance) against time, each variant and "
+            "the reference.",
+        ),
+        (
+            "time_scales",
+            "Time-scale factors: s (eta) of each variant, and the governed run's feedback time "
+            "scale (one for every joint).",
+        ),
+        ("torques", "Joint torques against time, one panel per joint."),
+    ]
+    return [(key, caption) for key, caption in captions if key in files]
+
+
+def _arm_coverage(coverage) -> str:
+    """The coverage sentence of an n-joint report, from joint_coverage's
+    (estimate, lower bound, colliding, poses)."""
+    estimate, lower, colliding, drawn = coverage
+    return (
+        f"S1 covers {100 * estimate:.2f} % of the colliding poses among {drawn} drawn uniformly "
+        f"from the joints' box ({colliding} collide; one-sided 95 % lower bound "
+        f"{100 * lower:.2f} %). "
+    )
+
+
+def _report_markdown(files: dict[str, str], runs, scenario: Scenario, coverage) -> str:
+    """report.md: ``coverage`` is the exact obstacle's share in S1 (the
+    paper's kind of scenario) or joint_coverage's tuple (any other)."""
     reference_min = next(iter(runs.values())).summary.reference_min_clearance_m
     shown = plots.featured(runs)
+    if scenario.planar_regions:
+        intro, captions = _report_intro(runs, scenario), _report_captions(files, shown)
+        covered = (
+            f"The ellipse S1 covers {100 * coverage:.2f} % of the exact joint-space obstacle. "
+        )
+    else:
+        intro, captions = _arm_intro(runs, scenario), _arm_captions(files, shown)
+        covered = _arm_coverage(coverage)
     lines = [
-        *_report_intro(runs, scenario),
+        *intro,
         "",
         "## Summary",
         "",
         summary_markdown(runs),
         "",
         f"The reference followed exactly reaches a clearance of {reference_min:.4f} m "
-        f"({'a collision' if reference_min < 0 else 'no collision'}). The ellipse S1 covers "
-        f"{100 * coverage:.2f} % of the exact joint-space obstacle. "
+        f"({'a collision' if reference_min < 0 else 'no collision'}). {covered}"
         f"This table alone: [summary.md]({files['summary_md']}), "
         f"[summary.csv]({files['summary_csv']}).",
         "",
         "## Figures",
         "",
     ]
-    for key, caption in _report_captions(files, shown):
+    for key, caption in captions:
         lines += [f"![{key}]({files[key]})", "", caption, ""]
     lines += _report_data(files, runs, shown)
     return "\n".join(lines) + "\n"
@@ -294,7 +463,11 @@ def write_paper_report(
     animation: bool = True,
     progress=print,
 ) -> tuple[Path, dict[str, SimulationResult]]:
-    """Runs every variant (the paper's three and governed) and writes the report folder ``out``.
+    """Runs every variant the scenario supports (the paper's three and
+    governed; none, feedforward and governed for an arm of n joints) and
+    writes the report folder ``out``: the paper's figures, or for an arm that
+    is not the paper's kind (n joints, or ellipsoid regions) the per-joint
+    ones, its joint space in two planes and its 3-D work space.
 
     The folder is built under a temporary name beside ``out`` and renamed into
     place at the end, marked as Swerve's (swerve.output); it is locked for the
@@ -319,7 +492,8 @@ def write_paper_report(
     return out, runs
 
 
-def _write_report_files(tmp: Path, scenario: Scenario, animation: bool, progress):
+def _run_variants(scenario: Scenario, progress) -> dict[str, SimulationResult]:
+    """Every variant the scenario supports, run; progress one line each."""
     runs = {}
     variants = supported_variants(scenario)
     for i, variant in enumerate(variants, 1):
@@ -332,12 +506,79 @@ def _write_report_files(tmp: Path, scenario: Scenario, animation: bool, progress
             f"{time.perf_counter() - t0:.1f} s: peak rate "
             f"{max(s.max_joint_rate):.3f} rad/s, min clearance {s.min_clearance_m:.4f} m"
         )
+    return runs
+
+
+def _measure_coverage(scenario: Scenario, progress):
+    """The exact joint-space obstacle on the torus grid (the paper's kind of
+    scenario) or joint_coverage's (estimate, bound, colliding, poses)."""
     t0 = time.perf_counter()
-    obstacle = measure_joint_space_obstacle(scenario)
+    if scenario.planar_regions:
+        obstacle = measure_joint_space_obstacle(scenario)
+        progress(
+            f"joint-space obstacle measured in {time.perf_counter() - t0:.1f} s "
+            f"(S1 covers {100 * obstacle.coverage:.2f} %)"
+        )
+        return obstacle
+    from swerve.diagrams.joint_fit import joint_coverage
+
+    coverage = joint_coverage(scenario)
     progress(
-        f"joint-space obstacle measured in {time.perf_counter() - t0:.1f} s "
-        f"(S1 covers {100 * obstacle.coverage:.2f} %)"
+        f"joint-space obstacle sampled in {time.perf_counter() - t0:.1f} s (S1 covers "
+        f"{100 * coverage[0]:.2f} % of {coverage[2]} colliding poses of {coverage[3]}, "
+        f"95 % lower bound {100 * coverage[1]:.2f} %)"
     )
+    return coverage
+
+
+def _paper_figures(save, scenario: Scenario, swerve, runs, obstacle, reference) -> None:
+    """The figures of the paper's kind of scenario (two joints, elliptic regions)."""
+    t_ref = next(iter(runs.values())).traces["t"]
+    reference_clearance = next(iter(runs.values())).traces["reference_clearance"]
+    try:  # the regions fitted from the geometry, beside hand-given ones
+        fitted = [f.region for f in fit_regions(scenario, grid=scenario.fit.grid)]
+        fitted = () if tuple(fitted) == scenario.regions else fitted
+    except ScenarioError:
+        fitted = ()
+    save("fig4_joint_space", plots.figure4_joint_space(scenario, obstacle, reference, fitted))
+    save(
+        "fig4_workspace",
+        plots.figure4_workspace(scenario, swerve, t_ref, reference, reference_clearance),
+    )
+    save("fig5_joint_rates", plots.figure5_joint_rates(runs, scenario.control.vmax))
+    save("fig6_joint_angles", plots.figure6_joint_angles(runs, t_ref, reference))
+    save("fig7_phi_r", plots.figure7_phi_r(scenario, runs, reference))
+    save("fig8_workspace", plots.figure8_workspace(scenario, swerve, runs))
+    save("clearance", plots.clearance_figure(runs))
+    save("time_scales", plots.time_scales_figure(runs))
+    save("torques", plots.torques_figure(runs))
+
+
+def _arm_figures(save, scenario: Scenario, swerve, runs, reference) -> None:
+    """The figures of any other arm (n joints, or ellipsoid regions): the
+    paper's per-joint ones, the joint space in two planes, the 3-D work space."""
+    from swerve.analysis import arm_figures
+
+    t_ref = next(iter(runs.values())).traces["t"]
+    save("fig5_joint_rates", plots.figure5_joint_rates(runs, scenario.control.vmax))
+    save("fig6_joint_angles", plots.figure6_joint_angles(runs, t_ref, reference))
+    if scenario.num_joints >= 2:
+        save("joint_space_principal", arm_figures.principal_plane_figure(scenario, runs, reference))
+        plane = arm_figures.reference_plane(scenario.regions[0], reference)
+        save(
+            "joint_space_reference",
+            arm_figures.principal_plane_figure(scenario, runs, reference, plane=plane),
+        )
+    save("workspace_3d", arm_figures.workspace_3d_figure(scenario, swerve, runs))
+    save("clearance", plots.clearance_figure(runs))
+    save("time_scales", plots.time_scales_figure(runs))
+    save("torques", plots.torques_figure(runs))
+
+
+def _write_report_files(tmp: Path, scenario: Scenario, animation: bool, progress):
+    runs = _run_variants(scenario, progress)
+    t0 = time.perf_counter()
+    coverage = _measure_coverage(scenario, progress)
     budget.check("before the report")
     shown = plots.featured(runs)
     swerve = make_swerve_diagram(scenario, variant=shown, log_period=None)
@@ -353,36 +594,26 @@ def _write_report_files(tmp: Path, scenario: Scenario, animation: bool, progress
     path = scenario.path()
     t_ref = next(iter(runs.values())).traces["t"]
     reference = np.array([path.value(t) for t in t_ref])
-    reference_clearance = next(iter(runs.values())).traces["reference_clearance"]
-    try:  # the regions fitted from the geometry, beside hand-given ones
-        fitted = [f.region for f in fit_regions(scenario, grid=scenario.fit.grid)]
-        fitted = () if tuple(fitted) == scenario.regions else fitted
-    except ScenarioError:
-        fitted = ()
 
     def save(key, fig):  # each as soon as drawn, so that one figure at a time is alive
         plots.save_figure(fig, put(key, f"{key}.png"))
 
-    save("fig4_joint_space", plots.figure4_joint_space(scenario, obstacle, reference, fitted))
-    save(
-        "fig4_workspace",
-        plots.figure4_workspace(scenario, swerve, t_ref, reference, reference_clearance),
-    )
-    save("fig5_joint_rates", plots.figure5_joint_rates(runs, scenario.control.vmax))
-    save("fig6_joint_angles", plots.figure6_joint_angles(runs, t_ref, reference))
-    save("fig7_phi_r", plots.figure7_phi_r(scenario, runs, reference))
-    save("fig8_workspace", plots.figure8_workspace(scenario, swerve, runs))
-    save("clearance", plots.clearance_figure(runs))
-    save("time_scales", plots.time_scales_figure(runs))
-    save("torques", plots.torques_figure(runs))
+    if scenario.planar_regions:
+        _paper_figures(save, scenario, swerve, runs, coverage, reference)
+        columns = None
+    else:
+        _arm_figures(save, scenario, swerve, runs, reference)
+        columns = arm_trace_columns(scenario.num_joints)
     progress(f"figures drawn in {time.perf_counter() - t0:.1f} s")
     write_summary_csv(put("summary_csv", "summary.csv"), runs)
     (put("summary_md", "summary.md")).write_text(summary_markdown(runs) + "\n")
     for variant, run in runs.items():
-        write_traces_csv(put(f"traces_{variant}", f"traces_{variant}.csv"), run)
+        write_traces_csv(put(f"traces_{variant}", f"traces_{variant}.csv"), run, columns)
     if animation:
         t0 = time.perf_counter()
         write_animation(put("animation", f"animation_{shown}.html"), scenario, shown)
         progress(f"animation recorded in {time.perf_counter() - t0:.1f} s")
-    (tmp / "report.md").write_text(_report_markdown(files, runs, scenario, obstacle.coverage))
+    if scenario.planar_regions:
+        coverage = coverage.coverage
+    (tmp / "report.md").write_text(_report_markdown(files, runs, scenario, coverage))
     return runs, files

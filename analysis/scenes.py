@@ -246,14 +246,22 @@ def run_scenes(
     output_maps=("polar",),
     grid=SCENE_GRID,
     progress=None,
+    base: Scenario | None = None,
 ):
-    """Scenes 0..count-1 of the stream ``seed``, each run for every variant
-    and output map: (scenes, rows)."""
+    """Scenes 0..count-1 of the stream ``seed`` for the arm of ``base`` (the
+    paper's when None; spheres on the arm for n joints,
+    swerve.analysis.arm_problems), each run for every variant and output
+    map: (scenes, rows)."""
+    from swerve.analysis.arm_problems import random_arm_scene
+
     scenes, rows = [], []
     start = time.perf_counter()
     for index in range(count):
         budget.check("between scenes")
-        scene = random_scene(index, seed, counts, grid=grid)
+        if base is not None and base.num_joints != 2:
+            scene = random_arm_scene(index, seed, counts, base)
+        else:
+            scene = random_scene(index, seed, counts, base=base or PAPER, grid=grid)
         scenes.append(scene)
         for variant in variants:
             for output_map in output_maps:

@@ -22,6 +22,7 @@ from pathlib import Path
 from swerve.analysis.sweep import REFERENCE_NAMES
 from swerve.diagrams.summary import json_help
 from swerve.diagrams.variants import (
+    ANY_ARM_METHODS,
     ANY_PSI_VARIANTS,
     BASELINES,
     METHODS,
@@ -252,6 +253,50 @@ def _scenario(args, *, runs_variant: bool = True):
     except ScenarioError as err:
         raise BadInput(f"{source_of(err, path, overrides)}: {err}") from None
     return scenario
+
+
+def _add_arm_options(parser) -> None:
+    """Which arm a command draws random problems for: a shipped one by name,
+    or a scenario file's arm (and its obstacles' kind)."""
+    from swerve.analysis.arm_problems import ARM_NAMES
+
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument(
+        "--arm",
+        choices=ARM_NAMES,
+        help="a shipped arm (default: two_link, the paper's; panda needs the robots extra)",
+    )
+    group.add_argument(
+        "--scenario",
+        metavar="FILE",
+        help="a scenario file whose arm the problems are drawn for (its obstacles, regions "
+        "and reference are drawn anew)",
+    )
+
+
+def _arm_base(args):
+    """The base scenario of --arm or --scenario; None for the paper's arm."""
+    from swerve.analysis.arm_problems import arm_scenario
+
+    if getattr(args, "scenario", None) is not None:
+        return _scenario(args, runs_variant=False)
+    if args.arm in (None, "two_link"):
+        return None
+    try:
+        return arm_scenario(args.arm)
+    except ScenarioError as err:
+        raise BadInput(f"--arm {args.arm}: {err}") from None
+
+
+def _choices_for(args, option: str, given, default, supported, why: str) -> list:
+    """An option's list for the arm: ``given`` checked against ``supported``,
+    or ``default`` filtered to it."""
+    if given is None:
+        return [v for v in default if v in supported]
+    refused = [v for v in given if v not in supported]
+    if refused:
+        raise BadInput(f"{option} {refused[0]}: {why}; use {', '.join(supported)}")
+    return list(given)
 
 
 def _failed_dir() -> Path:
@@ -780,9 +825,10 @@ def _scenes_parser(commands) -> None:
         nargs="+",
         action=Distinct,
         choices=OUTPUT_MAPS,
-        default=["polar"],
-        help="psi's output maps P to run, each at most once (default: polar)",
+        help="psi's output maps P to run, each at most once (default: polar; identity for an "
+        "arm of other than two joints)",
     )
+    _add_arm_options(parser)
     parser.add_argument(
         "--grid",
         type=_bounded_int("region.grid"),
@@ -804,6 +850,12 @@ def _scenes(args) -> int:
     from swerve.analysis.scenes import run_scenes, scenes_markdown, summarize_scenes, write_scenes
     from swerve.output import check_report_folder, output_lock
 
+    base = _arm_base(args)
+    planar = base is None or base.num_joints == 2
+    maps = _choices_for(
+        args, "--output-maps", args.output_maps, ["polar" if planar else "identity"],
+        OUTPUT_MAPS if planar else ("identity",), "the polar map is for two joints",
+    )  # fmt: skip
     out = check_report_folder(args.out, force=args.force, what=f"--out {args.out}")
     with output_lock(out, f"--out {out}"):
         scenes, rows = run_scenes(
@@ -811,9 +863,10 @@ def _scenes(args) -> int:
             args.seed,
             tuple(args.obstacles),
             tuple(args.variants),
-            tuple(args.output_maps),
+            tuple(maps),
             grid=args.grid,
             progress=lambda line: print(line, file=sys.stderr, flush=True),
+            base=base,
         )
         write_scenes(out, scenes, rows, force=args.force)
     print(scenes_markdown(summarize_scenes(rows)))
@@ -855,9 +908,10 @@ def _bench_parser(commands) -> None:
         nargs="+",
         action=Distinct,
         choices=METHODS,
-        default=list(METHODS),
-        help="which methods, each at most once (default: all of them)",
+        help="which methods, each at most once (default: every one the arm runs; full needs "
+        "two joints)",
     )
+    _add_arm_options(parser)
     parser.add_argument(
         "--workers",
         type=_bounded_int("--workers"),
@@ -904,10 +958,16 @@ def _bench(args) -> int:
             scheduler = check_scheduler_address(scheduler)
         except ValueError as err:
             raise BadInput(f"--scheduler {args.scheduler!r}: {err}") from None
+    base = _arm_base(args)
+    supported = METHODS if base is None or base.num_joints == 2 else ANY_ARM_METHODS
+    args.methods = _choices_for(
+        args, "--methods", args.methods, METHODS, supported,
+        "full (the paper's feedback scales) is defined for two joints",
+    )  # fmt: skip
     out = check_report_folder(args.out, force=args.force, what=f"--out {args.out}")
     with output_lock(out, f"--out {out}"):
         try:
-            drawn, rows = _bench_on_cluster(args, scheduler)
+            drawn, rows = _bench_on_cluster(args, scheduler, base)
         except SchedulerError as err:
             print(f"swerve bench: error: {err}; nothing run or written", file=sys.stderr)
             return EXIT_RUN_FAILED
@@ -936,7 +996,7 @@ def _bench(args) -> int:
     return 0
 
 
-def _bench_on_cluster(args, scheduler):
+def _bench_on_cluster(args, scheduler, base=None):
     """The problems drawn and the runs' rows, on the cluster (a local one, or
     the scheduler's), with the progress and timing lines on stderr."""
     from swerve.analysis.bench import (
@@ -970,7 +1030,7 @@ def _bench_on_cluster(args, scheduler):
                 flush=True,
             )
             started = time.perf_counter()
-            drawn = problems(args.problems, args.seed, client=client)
+            drawn = problems(args.problems, args.seed, client=client, base=base)
             runs_started = time.perf_counter()
             rows = run_bench(drawn, tuple(args.methods), client, progress=progress)
             print(file=sys.stderr)

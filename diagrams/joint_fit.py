@@ -582,7 +582,7 @@ def deformed(transform, theta_r) -> np.ndarray:
     """psi^-1(P(theta_r)): the pose the arm is asked to follow."""
     if isinstance(transform, JointTransform):
         return transform.inverse(theta_r)
-    x = transform.output_terms(*theta_r, 0.0, 0.0)
+    x = transform.output_terms(*np.asarray(theta_r, dtype=float).tolist(), 0.0, 0.0)
     return transform.inverse(x[:2])
 
 

@@ -566,6 +566,11 @@ def k_for_reference(scenario: Scenario) -> Scenario:
     }
     regions = []
     for region in scenario.regions:
+        if not isinstance(region, JointSpaceRegion):  # an ellipsoid in n joints
+            k = min([region.k] + [0.98 * float(region.rho(p)) for p in named.values()])
+            lowered = k < region.k and k > 1.0
+            regions.append(dataclasses.replace(region, k=k) if lowered else region)
+            continue
         k, _ = fit.choose_k(region, named, k_max=region.k)
         # unchanged where k cannot be lowered: check_region says why
         lowered = k < region.k and k > 1.0

@@ -107,6 +107,11 @@ ANY_PSI_VARIANTS = tuple(name for name in VARIANTS if CONTROLLERS[name].any_psi)
 """Swerve's variants that run any psi = P o D: eta needs only psi^-1, the
 governed scale only J and h (docs/reading.md, section 9)."""
 
+ANY_ARM_METHODS = tuple(name for name in METHODS if CONTROLLERS[name].any_psi or name in BASELINES)
+"""The methods that run an arm of any number of joints: Swerve's variants
+that need only psi^-1, J and h, and every baseline (docs/reading.md,
+section 11); full's polar map and feedback scales are two-dimensional."""
+
 
 def spec_of(variant, key: str = "control.variant") -> VariantSpec:
     """The VariantSpec of a variant's name; raises ScenarioError naming ``key``."""

@@ -1,0 +1,280 @@
+"""Random problems for an arm of any number of joints (``swerve bench`` and
+``swerve scenes`` with ``--arm`` or ``--scenario``), seeded.
+
+A problem (docs/n_joints.md reads the results):
+
+- a pose theta_s drawn in the arm's problem space (ARMS: the joints' box, or a
+  narrower one where the arm's obstacles are meant to meet a stretched arm),
+  and a sphere of radius in the arm's range centred on a point of the arm at
+  that pose (the tip, or a named body's origin): so the arm reaches it;
+- its region fitted from the geometry (swerve.diagrams.joint_fit, as
+  ``[region] fit = true`` fits it); a sphere whose region has no k > 1 with
+  room to squeeze is drawn again, and counted as refused;
+- a reference through theta_s: start theta_s - d and goal theta_s + d, with d
+  drawn so that both lie outside S2 by 10 % and inside the joints' limits,
+  the arm clear at both, held 1 s then moved at a speed drawn in SPEED times
+  V_max (V_max drawn in VMAX); the run lasts until the slowest traversal
+  within V_max has had time to finish, plus 3 s;
+- every check a run passes (coverage bound, S2 in the box, joint limits).
+
+The problem is written as a scenario file with its region given (theta0, L,
+k), so ``swerve simulate --scenario`` reruns it without fitting again.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from swerve.diagrams.scenario import Arm, Control, Obstacle, Reference, Scenario
+from swerve.systems.checks import ScenarioError
+
+VMAX = (1.0, 3.0)
+"""rad/s: V_max, uniform."""
+
+SPEED = (0.5, 1.0)
+"""The undeformed reference's joint rate, as a fraction of V_max, uniform."""
+
+MAX_DRAWS = 40
+"""Draws of one problem's sphere and reference before giving up on the index."""
+
+
+@dataclasses.dataclass(frozen=True)
+class ProblemSpace:
+    """Where an arm's random problems are drawn.
+
+    Attributes:
+        arm: the arm.
+        low, high: the box theta_s is drawn in, rad (None: the joints' box).
+        body: the body whose origin the sphere is centred on; None: the tip.
+        radius: the sphere's radius range, m.
+        half_move: the range of |d_j| of the reference, rad.
+    """
+
+    arm: Arm
+    low: tuple | None = None
+    high: tuple | None = None
+    body: str | None = None
+    radius: tuple = (0.03, 0.06)
+    half_move: tuple = (0.3, 1.2)
+
+
+PANDA_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
+PANDA_HOME = (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785)
+
+ARMS = {
+    "three_link": ProblemSpace(
+        Arm(urdf="package://swerve/three_link_arm.urdf"),
+        low=(-math.pi, -0.4, -0.4),
+        high=(math.pi, 0.4, 0.4),
+    ),
+    "spatial_arm": ProblemSpace(
+        Arm(urdf="package://swerve/spatial_arm.urdf"),
+        low=(-2.0, -0.8, -0.4),
+        high=(2.0, 1.0, 0.4),
+    ),
+    "panda": ProblemSpace(
+        Arm(
+            urdf="package://example-robot-data/robots/panda_description/urdf/panda_collision.urdf",
+            joints=PANDA_JOINTS,
+        ),
+        low=tuple(q - 0.3 for q in PANDA_HOME),
+        high=tuple(q + 0.3 for q in PANDA_HOME),
+        body="panda_link5",
+        radius=(0.04, 0.08),
+        half_move=(0.3, 0.8),
+    ),
+}
+"""The arms Swerve ships with their problem spaces (``--arm NAME``): the
+3-link planar arm and the 3-joint spatial arm with spheres at the tip of a
+stretched arm, and the Panda (the robots extra) with a sphere on its forearm
+(panda_link5) near its home pose."""
+
+
+def space_of(scenario: Scenario) -> ProblemSpace:
+    """The problem space of a scenario's arm: the shipped arm's, or the
+    joints' box and the tip for another."""
+    for space in ARMS.values():
+        if space.arm.urdf == scenario.arm.urdf and space.arm.joints == scenario.arm.joints:
+            return space
+    return ProblemSpace(scenario.arm)
+
+
+def _base(space: ProblemSpace, theta) -> Scenario:
+    from swerve.diagrams.region_fit import nowhere
+
+    n = len(theta)
+    return Scenario(
+        arm=space.arm,
+        obstacles=(Obstacle(shape="sphere", center=(9.0, 9.0, 9.0), radius=0.01),),
+        regions=(nowhere(n),),
+        control=Control(variant="governed"),
+        reference=Reference(times=(0.0,), waypoints=(tuple(theta),)),
+    )
+
+
+def _sphere(space: ProblemSpace, theta, rng) -> Obstacle:
+    """A sphere centred on the arm at theta (the tip, or the body's origin)."""
+    from swerve.diagrams.joint_fit import planning
+    from swerve.urdf import TIP_FRAME
+
+    model = planning(_base(space, theta))
+    plant = model.plant
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, np.asarray(theta, dtype=float))
+    frame = plant.GetFrameByName(space.body or TIP_FRAME, model.arm)
+    p = frame.CalcPoseInWorld(context).translation()
+    radius = round(float(rng.uniform(*space.radius)), 4)
+    return Obstacle(shape="sphere", center=tuple(round(float(v), 4) for v in p), radius=radius)
+
+
+def _box(space: ProblemSpace, n: int, scenario: Scenario):
+    """(low, high) of theta_s's box and the model's (lower, upper) limits."""
+    from swerve.diagrams.joint_fit import planning
+
+    model = planning(scenario)
+    low = model.lower if space.low is None else np.maximum(space.low, model.lower)
+    high = model.upper if space.high is None else np.minimum(space.high, model.upper)
+    return low, high, model.limits
+
+
+def draw_arm_problem(
+    index: int,
+    seed: int,
+    space: ProblemSpace,
+    n: int,
+    draws: list | None = None,
+    obstacles: int = 1,
+) -> dict | None:
+    """The problem's scenario dict, or None when MAX_DRAWS draws found none
+    (deterministic per index and seed). ``draws``, when given, collects why
+    each refused draw was refused. With several ``obstacles``, each is a
+    sphere on the arm at a pose of its own; the reference passes the first
+    one's."""
+    from swerve.diagrams.joint_fit import fit_joint_regions
+
+    rng = np.random.default_rng([seed, index])
+    low, high, limits = _box(space, n, _base(space, np.zeros(n)))
+    for _ in range(MAX_DRAWS):
+        theta_s = rng.uniform(low, high)
+        spheres = [_sphere(space, theta_s, rng)]
+        spheres += [_sphere(space, rng.uniform(low, high), rng) for _ in range(obstacles - 1)]
+        d = rng.uniform(*space.half_move, size=len(theta_s)) * rng.choice([-1.0, 1.0], len(theta_s))
+        start, goal = theta_s - d, theta_s + d
+        outside = np.any(np.minimum(start, goal) < limits[0]) or np.any(
+            np.maximum(start, goal) > limits[1]
+        )
+        if outside:
+            _refused(draws, "reference.waypoints: the reference leaves the joints' limits")
+            continue
+        scenario = _problem(space, spheres, start, goal, rng)
+        try:
+            fits = fit_joint_regions(scenario)
+            problem = _with_regions(scenario, fits)
+        except ScenarioError as err:
+            _refused(draws, str(err))
+            continue
+        return _problem_dict(problem)
+    return None
+
+
+def _refused(draws, why: str) -> None:
+    if draws is not None:
+        draws.append(why)
+
+
+def _problem(space: ProblemSpace, spheres, start, goal, rng) -> Scenario:
+    """The provisional problem: the spheres, the reference, V_max; a region
+    far away (the fit gives the real ones)."""
+    from swerve.diagrams.region_fit import nowhere
+
+    vmax = round(float(rng.uniform(*VMAX)), 3)
+    speed = float(rng.uniform(*SPEED)) * vmax
+    move = float(np.abs(goal - start).max()) / speed
+    start, goal = (tuple(round(float(v), 4) for v in p) for p in (start, goal))
+    return Scenario(
+        arm=space.arm,
+        obstacles=tuple(spheres),
+        regions=(nowhere(len(start)),),
+        control=Control(variant="governed", vmax=vmax),
+        reference=Reference(times=(0.0, 1.0, round(1.0 + move, 3)), waypoints=(start, start, goal)),
+    )
+
+
+def _with_regions(scenario: Scenario, fits) -> Scenario:
+    """The problem with its fitted regions, checked as a run checks it (the
+    start and goal outside S2 with 10 % to spare, the arm clear at both, the
+    segment through an S1, the coverage bound, the joint limits)."""
+    from swerve.analysis.sweep import reference_scenario
+    from swerve.diagrams.region_fit import check_region
+
+    regions = tuple(f.region for f in fits)
+    ends = (
+        np.asarray(scenario.reference.waypoints[0]),
+        np.asarray(scenario.reference.waypoints[-1]),
+    )
+    for region in regions:
+        if min(float(region.rho(e)) for e in ends) < 1.1 * region.k:
+            raise ScenarioError("reference.waypoints", "...", "start or goal within 1.1 S2")
+    segment = ends[0] + np.outer(np.linspace(0.0, 1.0, 201), ends[1] - ends[0])
+    if not any(min(float(r.rho(p)) for p in segment) < 0.9 for r in regions):
+        raise ScenarioError("reference.waypoints", "...", "the reference misses every S1")
+    problem = reference_scenario(scenario.replace(regions=regions), scenario.control.vmax)
+    check_region(problem)
+    return problem
+
+
+def _problem_dict(scenario: Scenario) -> dict:
+    """A scenario file's content for a problem, its regions given."""
+    arm = {"urdf": scenario.arm.urdf}
+    if scenario.arm.joints is not None:
+        arm["joints"] = list(scenario.arm.joints)
+    return {
+        "duration": scenario.duration,
+        "arm": arm,
+        "obstacles": [
+            {"shape": o.shape, "center": list(o.center), "radius": o.radius}
+            for o in scenario.obstacles
+        ],
+        "regions": [
+            {"theta0": list(r.theta0), "L": [list(row) for row in r.L], "k": float(r.k)}
+            for r in scenario.regions
+        ],
+        "control": {"variant": "governed", "vmax": scenario.control.vmax},
+        "reference": {
+            "times": list(scenario.reference.times),
+            "waypoints": [list(w) for w in scenario.reference.waypoints],
+        },
+    }
+
+
+def random_arm_scene(index: int, seed: int, counts, base: Scenario):
+    """Scene ``index`` of the stream ``seed`` for an arm of n joints, as
+    swerve.analysis.scenes.random_scene draws them for two: a number of
+    spheres drawn from ``counts``, their regions fitted, a reference through
+    the first."""
+    from swerve.analysis.scenes import Scene
+
+    rng = np.random.default_rng([seed, index, 1])
+    count = int(rng.choice(counts))
+    draws: list = []
+    data = draw_arm_problem(index, seed, space_of(base), base.num_joints, draws, obstacles=count)
+    if data is None:
+        return Scene(index, count, None, draws[-1] if draws else "no problem found")
+    return Scene(index, count, data)
+
+
+def arm_scenario(name: str) -> Scenario:
+    """The base scenario of a shipped arm (``--arm NAME``): the arm, its joints."""
+    from swerve.diagrams.scenario import PAPER
+
+    if name == "two_link":
+        return PAPER
+    space = ARMS[name]
+    return _base(space, np.zeros(len(space.low)))
+
+
+ARM_NAMES = ("two_link", *ARMS)
+"""The names ``--arm`` takes: the paper's arm and ARMS."""
