@@ -102,6 +102,12 @@ def populate_scene(
                 GeometrySet(arm_geometries), GeometrySet(obstacle_geometries)
             )
         )
+    else:
+        # A planning model measures the arm against the obstacles only: an
+        # arm's own links may overlap (the Panda's do, at every pose).
+        scene_graph.collision_filter_manager().Apply(
+            CollisionFilterDeclaration().ExcludeWithin(GeometrySet(arm_geometries))
+        )
     return Scene(plant, scene_graph, arm, arm_geometries, obstacle_geometries)
 
 

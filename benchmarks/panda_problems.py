@@ -1,0 +1,61 @@
+"""The Panda's random problems, one draw each: how many run, how many are
+refused and why, and the fit and run times.
+
+    python benchmarks/panda_problems.py [COUNT] [SEED]
+
+Each problem is one draw of swerve.analysis.arm_problems for the Panda (a
+sphere on its forearm, panda_link5, at a pose near home; a reference through
+that pose): fitted, checked and, where the checks pass, run with governed.
+Needs the robots extra (pip install "swerve[robots]").
+"""
+
+from __future__ import annotations
+
+import collections
+import sys
+import time
+
+import numpy as np
+
+from swerve.analysis import arm_problems
+from swerve.diagrams.run import SimulationError, simulate
+from swerve.diagrams.scenario_file import scenario_from_dict
+
+
+def main(count: int = 20, seed: int = 0) -> None:
+    space = arm_problems.ARMS["panda"]
+    arm_problems.MAX_DRAWS = 1  # one draw per problem: every refusal counted
+    reasons: collections.Counter = collections.Counter()
+    fits, runs = [], []
+    for index in range(count):
+        why: list = []
+        start = time.perf_counter()
+        data = arm_problems.draw_arm_problem(index, seed, space, 7, why)
+        fits.append(time.perf_counter() - start)
+        if data is None:
+            reason = why[0].split(":")[0] + ": " + why[0].split(": ", 1)[1][:60]
+            reasons[reason] += 1
+            print(f"{index}: refused in {fits[-1]:.1f} s: {why[0][:300]}", flush=True)
+            continue
+        start = time.perf_counter()
+        try:
+            s = simulate(scenario_from_dict(data)).summary
+        except SimulationError as err:
+            s = err.result.summary
+        runs.append(time.perf_counter() - start)
+        print(
+            f"{index}: ran in {runs[-1]:.1f} s: peak/V_max "
+            f"{max(s.max_joint_rate) / data['control']['vmax']:.3f}, min clearance "
+            f"{s.min_clearance_m:.4f} m, final error {s.final_error_rad:.4f} rad",
+            flush=True,
+        )
+    print(f"\n{count} problems: {len(runs)} ran, {count - len(runs)} refused")
+    for reason, n in reasons.most_common():
+        print(f"  {n} x {reason}")
+    print(f"draw and fit: median {np.median(fits):.1f} s, max {max(fits):.1f} s")
+    if runs:
+        print(f"run: median {np.median(runs):.1f} s")
+
+
+if __name__ == "__main__":
+    main(*(int(a) for a in sys.argv[1:3]))
