@@ -757,20 +757,20 @@ def _fit(args) -> int:
         raise BadInput(f"{where}{err}") from None
     dicts = [f.as_dict() for f in fits]
     notes = ""
-    for i, d in enumerate(dicts):
+    for i, (fit, d) in enumerate(zip(fits, dicts, strict=True)):
         which = (
             f"region {i} (obstacles {', '.join(map(str, d['obstacles']))}): "
             if len(fits) > 1
             else ""
         )
-        notes += (
-            f"# {which}S1 covers {100 * d['coverage']:.2f} % of the {d['colliding_points']} "
-            f"colliding grid points ({d['grid']} x {d['grid']} grid, margin {d['margin_m']:g} m);\n"
-            f"# area {d['area_rad2']:.4f} rad^2; {100 * d['s1_free_share']:.1f} % of S1 is free;\n"
-            f"# k = {d['k']:.4f} (a2 = {d['a2']:.5f}), limited by {d['k_bound']}.\n"
-        )
+        notes += fit.notes(which)
     # One region: its figures as one JSON object (as before); several: {"regions": [...]}.
     d = dicts[0] if len(dicts) == 1 else {"regions": dicts}
+    if args.verify is not None and scenario.num_joints != 2:
+        raise BadInput(
+            f"--verify {args.verify}: a grid is for two joints; the fit of "
+            f"{scenario.num_joints} joints reports its own bound, on an independent sample"
+        )
     if args.verify is not None:
         d["verify_grid"] = args.verify
         d["verify_coverage"] = coverage(scenario, [f.region for f in fits], grid=args.verify)

@@ -203,6 +203,20 @@ class JointRegionFit:
         )
         return f"{table}\ntheta0 = [{theta0}]\nL = [\n    {rows},\n]\nk = {self.region.k:.4g}\n"
 
+    def notes(self, which: str = "") -> str:
+        """The fit's figures as comment lines (`swerve fit` prints them)."""
+        f = self.fit
+        joints = ", ".join(str(j + 1) for j in np.nonzero(f.joints)[0])
+        return (
+            f"# {which}S1 covers {100 * f.coverage:.2f} % of the {f.check_colliding} colliding "
+            f"poses of {f.check_samples} i.i.d. ones: at least {100 * f.coverage_bound:.2f} % "
+            "(one-sided 95 % bound);\n"
+            f"# fitted to {f.colliding} of {f.samples} Sobol poses in joints {joints} (grown by "
+            f"{f.grow:.3f} rad), margin {self.margin:g} m, in {f.wall_s:.1f} s;\n"
+            f"# S1 fills {100 * f.box_share:.1f} % of the joints' box; k = {self.region.k:.4f}, "
+            f"limited by {self.k_bound}.\n"
+        )
+
     def as_dict(self) -> dict:
         f = self.fit
         return {

@@ -155,6 +155,16 @@ class RegionFit:
             f"k = {r.k!r}                       # limited by {self.k_bound}\n"
         )
 
+    def notes(self, which: str = "") -> str:
+        """The fit's figures as comment lines (`swerve fit` prints them)."""
+        d = self.as_dict()
+        return (
+            f"# {which}S1 covers {100 * d['coverage']:.2f} % of the {d['colliding_points']} "
+            f"colliding grid points ({d['grid']} x {d['grid']} grid, margin {d['margin_m']:g} m);\n"
+            f"# area {d['area_rad2']:.4f} rad^2; {100 * d['s1_free_share']:.1f} % of S1 is free;\n"
+            f"# k = {d['k']:.4f} (a2 = {d['a2']:.5f}), limited by {d['k_bound']}.\n"
+        )
+
     def as_dict(self) -> dict:
         r = self.region
         return {
