@@ -118,16 +118,21 @@ def axis_label(i: int, weights) -> str:
     return f"axis {i + 1} = {text}"
 
 
+def _in_plane(region, plane: Plane):
+    """(A, offset): rho = |A (p + offset)| at the plane's point p (its coordinates)."""
+    offset = (plane.theta0 - np.asarray(region.theta0)) @ plane.axes.T
+    if np.linalg.norm(plane.theta0 - np.asarray(region.theta0) - offset @ plane.axes) > 1e-9:
+        raise ValueError("the plane does not pass through the region's theta0")
+    return region.matrix @ plane.axes.T, offset
+
+
 def section(region, plane: Plane, scale: float = 1.0, n: int = 361) -> np.ndarray | None:
     """The boundary of scale S1 (scale k: S2) where the plane cuts it, in the
     plane's coordinates, an (n, 2) closed curve: an ellipse, the points
     (a, b) of rho = |L (a u + b v)| = scale; None where the plane cuts an
-    unbounded strip (L does not bound one of its directions)."""
+    unbounded strip (L does not bound one of its directions: strip_lines)."""
     region = as_ellipsoid(region)
-    offset = (plane.theta0 - np.asarray(region.theta0)) @ plane.axes.T
-    if np.linalg.norm(plane.theta0 - np.asarray(region.theta0) - offset @ plane.axes) > 1e-9:
-        raise ValueError("the plane does not pass through the region's theta0")
-    A = region.matrix @ plane.axes.T
+    A, offset = _in_plane(region, plane)
     lam, Q = np.linalg.eigh(A.T @ A)
     if lam[0] <= 1e-12 * lam[1]:
         return None
@@ -136,15 +141,35 @@ def section(region, plane: Plane, scale: float = 1.0, n: int = 361) -> np.ndarra
     return (circle * (scale / np.sqrt(lam))) @ Q.T - offset
 
 
+def strip_lines(region, plane: Plane, scale: float = 1.0) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Where the plane cuts scale S1 in a strip (a slab, or a plane along a
+    direction L does not bound): its two edges, each (a point, a direction),
+    in the plane's coordinates; [] for an ellipse (section) or a plane that
+    L does not see."""
+    region = as_ellipsoid(region)
+    A, offset = _in_plane(region, plane)
+    lam, Q = np.linalg.eigh(A.T @ A)
+    if lam[1] <= 0.0 or lam[0] > 1e-12 * lam[1]:
+        return []
+    d = scale / math.sqrt(lam[1])
+    return [(side * d * Q[:, 1] - offset, Q[:, 0]) for side in (-1.0, 1.0)]
+
+
 def _plane_regions(ax, scenario: Scenario, plane: Plane):
     """S1 (filled) and S2 of the first region where the plane cuts them, the
     other regions' theta0 projected."""
     region = as_ellipsoid(scenario.regions[0])
     s1, s2 = section(region, plane), section(region, plane, region.k)
+    labels = ("S1 (rho = 1)", f"S2 (rho < k = {region.k:.2f})")
     if s1 is not None:
         ax.fill(*s1.T, color="0.85", zorder=0)
-        ax.plot(*s1.T, "k-", lw=1.5, label="S1 (rho = 1)")
-        ax.plot(*s2.T, "k--", lw=1, label=f"S2 (rho < k = {region.k:.2f})")
+        ax.plot(*s1.T, "k-", lw=1.5, label=labels[0])
+        ax.plot(*s2.T, "k--", lw=1, label=labels[1])
+    for scale, style, label in ((1.0, "-", labels[0]), (region.k, "--", labels[1])):
+        for i, (point, direction) in enumerate(strip_lines(region, plane, scale)):
+            ax.axline(
+                point, point + direction, color="k", ls=style, label=label if i == 0 else None
+            )
     ax.plot(0.0, 0.0, "k+", ms=10, label="theta0")
     for i, other in enumerate(scenario.regions[1:], 1):
         p = project(plane, other.theta0)[0]
@@ -338,6 +363,10 @@ def _snapshots_3d(ax, swerve: SwerveDiagram, run, shown, end, count=13) -> np.nd
             ax.plot(*seg[0], "o", color=shades[n], ms=3)
     sm = ScalarMappable(cmap=ListedColormap(shades), norm=Normalize(t[picks[0]], t[picks[-1]]))
     ax.figure.colorbar(sm, ax=ax, label=f"snapshot time (s), {shown}", shrink=0.6, pad=0.08)
+    start = segments[:, 0, 0]  # the first link's inner end
+    if np.ptp(start, axis=0).max() < 1e-9 and np.linalg.norm(start[0]) > 1e-9:
+        # It never moves (a fixed column or shoulder, no capsule): joined to the base.
+        ax.plot(*np.array([np.zeros(3), start[0]]).T, "-", color="0.5", lw=3, label="base")
     return segments.reshape(-1, 3)
 
 
@@ -372,11 +401,13 @@ def workspace_3d_figure(scenario: Scenario, swerve: SwerveDiagram, runs, *, ax=N
     drawn += _tip_paths_3d(ax, swerve, runs, shown, max(1, len(t) // 600))
     end = min(t[-1], scenario.path().end_time + 0.5)
     drawn.append(_snapshots_3d(ax, swerve, run, shown, end))
-    ax.plot(0.0, 0.0, 0.0, "k^", ms=7, label="base (world origin)")
+    if created:  # a planar arm seen more from above, a spatial one more from the side
+        ax.view_init(elev=50 if np.ptp(drawn[-1][:, 2]) < 1e-9 else 25, azim=-65)
+    ax.plot(0.0, 0.0, 0.0, "k^", ms=7, label="world origin")
     _equal_aspect(ax, np.vstack(drawn))
     ax.set(xlabel="x (m)", ylabel="y (m)", zlabel="z (m)")
     ax.set_title(
         f"The arm in the work space (min clearance {run.summary.min_clearance_m:.4f} m, {shown})"
     )
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.02), ncol=2, fontsize=8)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.07), ncol=2, fontsize=8)
     return _done(ax.figure, created)

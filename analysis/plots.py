@@ -465,11 +465,41 @@ def _per_joint_figure(fig, runs, trace, ylabel, title, *, peak_format, legend, f
                 label=f"{LABELS[variant]} (peak {peak:{peak_format}})",
             )
         ax.set_ylabel(ylabel.format(j + 1))
-        ax.legend(loc=legend, fontsize=8)
+        if n == 2:  # the paper's figures, as they were
+            ax.legend(loc=legend, fontsize=8)
+        else:
+            _spread_scale(ax, runs, trace, j, band)
+            ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("t (s)")
     fig.suptitle(title)
     return _done(fig, created)
+
+
+SPREAD = 20.0
+"""Where the variants' peaks in a panel differ by more than this factor (a
+run that blows up beside one that does not), the panel of an arm of more
+than two joints is clipped to what the runs reach 98 % of the time, so
+that every run stays readable (the legend gives each peak)."""
+
+
+def _spread_scale(ax, runs, trace, j, band=None) -> None:
+    """Clips a panel whose peaks differ by more than SPREAD: to 1.3 times the
+    largest of the runs' 98th percentiles of |value| over time (resampled
+    uniformly, so that the short steps around a spike do not count more)."""
+    peaks = [np.abs(run.traces[trace][:, j]).max() for run in runs.values()]
+    small = max(min(peaks), band or 0.0)
+    if not (small > 0 and max(peaks) > SPREAD * small):
+        return
+    usual = []
+    for run in runs.values():
+        t = run.traces["t"]
+        grid = np.linspace(t[0], t[-1], 4000)
+        usual.append(np.percentile(np.abs(np.interp(grid, t, run.traces[trace][:, j])), 98.0))
+    limit = 1.3 * max(small, *usual)
+    if limit < max(peaks):
+        ax.set_ylim(-limit, limit)
+        ax.set_ylabel(f"{ax.get_ylabel()}\nclipped at +-{limit:.3g}")
 
 
 def figure5_joint_rates(runs, vmax, *, fig=None) -> Figure:
@@ -527,7 +557,10 @@ def figure6_joint_angles(runs, t_ref, reference, *, fig=None) -> Figure:
             )
         ax.set_ylabel(f"theta{j + 1} (rad)")
         ax.grid(alpha=0.3)
-    axes[0].legend(loc="upper left", fontsize=8)
+    if n == 2:
+        axes[0].legend(loc="upper left", fontsize=8)
+    else:  # beside the panels, on none of the n curves
+        axes[0].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     axes[-1].set_xlabel("t (s)")
     fig.suptitle("Figure 6: joint angles")
     return _done(fig, created)
@@ -702,7 +735,10 @@ def clearance_figure(runs, *, ax=None) -> Figure:
         ylabel="clearance (m)",
         title="Signed distance between the arm and the obstacle",
     )
-    ax.legend(loc="upper right", fontsize=8)
+    if _num_joints(runs) == 2:
+        ax.legend(loc="upper right", fontsize=8)
+    else:  # below the axes, on no curve
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.15), ncol=2, fontsize=8)
     ax.grid(alpha=0.3)
     return _done(ax.figure, created)
 

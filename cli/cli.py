@@ -648,6 +648,12 @@ def _sweep(args) -> int:
         args.out, force=args.force, what=f"--out {args.out}", protect=_inputs(args)
     )
     base = _scenario(args, runs_variant=False)
+    if base.num_joints != 2:
+        raise BadInput(
+            f"--scenario {args.scenario}: swerve sweep runs the paper's references on an arm of "
+            f"two joints, and this arm has {base.num_joints}; `swerve bench --scenario` draws "
+            "random problems for any arm"
+        )
     try:
         grid = (
             grid_from_dict(read_toml(args.grid, "grid file"), "") if args.grid is not None else None

@@ -321,6 +321,33 @@ def _fit_joint_regions(scenario: Scenario, margin, samples, seed, k) -> list[Joi
         region = dataclasses.replace(region, k=chosen)
         fits.append(JointRegionFit(region, why if k is None else "region.k (given)", fit,
                                    (index,), margin))  # fmt: skip
+    return _kept_apart(fits) if k is None else fits
+
+
+def _kept_apart(fits: list[JointRegionFit]) -> list[JointRegionFit]:
+    """The fits with the k of any two whose S2 meet lowered together (by 5 %
+    steps) until their S2 are apart; refused where that takes k below K_MIN."""
+    fits = list(fits)
+    for i in range(len(fits)):
+        for j in range(i + 1, len(fits)):
+            while _regions_meet(fits[i].region, fits[j].region, 1.0):
+                pair = [fits[i], fits[j]]
+                if min(f.region.k for f in pair) * 0.95 <= K_MIN:
+                    raise ScenarioError(
+                        "region.fit",
+                        True,
+                        f"obstacles {i} and {j} are too close in joint space: their regions "
+                        f"meet for every k > {K_MIN:g} (each squeeze needs an S2 of its own); "
+                        "move them apart",
+                    )
+                fits[i], fits[j] = (
+                    dataclasses.replace(
+                        f,
+                        region=dataclasses.replace(f.region, k=0.95 * f.region.k),
+                        k_bound=f"regions {i} and {j} kept apart",
+                    )
+                    for f in pair
+                )
     return fits
 
 

@@ -213,3 +213,14 @@ def test_the_panda_scenario_is_refused_saying_how_much_of_the_box_its_region_fil
         load_scenario(ROOT / "scenarios" / "panda.toml")
     message = str(refused.value)
     assert "region.k" in message and "S1 fills 100.0 % of the joints' box" in message
+
+
+def test_diffik_runs_an_arm_of_three_joints_its_command_within_vmax(three_link):
+    """Drake's differential IK on the 3-link arm: its joint-velocity
+    constraint holds the command within V_max (the arm, tracking it by
+    computed torque, may overshoot it, as on the paper's arm)."""
+    result = simulate(three_link, variant="diffik")
+    command = result.traces["diffik_reference"][:, 3:]
+    assert command.shape[1] == 3
+    assert np.abs(command).max() <= three_link.control.vmax * (1 + 1e-6)
+    assert result.summary.final_error_rad is not None
