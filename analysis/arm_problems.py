@@ -147,17 +147,21 @@ def draw_arm_problem(
     n: int,
     draws: list | None = None,
     obstacles: int = 1,
+    fits: int | None = None,
 ) -> dict | None:
     """The problem's scenario dict, or None when MAX_DRAWS draws found none
     (deterministic per index and seed). ``draws``, when given, collects why
     each refused draw was refused. With several ``obstacles``, each is a
     sphere on the arm at a pose of its own; the reference passes the first
-    one's."""
+    one's. ``fits``: the most draws that may reach the fit (None: any)."""
     from swerve.diagrams.joint_fit import fit_joint_regions
 
     rng = np.random.default_rng([seed, index])
     low, high, limits = _box(space, n, _base(space, np.zeros(n)))
+    fitted = 0
     for _ in range(MAX_DRAWS):
+        if fits is not None and fitted >= fits:
+            break
         theta_s = rng.uniform(low, high)
         spheres = [_sphere(space, theta_s, rng)]
         spheres += [_sphere(space, rng.uniform(low, high), rng) for _ in range(obstacles - 1)]
@@ -171,13 +175,31 @@ def draw_arm_problem(
             continue
         scenario = _problem(space, spheres, start, goal, rng)
         try:
-            fits = fit_joint_regions(scenario)
-            problem = _with_regions(scenario, fits)
+            _check_ends_clear(scenario)
+            fitted += 1
+            problem = _with_regions(scenario, fit_joint_regions(scenario))
         except ScenarioError as err:
             _refused(draws, str(err))
             continue
         return _problem_dict(problem)
     return None
+
+
+def _check_ends_clear(scenario: Scenario) -> None:
+    """The start and the goal clear of every obstacle (what the fit checks
+    first), without fitting."""
+    from swerve.diagrams.joint_fit import collisions
+
+    ends = np.array([scenario.reference.waypoints[0], scenario.reference.waypoints[-1]])
+    hits = collisions(scenario)(ends)[0]
+    for hit, key, what in zip(
+        hits,
+        ("initial.theta", "reference.waypoints"),
+        ("initial state", "final waypoint"),
+        strict=True,
+    ):
+        if hit:
+            raise ScenarioError(key, "...", f"the {what} collides with an obstacle")
 
 
 def _refused(draws, why: str) -> None:

@@ -522,9 +522,9 @@ def _measure_coverage(scenario: Scenario, progress):
         return obstacle
     from swerve.diagrams.joint_fit import joint_coverage
 
-    coverage = joint_coverage(scenario)
+    coverage = joint_coverage(scenario)  # measured already by the runs' checks, and cached
     progress(
-        f"joint-space obstacle sampled in {time.perf_counter() - t0:.1f} s (S1 covers "
+        f"joint-space obstacle: S1 covers "
         f"{100 * coverage[0]:.2f} % of {coverage[2]} colliding poses of {coverage[3]}, "
         f"95 % lower bound {100 * coverage[1]:.2f} %)"
     )

@@ -24,18 +24,24 @@ from swerve.diagrams.scenario_file import scenario_from_dict
 
 def main(count: int = 20, seed: int = 0) -> None:
     space = arm_problems.ARMS["panda"]
-    arm_problems.MAX_DRAWS = 1  # one draw per problem: every refusal counted
+    # Each problem draws until its first sphere and reference that reach the
+    # fit (the start and goal inside the limits and clear of the sphere).
     reasons: collections.Counter = collections.Counter()
     fits, runs = [], []
     for index in range(count):
         why: list = []
         start = time.perf_counter()
-        data = arm_problems.draw_arm_problem(index, seed, space, 7, why)
+        data = arm_problems.draw_arm_problem(index, seed, space, 7, why, fits=1)
         fits.append(time.perf_counter() - start)
+        cheap = [w for w in why if "region" not in w.split(" = ")[0]]
         if data is None:
-            reason = why[0].split(":")[0] + ": " + why[0].split(": ", 1)[1][:60]
+            reason = why[-1].split(" = ")[0] + ": " + why[-1].split(": ", 1)[1][:70]
             reasons[reason] += 1
-            print(f"{index}: refused in {fits[-1]:.1f} s: {why[0][:300]}", flush=True)
+            print(
+                f"{index}: refused in {fits[-1]:.1f} s ({len(cheap)} draws redrawn before the "
+                f"fit): {why[-1][:300]}",
+                flush=True,
+            )
             continue
         start = time.perf_counter()
         try:

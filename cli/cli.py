@@ -436,11 +436,13 @@ def _paper_parser(commands) -> None:
         "paper",
         help="run every variant and write the paper's figures and a report",
         description=(
-            "Run the experiment (the paper's, or a scenario file's) in every variant (the paper's "
-            "none, feedforward and full, and Swerve's governed) and write into DIR: the diagram "
-            "graph, Figures 4-8, clearance, "
-            "time scales and torques, a summary table (Markdown and CSV), the traces (CSV), a "
-            "Meshcat animation of the full variant (HTML) and report.md linking them."
+            "Run the experiment (the paper's, or a scenario file's) in every variant the arm "
+            "runs (the paper's none, feedforward and full, and Swerve's governed; full needs "
+            "two joints) and write into DIR: the diagram graph, Figures 4-8 (for an arm of n "
+            "joints: the joint rates and angles per joint, joint space in the region's planes "
+            "and the work space in 3-D), clearance, time scales and torques, a summary table "
+            "(Markdown and CSV), the traces (CSV), a Meshcat animation of the featured variant "
+            "(HTML) and report.md linking them."
         ),
     )
     _add_scenario_options(parser, variant=False)
