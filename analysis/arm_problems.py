@@ -97,8 +97,10 @@ def space_of(scenario: Scenario) -> ProblemSpace:
     """The problem space of a scenario's arm: the shipped arm's, or the
     joints' box and the tip for another."""
     for space in ARMS.values():
-        if space.arm.urdf == scenario.arm.urdf and space.arm.joints == scenario.arm.joints:
+        if space.arm == scenario.arm:
             return space
+        if space.arm.urdf == scenario.arm.urdf and space.arm.joints == scenario.arm.joints:
+            return dataclasses.replace(space, arm=scenario.arm)  # its welds, base, radius
     return ProblemSpace(scenario.arm)
 
 
@@ -248,14 +250,42 @@ def _with_regions(scenario: Scenario, fits) -> Scenario:
     return problem
 
 
+def arm_table(arm: Arm) -> dict:
+    """The [arm] table of a scenario file: every key that is set."""
+    table = {"urdf": arm.urdf}
+    for name in ("link_radius", "joints", "welded", "base"):
+        value = getattr(arm, name)
+        if value is not None:
+            table[name] = dict(value) if name == "welded" else value
+    return table
+
+
+def arm_of_file(path) -> Scenario:
+    """The base scenario of a scenario file's arm alone (its [arm] table; the
+    rest of the file is not read): for drawing random problems for it."""
+    from pathlib import Path
+
+    from pydrake.multibody.plant import MultibodyPlant
+
+    from swerve.diagrams.scenario import PAPER
+    from swerve.diagrams.scenario_file import read_toml, resolve_urdf
+    from swerve.diagrams.scene import _make_parser, load_arm
+
+    table = dict(read_toml(path).get("arm", {}))
+    if "urdf" in table:
+        table["urdf"] = resolve_urdf(table["urdf"], Path(path).parent)
+    arm = Arm(**table)
+    plant = MultibodyPlant(time_step=0.0)
+    load_arm(_make_parser(plant), plant, PAPER.replace(arm=arm))
+    n = plant.num_positions()
+    return PAPER.replace(arm=arm) if n == 2 else _base(ProblemSpace(arm), np.zeros(n))
+
+
 def _problem_dict(scenario: Scenario) -> dict:
     """A scenario file's content for a problem, its regions given."""
-    arm = {"urdf": scenario.arm.urdf}
-    if scenario.arm.joints is not None:
-        arm["joints"] = list(scenario.arm.joints)
     return {
         "duration": scenario.duration,
-        "arm": arm,
+        "arm": arm_table(scenario.arm),
         "obstacles": [
             {"shape": o.shape, "center": list(o.center), "radius": o.radius}
             for o in scenario.obstacles

@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from swerve.analysis.arm_problems import arm_table
 from swerve.analysis.sweep import random_references, reference_scenario
 from swerve.diagrams import budget
 from swerve.diagrams.region_fit import _NOWHERE, check_region, fit_ellipses
@@ -119,8 +120,7 @@ def scene_dict(scenario: Scenario, grid: int) -> dict:
     obstacles, ``[region] fit = true`` and its reference and V_max."""
     return {
         "duration": scenario.duration,
-        "arm": {"urdf": scenario.arm.urdf}
-        | ({} if scenario.arm.link_radius is None else {"link_radius": scenario.arm.link_radius}),
+        "arm": arm_table(scenario.arm),
         "obstacles": [{"center": list(o.center), "radius": o.radius} for o in scenario.obstacles],
         "region": {"fit": True, "grid": grid},
         "control": {

@@ -276,10 +276,16 @@ def _add_arm_options(parser) -> None:
 
 def _arm_base(args):
     """The base scenario of --arm or --scenario; None for the paper's arm."""
-    from swerve.analysis.arm_problems import arm_scenario
+    from swerve.analysis.arm_problems import arm_of_file, arm_scenario
+    from swerve.diagrams.scenario_file import ScenarioFileError
 
     if getattr(args, "scenario", None) is not None:
-        return _scenario(args, runs_variant=False)
+        try:
+            return arm_of_file(args.scenario)  # only its [arm]: the rest is drawn
+        except ScenarioFileError as err:
+            raise BadInput(str(err)) from None
+        except (ScenarioError, TypeError) as err:
+            raise BadInput(f"{args.scenario}: {err}") from None
     if args.arm in (None, "two_link"):
         return None
     try:

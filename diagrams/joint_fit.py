@@ -246,6 +246,12 @@ def k_limit(region: EllipsoidRegion, lower, upper, named: dict) -> tuple[float, 
     extent = np.linalg.norm(np.linalg.pinv(L), axis=1)  # S1's half-width along each joint
     theta0 = np.asarray(region.theta0)
     k, why, joint = K_MAX, f"k <= {K_MAX:g}", None
+    # A joint whose column of L is not zero must lie in L's row space, or S1
+    # is unbounded along a slanted direction that moves it.
+    P = region._P
+    for j in np.nonzero(np.abs(L).sum(axis=0) > 1e-12)[0]:
+        if np.linalg.norm(P[:, j] - np.eye(len(theta0))[:, j]) > 1e-9:
+            return 0.0, f"S1 unbounded along a direction that moves joint {j + 1}", int(j)
     for j in np.nonzero(extent > 1e-12)[0]:
         room = min(theta0[j] - lower[j], upper[j] - theta0[j], math.pi)
         if room / extent[j] < k:
@@ -368,7 +374,9 @@ def _fit_file_key(scenario: Scenario, *settings) -> str:
     from swerve.urdf.robots import model_path
 
     h = hashlib.sha256(Path(model_path(scenario.arm.urdf)).read_bytes())
-    h.update(repr((FIT_CACHE_VERSION, _geometry_key(scenario), settings)).encode())
+    # The start matters too: the fit refuses one that collides, and k keeps it outside S2.
+    start = tuple(scenario.theta_initial().tolist())
+    h.update(repr((FIT_CACHE_VERSION, _geometry_key(scenario), start, settings)).encode())
     return h.hexdigest()[:24]
 
 
@@ -596,6 +604,8 @@ def check_joint_limits(scenario: Scenario) -> None:
     has no position limits; docs/reading.md, section 11)."""
     model = planning(scenario)
     lower, upper = model.limits
+    if not (np.isfinite(lower).any() or np.isfinite(upper).any()):
+        return  # an arm without position limits (the paper's)
     transform = scenario.transform()
     path = scenario.path()
     end = path.end_time
@@ -627,10 +637,10 @@ def deformed(transform, theta_r) -> np.ndarray:
     return transform.inverse(x[:2])
 
 
-def limit_violation(scenario: Scenario, theta: np.ndarray) -> float:
-    """The most any joint of the traces ``theta`` (N x n) goes past its
-    position limit, rad (0 within them)."""
-    lower, upper = planning(scenario).limits
+def limit_violation(plant, theta: np.ndarray) -> float:
+    """The most any joint of the traces ``theta`` (N x n) goes past the
+    plant's position limits, rad (0 within them)."""
+    lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
     if not len(theta):
         return 0.0
     over = np.maximum(theta - upper, lower - theta)

@@ -262,8 +262,7 @@ def reference_min_clearance(swerve: SwerveDiagram, t_end: float) -> float:
     """
     sc = swerve.scenario
     key = (
-        sc.arm.urdf,
-        sc.arm.link_radius,
+        sc.arm.key(),
         tuple(o.key() for o in sc.obstacles),
         tuple(sc.reference.times),
         tuple(map(tuple, sc.reference.waypoints)),
@@ -395,11 +394,11 @@ def _variant_figures(swerve: SwerveDiagram, traces) -> dict:
     return figures
 
 
-def limit_violation(scenario, theta) -> float:
-    """How far the traces went past the model's position limits, rad."""
+def limit_violation(swerve: SwerveDiagram, theta) -> float:
+    """How far the traces went past the arm's position limits, rad."""
     from swerve.diagrams.joint_fit import limit_violation as past_limits
 
-    return past_limits(scenario, np.asarray(theta))
+    return past_limits(swerve.plant, np.asarray(theta))
 
 
 def summarize(
@@ -453,7 +452,7 @@ def summarize(
         "collided": bool(min_clearance is not None and min_clearance < 0.0),
         "entered_s1": bool(s1_margin < 1.0),
         "min_r_over_mu": float(s1_margin),
-        "joint_limit_violation": limit_violation(scenario, theta),
+        "joint_limit_violation": limit_violation(swerve, theta),
         "settle_time_s": settle_time(t, theta, target),
         "final_error_rad": float(np.max(np.abs(theta[-1] - target))),
         "max_s": float(s.max()) if s is not None and len(s) else None,

@@ -216,6 +216,8 @@ class Obstacle:
             if math.hypot(*axis) == 0.0:
                 raise ScenarioError(f"{key}.axis", list(axis), "must not be zero")
         number(f"{key}.yaw", self.yaw, unit="rad")
+        if self.yaw != 0.0 and self.shape != "box":
+            raise ScenarioError(f"{key}.yaw", self.yaw, 'applies to shape = "box" only')
         if self.rpy is not None:
             if self.yaw != 0.0:
                 raise ScenarioError(f"{key}.rpy", list(self.rpy), "give rpy or yaw, not both")
@@ -704,14 +706,24 @@ def _check_outside_s1(region, name, waypoints, theta) -> None:
             )
     for i in range(len(waypoints) - 1):
         a, b = np.array(waypoints[i]), np.array(waypoints[i + 1])
-        d = b - a
-        t = np.clip(np.dot(theta0 - a, d) / max(np.dot(d, d), 1e-300), 0.0, 1.0)
-        if np.linalg.norm(a + t * d - theta0) < 1e-9:
+        # Where L (the paper's: the identity) maps the segment closest to 0:
+        # theta0 itself, or for a region of rank m < n the set L (theta -
+        # theta0) = 0, which D^-1 has no image of.
+        L = region.matrix if isinstance(region, EllipsoidRegion) else np.eye(len(theta0))
+        u, v = L @ (a - theta0), L @ (b - a)
+        t = np.clip(-np.dot(u, v) / max(np.dot(v, v), 1e-300), 0.0, 1.0)
+        if np.linalg.norm(u + t * v) < 1e-9:
+            slab = isinstance(region, EllipsoidRegion) and region.rank == 1
             raise ScenarioError(
                 "reference.waypoints",
                 [list(waypoints[i]), list(waypoints[i + 1])],
-                f"the segment passes through theta0 = {format_value(list(region.theta0))}"
-                ", where phi is undefined; move it off theta0",
+                "the segment crosses a region whose S1 is a slab across joint space (it bounds "
+                "one direction of the joints only), which no path goes around; give the region "
+                "bounds in at least two directions (L of two rows or more)"
+                if slab
+                else f"the segment passes through theta0 = {format_value(list(region.theta0))}"
+                " (or the set a region of lower rank squeezes into it), where psi^-1 is "
+                "undefined; move it off theta0",
             )
     if region_contains(region, theta):
         raise ScenarioError(

@@ -91,7 +91,8 @@ def populate_scene(
         )
     for body, obstacle in zip(obstacle_bodies, scenario.obstacles, strict=True):
         _shape_obstacle(scene_graph, plant, body, obstacle)
-    exact_cylinder_distances(scene_graph, plant, arm_bodies, obstacle_bodies)
+    if turns_in_plane(plant, arm):
+        exact_cylinder_distances(scene_graph, plant, arm_bodies, obstacle_bodies)
     arm_geometries = [g for b in arm_bodies for g in plant.GetCollisionGeometriesForBody(b)]
     obstacle_geometries = [
         g for b in obstacle_bodies for g in plant.GetCollisionGeometriesForBody(b)
@@ -168,6 +169,14 @@ def load_arm(parser: Parser, plant: MultibodyPlant, scenario: Scenario):
             raise ScenarioError(
                 "arm.joints", name, f"is not a movable joint of the model ({', '.join(names)})"
             )
+    if driven != [name for name in names if name in driven]:
+        raise ScenarioError(
+            "arm.joints",
+            list(driven),
+            "must list the joints in the model's order ("
+            + ", ".join(name for name in names if name in driven)
+            + "): the state, the reference and the torques are in that order",
+        )
     welded = dict(spec.welded or {})
     for name in welded:
         if name not in names or name in driven:
@@ -340,6 +349,22 @@ def _in_plane_round(shape, X_WG: RigidTransform) -> bool:
     return isinstance(shape, Capsule) and abs(X_WG.rotation().matrix()[2, 2]) < 1e-12
 
 
+def turns_in_plane(plant: MultibodyPlant, arm) -> bool:
+    """Whether every movable joint of the arm turns about the world's z axis
+    (a planar arm, as the paper's): then its links stay in their planes."""
+    context = plant.CreateDefaultContext()
+    for index in plant.GetJointIndices(arm):
+        joint = plant.get_joint(index)
+        if joint.num_velocities() == 0:
+            continue
+        if joint.type_name() != "revolute":
+            return False
+        R_WF = joint.frame_on_parent().CalcPoseInWorld(context).rotation().matrix()
+        if abs(abs((R_WF @ np.asarray(joint.revolute_axis()))[2]) - 1.0) > 1e-9:
+            return False
+    return True
+
+
 def exact_cylinder_distances(scene_graph, plant, arm_bodies, obstacle_bodies) -> None:
     """Gives each vertical obstacle cylinder centred in the arm's plane the
     proximity shape of a Sphere of its radius, where every arm collision
@@ -353,7 +378,8 @@ def exact_cylinder_distances(scene_graph, plant, arm_bodies, obstacle_bodies) ->
     FCL's GJK, which errs intermittently: up to 3.3 mm at 34 mm clearance, on
     a quarter of the poses by more than 1 um (measured against the closed
     form; docs/baselines.md). The visual geometry stays the cylinder; the
-    obstacle of any other arm keeps its cylinder."""
+    obstacle of any other arm keeps its cylinder. Only for an arm whose joints
+    all turn about z (turns_in_plane): the arm's pose at q = 0 tells the rest."""
     context = plant.CreateDefaultContext()
     inspector = scene_graph.model_inspector()
 

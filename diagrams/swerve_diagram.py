@@ -34,6 +34,7 @@ from swerve.diagrams.scene import (
     add_plant_and_scene,
     controller_model_context,
     make_controller_plant,
+    turns_in_plane,
 )
 from swerve.diagrams.variants import VariantSpec
 from swerve.systems.checks import ScenarioError, instance, joint_points, number
@@ -223,9 +224,9 @@ def _add_actuation(builder, scenario: Scenario, scene: Scene, actuation):
     applied = actuation
     limits = scenario.torque_limits()
     if limits is not None:
-        saturation = builder.AddNamedSystem(
-            "torque_limit", Saturation(-np.array(limits), np.array(limits))
-        )
+        # The limits are per joint; the actuation is in the actuators' order.
+        limits = scene.plant.MakeActuationMatrix().T @ np.array(limits)
+        saturation = builder.AddNamedSystem("torque_limit", Saturation(-limits, limits))
         builder.Connect(applied, saturation.get_input_port())
         applied = saturation.get_output_port()
     if scenario.control.period is not None:
@@ -341,7 +342,7 @@ def arm_reach(swerve: SwerveDiagram, samples: int = 73) -> float:
     the reach). Shapes without a closed-form bound (meshes) fall back to 2 m.
     """
     plant, arm = swerve.plant, swerve.arm
-    if plant.num_positions(arm) != 2:
+    if plant.num_positions(arm) != 2 or not turns_in_plane(plant, arm):
         return chain_reach(swerve)
     inspector = swerve.scene_graph.model_inspector()
     context = plant.CreateDefaultContext()

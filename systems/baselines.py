@@ -145,6 +145,8 @@ class BaselineController(LeafSystem):
         self._kp, self._kd = np.asarray(kp, dtype=float), np.asarray(kd, dtype=float)
         self._vmax = float(vmax)
         n = self._n = controller_plant.num_velocities()
+        B = controller_plant.MakeActuationMatrix()
+        self._to_actuation = None if np.array_equal(B, np.eye(n)) else np.linalg.inv(B)
         self._kd_min = float(np.min(self._kd))
         self._eta = potential_gain(float(np.min(self._kp)))
         self._alpha = barrier_rates(float(np.min(self._kp)), self._kd_min)
@@ -337,7 +339,9 @@ class BaselineController(LeafSystem):
         a, _ = self._command.Eval(context)
         plant_context, forces = self._plant_context.Eval(context)
         self._plant.CalcForceElementsContribution(plant_context, forces)
-        output.SetFromVector(self._plant.CalcInverseDynamics(plant_context, a, forces))
+        tau = self._plant.CalcInverseDynamics(plant_context, a, forces)
+        # Actuation u with B u = tau (B: the plant's actuation matrix).
+        output.SetFromVector(tau if self._to_actuation is None else self._to_actuation @ tau)
 
     def _calc_slack(self, context, output):
         output.SetAtIndex(0, self._command.Eval(context)[1])

@@ -33,6 +33,7 @@ from functools import partial
 
 import numpy as np
 
+from swerve.systems.ellipsoid import JointTransform
 from swerve.systems.region import (
     JointSpaceRegion,
     mu,
@@ -227,8 +228,6 @@ class Transform:
 def as_transform(region_or_transform) -> Transform:
     """A Transform from a JointSpaceRegion (the paper's psi), or the Transform
     or JointTransform (n joints) given."""
-    from swerve.systems.ellipsoid import JointTransform
-
     if isinstance(region_or_transform, Transform | JointTransform):
         return region_or_transform
     return Transform((region_or_transform,))

@@ -56,7 +56,10 @@ class EllipsoidRegion:
     axes: tuple | None = None
 
     def __post_init__(self):
-        theta0 = np.asarray(self.theta0, dtype=float)
+        try:
+            theta0 = np.asarray(self.theta0, dtype=float)
+        except (TypeError, ValueError):
+            theta0 = np.array([np.nan])
         if theta0.ndim != 1 or not len(theta0) or not np.all(np.isfinite(theta0)):
             raise ScenarioError("region.theta0", self.theta0, "must be n finite numbers (rad)")
         if self.L is None:
@@ -67,10 +70,13 @@ class EllipsoidRegion:
             L = _axes_matrix(theta0, self.semi_axes, self.axes)
         else:
             if self.semi_axes is not None or self.axes is not None:
+                key = "semi_axes" if self.semi_axes is not None else "axes"
                 raise ScenarioError(
-                    "region.semi_axes", self.semi_axes, "give L or semi_axes (and axes), not both"
+                    f"region.{key}", getattr(self, key), "give L or semi_axes (and axes), not both"
                 )
             try:
+                if np.asarray(self.L).dtype == bool:
+                    raise TypeError
                 L = np.atleast_2d(np.asarray(self.L, dtype=float))
             except (TypeError, ValueError):
                 raise ScenarioError("region.L", self.L, "must be a matrix of numbers") from None
