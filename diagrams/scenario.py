@@ -269,11 +269,14 @@ class FitSettings:
 
     Attributes:
         fit: true: fit S1 to the scenario's own geometry when the file is
-            loaded (the minimum-area ellipse around the colliding
-            configurations of the torus, grown by one grid cell), one region
-            per connected component of the joint-space obstacle; theta0, a,
-            b and phi0 must then be absent, and k is the fit's choice unless
-            given. `swerve fit` prints the regions it finds.
+            loaded; theta0, a, b, phi0 (and L, semi_axes, axes) must then be
+            absent, and k is the fit's choice unless given. Two joints: the
+            minimum-area ellipse around the colliding configurations of the
+            torus, grown by one grid cell, one region per connected
+            component of the joint-space obstacle. More: the minimum-volume
+            ellipsoid around sampled colliding poses, one region per
+            obstacle (docs/n_joints.md). `swerve fit` prints the regions it
+            finds.
         margin: configurations closer than this to an obstacle count as
             colliding in the fit (at load with fit = true, and in swerve
             fit), m.

@@ -13,7 +13,7 @@ e.g. :data:`PANDA_URL` resolves::
     parser.AddModelsFromUrl(PANDA_URL)
 
 Install it with ``pip install "swerve[robots]"`` or ``pip install
-example-robot-data`` (about 130 MB to download, 440 MB installed).
+example-robot-data`` (about 130 MB to download, 410 MB installed).
 """
 
 from __future__ import annotations
