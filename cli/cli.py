@@ -222,7 +222,8 @@ def _build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="swerve",
         description=(
-            "Online obstacle avoidance for a 2-link arm with joint-rate constraints: the "
+            "Online obstacle avoidance for manipulators with joint-rate constraints (the paper's "
+            "2-link arm, or any arm of revolute joints): the "
             "control system of 'Obstacle Avoidance of Manipulators with Rate Constraints' "
             "as a Drake diagram."
         ),
