@@ -347,18 +347,24 @@ def arm_reach(swerve: SwerveDiagram, samples: int = 73) -> float:
     inspector = swerve.scene_graph.model_inspector()
     context = plant.CreateDefaultContext()
     reach = 0.0
-    bodies = [plant.get_body(i) for i in plant.GetBodyIndices(arm)]
     for q2 in np.linspace(-np.pi, np.pi, samples):
         plant.SetPositions(context, arm, [0.0, q2])
-        for body in bodies:
-            X_WB = plant.EvalBodyPoseInWorld(context, body)
-            for geometry_id in plant.GetCollisionGeometriesForBody(body):
-                radius = _bounding_radius(inspector.GetShape(geometry_id))
-                if radius is None:
-                    return 2.0
-                p = (X_WB @ inspector.GetPoseInFrame(geometry_id)).translation()
-                reach = max(reach, float(np.hypot(p[0], p[1])) + radius)
+        for _, _, p, radius in _bounding_spheres(plant, arm, inspector, context):
+            if radius is None:
+                return 2.0
+            reach = max(reach, float(np.hypot(p[0], p[1])) + radius)
     return reach
+
+
+def _bounding_spheres(plant, arm, inspector, context):
+    """(body, its pose, the centre, the radius or None) of every collision
+    geometry's bounding sphere of the arm, posed at the context."""
+    for index in plant.GetBodyIndices(arm):
+        body = plant.get_body(index)
+        X_WB = plant.EvalBodyPoseInWorld(context, body)
+        for geometry_id in plant.GetCollisionGeometriesForBody(body):
+            radius = _bounding_radius(inspector.GetShape(geometry_id))
+            yield body, X_WB, (X_WB @ inspector.GetPoseInFrame(geometry_id)).translation(), radius
 
 
 def chain_reach(swerve: SwerveDiagram) -> float:
@@ -391,17 +397,12 @@ def chain_reach(swerve: SwerveDiagram) -> float:
         return chain(parent.index()) + float(step)
 
     reach = 0.0
-    for index in plant.GetBodyIndices(arm):
-        body = plant.get_body(index)
-        X_WB = plant.EvalBodyPoseInWorld(context, body)
-        for geometry_id in plant.GetCollisionGeometriesForBody(body):
-            radius = _bounding_radius(inspector.GetShape(geometry_id))
-            if radius is None:
-                return 2.0
-            p = (X_WB @ inspector.GetPoseInFrame(geometry_id)).translation()
-            reach = max(
-                reach, chain(index) + float(np.linalg.norm(p - X_WB.translation())) + radius
-            )
+    for body, X_WB, p, radius in _bounding_spheres(plant, arm, inspector, context):
+        if radius is None:
+            return 2.0
+        reach = max(
+            reach, chain(body.index()) + float(np.linalg.norm(p - X_WB.translation())) + radius
+        )
     return reach
 
 
