@@ -224,3 +224,41 @@ def test_diffik_runs_an_arm_of_three_joints_its_command_within_vmax(three_link):
     assert command.shape[1] == 3
     assert np.abs(command).max() <= three_link.control.vmax * (1 + 1e-6)
     assert result.summary.final_error_rad is not None
+
+
+# --- random problems for any arm --------------------------------------------------
+
+
+def test_a_random_problem_of_the_3_link_arm_is_deterministic_and_reruns():
+    from swerve.analysis.arm_problems import arm_scenario
+    from swerve.analysis.bench import draw_problem
+    from swerve.diagrams.region_fit import check_region
+    from swerve.diagrams.scenario_file import scenario_from_dict
+
+    base = arm_scenario("three_link")
+    first = draw_problem(0, 7, base=base)
+    assert first is not None and first == draw_problem(0, 7, base=base)
+    problem = scenario_from_dict(first)
+    assert problem.num_joints == 3 and problem.obstacles[0].shape == "sphere"
+    check_region(problem)  # the problem file passes every check a run makes
+
+
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (["bench", "--arm", "three_link", "--methods", "full"], "--methods full: full"),
+        (["scenes", "--arm", "spatial_arm", "--output-maps", "polar"], "--output-maps polar"),
+    ],
+)
+def test_a_method_the_arm_cannot_run_is_refused_before_anything_runs(tmp_path, args, words):
+    import subprocess
+    import sys
+
+    done = subprocess.run(
+        [sys.executable, "-m", "swerve.entry", *args, "--out", str(tmp_path / "out")],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+    )
+    assert done.returncode == 2 and words in done.stderr, done.stderr
+    assert not (tmp_path / "out").exists()
