@@ -269,6 +269,7 @@ def _add_arm_options(parser) -> None:
     )
     group.add_argument(
         "--scenario",
+        dest="arm_scenario",  # only its [arm] is read: no option replaces its other keys
         metavar="FILE",
         help="a scenario file whose arm the problems are drawn for (its obstacles, regions "
         "and reference are drawn anew)",
@@ -280,13 +281,13 @@ def _arm_base(args):
     from swerve.analysis.arm_problems import arm_of_file, arm_scenario
     from swerve.diagrams.scenario_file import ScenarioFileError
 
-    if getattr(args, "scenario", None) is not None:
+    if args.arm_scenario is not None:
         try:
-            return arm_of_file(args.scenario)  # only its [arm]: the rest is drawn
+            return arm_of_file(args.arm_scenario)  # only its [arm]: the rest is drawn
         except ScenarioFileError as err:
             raise BadInput(str(err)) from None
         except (ScenarioError, TypeError) as err:
-            raise BadInput(f"{args.scenario}: {err}") from None
+            raise BadInput(f"{args.arm_scenario}: {err}") from None
     if args.arm in (None, "two_link"):
         return None
     try:

@@ -323,6 +323,7 @@ def fit_regions(
     collides, a component wraps around the torus, two regions cannot be
     separated, or no k > 1 fits; or, before any of that, when the start or
     the goal is in collision (no region can leave either outside it)."""
+    instance("scenario", scenario, Scenario)
     if scenario.num_joints != 2:  # sampled, in n joints (swerve.diagrams.joint_fit)
         return _fit_in_joints(scenario, margin, k)
     check_fit_arguments(scenario, grid=grid, margin=margin, k=k)
