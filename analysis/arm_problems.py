@@ -232,6 +232,7 @@ def _with_regions(scenario: Scenario, fits) -> Scenario:
     start and goal outside S2 with 10 % to spare, the arm clear at both, the
     segment through an S1, the coverage bound, the joint limits)."""
     from swerve.analysis.sweep import reference_scenario
+    from swerve.diagrams.joint_fit import forget_coverage
     from swerve.diagrams.region_fit import check_region
 
     regions = tuple(f.region for f in fits)
@@ -246,6 +247,9 @@ def _with_regions(scenario: Scenario, fits) -> Scenario:
     if not any(min(float(r.rho(p)) for p in segment) < 0.9 for r in regions):
         raise ScenarioError("reference.waypoints", "...", "the reference misses every S1")
     problem = reference_scenario(scenario.replace(regions=regions), scenario.control.vmax)
+    # Checked on the very sample a run of the problem file draws (a new
+    # process has no fit whose check sample it could reuse).
+    forget_coverage(problem)
     check_region(problem)
     return problem
 

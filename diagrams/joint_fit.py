@@ -41,8 +41,9 @@ poses of an independent sample."""
 K_MAX = 2.0
 """The largest k the fit chooses (the paper's)."""
 
-K_MIN = 1.05
-"""The smallest k the fit accepts: below it the squeeze is too steep to follow."""
+K_MIN = 1.2
+"""The smallest k the fit accepts: below it the squeeze, from S1 to S2 within
+a fifth of S1's size, is too steep to follow."""
 
 MIN_COLLIDING = 200
 """The fewest colliding poses a fit is made from: with fewer, the fit draws
@@ -522,6 +523,12 @@ def joint_coverage(scenario: Scenario, *, seed: int = 1) -> tuple:
         _COVERAGE.clear()
     _COVERAGE[key] = result
     return result
+
+
+def forget_coverage(scenario: Scenario) -> None:
+    """Drops the cached coverage of the scenario's regions, so that the next
+    check draws the run's own sample (as a run in a new process does)."""
+    _COVERAGE.pop(_coverage_key(scenario, scenario.regions, 1), None)
 
 
 def check_joint_regions(scenario: Scenario) -> None:

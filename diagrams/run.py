@@ -145,8 +145,11 @@ def _make_monitor(swerve: SwerveDiagram, max_wall_s: float, last: dict):
     plant, arm = swerve.plant, swerve.arm
     transform = swerve.scenario.transform()
     uses_psi = swerve.spec.baseline is None  # the baselines do not use psi
-    # Each region's singular radius of nu, r / mu = k (1 - pi / (2 a2)).
+    # Each region's singular radius of nu, r / mu = k (1 - pi / (2 a2)); the
+    # run stops within 1 % of it, and always inside S1 (r / mu < 1), which a
+    # k near 1 would otherwise put the 1 % beyond.
     singular = [r.k * (1.0 - math.pi / (2.0 * r.a2)) for r in transform.regions]
+    stop_at = [min(1.01 * s, 0.5 * (1.0 + s)) for s in singular]
     diverged = max(DIVERGED_RATE, 10.0 * swerve.scenario.control.vmax)
     start = time.perf_counter()
     # Within a command's budget, leave time to summarise and write the run.
@@ -175,7 +178,7 @@ def _make_monitor(swerve: SwerveDiagram, max_wall_s: float, last: dict):
                 f"above {diverged:g} rad/s",
             )
         ratio, i = transform.s1_ratio(theta)
-        if uses_psi and ratio <= 1.01 * singular[i]:
+        if uses_psi and ratio <= stop_at[i]:
             where = f"S1 of regions[{i}]" if len(singular) > 1 else "S1"
             return failed(
                 context,
