@@ -605,12 +605,31 @@ LIMIT_SAMPLES_PER_S = 2000
 """Poses per second of reference on which check_joint_limits evaluates D^-1."""
 
 
+_LIMITS: dict = {}
+
+
+def position_limits(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
+    """The arm's position limits (lower, upper), +-inf where it has none
+    (cached per arm; read off the controller's model, without a scene)."""
+    key = scenario.arm.key()
+    if key not in _LIMITS:
+        from swerve.diagrams.scene import make_controller_plant
+
+        plant = make_controller_plant(scenario)
+        lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+        big = sampled_fit.UNBOUNDED_LIMIT
+        _LIMITS[key] = (
+            np.where(np.abs(lower) > big, -np.inf, lower),
+            np.where(np.abs(upper) > big, np.inf, upper),
+        )
+    return _LIMITS[key]
+
+
 def check_joint_limits(scenario: Scenario) -> None:
     """Refuses a deformed reference D^-1(theta_r) that leaves the model's
     position limits, naming the joint, the time and by how much (the paper
     has no position limits; docs/reading.md, section 11)."""
-    model = planning(scenario)
-    lower, upper = model.limits
+    lower, upper = position_limits(scenario)
     if not (np.isfinite(lower).any() or np.isfinite(upper).any()):
         return  # an arm without position limits (the paper's)
     transform = scenario.transform()
