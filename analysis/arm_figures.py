@@ -186,16 +186,7 @@ def _plane_paths(ax, plane: Plane, runs, reference, shown):
         ax.plot(
             *d.T, "--", color=AVOIDANCE_COLOR, lw=2, label=f"deformed reference theta_d, {shown}"
         )
-    for variant, run in runs.items():
-        p = project(plane, run.traces["theta"])
-        ax.plot(
-            *p.T,
-            color=COLORS[variant],
-            ls=LINESTYLES[variant],
-            lw=1.5 if variant == shown else 1,
-            alpha=1.0 if variant == shown else 0.7,
-            label=f"arm, {LABELS[variant]}",
-        )
+    _plot_runs(ax, runs, shown, lambda run: project(plane, run.traces["theta"]), "arm", 1.5, 1)
     ax.plot(*ref[0], "o", color="tab:purple", ms=5, label="start")
     ax.plot(*ref[-1], "s", color="tab:purple", ms=5, label="goal")
 
@@ -334,18 +325,29 @@ def _tip_paths_3d(ax, swerve: SwerveDiagram, runs, shown, every) -> list[np.ndar
         tip = tip_points(swerve, runs[shown].traces["theta_d"][::every])
         ax.plot(*tip.T, "--", color=AVOIDANCE_COLOR, lw=2, label=f"tip, theta_d of {shown}")
         drawn.append(tip)
+    drawn += _plot_runs(
+        ax, runs, shown, lambda run: tip_points(swerve, run.traces["theta"][::every]), "tip",
+        1.4, 0.9,
+    )  # fmt: skip
+    return drawn
+
+
+def _plot_runs(ax, runs, shown, points_of, what: str, lw_shown: float, lw: float) -> list:
+    """Each run's path (``points_of(run)``, N x 2 or N x 3), the featured one
+    ``shown`` drawn bolder; returns the paths."""
+    paths = []
     for variant, run in runs.items():
-        tip = tip_points(swerve, run.traces["theta"][::every])
+        path = points_of(run)
         ax.plot(
-            *tip.T,
+            *path.T,
             color=COLORS[variant],
             ls=LINESTYLES[variant],
-            lw=1.4 if variant == shown else 0.9,
+            lw=lw_shown if variant == shown else lw,
             alpha=1.0 if variant == shown else 0.7,
-            label=f"tip, {LABELS[variant]}",
+            label=f"{what}, {LABELS[variant]}",
         )
-        drawn.append(tip)
-    return drawn
+        paths.append(path)
+    return paths
 
 
 def _snapshots_3d(ax, swerve: SwerveDiagram, run, shown, end, count=13) -> np.ndarray:

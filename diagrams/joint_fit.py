@@ -99,10 +99,7 @@ def planning(scenario: Scenario) -> Planning:
     diagram = builder.Build()
     lower = plant.GetPositionLowerLimits()
     upper = plant.GetPositionUpperLimits()
-    limits = (
-        np.where(np.abs(lower) > sampled_fit.UNBOUNDED_LIMIT, -np.inf, lower),
-        np.where(np.abs(upper) > sampled_fit.UNBOUNDED_LIMIT, np.inf, upper),
-    )
+    limits = position_limits(scenario)
     centre = np.asarray(scenario.reference.waypoints, dtype=float)
     centre = 0.5 * (centre.min(axis=0) + centre.max(axis=0))
     box = sampled_fit.joint_box(lower, upper, centre=centre)

@@ -95,6 +95,7 @@ class EllipsoidRegion:
             if self.axes is not None:
                 axes = np.atleast_2d(np.asarray(self.axes, dtype=float))
                 object.__setattr__(self, "axes", tuple(map(tuple, axes.tolist())))
+        object.__setattr__(self, "_theta0", theta0)  # as an array, once (the hot path)
         object.__setattr__(self, "_L", L)
         object.__setattr__(self, "_P", np.linalg.pinv(L) @ L)
         object.__setattr__(self, "_a2", solve_a2(self.k))
@@ -114,7 +115,7 @@ class EllipsoidRegion:
 
     def rho(self, theta):
         """rho(theta) = |L (theta - theta0)|: < 1 inside S1, < k inside S2."""
-        w = np.asarray(theta) - np.asarray(self.theta0)
+        w = np.asarray(theta) - self._theta0
         v = self._L @ w
         return np.sqrt(v @ v)
 
@@ -150,7 +151,7 @@ def squeeze_terms(region: EllipsoidRegion, theta, theta_dot, *, strict: bool = T
     if _value(rho) <= (1.0 if strict else 0.0):
         raise ValueError(f"theta = {theta} lies in S1 (rho = {_value(rho):.4f} <= 1)")
     L, P = region._L, region._P
-    w = theta - np.asarray(region.theta0)
+    w = theta - region._theta0
     w_par = P @ w
     nu, nu1, nu2 = normalised_squeeze(region, rho)
     f = nu / rho
@@ -164,14 +165,14 @@ def squeeze_terms(region: EllipsoidRegion, theta, theta_dot, *, strict: bool = T
         2.0 * f1 * rho_dot * (P @ theta_dot)
         + (f2 * rho_dot**2 + f1 * ((Lv @ Lv) / rho - rho_dot**2 / rho)) * w_par
     )
-    return np.asarray(region.theta0) + (w - w_par) + f * w_par, J, h
+    return region._theta0 + (w - w_par) + f * w_par, J, h
 
 
 def unsqueeze(region: EllipsoidRegion, y):
     """D^-1(y) in closed form: theta with D(theta) = y (theta0 itself, the image
     of all of S1's boundary, has none)."""
     y = np.asarray(y, dtype=float)
-    z = y - np.asarray(region.theta0)
+    z = y - region._theta0
     v = region._L @ z
     t = float(np.sqrt(v @ v))  # = |L P z| = n(rho)
     if t >= region.k:
@@ -181,7 +182,7 @@ def unsqueeze(region: EllipsoidRegion, y):
     k, a2 = region.k, region.a2
     rho = k * (1.0 - np.arctan(a2 * (k - t) / k) / a2)
     z_par = region._P @ z
-    return np.asarray(region.theta0) + (z - z_par) + (rho / t) * z_par
+    return region._theta0 + (z - z_par) + (rho / t) * z_par
 
 
 def _axes_matrix(theta0, semi_axes, axes) -> np.ndarray:
@@ -268,6 +269,8 @@ class JointTransform:
         return f"JointTransform({len(self.regions)} region(s), {self.num_joints} joints)"
 
     def _holding(self, theta):
+        """The region whose S2 holds theta (rho < k), or None. D maps each S2
+        onto itself, so the same region holds y = D(theta)."""
         for region in self.regions:
             if region.rho(theta) < region.k:
                 return region
@@ -295,18 +298,18 @@ class JointTransform:
         n = self.num_joints
         y = np.asarray(x_and_rate[:n], dtype=float)
         rate = np.asarray(x_and_rate[n:], dtype=float)
-        for region in self.regions:
-            v = region._L @ (y - np.asarray(region.theta0))
-            if float(np.sqrt(v @ v)) < region.k:
-                theta = unsqueeze(region, y)
-                _, J, _ = squeeze_terms(region, theta, np.zeros(n), strict=False)
-                return (*theta.tolist(), *np.linalg.solve(J, rate).tolist())
-        return tuple(x_and_rate)
+        region = self._holding(y)
+        if region is None:
+            return tuple(x_and_rate)
+        theta = unsqueeze(region, y)
+        _, J, _ = squeeze_terms(region, theta, np.zeros(n), strict=False)
+        return (*theta.tolist(), *np.linalg.solve(J, rate).tolist())
 
     def inverse(self, x) -> np.ndarray:
-        """theta = psi^-1(x)."""
-        n = self.num_joints
-        return np.array(self.inverse_terms(*np.asarray(x, dtype=float)[:n], *([0.0] * n))[:n])
+        """theta = psi^-1(x), without its rate."""
+        y = np.asarray(x, dtype=float)[: self.num_joints]
+        region = self._holding(y)
+        return y.copy() if region is None else unsqueeze(region, y)
 
     def output_terms(self, *state) -> tuple:
         """x_r = P(theta_r) and its rate: the identity."""
