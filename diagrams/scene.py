@@ -97,18 +97,15 @@ def populate_scene(
     obstacle_geometries = [
         g for b in obstacle_bodies for g in plant.GetCollisionGeometriesForBody(b)
     ]
+    # The arm's collisions with itself are no part of the problem: an arm's
+    # own links may overlap (the Panda's do, at every pose), and simulated
+    # they would push on each other with stiff contact forces.
+    filters = CollisionFilterDeclaration().ExcludeWithin(GeometrySet(arm_geometries))
     if simulated:
-        scene_graph.collision_filter_manager().Apply(
-            CollisionFilterDeclaration().ExcludeBetween(
-                GeometrySet(arm_geometries), GeometrySet(obstacle_geometries)
-            )
-        )
-    else:
-        # A planning model measures the arm against the obstacles only: an
-        # arm's own links may overlap (the Panda's do, at every pose).
-        scene_graph.collision_filter_manager().Apply(
-            CollisionFilterDeclaration().ExcludeWithin(GeometrySet(arm_geometries))
-        )
+        # The obstacle is a region to stay out of: a collision is measured
+        # (negative clearance) and reported, not resolved by contact forces.
+        filters.ExcludeBetween(GeometrySet(arm_geometries), GeometrySet(obstacle_geometries))
+    scene_graph.collision_filter_manager().Apply(filters)
     return Scene(plant, scene_graph, arm, arm_geometries, obstacle_geometries)
 
 
