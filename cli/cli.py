@@ -767,7 +767,8 @@ def _fit(args) -> int:
     except ScenarioFileError as err:
         raise BadInput(str(err)) from None
     try:
-        fits = fit_regions(scenario, grid=scenario.fit.grid, margin=scenario.fit.margin)
+        mode = scenario.fit.fit if isinstance(scenario.fit.fit, str) else True
+        fits = fit_regions(scenario, grid=scenario.fit.grid, margin=scenario.fit.margin, mode=mode)
     except ScenarioError as err:
         where = f"{args.scenario}: " if args.scenario else ""
         raise BadInput(f"{where}{err}") from None

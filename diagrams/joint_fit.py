@@ -33,6 +33,7 @@ from swerve.diagrams.scenario import Scenario
 from swerve.systems import sampled_fit
 from swerve.systems.checks import ScenarioError
 from swerve.systems.ellipsoid import EllipsoidRegion, JointTransform, as_ellipsoid
+from swerve.systems.plane import is_plane_region
 
 COVERAGE_MIN = 0.99
 """The one-sided 95 % lower confidence bound S1 must reach on the colliding
@@ -206,7 +207,8 @@ class JointRegionFit:
         f = self.fit
         joints = ", ".join(str(j + 1) for j in np.nonzero(f.joints)[0])
         return (
-            f"# {which}S1 covers {100 * f.coverage:.2f} % of the {f.check_colliding} colliding "
+            f"# {which}box fit: the guarantee holds for every reference;\n"
+            f"# S1 covers {100 * f.coverage:.2f} % of the {f.check_colliding} colliding "
             f"poses of {f.check_samples} i.i.d. ones: at least {100 * f.coverage_bound:.2f} % "
             "(one-sided 95 % bound);\n"
             f"# fitted to {f.colliding} of {f.samples} Sobol poses in joints {joints} (grown by "
@@ -218,6 +220,8 @@ class JointRegionFit:
     def as_dict(self) -> dict:
         f = self.fit
         return {
+            "kind": "box",
+            "guarantee": "every reference",
             "theta0": list(self.region.theta0),
             "L": [list(r) for r in self.region.L],
             "k": self.region.k,
@@ -552,6 +556,8 @@ def check_joint_regions(scenario: Scenario) -> None:
                     f"the reference: move it further from the obstacle, or lower {key_k} below "
                     f"{rho:.3f}",
                 )
+        if is_plane_region(region):
+            continue  # S2 is a cylinder across the box: the plane check's instead
         bound, why, _ = k_limit(region, model.lower, model.upper, {})
         if region.k > bound + 1e-9:
             raise ScenarioError(
@@ -566,6 +572,12 @@ def check_joint_regions(scenario: Scenario) -> None:
                     f"regions[{i}] and regions[{j}]",
                     "their S2 meet; each squeeze needs an S2 of its own: lower their k",
                 )
+    from swerve.diagrams.plane_fit import check_plane_regions
+
+    check_plane_regions(scenario)
+    if all(is_plane_region(r) for r in regions):
+        check_joint_limits(scenario)
+        return
     estimate, lower_bound, total, poses = joint_coverage(scenario)
     if lower_bound < COVERAGE_MIN:
         raise ScenarioError(

@@ -19,7 +19,7 @@ import numpy as np
 
 from swerve.diagrams.scenario import REGION_GRID, Scenario
 from swerve.systems import fit
-from swerve.systems.checks import ScenarioError, instance
+from swerve.systems.checks import ScenarioError, format_value, instance
 from swerve.systems.region import JointSpaceRegion
 
 DEFAULT_GRID = REGION_GRID
@@ -314,6 +314,7 @@ def fit_regions(
     grid: int = DEFAULT_GRID,
     margin: float = 0.0,
     k: float | None = None,
+    mode: bool | str = True,
 ) -> list[RegionFit]:
     """One region per component of the joint-space obstacle, each fitted to
     its component with its own k (see the module and swerve.systems.fit),
@@ -325,7 +326,14 @@ def fit_regions(
     the goal is in collision (no region can leave either outside it)."""
     instance("scenario", scenario, Scenario)
     if scenario.num_joints != 2:  # sampled, in n joints (swerve.diagrams.joint_fit)
-        return _fit_in_joints(scenario, margin, k)
+        return _fit_in_joints(scenario, margin, k, mode)
+    if mode not in (True, False):
+        raise ScenarioError(
+            "region.fit",
+            mode,
+            f'"{mode}" fits arms of more than two joints; two joints take fit = true (the '
+            "torus grid fit of the paper's arm)",
+        )
     check_fit_arguments(scenario, grid=grid, margin=margin, k=k)
     axis, colliding, components, ellipses = fit_ellipses(scenario, grid=grid, margin=margin)
     named = {
@@ -387,10 +395,30 @@ def fit_regions(
     return fits
 
 
-def _fit_in_joints(scenario: Scenario, margin: float, k):
-    from swerve.diagrams.joint_fit import fit_joint_regions
+def _fit_in_joints(scenario: Scenario, margin: float, k, mode):
+    """The box fit, the plane fit, or (mode true) the box fit where its regions
+    pass the run's checks and the plane fit where they do not."""
+    from swerve.diagrams.joint_fit import check_joint_regions, fit_joint_regions
+    from swerve.diagrams.plane_fit import fit_plane_regions
 
-    return fit_joint_regions(scenario, margin=margin, k=k)
+    if mode == "plane":
+        return fit_plane_regions(scenario, margin=margin, k=k)
+    if mode == "box":
+        return fit_joint_regions(scenario, margin=margin, k=k)
+    try:
+        fits = fit_joint_regions(scenario, margin=margin, k=k)
+        check_joint_regions(scenario.replace(regions=[f.region for f in fits]))
+        return fits
+    except ScenarioError as box:
+        try:
+            return fit_plane_regions(scenario, margin=margin, k=k)
+        except ScenarioError as flat:
+            raise ScenarioError(
+                "region.fit",
+                True,
+                f"neither fit serves: the box fit ({box.key} = {format_value(box.value)}: "
+                f"{box.accepted}); the plane fit ({flat.accepted})",
+            ) from None
 
 
 def fit_region(

@@ -262,6 +262,10 @@ def _point(key: str, value, unit: str, *, count: int | None = None, low=None) ->
     )
 
 
+FIT_MODES = ("box", "plane")
+"""The fits region.fit may name, beside true (either) and false (none)."""
+
+
 @dataclasses.dataclass(frozen=True)
 class FitSettings:
     """How the regions are made and checked: the [region] table's keys beside
@@ -273,10 +277,12 @@ class FitSettings:
             absent, and k is the fit's choice unless given. Two joints: the
             minimum-area ellipse around the colliding configurations of the
             torus, grown by one grid cell, one region per connected
-            component of the joint-space obstacle. More: the minimum-volume
-            ellipsoid around sampled colliding poses, one region per
-            obstacle (docs/n_joints.md). `swerve fit` prints the regions it
-            finds.
+            component of the joint-space obstacle. More: the box fit (the
+            minimum-volume ellipsoid around sampled colliding poses, one
+            region per obstacle) where it passes its checks, else the plane
+            fit (a region of rank 2 in a plane through each colliding
+            stretch of the reference); "box" or "plane" asks for one of them
+            (docs/n_joints.md). `swerve fit` prints the regions it finds.
         margin: configurations closer than this to an obstacle count as
             colliding in the fit (at load with fit = true, and in swerve
             fit), m.
@@ -289,7 +295,7 @@ class FitSettings:
         fit_seed: more than two joints: the seed of the fit's samples.
     """
 
-    fit: bool = False
+    fit: bool | str = False
     margin: float = 0.0
     grid: int = REGION_GRID
     fit_samples: int = 16384
@@ -304,9 +310,13 @@ class FitSettings:
             raise ScenarioError(
                 "region.fit_samples", self.fit_samples, f"must be at most {1 << 20}"
             )
-        if not isinstance(self.fit, bool):
+        if not (isinstance(self.fit, bool) or self.fit in FIT_MODES):
             raise ScenarioError(
-                "region.fit", self.fit, "must be true or false (true: fit S1 to the geometry)"
+                "region.fit",
+                self.fit,
+                'must be true, false, "box" or "plane" (true: fit S1 to the geometry, the box '
+                'fit where it passes its checks and else the plane fit; "box" and "plane": that '
+                "fit only, for arms of more than two joints)",
             )
         number("region.margin", self.margin, low=0, low_open=False, unit="m")
         if isinstance(self.grid, bool) or not isinstance(self.grid, int):

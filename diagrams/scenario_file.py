@@ -30,6 +30,7 @@ else:  # pragma: no cover - Python 3.10
 from swerve import urdf
 from swerve.diagrams.scenario import (
     ARRAYS,
+    FIT_MODES,
     MAX_OBSTACLES,
     PAPER,
     SINGLE,
@@ -230,7 +231,7 @@ def scenario_from_dict(data: dict, base_dir: Path = Path(".")) -> Scenario:
     region = dict(tables.get("region", {}))
     fit_names = {f.name for f in dataclasses.fields(TABLES["fit"])}
     fit_values = {k: region.pop(k) for k in list(region) if k in fit_names}
-    fitting = fit_values.get("fit", False) is True
+    fitting = fit_values.get("fit") is True or fit_values.get("fit") in FIT_MODES
     k = None
     if fitting:
         given = sorted(set(region) - {"k"})
@@ -238,7 +239,7 @@ def scenario_from_dict(data: dict, base_dir: Path = Path(".")) -> Scenario:
             raise ScenarioError(
                 f"region.{given[0]}",
                 region[given[0]],
-                "must be absent with region.fit = true (the fit chooses theta0, a, b and phi0)",
+                "must be absent with region.fit (the fit chooses theta0, a, b and phi0, or L)",
             )
         k = region.pop("k", None)
     tables["region"] = region
@@ -265,7 +266,9 @@ def _fitted_scenario(fields: dict, k) -> Scenario:
     reference = fields.get("reference", PAPER.reference)
     provisional = Scenario(**fields, regions=(nowhere(reference.num_joints),))
     settings = provisional.fit
-    fits = fit_regions(provisional, grid=settings.grid, margin=settings.margin, k=k)
+    fits = fit_regions(
+        provisional, grid=settings.grid, margin=settings.margin, k=k, mode=settings.fit
+    )
     return Scenario(**fields, regions=tuple(f.region for f in fits))
 
 

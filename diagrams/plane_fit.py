@@ -1,0 +1,546 @@
+"""Regions in the reference's plane: fitted on a grid of the plane, and checked
+before a run (docs/reading.md, section 12).
+
+For an obstacle in the middle of an arm's reach the poses that collide form a
+thick surface across the joints' box, and the box fit's ellipsoid
+(swerve.diagrams.joint_fit) fills the box. A reference needs less: the arm
+follows D^-1(theta_r), so the deformed reference must be clear, not every
+reference. Each straight stretch of the reference that hits an obstacle gets a
+region of rank 2 in a plane through the stretch, fitted as the paper's 2-D
+region is (swerve.systems.plane has the math):
+
+- the candidates for the plane's second direction u: the clearance's gradient
+  at the stretch's deepest pose, each joint's axis, and seeded random ones,
+  all orthogonal to the stretch;
+- per candidate, the component of colliding cells that the stretch crosses,
+  found by flooding the plane's grid from the stretch (a cell collides within
+  the margin), the minimum-area ellipse around its cells' corners grown by a
+  cell, and k below every other colliding cell, every cell past a joint limit,
+  the start, the goal and the grid's window;
+- of the candidates whose deformed reference clears the obstacles by the
+  margin (SceneGraph, at dense samples) inside the joints' limits, the one
+  with the least excursion max_t |D^-1(theta_r) - theta_r|.
+
+The guarantee is for references in the plane, the scenario's own among them.
+Every run of a plane region is checked again (check_plane_regions).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+
+import numpy as np
+
+from swerve.diagrams.joint_fit import (
+    K_MAX,
+    K_MIN,
+    LIMIT_SAMPLES_PER_S,
+    _fit_file_key,
+    collisions,
+    planning,
+    position_limits,
+)
+from swerve.diagrams.scenario import Scenario
+from swerve.systems import fit, plane
+from swerve.systems.checks import ScenarioError
+from swerve.systems.ellipsoid import EllipsoidRegion, JointTransform
+
+PLANE_MARGIN = 0.01
+"""The least clearance (m) a plane region's deformed reference must keep, and
+what the plane's grid counts as colliding (region.margin when larger): the
+arm's tracking error leaves the plane by a little."""
+
+PLANE_CELL = 0.05
+"""The plane grid's cell, rad."""
+
+PLANE_CELLS = 101
+"""The plane grid's cells per side: a window of +-2.5 rad about the stretch's
+deepest pose."""
+
+RANDOM_CANDIDATES = 8
+"""Seeded random candidates for u, beside the gradient and the joint axes."""
+
+OFF_LINE_MIN = 0.01
+"""The least rho the stretch keeps from theta0 (1 % of S1's size): D^-1 takes
+each pose of the stretch out along its own direction from theta0, so on the
+stretch's line that direction flips at theta0 and the deformed reference
+jumps across S1; just off it, the deformed reference goes around S1 on the
+stretch's side (the time scalings slow the reference there)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class PlaneRegionFit:
+    """One plane region and the figures its fit reports.
+
+    Attributes:
+        region: the EllipsoidRegion of rank 2 (theta0, L, k).
+        k_bound: what limits k.
+        e, u: the plane's directions (the stretch's, and the chosen one).
+        candidate: which candidate u is ("the clearance's gradient", "joint 3's axis", ...).
+        cells: the colliding cells of the component fitted.
+        clearance: the deformed reference's least clearance, m (certified
+            at dense samples).
+        excursion: max_t |D^-1(theta_r) - theta_r|, rad.
+        tried, passed: the candidates tried, and those that passed.
+        obstacles: the obstacles it covers; segment: the reference's segment.
+        margin: the clearance counted as collision, m; wall_s: the fit's time.
+    """
+
+    region: EllipsoidRegion
+    k_bound: str
+    e: tuple
+    u: tuple
+    candidate: str
+    cells: int
+    clearance: float
+    excursion: float
+    tried: int
+    passed: int
+    obstacles: tuple
+    segment: int
+    margin: float
+    wall_s: float
+    kind = "plane"
+
+    def toml(self, table: str = "[region]") -> str:
+        theta0 = ", ".join(f"{v:.9g}" for v in self.region.theta0)
+        rows = ",\n    ".join(
+            "[" + ", ".join(f"{v:.9g}" for v in row) + "]" for row in self.region.L
+        )
+        return f"{table}\ntheta0 = [{theta0}]\nL = [\n    {rows},\n]\nk = {self.region.k:.6g}\n"
+
+    def notes(self, which: str = "") -> str:
+        e = ", ".join(f"{v:.3f}" for v in self.e)
+        u = ", ".join(f"{v:.3f}" for v in self.u)
+        return (
+            f"# {which}plane fit: the plane through "
+            f"segment {self.segment + 1} of the reference,\n#   e = [{e}],\n#   u = [{u}] "
+            f"({self.candidate}; {self.passed} of {self.tried} candidates passed);\n"
+            f"# {self.cells} colliding cells of {PLANE_CELL:g} rad (margin {self.margin:g} m); "
+            f"k = {self.region.k:.4f}, limited by {self.k_bound};\n"
+            f"# the deformed reference clears the obstacles by {1000 * self.clearance:.1f} mm "
+            f"(excursion {self.excursion:.3f} rad); fitted in {self.wall_s:.1f} s.\n"
+            "# The guarantee holds for references in this plane (the scenario's own): not for "
+            "every reference.\n"
+        )
+
+    def as_dict(self) -> dict:
+        return {
+            "kind": "plane",
+            "theta0": list(self.region.theta0),
+            "L": [list(r) for r in self.region.L],
+            "k": self.region.k,
+            "k_bound": self.k_bound,
+            "e": list(self.e),
+            "u": list(self.u),
+            "candidate": self.candidate,
+            "cells": self.cells,
+            "clearance_m": self.clearance,
+            "excursion_rad": self.excursion,
+            "candidates_tried": self.tried,
+            "candidates_passed": self.passed,
+            "obstacles": list(self.obstacles),
+            "segment": self.segment,
+            "margin": self.margin,
+            "fit_wall_s": self.wall_s,
+            "guarantee": "references in the plane",
+        }
+
+
+def plane_margin(scenario: Scenario) -> float:
+    """The margin of a scenario's plane regions: region.margin, at least PLANE_MARGIN."""
+    return max(PLANE_MARGIN, scenario.fit.margin)
+
+
+def clearances(scenario: Scenario, obstacle: int | None = None, reach: float = 1.0):
+    """The clearance oracle: poses (N x n) -> the least signed distance (m)
+    from the arm to the obstacles (to ``obstacle`` alone, when given), capped
+    at ``reach``."""
+    model = planning(scenario)
+    plant, diagram = model.plant, model.diagram
+    context = diagram.CreateDefaultContext()
+    plant_context = plant.GetMyContextFromRoot(context)
+    sg_context = model.scene_graph.GetMyContextFromRoot(context)
+    arm = set(model.arm_geometries)
+    wanted = set(model.obstacle_geometries)
+    if obstacle is not None:
+        from swerve.diagrams.joint_fit import _obstacle_body
+
+        wanted = set(plant.GetCollisionGeometriesForBody(_obstacle_body(model, obstacle)))
+    port = model.scene_graph.get_query_output_port()
+
+    def measure(poses):
+        out = np.full(len(poses), reach)
+        for i, q in enumerate(np.asarray(poses, dtype=float)):
+            plant.SetPositions(plant_context, q)
+            for pair in port.Eval(sg_context).ComputeSignedDistancePairwiseClosestPoints(reach):
+                a, b = pair.id_A, pair.id_B
+                if (a in arm and b in wanted) or (b in arm and a in wanted):
+                    out[i] = min(out[i], pair.distance)
+        return out
+
+    return measure
+
+
+def colliding_segments(scenario: Scenario, index: int, margin: float) -> list[int]:
+    """The reference's segments that come within ``margin`` of obstacle ``index``."""
+    oracle = collisions(scenario, margin, obstacle=index)
+    waypoints = np.asarray(scenario.reference.waypoints, dtype=float)
+    out = []
+    for i, (a, b) in enumerate(zip(waypoints, waypoints[1:], strict=False)):
+        if np.linalg.norm(b - a) == 0.0:
+            continue
+        m = max(2, int(np.abs(b - a).max() / 0.01) + 1)
+        if oracle(a + np.outer(np.linspace(0.0, 1.0, m), b - a))[0].any():
+            out.append(i)
+    return out
+
+
+def _named(scenario: Scenario) -> dict:
+    return {
+        "the initial state": scenario.theta_initial(),
+        "the final waypoint": np.asarray(scenario.reference.waypoints[-1], dtype=float),
+    }
+
+
+def fit_plane_regions(scenario: Scenario, *, margin: float | None = None, k=None):
+    """One plane region per colliding stretch of the reference (see the
+    module), their k lowered together where two S2 meet. Raises
+    ScenarioError naming what failed for each candidate plane and what the
+    user can change."""
+    margin = plane_margin(scenario) if margin is None else max(margin, PLANE_MARGIN)
+    key = _fit_file_key(scenario, "plane", margin, k, scenario.fit.fit_seed, PLANE_SETTINGS)
+    cached = _read_cached(scenario, key)
+    if cached is not None:
+        return cached
+    fits = _fit_plane_regions(scenario, margin, k)
+    _write_cached(key, fits)
+    return fits
+
+
+PLANE_SETTINGS = (PLANE_CELL, PLANE_CELLS, RANDOM_CANDIDATES, OFF_LINE_MIN, K_MAX, K_MIN)
+"""Part of a cached plane fit's key: the fit's constants."""
+
+
+def _read_cached(scenario: Scenario, key: str):
+    """The cached plane fits of this key, or None when there are none or they
+    are not sound: malformed, or failing the run's own plane check (a cache
+    is a copy of a fit, never trusted more than a fresh one)."""
+    import json
+
+    from swerve.diagrams.joint_fit import _fit_path
+
+    try:
+        data = json.loads(_fit_path(key).read_text())
+        fits = [_from_dict(d) for d in data]
+        if not fits:
+            return None
+        check_plane_regions(scenario.replace(regions=[f.region for f in fits]))
+        return fits
+    except (OSError, ValueError, KeyError, TypeError, AttributeError, ScenarioError):
+        return None
+
+
+def _from_dict(d: dict) -> PlaneRegionFit:
+    region = EllipsoidRegion(theta0=tuple(d["theta0"]), L=d["L"], k=d["k"])
+    if not plane.is_plane_region(region):
+        raise ValueError("not a plane region")
+    return PlaneRegionFit(
+        region, str(d["k_bound"]), tuple(d["e"]), tuple(d["u"]), str(d["candidate"]),
+        int(d["cells"]), float(d["clearance_m"]), float(d["excursion_rad"]),
+        int(d["candidates_tried"]), int(d["candidates_passed"]), tuple(d["obstacles"]),
+        int(d["segment"]), float(d["margin"]), float(d["fit_wall_s"]),
+    )  # fmt: skip
+
+
+def _write_cached(key: str, fits) -> None:
+    """Caches the fits; a cache that cannot be written is no error."""
+    import json
+    import os
+
+    from swerve.diagrams.joint_fit import _fit_path
+
+    path = _fit_path(key)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}")
+        tmp.write_text(json.dumps([f.as_dict() for f in fits]))
+        os.replace(tmp, path)
+    except OSError:
+        pass
+
+
+def _fit_plane_regions(scenario: Scenario, margin: float, k):
+    from swerve.diagrams.joint_fit import _kept_apart
+
+    fits = []
+    for index in range(len(scenario.obstacles)):
+        segments = colliding_segments(scenario, index, margin)
+        for segment in segments:
+            fits.append(_fit_segment(scenario, index, segment, margin, k))
+    if not fits:
+        raise ScenarioError(
+            "region.fit",
+            "plane",
+            f"the reference comes within {margin:g} m of no obstacle: a plane region is fitted "
+            "to a stretch of the reference that hits one; give no region",
+        )
+    return _kept_apart(fits) if k is None and len(fits) > 1 else fits
+
+
+def _stretch_origin(scenario, index, a, b, margin):
+    """(the stretch's deepest pose, the clearance's gradient there)."""
+    measure = clearances(scenario, obstacle=index, reach=max(1.0, 10 * margin))
+    s = np.linspace(0.0, 1.0, max(21, int(np.abs(b - a).max() / 0.01) + 1))
+    points = a + np.outer(s, b - a)
+    d = measure(points)
+    deepest = points[int(np.argmin(d))]
+    step = 1e-4
+    n = len(a)
+    probes = np.vstack([deepest + step * np.eye(n), deepest - step * np.eye(n)])
+    values = measure(probes)
+    return deepest, (values[:n] - values[n:]) / (2 * step)
+
+
+def _fit_segment(scenario: Scenario, index: int, segment: int, margin: float, k):
+    """The plane region of one colliding segment: each candidate u tried, the
+    passing one of least excursion kept."""
+    start = time.perf_counter()
+    waypoints = np.asarray(scenario.reference.waypoints, dtype=float)
+    a, b = waypoints[segment], waypoints[segment + 1]
+    e = (b - a) / np.linalg.norm(b - a)
+    origin, gradient = _stretch_origin(scenario, index, a, b, margin)
+    usable = gradient if np.linalg.norm(gradient) > 0 else None
+    candidates = plane.candidate_directions(
+        e, usable, random=RANDOM_CANDIDATES, seed=scenario.fit.fit_seed
+    )
+    oracle = collisions(scenario, margin, obstacle=index)
+    tried, reasons = [], {}
+    for name, u in candidates:
+        grid = plane.PlaneGrid(origin, e, u, PLANE_CELL, PLANE_CELLS)
+        result = _try_plane(scenario, grid, oracle, a, b, k)
+        if isinstance(result, str):
+            reasons[result] = reasons.get(result, 0) + 1
+            continue
+        tried.append((result, u, name))
+    passing = sorted(tried, key=lambda t: t[0][3])
+    for (region, why, cells, excursion), u, name in passing:
+        clearance = _deformed_clearance(scenario, [region], margin)
+        if clearance[0] < margin:
+            reasons["the deformed reference comes within the margin"] = (
+                reasons.get("the deformed reference comes within the margin", 0) + 1
+            )
+            continue
+        return PlaneRegionFit(
+            region, why, tuple(e), tuple(u), name, cells, clearance[0], excursion,
+            len(candidates), len(passing), (index,), segment, margin,
+            time.perf_counter() - start,
+        )  # fmt: skip
+    raise _refusal(index, segment, len(candidates), reasons)
+
+
+def _refusal(index, segment, count, reasons) -> ScenarioError:
+    summary = "; ".join(f"{n} x {why}" for why, n in sorted(reasons.items(), key=lambda r: -r[1]))
+    return ScenarioError(
+        "region.fit",
+        "plane",
+        f"no plane through segment {segment + 1} of the reference certifies a region for "
+        f"obstacle {index} ({count} candidate planes: {summary}): move the reference's stretch "
+        "away from the obstacle's middle, use a smaller obstacle, or lower region.margin",
+    )
+
+
+def _try_plane(scenario, grid, oracle, a, b, k_given):
+    """(region, k bound, cells, excursion) in one candidate plane, or the
+    reason it fails (a string)."""
+    lower, upper = position_limits(scenario)
+    state = np.full((grid.cells, grid.cells), -1, dtype=np.int8)  # -1 unknown, 0 free, 1 hit
+    p_range = grid.to_plane(np.vstack([a, b]))[:, 0]
+    seeds = _stretch_cells(grid, p_range)
+    _measure(state, grid, oracle, seeds, lower, upper)
+    component = _flood(
+        state, grid, oracle, [c for c in seeds if state[tuple(c)] == 1], lower, upper
+    )
+    if component is None:
+        return "the obstacle's cells reach the plane's window"
+    if not len(component):
+        return "the stretch crosses no colliding cell of the plane"
+    ellipse = fit.fit_ellipse(plane.corners(grid, component), grow=grid.h)
+    region = plane.plane_region(grid, ellipse, K_MAX)
+    if plane.rho_of_points(region, _stretch(a, b)).min() < OFF_LINE_MIN:
+        return "theta0 lies on the stretch's line"
+    _measure_near(state, grid, oracle, region, lower, upper)
+    inside = np.zeros_like(state, dtype=bool)
+    inside[tuple(component.T)] = True
+    forbidden = np.argwhere(((state == 1) & ~inside) | (state == 2))
+    bound, why = plane.k_in_plane(region, grid, forbidden, _named(scenario), K_MAX)
+    chosen = 0.98 * bound if k_given is None else float(k_given)
+    if not chosen > K_MIN:
+        return f"no k > {K_MIN:g} ({why} allows {bound:.3f})"
+    region = dataclasses.replace(region, k=chosen)
+    excursion = _excursion(scenario, region)
+    if excursion is None:
+        return "the deformed reference leaves the joints' limits"
+    return region, why if k_given is None else "region.k (given)", len(component), excursion
+
+
+def _stretch(a, b, count: int = 201):
+    return a + np.outer(np.linspace(0.0, 1.0, count), b - a)
+
+
+def _stretch_cells(grid, p_range) -> np.ndarray:
+    lo, hi = sorted(p_range)
+    i = np.arange(grid.cells)
+    p = grid.coords(np.stack([i, i], axis=-1))[:, 0]
+    on = i[(p >= lo - grid.h) & (p <= hi + grid.h)]
+    return np.stack([on, np.full_like(on, grid.half)], axis=-1)
+
+
+def _measure(state, grid, oracle, cells, lower, upper) -> None:
+    """Fills ``state`` for ``cells``: 1 colliding, 0 free, 2 past a joint limit."""
+    cells = np.array([c for c in np.atleast_2d(cells) if state[tuple(c)] == -1], dtype=int)
+    if not len(cells):
+        return
+    poses = grid.poses(cells)
+    out = np.any((poses < lower) | (poses > upper), axis=1)
+    state[tuple(cells[out].T)] = 2
+    if (~out).any():
+        mask = oracle(poses[~out])[0]
+        state[tuple(cells[~out].T)] = mask.astype(np.int8)
+
+
+def _flood(state, grid, oracle, seeds, lower, upper):
+    """The 8-connected component of colliding cells holding ``seeds`` (N x 2),
+    or None when it reaches the grid's border."""
+    if not len(seeds):
+        return np.zeros((0, 2), dtype=int)
+    seen = {tuple(c) for c in seeds}
+    frontier = list(seen)
+    last = grid.cells - 1
+    while frontier:
+        if any(i in (0, last) or j in (0, last) for i, j in frontier):
+            return None
+        around = {
+            (i + di, j + dj) for i, j in frontier for di in (-1, 0, 1) for dj in (-1, 0, 1)
+        } - seen
+        around = np.array(sorted(around), dtype=int)
+        _measure(state, grid, oracle, around, lower, upper)
+        frontier = [tuple(c) for c in around if state[tuple(c)] == 1]
+        seen.update(frontier)
+    return np.array(sorted(seen), dtype=int)
+
+
+def _measure_near(state, grid, oracle, region, lower, upper) -> None:
+    """Measures every cell whose centre lies within K_MAX of theta0 in rho (S2
+    at its largest), plus a cell: where k's other cells can be."""
+    i = np.arange(grid.cells)
+    cells = np.stack(np.meshgrid(i, i, indexing="ij"), axis=-1).reshape(-1, 2)
+    rho = plane.rho_of_points(region, grid.poses(cells))
+    reach = K_MAX + 2 * grid.h * np.linalg.norm(region.matrix, 2)
+    _measure(state, grid, oracle, cells[rho < reach], lower, upper)
+
+
+def _dense_times(scenario: Scenario) -> np.ndarray:
+    path = scenario.path()
+    span = path.end_time - path.times[0]
+    return np.linspace(path.times[0], path.end_time, max(2, int(LIMIT_SAMPLES_PER_S * span)))
+
+
+def _excursion(scenario: Scenario, region: EllipsoidRegion) -> float | None:
+    """max_t |D^-1(theta_r) - theta_r| of one region, or None when the deformed
+    reference leaves the joints' limits."""
+    lower, upper = position_limits(scenario)
+    path = scenario.path()
+    transform = JointTransform([region])
+    worst = 0.0
+    for t in _dense_times(scenario):
+        theta_r = np.asarray(path.value(t), dtype=float)
+        if region.rho(theta_r) >= region.k:
+            continue
+        theta = transform.inverse(theta_r)
+        if np.any(theta < lower - 1e-9) or np.any(theta > upper + 1e-9):
+            return None
+        worst = max(worst, float(np.linalg.norm(theta - theta_r)))
+    return worst
+
+
+def _deformed_clearance(scenario: Scenario, regions, margin: float) -> tuple[float, float]:
+    """(least clearance, its time) of the deformed reference D^-1(theta_r) to
+    every obstacle, at dense samples where some region deforms it."""
+    path = scenario.path()
+    transform = JointTransform(regions)
+    times, poses = [], []
+    for t in _dense_times(scenario):
+        theta_r = np.asarray(path.value(t), dtype=float)
+        if any(r.rho(theta_r) < r.k for r in regions):
+            times.append(t)
+            poses.append(transform.inverse(theta_r))
+    if not poses:
+        return math.inf, math.nan
+    d = clearances(scenario, reach=max(1.0, 10 * margin))(np.asarray(poses))
+    i = int(np.argmin(d))
+    return float(d[i]), float(times[i])
+
+
+CHECK_CELLS_PER_AXIS = 5
+"""The run's plane check: cells per smallest semi-axis of S1 (at most PLANE_CELL)."""
+
+
+def check_plane_regions(scenario: Scenario) -> None:
+    """The checks every run of a plane region passes, beside the start and
+    the goal outside S2 and the S2 apart (swerve.diagrams.joint_fit): every
+    colliding cell of each region's plane inside S2 lies inside S1, and the
+    deformed reference clears every obstacle by the margin (its joint limits
+    are check_joint_limits'). Raises ScenarioError saying what failed, by how
+    much, and what to change."""
+    regions = [r for r in scenario.regions if plane.is_plane_region(r)]
+    if not regions:
+        return
+    margin = plane_margin(scenario)
+    several = len(scenario.regions) > 1
+    oracle = collisions(scenario, margin)
+    for i, region in enumerate(scenario.regions):
+        if region in regions:
+            _check_plane_cells(region, oracle, margin, f"regions[{i}]" if several else "region")
+    clearance, t = _deformed_clearance(scenario, list(scenario.regions), margin)
+    if clearance < margin:
+        raise ScenarioError(
+            "regions" if several else "region",
+            f"clearance {1000 * clearance:.1f} mm at t = {t:.3f} s",
+            f"the deformed reference psi^-1(x_r) comes within {1000 * clearance:.1f} mm of an "
+            f"obstacle at t = {t:.3f} s (a plane region needs {1000 * margin:g} mm, region.margin "
+            "or 10 mm): the region does not hold the obstacle's cells in its plane; set [region] "
+            'fit = "plane" to fit it, or move the reference',
+        )
+
+
+def _check_plane_cells(region, oracle, margin: float, key: str) -> None:
+    """Every cell of the region's plane within S2 that collides (within the
+    margin) lies inside S1."""
+    basis = plane.plane_basis(region)
+    semi = 1.0 / np.linalg.svd(region.matrix, compute_uv=False)
+    h = min(PLANE_CELL, semi.min() / CHECK_CELLS_PER_AXIS)
+    half = int(math.ceil(region.k * semi.max() / h)) + 1
+    grid = plane.PlaneGrid(np.asarray(region.theta0), basis[:, 0], basis[:, 1], h, 2 * half + 1)
+    i = np.arange(grid.cells)
+    cells = np.stack(np.meshgrid(i, i, indexing="ij"), axis=-1).reshape(-1, 2)
+    poses = grid.poses(cells)
+    rho = plane.rho_of_points(region, poses)
+    in_s2 = (rho < region.k) & (rho > 1.0)
+    if not in_s2.any():
+        return
+    hits = oracle(poses[in_s2])[0]
+    if hits.any():
+        worst, least = float(rho[in_s2][hits].max()), float(rho[in_s2][hits].min())
+        theta = np.round(poses[in_s2][hits][np.argmax(rho[in_s2][hits])], 3).tolist()
+        raise ScenarioError(
+            key,
+            f"a colliding pose at rho = {worst:.3f}",
+            f"the pose {theta} of the region's plane collides (within {1000 * margin:g} mm) "
+            f"inside S2 but outside S1 (rho = {worst:.3f} > 1; {int(hits.sum())} of "
+            f"{int(in_s2.sum())} cells of {h:.3f} rad between S1 and S2): the squeeze would take "
+            f"the arm there; enlarge S1 past rho = {worst:.3f}, lower k below {least:.3f}, or "
+            'set [region] fit = "plane"',
+        )

@@ -1,0 +1,175 @@
+"""Regions in the reference's plane (docs/reading.md, section 12), as plain functions.
+
+A straight stretch of the reference from theta_a to theta_b, with
+e = (theta_b - theta_a) / |theta_b - theta_a| and a unit u with u . e = 0,
+lies in the plane Pi = theta_a + span(e, u). A region of rank 2 with
+L = A [e; u] (A a 2 x 2 ellipse matrix) and theta0 in Pi squeezes only along
+Pi's directions: D maps Pi into Pi, and D^-1 of the stretch stays in Pi. In
+the plane's coordinates theta = origin + p e + q u the paper's own 2-D fit
+applies: a grid of cells in (p, q), the connected component of colliding cells
+that the stretch crosses, the minimum-area ellipse around its cells' corners
+grown by one cell, and k kept below every other colliding cell.
+
+Nothing here poses the arm: the grid's cells are measured by the caller's
+oracle (swerve.diagrams.plane_fit).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from swerve.systems import fit
+from swerve.systems.ellipsoid import EllipsoidRegion
+
+
+def orthogonal_directions(e, directions, *, least: float = 1e-6) -> list[tuple[int, np.ndarray]]:
+    """(i, u) for each direction made orthogonal to the unit vector ``e`` and
+    normalised; those nearly parallel to e (a remainder below ``least``) and
+    repeats (|u . u'| > 1 - 1e-9) are dropped."""
+    e = np.asarray(e, dtype=float)
+    out: list[tuple[int, np.ndarray]] = []
+    for i, d in enumerate(directions):
+        d = np.asarray(d, dtype=float)
+        v = d - (d @ e) * e
+        norm = float(np.linalg.norm(v))
+        if not norm > least:
+            continue
+        v = v / norm
+        if all(abs(float(v @ w)) < 1.0 - 1e-9 for _, w in out):
+            out.append((i, v))
+    return out
+
+
+def candidate_directions(e, gradient, *, random: int = 8, seed: int = 0):
+    """The candidates for u (docs/reading.md, section 12) as (name, u): the
+    clearance's gradient projected off e first, then each joint's axis, then
+    ``random`` seeded random directions, all orthogonal to e."""
+    n = len(e)
+    rng = np.random.default_rng(seed)
+    named = [] if gradient is None else [("the clearance's gradient", gradient)]
+    named += [(f"joint {j + 1}'s axis", axis) for j, axis in enumerate(np.eye(n))]
+    named += [
+        (f"random direction {i + 1}", d) for i, d in enumerate(rng.standard_normal((random, n)))
+    ]
+    return [(named[i][0], u) for i, u in orthogonal_directions(e, [d for _, d in named])]
+
+
+@dataclasses.dataclass(frozen=True)
+class PlaneGrid:
+    """A square grid of cells in the plane origin + p e + q u.
+
+    Cell (i, j) has its centre at p = (i - half) h, q = (j - half) h, with
+    half = cells // 2: the origin is the centre of cell (half, half), and
+    the line q = 0 (the stretch) runs along the cells' centres of column half.
+    """
+
+    origin: np.ndarray
+    e: np.ndarray
+    u: np.ndarray
+    h: float
+    cells: int
+
+    @property
+    def half(self) -> int:
+        return self.cells // 2
+
+    def coords(self, index) -> np.ndarray:
+        """(p, q) of cell centres (..., 2) from indices (..., 2)."""
+        return (np.asarray(index, dtype=float) - self.half) * self.h
+
+    def poses(self, index) -> np.ndarray:
+        """The joint-space poses (N x n) of the centres of cells ``index`` (N x 2)."""
+        pq = self.coords(np.atleast_2d(index))
+        return self.origin + np.outer(pq[:, 0], self.e) + np.outer(pq[:, 1], self.u)
+
+    def to_plane(self, theta) -> np.ndarray:
+        """(p, q) of joint-space points (N x n) projected onto the plane."""
+        w = np.atleast_2d(np.asarray(theta, dtype=float)) - self.origin
+        return np.stack([w @ self.e, w @ self.u], axis=-1)
+
+
+def corners(grid: PlaneGrid, cells) -> np.ndarray:
+    """The four corners (p, q) of each cell of ``cells`` (N x 2 indices), 4N x 2."""
+    centre = grid.coords(cells)
+    h = 0.5 * grid.h
+    return np.vstack([centre + [dp, dq] for dp in (-h, h) for dq in (-h, h)])
+
+
+def plane_region(grid: PlaneGrid, ellipse: fit.Ellipse, k: float) -> EllipsoidRegion:
+    """The rank-2 region of the plane ellipse (in (p, q)): theta0 = origin +
+    p0 e + q0 u, L = diag(1/a, 1/b) R(-phi0) [e; u]."""
+    c, s = math.cos(ellipse.phi0), math.sin(ellipse.phi0)
+    A = np.diag([1.0 / ellipse.a, 1.0 / ellipse.b]) @ np.array([[c, s], [-s, c]])
+    theta0 = grid.origin + ellipse.theta0[0] * grid.e + ellipse.theta0[1] * grid.u
+    L = A @ np.vstack([grid.e, grid.u])
+    return EllipsoidRegion(theta0=tuple(theta0), L=L, k=k)
+
+
+def plane_basis(region: EllipsoidRegion) -> np.ndarray:
+    """An orthonormal basis (n x 2) of a rank-2 region's plane directions (L's row space)."""
+    q, _ = np.linalg.qr(region.matrix.T)
+    return q[:, :2]
+
+
+def is_plane_region(region) -> bool:
+    """Whether a region is a plane region: of rank 2 in more than two joints.
+    Its S1 is an elliptic cylinder across the joints' box, so the box's
+    coverage cannot hold; it is checked in its plane instead, and its
+    guarantee is for references in that plane."""
+    return isinstance(region, EllipsoidRegion) and region.rank == 2 and len(region.theta0) > 2
+
+
+def rho_of_points(region: EllipsoidRegion, theta) -> np.ndarray:
+    """rho of joint-space points (N x n), vectorised."""
+    w = np.atleast_2d(np.asarray(theta, dtype=float)) - np.asarray(region.theta0)
+    return np.linalg.norm(w @ region.matrix.T, axis=-1)
+
+
+def crossed_component(labels: np.ndarray, grid: PlaneGrid, p_range) -> tuple[int | None, str]:
+    """(label, why): the one component of ``labels`` (0 free) that the
+    stretch (q = 0, p in p_range) crosses, or (None, the reason)."""
+    lo, hi = sorted(p_range)
+    i = np.arange(grid.cells)
+    p = grid.coords(np.stack([i, np.full_like(i, grid.half)], axis=-1))[:, 0]
+    on = (p >= lo - grid.h) & (p <= hi + grid.h)
+    crossed = sorted(set(labels[on, grid.half].tolist()) - {0})
+    if not crossed:
+        return None, "the stretch crosses no colliding cell of the plane"
+    if len(crossed) > 1:
+        return None, f"the stretch crosses {len(crossed)} components of the plane's obstacle"
+    return crossed[0], ""
+
+
+def touches_edge(mask: np.ndarray) -> bool:
+    """Whether a boolean grid has a true cell on its border."""
+    return bool(mask[0].any() or mask[-1].any() or mask[:, 0].any() or mask[:, -1].any())
+
+
+def k_in_plane(region: EllipsoidRegion, grid: PlaneGrid, forbidden, named: dict, k_max: float):
+    """(k, why): the largest k <= k_max keeping every ``forbidden`` cell
+    (N x 2 indices; all four corners), every named joint-space point and
+    the grid's edge outside S2."""
+    bounds = {f"k <= {k_max:g}": k_max}
+    if len(forbidden):
+        pq = corners(grid, forbidden)
+        theta = grid.origin + np.outer(pq[:, 0], grid.e) + np.outer(pq[:, 1], grid.u)
+        bounds["the plane's other colliding or out-of-limit cells"] = float(
+            rho_of_points(region, theta).min()
+        )
+    for name, theta in named.items():
+        bounds[name] = fit.K_OUTSIDE_MARGIN * float(rho_of_points(region, theta)[0])
+    # S2's boundary in (p, q) is c + k d, d S1's boundary about theta0's c.
+    edge = (grid.half + 0.5) * grid.h
+    phi = np.linspace(-math.pi, math.pi, 720, endpoint=False)
+    ring = np.stack([np.cos(phi), np.sin(phi)], axis=-1)
+    basis = np.vstack([grid.e, grid.u])
+    d = ring @ np.linalg.pinv(region.matrix).T @ basis.T
+    c = grid.to_plane(region.theta0)[0]
+    with np.errstate(divide="ignore"):
+        room = (edge - np.sign(d) * c) / np.abs(d)
+    bounds["the plane's window"] = float(room[np.abs(d) > 1e-12].min())
+    why = min(bounds, key=bounds.get)
+    return bounds[why], why
