@@ -51,6 +51,12 @@ class ProblemSpace:
         body: the body whose origin the sphere is centred on; None: the tip.
         radius: the sphere's radius range, m.
         half_move: the range of |d_j| of the reference, rad.
+        along_links: the sphere is centred on a point drawn anywhere along
+            the arm's links instead (body is then not used): a uniform point
+            of the chain of segments from each driven joint's axis point to
+            the next, and from the last to the tip.
+        fit: region.fit of the problems' regions (true: the box fit where
+            it passes its checks, else the plane fit).
     """
 
     arm: Arm
@@ -59,6 +65,8 @@ class ProblemSpace:
     body: str | None = None
     radius: tuple = (0.03, 0.06)
     half_move: tuple = (0.3, 1.2)
+    along_links: bool = False
+    fit: bool | str = True
 
 
 PANDA_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
@@ -85,6 +93,7 @@ ARMS = {
         body="panda_link5",
         radius=(0.04, 0.08),
         half_move=(0.3, 0.8),
+        fit="plane",  # the box fit's ellipsoid fills the Panda's box (docs/n_joints.md)
     ),
 }
 """The arms Swerve ships with their problem spaces (``--arm NAME``): the
@@ -118,7 +127,8 @@ def _base(space: ProblemSpace, theta) -> Scenario:
 
 
 def _sphere(space: ProblemSpace, theta, rng) -> Obstacle:
-    """A sphere centred on the arm at theta (the tip, or the body's origin)."""
+    """A sphere centred on the arm at theta (the tip, the body's origin, or
+    a point anywhere along its links)."""
     from swerve.diagrams.joint_fit import planning
     from swerve.urdf import TIP_FRAME
 
@@ -126,10 +136,38 @@ def _sphere(space: ProblemSpace, theta, rng) -> Obstacle:
     plant = model.plant
     context = plant.CreateDefaultContext()
     plant.SetPositions(context, np.asarray(theta, dtype=float))
-    frame = plant.GetFrameByName(space.body or TIP_FRAME, model.arm)
-    p = frame.CalcPoseInWorld(context).translation()
+    if space.along_links:
+        p = point_along_links(chain_points(plant, context, model.arm), rng.uniform())
+    else:
+        frame = plant.GetFrameByName(space.body or TIP_FRAME, model.arm)
+        p = frame.CalcPoseInWorld(context).translation()
     radius = round(float(rng.uniform(*space.radius)), 4)
     return Obstacle(shape="sphere", center=tuple(round(float(v), 4) for v in p), radius=radius)
+
+
+def chain_points(plant, context, arm) -> np.ndarray:
+    """The arm's skeleton at ``context``: the world positions of each driven
+    joint's frame on its child, in the chain's order, then the tip."""
+    from swerve.urdf import TIP_FRAME
+
+    joints = [plant.get_joint(j) for j in plant.GetJointIndices(arm)]
+    joints = sorted((j for j in joints if j.num_positions()), key=lambda j: j.position_start())
+    points = [j.frame_on_child().CalcPoseInWorld(context).translation() for j in joints]
+    tip = plant.GetFrameByName(TIP_FRAME, arm).CalcPoseInWorld(context).translation()
+    return np.array([*points, tip])
+
+
+def point_along_links(points, t: float) -> np.ndarray:
+    """The point a share ``t`` in [0, 1] of the way along the polyline ``points``."""
+    points = np.asarray(points, dtype=float)
+    lengths = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    if not lengths.sum() > 0:
+        return points[-1]
+    s = float(t) * lengths.sum()
+    i = int(min(np.searchsorted(np.cumsum(lengths), s), len(lengths) - 1))
+    before = float(np.cumsum(lengths)[i] - lengths[i])
+    share = 0.0 if lengths[i] == 0 else (s - before) / lengths[i]
+    return points[i] + share * (points[i + 1] - points[i])
 
 
 def _box(space: ProblemSpace, n: int, scenario: Scenario):
@@ -156,7 +194,7 @@ def draw_arm_problem(
     each refused draw was refused. With several ``obstacles``, each is a
     sphere on the arm at a pose of its own; the reference passes the first
     one's. ``fits``: the most draws that may reach the fit (None: any)."""
-    from swerve.diagrams.joint_fit import fit_joint_regions
+    from swerve.diagrams.region_fit import fit_regions
 
     rng = np.random.default_rng([seed, index])
     low, high, limits = _box(space, n, _base(space, np.zeros(n)))
@@ -179,7 +217,7 @@ def draw_arm_problem(
         try:
             _check_ends_clear(scenario)
             fitted += 1
-            problem = _with_regions(scenario, fit_joint_regions(scenario))
+            problem = _with_regions(scenario, fit_regions(scenario, mode=space.fit))
         except ScenarioError as err:
             _refused(draws, str(err))
             continue

@@ -55,7 +55,7 @@ arm's tracking error leaves the plane by a little."""
 PLANE_CELL = 0.05
 """The plane grid's cell, rad."""
 
-PLANE_CELLS = 101
+PLANE_CELLS = 201
 """The plane grid's cells per side: a window of +-2.5 rad about the stretch's
 deepest pose."""
 
