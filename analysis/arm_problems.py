@@ -96,10 +96,13 @@ ARMS = {
         fit="plane",  # the box fit's ellipsoid fills the Panda's box (docs/n_joints.md)
     ),
 }
+for _name in ("three_link", "spatial_arm", "panda"):
+    ARMS[f"{_name}_links"] = dataclasses.replace(ARMS[_name], along_links=True)
 """The arms Swerve ships with their problem spaces (``--arm NAME``): the
 3-link planar arm and the 3-joint spatial arm with spheres at the tip of a
 stretched arm, and the Panda (the robots extra) with a sphere on its forearm
-(panda_link5) near its home pose."""
+(panda_link5) near its home pose; and NAME_links, each arm's box with the
+sphere centred anywhere along its links (where obstacles are in practice)."""
 
 
 def space_of(scenario: Scenario) -> ProblemSpace:

@@ -265,7 +265,11 @@ def _add_arm_options(parser) -> None:
     group.add_argument(
         "--arm",
         choices=ARM_NAMES,
-        help="a shipped arm (default: two_link, the paper's; panda needs the robots extra)",
+        help="a shipped arm (default: two_link, the paper's; panda needs the robots extra). "
+        "For the paper's arm a problem is one cylinder; for three_link and spatial_arm a "
+        "sphere at the tip of a stretched arm, for panda a sphere on its forearm "
+        "(panda_link5) near home, and for NAME_links a sphere centred anywhere along the "
+        "arm's links; the reference passes through the pose that touches it",
     )
     group.add_argument(
         "--scenario",
@@ -908,7 +912,8 @@ def _bench_parser(commands) -> None:
         "bench",
         help="run every method on random problems, on Dask; write the table and figures",
         description=(
-            "Draw N single-cylinder problems (seeded; swerve.analysis.bench), run every method "
+            "Draw N single-obstacle problems (seeded; swerve.analysis.bench; --arm says what "
+            "is drawn for each arm), run every method "
             "on every problem on a Dask cluster (a LocalCluster of P worker processes, or "
             "--scheduler ADDRESS), and write into DIR: bench.csv (one row per run), summary.md "
             "and summary.csv (each method's success rate with its 95 % interval, collisions, "

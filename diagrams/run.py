@@ -25,6 +25,7 @@ from swerve.diagrams.swerve_diagram import (
     make_swerve_diagram,
 )
 from swerve.systems.checks import ScenarioError, number
+from swerve.systems.plane import guarantee
 from swerve.systems.reference import reference_terms
 from swerve.systems.scaling import governed_capped_scale
 from swerve.urdf import TIP_FRAME
@@ -456,6 +457,7 @@ def summarize(
         "entered_s1": bool(s1_margin < 1.0),
         "min_r_over_mu": float(s1_margin),
         "joint_limit_violation": limit_violation(swerve, theta),
+        "region_guarantee": guarantee(scenario.regions),
         "settle_time_s": settle_time(t, theta, target),
         "final_error_rad": float(np.max(np.abs(theta[-1] - target))),
         "max_s": float(s.max()) if s is not None and len(s) else None,

@@ -85,6 +85,13 @@ class Summary:
         label="past a joint limit",
         sampled=True,
     )
+    region_guarantee: str | None = _field(
+        "",
+        'what the run\'s regions were checked for: "every reference" (their S1 cover the '
+        'obstacles\' joint-space image) or "references in the plane" (plane regions: the '
+        "deformed reference checked)",
+        label="regions checked for",
+    )
     settle_time_s: float | None = _field(
         "s",
         "when every joint stays within 0.01 rad of the final reference; null: never",

@@ -122,6 +122,13 @@ def is_plane_region(region) -> bool:
     return isinstance(region, EllipsoidRegion) and region.rank == 2 and len(region.theta0) > 2
 
 
+def guarantee(regions) -> str:
+    """What regions were checked for: "references in the plane" where one is
+    a plane region, else "every reference"."""
+    plane = any(is_plane_region(r) for r in regions)
+    return "references in the plane" if plane else "every reference"
+
+
 def rho_of_points(region: EllipsoidRegion, theta) -> np.ndarray:
     """rho of joint-space points (N x n), vectorised."""
     w = np.atleast_2d(np.asarray(theta, dtype=float)) - np.asarray(region.theta0)
