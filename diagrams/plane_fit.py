@@ -490,20 +490,16 @@ CHECK_CELLS_PER_AXIS = 5
 
 def check_plane_regions(scenario: Scenario) -> None:
     """The checks every run of a plane region passes, beside the start and
-    the goal outside S2 and the S2 apart (swerve.diagrams.joint_fit): every
-    colliding cell of each region's plane inside S2 lies inside S1, and the
-    deformed reference clears every obstacle by the margin (its joint limits
-    are check_joint_limits'). Raises ScenarioError saying what failed, by how
+    the goal outside S2 and the S2 apart (swerve.diagrams.joint_fit): the
+    deformed reference clears every obstacle by the margin, and every
+    colliding cell of each region's plane inside S2 lies inside S1 (its joint
+    limits are check_joint_limits'). Raises ScenarioError saying what failed, by how
     much, and what to change."""
     regions = [r for r in scenario.regions if plane.is_plane_region(r)]
     if not regions:
         return
     margin = plane_margin(scenario)
     several = len(scenario.regions) > 1
-    oracle = collisions(scenario, margin)
-    for i, region in enumerate(scenario.regions):
-        if region in regions:
-            _check_plane_cells(region, oracle, margin, f"regions[{i}]" if several else "region")
     clearance, t = _deformed_clearance(scenario, list(scenario.regions), margin)
     if clearance < margin:
         raise ScenarioError(
@@ -514,6 +510,10 @@ def check_plane_regions(scenario: Scenario) -> None:
             "or 10 mm): the region does not hold the obstacle's cells in its plane; set [region] "
             'fit = "plane" to fit it, or move the reference',
         )
+    oracle = collisions(scenario, margin)
+    for i, region in enumerate(scenario.regions):
+        if region in regions:
+            _check_plane_cells(region, oracle, margin, f"regions[{i}]" if several else "region")
 
 
 def _check_plane_cells(region, oracle, margin: float, key: str) -> None:

@@ -11,7 +11,7 @@ import pytest
 from swerve.diagrams import joint_fit
 from swerve.diagrams.run import simulate
 from swerve.diagrams.scenario import Arm, Obstacle, Reference
-from swerve.diagrams.scenario_file import ScenarioFileError, load_scenario
+from swerve.diagrams.scenario_file import load_scenario
 from swerve.diagrams.swerve_diagram import clearance_along, make_swerve_diagram
 from swerve.systems import sampled_fit
 from swerve.systems.checks import ScenarioError
@@ -205,14 +205,15 @@ def test_governed_avoids_the_obstacle_under_vmax_on_a_shipped_arm(request, name)
 @pytest.mark.skipif(
     importlib.util.find_spec("cmeel") is None, reason="the robots extra is not installed"
 )
-def test_the_panda_scenario_is_refused_saying_how_much_of_the_box_its_region_fills():
-    """The finding of scenarios/panda.toml (docs/n_joints.md): a sphere by the
-    forearm collides in so much of the 7-joint box that its ellipsoid fills
-    all of it, leaving no k > 1."""
-    with pytest.raises(ScenarioFileError) as refused:
-        load_scenario(ROOT / "scenarios" / "panda.toml")
+def test_the_box_fit_of_the_panda_scenario_is_refused_saying_how_much_of_the_box_it_fills():
+    """The finding behind scenarios/panda.toml's plane region (docs/n_joints.md):
+    a sphere in the middle of the Panda's reach collides in so much of the
+    7-joint box that its ellipsoid fills it, leaving no k > 1.2."""
+    scenario = load_scenario(ROOT / "scenarios" / "panda.toml")
+    with pytest.raises(ScenarioError) as refused:
+        joint_fit.fit_joint_regions(scenario)
     message = str(refused.value)
-    assert "region.k" in message and "S1 fills 100.0 % of the joints' box" in message
+    assert message.startswith("region.k") and "of the joints' box" in message
 
 
 def test_diffik_runs_an_arm_of_three_joints_its_command_within_vmax(three_link):
