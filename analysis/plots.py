@@ -100,12 +100,14 @@ def link_segments(swerve: SwerveDiagram, thetas) -> np.ndarray:
 
 
 def link_segments_3d(swerve: SwerveDiagram, thetas) -> np.ndarray:
-    """The links' centre lines (capsule axes) in the world at each pose,
-    posed with the plant (any arm: the capsules of every body of the arm).
+    """The links' centre lines (capsule and cylinder axes) in the world at
+    each pose, posed with the plant (any arm: the capsules and cylinders of
+    every body of the arm, e.g. the Panda's collision model of spheres and
+    cylinders).
 
     Returns an array of shape (len(thetas), links, 2 ends, 3 coordinates).
     """
-    from pydrake.geometry import Capsule
+    from pydrake.geometry import Capsule, Cylinder
 
     plant = swerve.plant
     inspector = swerve.scene_graph.model_inspector()
@@ -115,7 +117,7 @@ def link_segments_3d(swerve: SwerveDiagram, thetas) -> np.ndarray:
         body = plant.get_body(index)
         for geometry_id in plant.GetCollisionGeometriesForBody(body):
             shape = inspector.GetShape(geometry_id)
-            if isinstance(shape, Capsule):
+            if isinstance(shape, (Capsule, Cylinder)):
                 capsules.append((body, inspector.GetPoseInFrame(geometry_id), shape.length()))
     out = np.empty((len(thetas), len(capsules), 2, 3))
     for i, theta in enumerate(thetas):

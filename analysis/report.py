@@ -29,6 +29,7 @@ from swerve.diagrams.swerve_diagram import make_swerve_diagram
 from swerve.diagrams.variants import CONTROLLERS
 from swerve.output import check_report_folder, output_lock, place_folder, temporary_folder
 from swerve.systems.checks import ScenarioError
+from swerve.systems.plane import is_plane_region
 
 DEFAULT_OUT = Path("results/paper")
 
@@ -333,7 +334,12 @@ def _arm_intro(runs, scenario: Scenario) -> list[str]:
     from swerve.systems.ellipsoid import as_ellipsoid, semi_axes
 
     n, obstacles, regions = scenario.num_joints, len(scenario.obstacles), len(scenario.regions)
-    how = "fitted to the geometry from sampled poses" if scenario.fit.fit else "as given"
+    if any(is_plane_region(r) for r in scenario.regions):
+        how = "regions of rank 2 in planes through the reference's colliding stretches " + (
+            "(the plane fit)" if scenario.fit.fit else "(as given)"
+        )
+    else:
+        how = "fitted to the geometry from sampled poses" if scenario.fit.fit else "as given"
     lines = [
         f"# Swerve: an arm of {n} joints, {obstacles} obstacle{'s' * (obstacles > 1)}, "
         f"{regions} region{'s' * (regions > 1)}",
@@ -412,7 +418,14 @@ def _arm_captions(files: dict[str, str], shown: str) -> list[tuple[str, str]]:
 
 def _arm_coverage(coverage) -> str:
     """The coverage sentence of an n-joint report, from joint_coverage's
-    (estimate, lower bound, colliding, poses)."""
+    (estimate, lower bound, colliding, poses), or None for plane regions."""
+    if coverage is None:
+        return (
+            "The regions are plane regions: their guarantee is for references in their planes, "
+            "the scenario's own among them. Before every run, the deformed reference was "
+            "checked clear of the obstacles by the margin at dense samples, and every colliding "
+            "cell of each plane inside S2 was found inside S1. "
+        )
     estimate, lower, colliding, drawn = coverage
     return (
         f"S1 covers {100 * estimate:.2f} % of the colliding poses among {drawn} drawn uniformly "
@@ -522,6 +535,8 @@ def _measure_coverage(scenario: Scenario, progress):
         return obstacle
     from swerve.diagrams.joint_fit import joint_coverage
 
+    if all(is_plane_region(r) for r in scenario.regions):
+        return None  # checked in their planes, not on the box (_arm_coverage)
     coverage = joint_coverage(scenario)  # measured already by the runs' checks, and cached
     progress(
         f"joint-space obstacle: S1 covers "
