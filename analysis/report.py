@@ -335,7 +335,7 @@ def _arm_intro(runs, scenario: Scenario) -> list[str]:
 
     n, obstacles, regions = scenario.num_joints, len(scenario.obstacles), len(scenario.regions)
     if any(is_plane_region(r) for r in scenario.regions):
-        how = "regions of rank 2 in planes through the reference's colliding stretches " + (
+        how = "of rank 2 in planes through the reference's colliding stretches " + (
             "(the plane fit)" if scenario.fit.fit else "(as given)"
         )
     else:
