@@ -270,20 +270,28 @@ def _problem(space: ProblemSpace, spheres, start, goal, rng) -> Scenario:
 
 def _with_regions(scenario: Scenario, fits) -> Scenario:
     """The problem with its fitted regions, checked as a run checks it (the
-    start and goal outside S2 with 10 % to spare, the arm clear at both, the
+    start and goal outside S2 with 10 % to spare, each k lowered to leave
+    them that room where it must, and refused where that takes it to
+    K_MIN or below; the arm clear at both, the
     segment through an S1, the coverage bound, the joint limits)."""
     from swerve.analysis.sweep import reference_scenario
-    from swerve.diagrams.joint_fit import forget_coverage
+    from swerve.diagrams.joint_fit import K_MIN, forget_coverage
     from swerve.diagrams.region_fit import check_region
 
-    regions = tuple(f.region for f in fits)
     ends = (
         np.asarray(scenario.reference.waypoints[0]),
         np.asarray(scenario.reference.waypoints[-1]),
     )
-    for region in regions:
-        if min(float(region.rho(e)) for e in ends) < 1.1 * region.k:
-            raise ScenarioError("reference.waypoints", "...", "start or goal within 1.1 S2")
+    regions = []
+    for f in fits:
+        # The start and the goal 10 % outside S2: k lowered to that where needed.
+        room = min(float(f.region.rho(e)) for e in ends) / 1.1
+        if not room > K_MIN:
+            raise ScenarioError(
+                "reference.waypoints", "...", f"start or goal within 1.1 S2 for every k > {K_MIN}"
+            )
+        regions.append(dataclasses.replace(f.region, k=min(f.region.k, room)))
+    regions = tuple(regions)
     segment = ends[0] + np.outer(np.linspace(0.0, 1.0, 201), ends[1] - ends[0])
     if not any(min(float(r.rho(p)) for p in segment) < 0.9 for r in regions):
         raise ScenarioError("reference.waypoints", "...", "the reference misses every S1")

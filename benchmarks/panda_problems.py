@@ -1,7 +1,10 @@
-"""The Panda's random problems, one draw each: how many run, how many are
-refused and why, and the fit and run times.
+"""The Panda's random problems (or another shipped arm's), one fit each: how
+many run, how many are refused and why, and the fit and run times.
 
-    python benchmarks/panda_problems.py [COUNT] [SEED]
+    python benchmarks/panda_problems.py [COUNT] [SEED] [ARM]
+
+ARM is a name of swerve.analysis.arm_problems.ARMS (default: panda), e.g.
+spatial_arm_links for the spatial arm with a sphere anywhere along its links.
 
 Each problem is one draw of swerve.analysis.arm_problems for the Panda (a
 sphere on its forearm, panda_link5, at a pose near home; a reference through
@@ -22,8 +25,9 @@ from swerve.diagrams.run import SimulationError, simulate
 from swerve.diagrams.scenario_file import scenario_from_dict
 
 
-def main(count: int = 20, seed: int = 0) -> None:
-    space = arm_problems.ARMS["panda"]
+def main(count: int = 20, seed: int = 0, arm: str = "panda") -> None:
+    space = arm_problems.ARMS[arm]
+    n = len(space.low)
     # Each problem draws until its first sphere and reference that reach the
     # fit (the start and goal inside the limits and clear of the sphere).
     reasons: collections.Counter = collections.Counter()
@@ -31,7 +35,7 @@ def main(count: int = 20, seed: int = 0) -> None:
     for index in range(count):
         why: list = []
         start = time.perf_counter()
-        data = arm_problems.draw_arm_problem(index, seed, space, 7, why, fits=1)
+        data = arm_problems.draw_arm_problem(index, seed, space, n, why, fits=1)
         fits.append(time.perf_counter() - start)
         cheap = [w for w in why if "region" not in w.split(" = ")[0]]
         if data is None:
@@ -64,4 +68,4 @@ def main(count: int = 20, seed: int = 0) -> None:
 
 
 if __name__ == "__main__":
-    main(*(int(a) for a in sys.argv[1:3]))
+    main(*(int(a) for a in sys.argv[1:3]), *sys.argv[3:4])

@@ -291,7 +291,8 @@ def _fit_plane_regions(scenario: Scenario, margin: float, k):
 
 
 def _stretch_origin(scenario, index, a, b, margin):
-    """(the stretch's deepest pose, the clearance's gradient there)."""
+    """(the stretch's deepest pose, the clearance's gradient there, the
+    positions along the stretch, rad from a, of its samples within the margin)."""
     measure = clearances(scenario, obstacle=index, reach=max(1.0, 10 * margin))
     s = np.linspace(0.0, 1.0, max(21, int(np.abs(b - a).max() / 0.01) + 1))
     points = a + np.outer(s, b - a)
@@ -301,7 +302,32 @@ def _stretch_origin(scenario, index, a, b, margin):
     n = len(a)
     probes = np.vstack([deepest + step * np.eye(n), deepest - step * np.eye(n)])
     values = measure(probes)
-    return deepest, (values[:n] - values[n:]) / (2 * step)
+    colliding = s[d < margin] * np.linalg.norm(b - a)
+    return deepest, (values[:n] - values[n:]) / (2 * step), colliding
+
+
+def _check_line_room(scenario, index, segment, a, b, colliding, k) -> None:
+    """Refuses a stretch that no plane can serve (plane.line_room): the start
+    or the goal on its line too close to its colliding part."""
+    e = (b - a) / np.linalg.norm(b - a)
+    least = K_MIN / (0.98 * fit.K_OUTSIDE_MARGIN) if k is None else float(k)
+    ends = []
+    for theta in _named(scenario).values():
+        w = theta - a
+        if np.linalg.norm(w - (w @ e) * e) < 1e-9:
+            ends.append(float(w @ e))
+    short = plane.line_room(colliding, ends, least) if len(colliding) else None
+    if short is not None:
+        ratio, x = short
+        raise ScenarioError(
+            "region.fit",
+            "plane",
+            f"no plane can serve segment {segment + 1} of the reference for obstacle {index}: "
+            f"it collides over {np.ptp(colliding):.3f} rad of its {np.linalg.norm(b - a):.3f} "
+            f"rad, and its end {x:.3f} rad along it lies {ratio:.2f} half-lengths of that "
+            f"part from its centre, where S1 must hold the part and S2 (k > {K_MIN:g}) leave "
+            f"the end out ({least:.2f} needed): lengthen the reference past the obstacle",
+        )
 
 
 def _fit_segment(scenario: Scenario, index: int, segment: int, margin: float, k):
@@ -311,7 +337,8 @@ def _fit_segment(scenario: Scenario, index: int, segment: int, margin: float, k)
     waypoints = np.asarray(scenario.reference.waypoints, dtype=float)
     a, b = waypoints[segment], waypoints[segment + 1]
     e = (b - a) / np.linalg.norm(b - a)
-    origin, gradient = _stretch_origin(scenario, index, a, b, margin)
+    origin, gradient, colliding = _stretch_origin(scenario, index, a, b, margin)
+    _check_line_room(scenario, index, segment, a, b, colliding, k)
     usable = gradient if np.linalg.norm(gradient) > 0 else None
     candidates = plane.candidate_directions(
         e, usable, random=RANDOM_CANDIDATES, seed=scenario.fit.fit_seed

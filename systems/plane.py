@@ -150,6 +150,23 @@ def crossed_component(labels: np.ndarray, grid: PlaneGrid, p_range) -> tuple[int
     return crossed[0], ""
 
 
+def line_room(colliding, ends, least: float) -> tuple[float, float] | None:
+    """A necessary condition on every plane through a stretch, from the
+    stretch alone. Its colliding points (positions ``colliding`` along the
+    line) must all lie in S1, so S1's chord on the line holds their hull
+    [p1, p2]; an end x of the reference on the line (the start, the goal)
+    needs rho(x) >= ``least``, and rho >= |x - f| / h along a chord of centre
+    f and half-length h, which is best at f = (p1 + p2) / 2, h = (p2 - p1) / 2.
+    Returns None where every end has that room, else (the end's |x - c| / h,
+    its position) for the first that has not."""
+    p1, p2 = float(np.min(colliding)), float(np.max(colliding))
+    c, w = 0.5 * (p1 + p2), 0.5 * (p2 - p1)
+    for x in ends:
+        if w > 0 and abs(float(x) - c) < least * w:
+            return abs(float(x) - c) / w, float(x)
+    return None
+
+
 def touches_edge(mask: np.ndarray) -> bool:
     """Whether a boolean grid has a true cell on its border."""
     return bool(mask[0].any() or mask[-1].any() or mask[:, 0].any() or mask[:, -1].any())
