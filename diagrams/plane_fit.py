@@ -102,6 +102,7 @@ class PlaneRegionFit:
     segment: int
     margin: float
     wall_s: float
+    instead_of: str = ""  # why the box fit did not serve, where fit = true tried it first
     kind = "plane"
 
     def toml(self, table: str = "[region]") -> str:
@@ -114,7 +115,8 @@ class PlaneRegionFit:
     def notes(self, which: str = "") -> str:
         e = ", ".join(f"{v:.3f}" for v in self.e)
         u = ", ".join(f"{v:.3f}" for v in self.u)
-        return (
+        box = f"# the box fit does not serve: {self.instead_of}\n" if self.instead_of else ""
+        return box + (
             f"# {which}plane fit: the plane through "
             f"segment {self.segment + 1} of the reference,\n#   e = [{e}],\n#   u = [{u}] "
             f"({self.candidate}; {self.passed} of {self.tried} candidates passed);\n"

@@ -411,7 +411,9 @@ def _fit_in_joints(scenario: Scenario, margin: float, k, mode):
         return fits
     except ScenarioError as box:
         try:
-            return fit_plane_regions(scenario, margin=margin, k=k)
+            fits = fit_plane_regions(scenario, margin=margin, k=k)
+            why = f"{box.key} = {format_value(box.value)}: {box.accepted}"
+            return [dataclasses.replace(f, instead_of=why) for f in fits]
         except ScenarioError as flat:
             raise ScenarioError(
                 "region.fit",

@@ -202,3 +202,35 @@ def test_swerve_fit_says_which_fit_it_used_and_its_figures():
                   "fitted in", "references in this plane"):  # fmt: skip
         assert words in text
     assert "L = [" in text
+
+
+def test_a_plane_region_given_by_hand_runs_with_the_plane_check(mid_link, tmp_path):
+    """swerve fit's table, pasted into a scenario file, is a hand-given plane
+    region: it loads, passes the run's checks and says its guarantee."""
+    (f,) = plane_fit.fit_plane_regions(mid_link)
+    path = tmp_path / "given.toml"
+    path.write_text(MID_LINK.replace('[region]\nfit = "plane"\n', f.toml()))
+    given = load_scenario(path)
+    assert not given.fit.fit and plane.is_plane_region(given.regions[0])
+    check_region(given)
+    assert plane.guarantee(given.regions) == "references in the plane"
+
+
+def test_fit_true_takes_the_plane_fit_where_the_box_fit_does_not_serve(tmp_path):
+    path = tmp_path / "auto.toml"
+    path.write_text(MID_LINK.replace('fit = "plane"', "fit = true"))
+    scenario = load_scenario(path)
+    assert plane.is_plane_region(scenario.regions[0])
+    from swerve.diagrams.region_fit import fit_regions
+
+    (f,) = fit_regions(scenario, mode=True)
+    assert f.kind == "plane" and "region.k" in f.instead_of
+    assert "# the box fit does not serve: region.k" in f.notes()
+
+
+def test_a_fit_mode_that_is_not_one_is_refused_naming_the_modes(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text(MID_LINK.replace('fit = "plane"', 'fit = "plain"'))
+    with pytest.raises(ValueError) as refused:
+        load_scenario(path)
+    assert "region.fit = 'plain'" in str(refused.value) and '"plane"' in str(refused.value)
