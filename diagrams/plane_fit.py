@@ -534,10 +534,10 @@ def check_plane_regions(scenario: Scenario) -> None:
         raise ScenarioError(
             "regions" if several else "region",
             f"clearance {1000 * clearance:.1f} mm at t = {t:.3f} s",
-            f"the deformed reference psi^-1(x_r) comes within {1000 * clearance:.1f} mm of an "
-            f"obstacle at t = {t:.3f} s (a plane region needs {1000 * margin:g} mm, region.margin "
-            "or 10 mm): the region does not hold the obstacle's cells in its plane; set [region] "
-            'fit = "plane" to fit it, or move the reference',
+            f"the deformed reference psi^-1(x_r) keeps a clearance of {1000 * clearance:.1f} mm "
+            f"from an obstacle at t = {t:.3f} s, where a plane region needs {1000 * margin:g} mm "
+            "(the larger of region.margin and 10 mm): the region does not hold the obstacle's "
+            'cells in its plane; set [region] fit = "plane" to fit it, or move the reference',
         )
     oracle = collisions(scenario, margin)
     for i, region in enumerate(scenario.regions):
