@@ -327,13 +327,7 @@ def fit_regions(
     instance("scenario", scenario, Scenario)
     if scenario.num_joints != 2:  # sampled, in n joints (swerve.diagrams.joint_fit)
         return _fit_in_joints(scenario, margin, k, mode)
-    if mode not in (True, False):
-        raise ScenarioError(
-            "region.fit",
-            mode,
-            f'"{mode}" fits arms of more than two joints; two joints take fit = true (the '
-            "torus grid fit of the paper's arm)",
-        )
+    _check_torus_mode(mode)
     check_fit_arguments(scenario, grid=grid, margin=margin, k=k)
     axis, colliding, components, ellipses = fit_ellipses(scenario, grid=grid, margin=margin)
     named = {
@@ -393,6 +387,16 @@ def fit_regions(
             )
         )
     return fits
+
+
+def _check_torus_mode(mode) -> None:
+    if mode not in (True, False):
+        raise ScenarioError(
+            "region.fit",
+            mode,
+            f'"{mode}" fits arms of more than two joints; two joints take fit = true (the '
+            "torus grid fit of the paper's arm)",
+        )
 
 
 def _fit_in_joints(scenario: Scenario, margin: float, k, mode):
