@@ -422,8 +422,8 @@ def _fit_in_joints(scenario: Scenario, margin: float, k, mode):
             raise ScenarioError(
                 "region.fit",
                 True,
-                f"neither fit serves: the box fit ({box.key} = {format_value(box.value)}: "
-                f"{box.accepted}); the plane fit ({flat.accepted})",
+                f"neither fit serves: the plane fit: {flat.accepted}; the box fit: {box.key} = "
+                f"{format_value(box.value)}: {box.accepted}",
             ) from None
 
 
