@@ -53,8 +53,8 @@ class ProblemSpace:
         half_move: the range of |d_j| of the reference, rad.
         along_links: the sphere is centred on a point drawn anywhere along
             the arm's links instead (body is then not used): a uniform point
-            of the chain of segments from each driven joint's axis point to
-            the next, and from the last to the tip.
+            of the axes of the moving links' collision capsules and
+            cylinders (link_axes).
         fit: region.fit of the problems' regions (true: the box fit where
             it passes its checks, else the plane fit).
     """
@@ -140,7 +140,7 @@ def _sphere(space: ProblemSpace, theta, rng) -> Obstacle:
     context = plant.CreateDefaultContext()
     plant.SetPositions(context, np.asarray(theta, dtype=float))
     if space.along_links:
-        p = point_along_links(chain_points(plant, context, model.arm), rng.uniform())
+        p = point_along_links(link_axes(model, context), rng.uniform())
     else:
         frame = plant.GetFrameByName(space.body or TIP_FRAME, model.arm)
         p = frame.CalcPoseInWorld(context).translation()
@@ -148,29 +148,40 @@ def _sphere(space: ProblemSpace, theta, rng) -> Obstacle:
     return Obstacle(shape="sphere", center=tuple(round(float(v), 4) for v in p), radius=radius)
 
 
-def chain_points(plant, context, arm) -> np.ndarray:
-    """The arm's skeleton at ``context``: the world positions of each driven
-    joint's frame on its child, in the chain's order, then the tip."""
-    from swerve.urdf import TIP_FRAME
+def link_axes(model, context) -> np.ndarray:
+    """The axes (segments, K x 2 x 3, world frame at ``context``) of the
+    collision capsules and cylinders of the arm's moving links, a sphere's
+    centre as a segment of no length: where a point "along the links" lies.
+    Links that no driven joint moves (a fixed column) are left out."""
+    from pydrake.geometry import Capsule, Cylinder, Sphere
 
-    joints = [plant.get_joint(j) for j in plant.GetJointIndices(arm)]
-    joints = sorted((j for j in joints if j.num_positions()), key=lambda j: j.position_start())
-    points = [j.frame_on_child().CalcPoseInWorld(context).translation() for j in joints]
-    tip = plant.GetFrameByName(TIP_FRAME, arm).CalcPoseInWorld(context).translation()
-    return np.array([*points, tip])
+    plant, inspector = model.plant, model.scene_graph.model_inspector()
+    out = []
+    for g in model.arm_geometries:
+        body = plant.GetBodyFromFrameId(inspector.GetFrameId(g))
+        if not model.ancestors.get(int(body.index())):
+            continue
+        shape = inspector.GetShape(g)
+        X_WG = plant.EvalBodyPoseInWorld(context, body) @ inspector.GetPoseInFrame(g)
+        if isinstance(shape, (Capsule, Cylinder)):
+            half = 0.5 * shape.length()
+            out.append([X_WG @ np.array([0.0, 0.0, z]) for z in (-half, half)])
+        elif isinstance(shape, Sphere):
+            out.append([X_WG.translation()] * 2)
+    return np.asarray(out, dtype=float).reshape(-1, 2, 3)
 
 
-def point_along_links(points, t: float) -> np.ndarray:
-    """The point a share ``t`` in [0, 1] of the way along the polyline ``points``."""
-    points = np.asarray(points, dtype=float)
-    lengths = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    if not lengths.sum() > 0:
-        return points[-1]
-    s = float(t) * lengths.sum()
-    i = int(min(np.searchsorted(np.cumsum(lengths), s), len(lengths) - 1))
-    before = float(np.cumsum(lengths)[i] - lengths[i])
-    share = 0.0 if lengths[i] == 0 else (s - before) / lengths[i]
-    return points[i] + share * (points[i + 1] - points[i])
+def point_along_links(segments, t: float) -> np.ndarray:
+    """The point a share ``t`` in [0, 1] of the way along the segments (K x 2
+    x 3) laid end to end: uniform in length over them, a segment of no length
+    (a sphere's centre) given the weight of 1 cm."""
+    segments = np.asarray(segments, dtype=float)
+    lengths = np.maximum(np.linalg.norm(segments[:, 1] - segments[:, 0], axis=1), 0.01)
+    ends = np.cumsum(lengths)
+    s = float(t) * ends[-1]
+    i = int(min(np.searchsorted(ends, s), len(lengths) - 1))
+    share = min(1.0, max(0.0, (s - (ends[i] - lengths[i])) / lengths[i]))
+    return segments[i, 0] + share * (segments[i, 1] - segments[i, 0])
 
 
 def _box(space: ProblemSpace, n: int, scenario: Scenario):

@@ -53,8 +53,9 @@ def main(count: int = 20, seed: int = 0, arm: str = "panda") -> None:
         except SimulationError as err:
             s = err.result.summary
         runs.append(time.perf_counter() - start)
+        failed = f" (failed: {s.failure})" if s.failure else ""
         print(
-            f"{index}: ran in {runs[-1]:.1f} s: peak/V_max "
+            f"{index}: ran{failed} in {runs[-1]:.1f} s: peak/V_max "
             f"{max(s.max_joint_rate) / data['control']['vmax']:.3f}, min clearance "
             f"{s.min_clearance_m:.4f} m, final error {s.final_error_rad:.4f} rad",
             flush=True,

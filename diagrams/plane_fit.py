@@ -62,12 +62,14 @@ deepest pose."""
 RANDOM_CANDIDATES = 8
 """Seeded random candidates for u, beside the gradient and the joint axes."""
 
-OFF_LINE_MIN = 0.01
-"""The least rho the stretch keeps from theta0 (1 % of S1's size): D^-1 takes
+OFF_LINE_MIN = 0.02
+"""The least rho the stretch keeps from theta0 (2 % of S1's size): D^-1 takes
 each pose of the stretch out along its own direction from theta0, so on the
 stretch's line that direction flips at theta0 and the deformed reference
 jumps across S1; just off it, the deformed reference goes around S1 on the
-stretch's side (the time scalings slow the reference there)."""
+stretch's side (the time scalings slow the reference there), but at rho
+just above 1, where the arm's tracking error reaches S1's boundary (a
+stretch 0.0005 from theta0 ran the arm onto it)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -398,7 +400,7 @@ def _try_plane(scenario, grid, oracle, a, b, k_given):
         return "the stretch crosses no colliding cell of the plane"
     ellipse = fit.fit_ellipse(plane.corners(grid, component), grow=grid.h)
     region = plane.plane_region(grid, ellipse, K_MAX)
-    if plane.rho_of_points(region, _stretch(a, b)).min() < OFF_LINE_MIN:
+    if plane.segment_rho_min(region, a, b) < OFF_LINE_MIN:
         return "theta0 lies on the stretch's line"
     _measure_near(state, grid, oracle, region, lower, upper)
     inside = np.zeros_like(state, dtype=bool)
@@ -413,10 +415,6 @@ def _try_plane(scenario, grid, oracle, a, b, k_given):
     if excursion is None:
         return "the deformed reference leaves the joints' limits"
     return region, why if k_given is None else "region.k (given)", len(component), excursion
-
-
-def _stretch(a, b, count: int = 201):
-    return a + np.outer(np.linspace(0.0, 1.0, count), b - a)
 
 
 def _stretch_cells(grid, p_range) -> np.ndarray:

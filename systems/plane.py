@@ -129,6 +129,15 @@ def guarantee(regions) -> str:
     return "references in the plane" if plane else "every reference"
 
 
+def segment_rho_min(region: EllipsoidRegion, a, b) -> float:
+    """The least rho on the segment from a to b, exactly (rho^2 is a
+    quadratic in the segment's parameter)."""
+    u = region.matrix @ (np.asarray(a, dtype=float) - np.asarray(region.theta0))
+    v = region.matrix @ (np.asarray(b, dtype=float) - np.asarray(a, dtype=float))
+    s = 0.0 if not v @ v > 0 else float(np.clip(-(u @ v) / (v @ v), 0.0, 1.0))
+    return float(np.linalg.norm(u + s * v))
+
+
 def rho_of_points(region: EllipsoidRegion, theta) -> np.ndarray:
     """rho of joint-space points (N x n), vectorised."""
     w = np.atleast_2d(np.asarray(theta, dtype=float)) - np.asarray(region.theta0)
