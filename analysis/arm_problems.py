@@ -269,19 +269,18 @@ def arm_of_file(path) -> Scenario:
     rest of the file is not read): for drawing random problems for it."""
     from pathlib import Path
 
-    from pydrake.multibody.plant import MultibodyPlant
-
     from swerve.diagrams.scenario import PAPER
     from swerve.diagrams.scenario_file import read_toml, resolve_urdf
-    from swerve.diagrams.scene import _make_parser, load_arm
+    from swerve.diagrams.scene import load_model
 
-    table = dict(read_toml(path).get("arm", {}))
+    table = read_toml(path).get("arm", {})
+    if not isinstance(table, dict):
+        raise ScenarioError("arm", table, "must be a table ([arm] with its keys)")
+    table = dict(table)
     if "urdf" in table:
         table["urdf"] = resolve_urdf(table["urdf"], Path(path).parent)
     arm = Arm(**table)
-    plant = MultibodyPlant(time_step=0.0)
-    load_arm(_make_parser(plant), plant, PAPER.replace(arm=arm))
-    n = plant.num_positions()
+    n = load_model(arm).plant.num_positions()
     return PAPER.replace(arm=arm) if n == 2 else _base(ProblemSpace(arm), np.zeros(n))
 
 

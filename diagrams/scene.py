@@ -4,6 +4,8 @@ SceneGraph, with the collision geometry the clearance is measured on."""
 from __future__ import annotations
 
 import dataclasses
+import os
+import re
 
 import numpy as np
 from pydrake.common.eigen_geometry import AngleAxis
@@ -22,7 +24,13 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.multibody.tree import BodyIndex, FixedOffsetFrame, JointIndex, SpatialInertia
 
 from swerve import urdf
-from swerve.diagrams.scenario import PAPER, Obstacle, Scenario
+from swerve.diagrams.drake_messages import (
+    captured_warnings,
+    concerns_the_user,
+    plain,
+    warn_once,
+)
+from swerve.diagrams.scenario import PAPER, Arm, Obstacle, Scenario
 from swerve.systems.checks import ScenarioError, instance
 
 
@@ -153,9 +161,187 @@ def load_arm(parser: Parser, plant: MultibodyPlant, scenario: Scenario):
     scenario's [arm] table says: the joints not driven welded at their
     positions, the base welded to the world, and every driven joint given an
     actuator where the model has no transmission for it (the controller's
-    torque is then a generalized force on that joint). Refuses floating and
+    torque is then a generalized force on that joint). The model is checked
+    first, once (load_model), and its dynamics at the scenario's start pose
+    (check_dynamics): a model the method cannot use raises ScenarioError
+    naming arm.urdf and Drake's reason, before the plant is touched."""
+    check_dynamics(load_model(scenario.arm), scenario.arm, scenario.theta_initial())
+    with captured_warnings():  # said once, by load_model
+        return _shape_arm(parser, plant, scenario.arm)
+
+
+_MODELS: dict = {}
+
+MODEL_ERRORS = (RuntimeError, ValueError, TypeError, IndexError, RecursionError, SystemExit)
+"""What Drake raises on a model it cannot load: RuntimeError from the parser
+and Finalize, SystemExit for a C++ assertion (pydrake turns DRAKE_DEMAND
+into one), RecursionError for a loop walked link by link."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Model:
+    """The user's arm alone, as load_model checked it: its plant (with a
+    SceneGraph, in a diagram of the two) and its model instance."""
+
+    diagram: object
+    plant: MultibodyPlant
+    arm: object
+
+
+def load_model(spec: Arm) -> Model:
+    """The one guarded step every use of the user's model goes through:
+    ``spec``'s model loaded alone into a new plant, shaped (load_arm's
+    welds, base and actuators) and finalized, then checked to be one serial
+    chain of driven joints whose dynamics Drake computes. Cached per model
+    file (as it is on disk) and [arm] table. Drake's parse warnings are
+    collected: those about tags it skips are dropped, the others said once
+    (drake_messages.ModelWarning).
+
+    Raises:
+        ScenarioError: naming arm.urdf, the file and Drake's reason in one
+            line, for any model Drake cannot load or the method cannot drive.
+    """
+    from pydrake.systems.framework import DiagramBuilder
+
+    key = (spec.key(), _file_stamp(spec.urdf))
+    if key in _MODELS:
+        return _MODELS[key]
+    path = _model_file(spec.urdf)
+    builder = DiagramBuilder()
+    plant, _ = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
+    with captured_warnings() as said:
+        try:
+            arm = _shape_arm(_make_parser(plant), plant, spec)
+            plant.Finalize()
+        except ScenarioError:
+            raise
+        except MODEL_ERRORS as err:
+            raise _refusal(spec, err, said, path) from None
+    _check_chain(plant, arm, spec)
+    model = Model(builder.Build(), plant, arm)
+    check_dynamics(model, spec, None)
+    warn_once("arm.urdf", spec.urdf, said, path)
+    if len(_MODELS) >= 16:
+        _MODELS.clear()
+    _MODELS[key] = model
+    return model
+
+
+def _model_file(url: str) -> str | None:
+    from swerve.urdf.robots import model_path
+
+    try:
+        return model_path(url)
+    except (OSError, ValueError):
+        return None
+
+
+def _file_stamp(url: str):
+    """What tells a model file's versions apart: its size and times."""
+    try:
+        info = os.stat(_model_file(url) or url)
+    except (OSError, ValueError, TypeError):
+        return None
+    return (info.st_ino, info.st_size, info.st_mtime_ns, info.st_ctime_ns)
+
+
+def _refusal(spec: Arm, err: BaseException, said: list, path) -> ScenarioError:
+    """Drake's reason for refusing the model, in one line."""
+    reason = plain(err, path)
+    if isinstance(err, RecursionError) or re.search(
+        r"form one or more loops|already has joint", reason
+    ):
+        reason = (
+            f"its links and joints form a kinematic loop, which no tree of joints models ({reason})"
+        )
+    elif "position limit" in reason:
+        reason = limits_reason(path) or reason
+    first = next((plain(m, path) for m in said if concerns_the_user(m)), None)
+    if first and first not in reason:
+        reason += f" (Drake warned first: {first})"
+    return ScenarioError("arm.urdf", spec.urdf, f"Drake cannot load the model: {reason}")
+
+
+def limits_reason(path) -> str | None:
+    """The first joint of a URDF or SDFormat file whose lower position limit
+    is above its upper one or not a number, said in words; None when none is
+    found (or the file cannot be read as XML)."""
+    import math
+    import xml.etree.ElementTree as ElementTree
+
+    try:
+        root = ElementTree.parse(path).getroot()
+    except (OSError, ElementTree.ParseError, TypeError, ValueError):
+        return None
+    for joint in root.iter("joint"):
+        for limit in joint.iter("limit"):
+            lower = limit.get("lower", limit.findtext("lower"))
+            upper = limit.get("upper", limit.findtext("upper"))
+            try:
+                low, high = float(lower), float(upper)
+            except (TypeError, ValueError):
+                continue
+            if math.isnan(low) or math.isnan(high) or low > high:
+                return (
+                    f"joint {joint.get('name')}'s position limits are lower = {lower.strip()} and "
+                    f"upper = {upper.strip()}: the lower must be a number at most the upper"
+                )
+    return None
+
+
+def _check_chain(plant: MultibodyPlant, arm, spec: Arm) -> None:
+    """Refuses a model with no links, or whose driven joints are not one
+    serial chain (two of them on different branches of the tree: a body
+    with two driven child joints, or two driven joints on sibling branches)."""
+    if not plant.GetBodyIndices(arm):
+        raise ScenarioError("arm.urdf", spec.urdf, "the model holds no links: it is no arm")
+    driven = [plant.get_joint(j) for j in plant.GetJointIndices(arm)]
+    driven = [j for j in driven if j.num_velocities() > 0]
+    moved = {j.name(): set(plant.GetBodiesKinematicallyAffectedBy([j.index()])) for j in driven}
+    driven.sort(key=lambda j: -len(moved[j.name()]))
+    for outer, inner in zip(driven, driven[1:], strict=False):
+        if inner.child_body().index() not in moved[outer.name()]:
+            raise ScenarioError(
+                "arm.urdf",
+                spec.urdf,
+                f"joints {outer.name()} and {inner.name()} are on different branches of the "
+                "model's tree: the method drives one serial chain of joints; name the joints of "
+                "one chain in arm.joints, and the others are welded",
+            )
+
+
+def check_dynamics(model: Model, spec: Arm, theta) -> None:
+    """Refuses a model whose dynamics Drake cannot compute at ``theta`` (its
+    default pose when None, or of another size): a mass matrix that is not
+    positive-definite (a link of zero mass or inertia on the driven chain)
+    or not finite. Found here, before a run, not at its first step."""
+    plant = model.plant
+    context = plant.GetMyMutableContextFromRoot(model.diagram.CreateDefaultContext())
+    where = "at the default pose"
+    if theta is not None and len(theta) == plant.num_positions():
+        plant.SetPositions(context, np.asarray(theta, dtype=float))
+        where = f"at the start pose {np.round(theta, 4).tolist()}"
+    plant.get_actuation_input_port().FixValue(context, np.zeros(plant.num_actuated_dofs()))
+    try:
+        M = plant.CalcMassMatrix(context)
+        rates = plant.EvalTimeDerivatives(context).CopyToVector()
+        np.linalg.cholesky(M)
+    except np.linalg.LinAlgError:
+        reason = "its mass matrix is not positive-definite (a link of the chain without mass)"
+    except (RuntimeError, ValueError) as err:
+        reason = plain(err)
+    else:
+        if np.all(np.isfinite(M)) and np.all(np.isfinite(rates)):
+            return
+        reason = "its mass matrix or accelerations are not finite (a mass, inertia or pose)"
+    raise ScenarioError(
+        "arm.urdf", spec.urdf, f"Drake cannot compute its dynamics {where}: {reason}"
+    )
+
+
+def _shape_arm(parser: Parser, plant: MultibodyPlant, spec: Arm):
+    """load_arm's loading and shaping, unguarded. Refuses floating and
     prismatic joints among the driven ones, naming them."""
-    spec = scenario.arm
     arm = _load_arm(parser, spec.urdf)
     joints = [plant.get_joint(j) for j in plant.GetJointIndices(arm)]
     movable = [j for j in joints if j.num_velocities() > 0]
@@ -195,7 +381,7 @@ def load_arm(parser: Parser, plant: MultibodyPlant, scenario: Scenario):
                 )
         else:
             _weld(plant, joint, welded.get(joint.name(), 0.0))
-    _weld_base(plant, arm, spec.base)
+    _weld_base(plant, arm, spec)
     # (GetJointActuatorIndices(arm) is empty before Finalize: filter them all.)
     actuators = [plant.get_joint_actuator(a) for a in plant.GetJointActuatorIndices()]
     actuated = {a.joint().name() for a in actuators if a.model_instance() == arm}
@@ -229,11 +415,12 @@ def _weld(plant: MultibodyPlant, joint, position: float) -> None:
     plant.WeldFrames(parent, child, X_FM)
 
 
-def _weld_base(plant: MultibodyPlant, arm, base: str | None) -> None:
+def _weld_base(plant: MultibodyPlant, arm, spec: Arm) -> None:
     """Welds the arm's base body (``base``, or its one root) to the world,
     unless the model attaches itself to the world. Any other free body (a
     floating joint, which Drake leaves free, or no joint at all) is refused:
     the arm must be one chain fixed to the world."""
+    base = spec.base
     bodies = plant.GetBodyIndices(arm)
     joints = [plant.get_joint(j) for j in plant.GetJointIndices()]
     children = {j.child_body().index() for j in joints}
@@ -258,7 +445,7 @@ def _weld_base(plant: MultibodyPlant, arm, base: str | None) -> None:
         names = ", ".join(plant.get_body(b).name() for b in roots)
         raise ScenarioError(
             "arm.urdf",
-            plant.GetModelInstanceName(arm),
+            spec.urdf,
             f"body {names} is free (a floating joint, or no joint to the rest of the arm): the "
             "method drives one chain of revolute joints fixed to the world",
         )

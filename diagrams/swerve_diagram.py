@@ -432,7 +432,11 @@ def check_scenario(scenario: Scenario, *, variant: bool = True) -> None:
         swerve = make_swerve_diagram(scenario, variant=None if variant else "none", log_period=None)
     except ScenarioError:
         raise
-    except (RuntimeError, ValueError) as err:
-        raise ScenarioError("arm.urdf", scenario.arm.urdf, f"could not be used: {err}") from None
+    except (RuntimeError, ValueError) as err:  # what load_model did not foresee
+        from swerve.diagrams.drake_messages import plain
+
+        raise ScenarioError(
+            "arm.urdf", scenario.arm.urdf, f"could not be used: {plain(err)}"
+        ) from None
     check_start(swerve)
     check_region(scenario)
