@@ -129,12 +129,22 @@ def summary_markdown(runs) -> str:
     return "\n".join(lines)
 
 
+def trace_columns(scenario: Scenario) -> list[tuple]:
+    """The traces files' columns for a scenario: TRACE_COLUMNS for the
+    paper's kind (two joints, elliptic regions), arm_trace_columns otherwise."""
+    return TRACE_COLUMNS if scenario.planar_regions else arm_trace_columns(scenario.num_joints)
+
+
 def write_traces_csv(path: Path, run: SimulationResult, trace_columns=None) -> Path:
     """The run's traces as CSV, one column per signal it has (a baseline logs
     no x, x_ref, s or tau), units in the header; ``trace_columns`` as
-    TRACE_COLUMNS (the paper's kind of scenario, the default) or arm_trace_columns."""
+    trace_columns(scenario) gives them, or when None for as many joints as
+    the run has (TRACE_COLUMNS for two, arm_trace_columns for any other)."""
+    if trace_columns is None:
+        n = run.traces["theta"].shape[1] if "theta" in run.traces else 2
+        trace_columns = TRACE_COLUMNS if n == 2 else arm_trace_columns(n)
     columns, names = [], []
-    for name, unit, trace, index in TRACE_COLUMNS if trace_columns is None else trace_columns:
+    for name, unit, trace, index in trace_columns:
         if trace not in run.traces:
             continue
         data = run.traces[trace]
@@ -600,10 +610,9 @@ def _write_report_files(tmp: Path, scenario: Scenario, animation: bool, progress
 
     if scenario.planar_regions:
         _paper_figures(save, scenario, swerve, runs, coverage, reference)
-        columns = None
     else:
         _arm_figures(save, scenario, swerve, runs, reference)
-        columns = arm_trace_columns(scenario.num_joints)
+    columns = trace_columns(scenario)
     progress(f"figures drawn in {time.perf_counter() - t0:.1f} s")
     write_summary_csv(put("summary_csv", "summary.csv"), runs)
     (put("summary_md", "summary.md")).write_text(summary_markdown(runs) + "\n")

@@ -11,11 +11,13 @@ traceback (set SWERVE_DEBUG=1 to see one for an internal error).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import sys
 import tempfile
 import time
+import warnings
 from contextlib import nullcontext
 from pathlib import Path
 
@@ -382,7 +384,7 @@ def _simulate_parser(commands) -> None:
 
 
 def _simulate(args) -> int:
-    from swerve.analysis.report import write_traces_csv
+    from swerve.analysis.report import trace_columns, write_traces_csv
     from swerve.diagrams.run import SimulationError, simulate
     from swerve.output import check_new_file, output_lock, write_file
 
@@ -403,7 +405,7 @@ def _simulate(args) -> int:
         if traces_path is not None:
             write_file(
                 traces_path,
-                lambda tmp: write_traces_csv(tmp, result),
+                lambda tmp: write_traces_csv(tmp, result, trace_columns(scenario)),
                 force=args.force,
                 what=f"--traces {traces_path}",
             )
@@ -1079,6 +1081,21 @@ COMMANDS = {
 """Each command: the function that adds its parser, and its handler."""
 
 
+@contextlib.contextmanager
+def one_line_warnings(name: str):
+    """Python warnings said as one line each, ``NAME: warning: ...`` (a
+    ModelWarning is Swerve's words for what Drake said of the model), not
+    Python's two lines of file, line number and source."""
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        text = " ".join(str(message).split())
+        print(f"{name}: warning: {text}", file=sys.stderr)
+
+    with warnings.catch_warnings():
+        warnings.showwarning = show
+        yield
+
+
 def main(argv=None) -> int:
     args = _build_parser().parse_args(argv)
     from swerve.diagrams import budget
@@ -1091,7 +1108,11 @@ def main(argv=None) -> int:
         return EXIT_SIGNALLED[kind]
 
     try:
-        with budget.handle_signals(), budget.wall_budget(args.max_wall_s):
+        with (
+            budget.handle_signals(),
+            budget.wall_budget(args.max_wall_s),
+            one_line_warnings(name),
+        ):
             return COMMANDS[args.command][1](args)
     except KeyboardInterrupt:
         return interrupted("interrupted")
