@@ -282,9 +282,9 @@ def fit_joint_regions(
     seed = settings.fit_seed if seed is None else seed
     key = _fit_file_key(scenario, margin, samples, seed, k)
     cached = _read_fits(key)
-    if cached is not None:
+    if cached is not None and _fits_hold(scenario, cached, margin, k):
         _seed_coverage(scenario, cached, margin)
-        return cached
+        return cached  # (a cache that fails its checks is refitted and rewritten)
     fits = _fit_joint_regions(scenario, margin, samples, seed, k)
     _write_fits(key, fits)
     _seed_coverage(scenario, fits, margin)
@@ -385,26 +385,76 @@ def _fit_path(key: str) -> Path:
 
 
 def _read_fits(key: str) -> list[JointRegionFit] | None:
-    """The cached fits of this geometry and settings, or None."""
+    """The cached fits of this geometry and settings, or None (no file, or
+    one that does not hold them: see _fit_of)."""
     try:
         data = json.loads(_fit_path(key).read_text())
-        return [
-            JointRegionFit(
-                region=EllipsoidRegion(theta0=tuple(d["theta0"]), L=d["L"], k=d["k"]),
-                k_bound=d["k_bound"],
-                fit=sampled_fit.SampledFit(
-                    **{
-                        name: np.asarray(v) if name in ("theta0", "L", "joints") else v
-                        for name, v in d["fit"].items()
-                    }
-                ),
-                obstacles=tuple(d["obstacles"]),
-                margin=d["margin"],
-            )  # fmt: skip
-            for d in data
-        ]
-    except (OSError, ValueError, KeyError, TypeError, ScenarioError):
+    except (OSError, ValueError, RecursionError):
         return None
+    if not isinstance(data, list) or not data:
+        return None
+    try:
+        return [_fit_of(d) for d in data]
+    except (ValueError, KeyError, TypeError, AttributeError, ScenarioError):
+        return None
+
+
+def _fit_of(d: dict) -> JointRegionFit:
+    """One cached fit, its numbers of the kinds and shapes a fit has;
+    raises (ValueError, KeyError, TypeError, ScenarioError) otherwise."""
+    fit = d["fit"]
+    arrays = {name: np.asarray(fit[name], dtype=float) for name in ("theta0", "L")}
+    arrays["joints"] = np.asarray(fit["joints"], dtype=bool)
+    numbers = {name: float(fit[name]) for name in _FIT_NUMBERS}
+    counts = {name: int(fit[name]) for name in _FIT_COUNTS}
+    if not all(math.isfinite(v) for v in numbers.values()) or min(counts.values()) < 0:
+        raise ValueError("a cached fit's number is not finite, or a count is negative")
+    if not (0.0 <= numbers["coverage_bound"] <= numbers["coverage"] <= 1.0):
+        raise ValueError("a cached fit's coverage is not a share")
+    obstacles = tuple(int(i) for i in d["obstacles"])
+    if not isinstance(d["k_bound"], str) or not obstacles:
+        raise ValueError("a cached fit's k_bound or obstacles")
+    return JointRegionFit(
+        region=EllipsoidRegion(theta0=tuple(d["theta0"]), L=d["L"], k=d["k"]),
+        k_bound=d["k_bound"],
+        fit=sampled_fit.SampledFit(**arrays, **numbers, **counts),
+        obstacles=obstacles,
+        margin=float(d["margin"]),
+    )
+
+
+_FIT_NUMBERS = ("grow", "coverage", "coverage_bound", "box_share", "wall_s")
+_FIT_COUNTS = ("samples", "colliding", "check_samples", "check_colliding")
+
+
+def _fits_hold(scenario: Scenario, fits, margin: float, k) -> bool:
+    """Whether cached fits are fits of this scenario that a fresh fit would
+    pass: one region per obstacle in order, of the arm's joints, fitted with
+    this margin, each k the one given, or above K_MIN and within what
+    k_limit allows it, and the S2 apart."""
+    n, model = scenario.num_joints, planning(scenario)
+    named = {
+        "the initial state": scenario.theta_initial(),
+        "the final waypoint": np.asarray(scenario.reference.waypoints[-1], dtype=float),
+    }
+    if [f.obstacles for f in fits] != [(i,) for i in range(len(scenario.obstacles))]:
+        return False
+    for f in fits:
+        region = f.region
+        if len(region.theta0) != n or f.margin != margin or f.fit.joints.shape != (n,):
+            return False
+        if k is not None:
+            if region.k != float(k):
+                return False
+            continue
+        bound = k_limit(region, model.lower, model.upper, named)[0]
+        if not (K_MIN < region.k <= bound + 1e-9):
+            return False
+    return all(
+        not _regions_meet(a.region, b.region, 1.0)
+        for i, a in enumerate(fits)
+        for b in fits[i + 1 :]
+    )
 
 
 def _write_fits(key: str, fits) -> None:

@@ -65,6 +65,28 @@ def _cache_dir() -> Path:
     return Path(base, "swerve", "grids")
 
 
+MAX_CLEARANCE = 1e3
+"""m: no clearance of an arm within the scenario's bounds reaches 1 km; a
+cached grid beyond it is not one Swerve measured."""
+
+
+def _read_grid(path: Path, n: int) -> np.ndarray | None:
+    """A cached clearance grid: an n x n array of finite clearances in
+    metres, or None for a file that does not hold one (it is measured anew
+    and rewritten)."""
+    try:
+        clearance = np.load(path, allow_pickle=False)
+    except (OSError, ValueError, EOFError):
+        return None
+    if not isinstance(clearance, np.ndarray) or clearance.shape != (n, n):
+        return None
+    if clearance.dtype.kind != "f" or not np.all(np.isfinite(clearance)):
+        return None
+    if np.abs(clearance).max() > MAX_CLEARANCE:
+        return None
+    return clearance.astype(float)
+
+
 def obstacle_clearances(scenario: Scenario, n: int = DEFAULT_GRID) -> tuple[np.ndarray, list]:
     """(axis, [clearance]): the grid axis (cell centres (i + 1/2) 2 pi / n,
     rad, for both joints) and, per obstacle, the signed distance, m, from the
@@ -78,12 +100,9 @@ def obstacle_clearances(scenario: Scenario, n: int = DEFAULT_GRID) -> tuple[np.n
         key = _geometry_key(scenario, obstacle, n)
         if key not in _GRIDS:
             path = _cache_dir() / f"{key}.npy"
-            try:
-                clearance = np.load(path)
-                if clearance.shape == (n, n):
-                    _GRIDS[key] = clearance
-            except (OSError, ValueError):
-                pass
+            cached = _read_grid(path, n)
+            if cached is not None:
+                _GRIDS[key] = cached
         if key not in _GRIDS:
             alone = scenario.replace(
                 obstacles=[obstacle],
