@@ -328,7 +328,9 @@ def _cause(err: BaseException) -> str:
     return getattr(err, "strerror", None) or str(err)
 
 
-def make_client(workers: int | None = None, scheduler: str | None = None):
+def make_client(
+    workers: int | None = None, scheduler: str | None = None, local_directory: str | None = None
+):
     """A Dask client: of an existing cluster at ``scheduler`` (its address
     checked, then its scheduler's handshake within SCHEDULER_TIMEOUT_S:
     ValueError or SchedulerError), or of a new LocalCluster of ``workers``
@@ -373,6 +375,9 @@ def make_client(workers: int | None = None, scheduler: str | None = None):
                 scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
                 silence_logs=logging.ERROR,
                 preload=[__name__],  # dask_setup
+                # The workers' scratch space (their worker-*.dirlock): a folder
+                # of the bench's own, which bench_client removes however it ends.
+                local_directory=local_directory,
             )
         return Client(cluster), cluster
     except BaseException:
@@ -445,11 +450,19 @@ def bench_client(workers: int | None = None, scheduler: str | None = None):
     close_quietly, however the end comes (done, Ctrl-C, SIGTERM, the
     wall-time budget, an error): the outstanding tasks are dropped with the
     client and nothing of Dask's shutdown is printed."""
-    client, cluster = make_client(workers, scheduler)
+    import shutil
+    import tempfile
+
+    scratch = tempfile.mkdtemp(prefix="swerve-dask-") if scheduler is None else None
     try:
-        yield client
+        client, cluster = make_client(workers, scheduler, scratch)
+        try:
+            yield client
+        finally:
+            close_quietly(client, cluster)
     finally:
-        close_quietly(client, cluster)
+        if scratch is not None:
+            shutil.rmtree(scratch, ignore_errors=True)
 
 
 def close_quietly(client, cluster=None) -> None:

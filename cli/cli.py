@@ -764,6 +764,12 @@ def _fit(args) -> int:
         out = check_new_file(
             args.out, force=args.force, what=f"--out {args.out}", suffixes=(".toml",)
         )
+    if args.grid is not None and _joints_of_file(args.scenario) != 2:
+        raise BadInput(
+            f"--grid {args.grid}: the N x N grid is the torus of an arm of two joints, and this "
+            "arm has more: a fit of n joints draws Sobol poses instead; set [region] "
+            "fit_samples (and fit_seed) in the scenario"
+        )
     try:
         scenario = load_scenario(args.scenario, scenario_overrides(args))
     except ScenarioFileError as err:
@@ -804,6 +810,20 @@ def _fit(args) -> int:
         write_file(out, lambda tmp: tmp.write_text(text), force=args.force, what=f"--out {out}")
     print(json.dumps(d) if args.json else text, end="" if not args.json else "\n")
     return 0
+
+
+def _joints_of_file(path) -> int:
+    """The joints a scenario file's reference moves, read without loading it
+    (a file with fit = true is fitted as it loads); 2 where it does not say."""
+    from swerve.diagrams.scenario_file import ScenarioFileError, read_toml
+
+    if path is None:
+        return 2
+    try:
+        waypoints = read_toml(path).get("reference", {}).get("waypoints")
+        return len(waypoints[0]) if isinstance(waypoints[0], list) else 2
+    except (ScenarioFileError, AttributeError, TypeError, IndexError, KeyError):
+        return 2  # load_scenario says what is wrong with it
 
 
 def _scenes_parser(commands) -> None:
@@ -1096,7 +1116,40 @@ def one_line_warnings(name: str):
         yield
 
 
+def _matplotlib_folder() -> None:
+    """Points matplotlib at a private temporary folder (MPLCONFIGDIR, removed
+    at exit) where its own config or cache folder cannot be written (a
+    read-only XDG_CACHE_HOME, say): it would print two warning lines at every
+    start, and make such a folder itself."""
+    import atexit
+    import shutil
+
+    if os.environ.get("MPLCONFIGDIR") or "matplotlib" in sys.modules:
+        return
+    home = os.path.expanduser("~")
+    folders = [
+        os.path.join(
+            os.environ.get("XDG_CONFIG_HOME") or os.path.join(home, ".config"), "matplotlib"
+        ),
+        os.path.join(
+            os.environ.get("XDG_CACHE_HOME") or os.path.join(home, ".cache"), "matplotlib"
+        ),
+    ]
+    for folder in folders:
+        try:
+            os.makedirs(folder, exist_ok=True)
+            if os.path.isdir(folder) and os.access(folder, os.W_OK):
+                continue
+        except OSError:
+            pass
+        private = tempfile.mkdtemp(prefix="swerve-matplotlib-")
+        atexit.register(shutil.rmtree, private, ignore_errors=True)
+        os.environ["MPLCONFIGDIR"] = private
+        return
+
+
 def main(argv=None) -> int:
+    _matplotlib_folder()
     args = _build_parser().parse_args(argv)
     from swerve.diagrams import budget
     from swerve.output import OutputRefused, WriteFailed

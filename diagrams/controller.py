@@ -112,9 +112,16 @@ def add_swerve_controller(
     if not plant.is_finalized():
         raise ScenarioError("plant", plant.get_name(), "must be finalized (plant.Finalize())")
     arm = _default_arm(plant) if arm is None else arm
+    n = plant.num_positions(arm)
+    if n != scenario.num_joints or plant.num_velocities(arm) != n:
+        raise ScenarioError(
+            "plant",
+            plant.get_name(),
+            f"its arm ({plant.GetModelInstanceName(arm)}) has {n} positions and the scenario's "
+            f"reference moves {scenario.num_joints} joints: give the plant of the scenario's arm",
+        )
     if controller_plant is None:
         controller_plant = make_controller_plant(scenario)
-    n = plant.num_positions(arm)
     state = builder.AddNamedSystem("estimated_state", PassThrough(2 * n))
     reference = builder.AddNamedSystem(
         "reference", ReferenceGenerator(scenario.transform(), scenario.path())

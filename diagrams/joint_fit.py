@@ -679,6 +679,7 @@ def check_joint_limits(scenario: Scenario) -> None:
     lower, upper = position_limits(scenario)
     if not (np.isfinite(lower).any() or np.isfinite(upper).any()):
         return  # an arm without position limits (the paper's)
+    _check_start_within_limits(scenario, lower, upper)
     transform = scenario.transform()
     path = scenario.path()
     end = path.end_time
@@ -700,6 +701,27 @@ def check_joint_limits(scenario: Scenario) -> None:
                 "would have to leave its range to go around the obstacle; move the reference "
                 "or the obstacle, or lower k",
             )
+
+
+def _check_start_within_limits(scenario: Scenario, lower, upper) -> None:
+    """Refuses an initial state past a joint's position limit, naming the joint."""
+    from swerve.diagrams.scene import load_model
+
+    theta = scenario.theta_initial()
+    over = np.maximum(theta - upper, lower - theta)
+    j = int(np.argmax(over))
+    if over[j] <= LIMIT_TOLERANCE:
+        return
+    model = load_model(scenario.arm)
+    movable = [model.plant.get_joint(i) for i in model.plant.GetJointIndices(model.arm)]
+    names = [joint.name() for joint in movable if joint.num_positions() > 0]
+    side, limit = ("upper", upper[j]) if theta[j] > upper[j] else ("lower", lower[j])
+    raise ScenarioError(
+        "initial.theta",
+        np.round(theta, 4).tolist(),
+        f"joint {j + 1} ({names[j] if j < len(names) else '?'}) starts at {theta[j]:.4f} rad, "
+        f"past its {side} position limit {limit:.4f} rad: start within the joint's range",
+    )
 
 
 def deformed(transform, theta_r) -> np.ndarray:

@@ -26,6 +26,7 @@ import numpy as np
 
 from swerve.diagrams.variants import ANY_PSI_VARIANTS, spec_of
 from swerve.systems.checks import (
+    MIN_AXIS_LENGTH,
     ScenarioError,
     format_value,
     number,
@@ -140,7 +141,7 @@ class Arm:
                 raise ScenarioError("arm.welded", self.welded, "must be a table {joint = position}")
             welded = {}
             for name, value in self.welded.items():
-                welded[str(name)] = number(f"arm.welded.{name}", value, bounded=False)
+                welded[str(name)] = number(f"arm.welded.{name}", value)
             object.__setattr__(self, "welded", types.MappingProxyType(welded))
         if self.base is not None and (not isinstance(self.base, str) or not self.base):
             raise ScenarioError("arm.base", self.base, "must be a body's name")
@@ -187,10 +188,11 @@ class Obstacle:
         _freeze(self)
 
     def check(self, key: str = "obstacle") -> Obstacle:
-        """Raises ScenarioError naming ``key``.field for a bad value."""
+        """Raises ScenarioError naming ``key``.field for a bad value (the
+        shape first: the keys that apply depend on it)."""
+        _one_of(f"{key}.shape", self.shape, OBSTACLE_SHAPES)
         number(f"{key}.radius", self.radius, low=0, unit="m")
         _point(f"{key}.center", self.center, "m")
-        _one_of(f"{key}.shape", self.shape, OBSTACLE_SHAPES)
         if self.shape == "box":
             if self.size is None:
                 raise ScenarioError(
@@ -213,8 +215,13 @@ class Obstacle:
             number(f"{key}.length", self.length, low=0, unit="m")
         if self.axis is not None:
             axis = _point(f"{key}.axis", self.axis, "", count=3)
-            if math.hypot(*axis) == 0.0:
-                raise ScenarioError(f"{key}.axis", list(axis), "must not be zero")
+            if math.hypot(*axis) < MIN_AXIS_LENGTH:
+                raise ScenarioError(
+                    f"{key}.axis",
+                    list(axis),
+                    f"must be at least {MIN_AXIS_LENGTH:g} long (a direction, normalized by "
+                    "its length)",
+                )
         number(f"{key}.yaw", self.yaw, unit="rad")
         if self.yaw != 0.0 and self.shape != "box":
             raise ScenarioError(f"{key}.yaw", self.yaw, 'applies to shape = "box" only')
@@ -257,9 +264,7 @@ def _point(key: str, value, unit: str, *, count: int | None = None, low=None) ->
         raise ScenarioError(key, value, f"must be {what}{f' ({unit})' if unit else ''}")
     if len(value) == 2 and low is None:
         return pair(key, value, unit=unit)
-    return tuple(
-        number(f"{key}[{i}]", v, low=low, unit=unit, bounded=False) for i, v in enumerate(value)
-    )
+    return tuple(number(f"{key}[{i}]", v, low=low, unit=unit) for i, v in enumerate(value))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -300,10 +305,7 @@ class FitSettings:
             value, low = getattr(self, key), int(key == "fit_samples")
             if isinstance(value, bool) or not isinstance(value, int) or value < low:
                 raise ScenarioError(f"region.{key}", value, f"must be a whole number >= {low}")
-        if self.fit_samples > 1 << 20:
-            raise ScenarioError(
-                "region.fit_samples", self.fit_samples, f"must be at most {1 << 20}"
-            )
+            number(f"region.{key}", value)
         if not isinstance(self.fit, bool):
             raise ScenarioError(
                 "region.fit", self.fit, "must be true or false (true: fit S1 to the geometry)"

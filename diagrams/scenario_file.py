@@ -165,7 +165,9 @@ def _obstacle(table: dict, key: str) -> Obstacle:
     """An Obstacle from an [obstacle] or [[obstacles]] table: a key that
     applies to another shape than the table's is refused."""
     shape = table.get("shape", Obstacle.shape)
-    own = SHAPE_KEYS.get(shape, ())
+    if not isinstance(shape, str) or shape not in SHAPE_KEYS:  # first: the keys depend on it
+        raise ScenarioError(f"{key}.shape", shape, f"must be one of {', '.join(SHAPE_KEYS)}")
+    own = SHAPE_KEYS[shape]
     for name in sorted({k for keys in SHAPE_KEYS.values() for k in keys} - set(own)):
         if name in table:
             shapes = [s for s, keys in SHAPE_KEYS.items() if name in keys]
@@ -360,6 +362,14 @@ def load_scenario(path=None, overrides: dict | None = None) -> Scenario:
         ScenarioFileError: the file is missing, not TOML, or holds a bad
             value; the message names where the value came from.
     """
+    if path is not None and (isinstance(path, bool) or not isinstance(path, str | os.PathLike)):
+        raise ScenarioError(
+            "path",
+            type(path).__name__,
+            "must be a scenario file's path (str or os.PathLike) or None",
+        )
+    if overrides is not None and not isinstance(overrides, dict):
+        raise ScenarioError("overrides", type(overrides).__name__, "must be a dict or None")
     overrides = overrides or {}
     keys = file_keys()
     for key in overrides:

@@ -67,6 +67,12 @@ class Bound:
         return True
 
 
+MIN_VMAX = 1e-3
+"""rad/s: the smallest V_max accepted; see BOUNDS["control.vmax"]."""
+
+MIN_AXIS_LENGTH = 1e-6
+"""The shortest direction vector (an obstacle's axis, a region's axes) accepted."""
+
 MAX_DURATION = 600.0
 """s: the longest run; see BOUNDS["duration"]."""
 
@@ -107,6 +113,24 @@ BOUNDS: dict[str, Bound | tuple[Bound, ...]] = {
     "obstacle.size": Bound(
         0.0, 10.0, "m", "an obstacle wider than 10 m swallows the arm's whole work space"
     ),
+    "obstacle.length": Bound(
+        0.0,
+        100.0,
+        "m",
+        "FCL's distance to a cylinder loses precision with its length (at 1e6 m a clearance of "
+        "-0.14 m is measured as -5e-5 m); 100 m passes every arm of this size",
+    ),
+    "obstacle.axis": Bound(
+        -1e6,
+        1e6,
+        "",
+        "a direction, normalized: each item at most 1e6 (its squared length stays a float) "
+        f"and its length at least {MIN_AXIS_LENGTH:g}",
+        low_open=False,
+    ),
+    "obstacle.rpy": Bound(
+        -2 * math.pi, 2 * math.pi, "rad", "an angle is defined modulo 2 pi", low_open=False
+    ),
     "obstacle.yaw": Bound(
         -2 * math.pi, 2 * math.pi, "rad", "a box's turn is defined modulo pi/2", low_open=False
     ),
@@ -115,6 +139,29 @@ BOUNDS: dict[str, Bound | tuple[Bound, ...]] = {
     "region.b": Bound(0.0, math.pi, "rad", _WRAPS),
     "region.phi0": Bound(
         -2 * math.pi, 2 * math.pi, "rad", "an axis angle is defined modulo pi", low_open=False
+    ),
+    "region.L": Bound(
+        -1e6,
+        1e6,
+        "1/rad",
+        "rows of axes over semi-axes: a semi-axis shorter than 1e-6 rad is no region, and rho's "
+        "squares must stay floats",
+        low_open=False,
+    ),
+    "region.semi_axes": Bound(
+        1e-6,
+        100.0,
+        "rad",
+        "a semi-axis shorter than 1e-6 rad is no region; one beyond 100 rad (16 turns) a mistake",
+        low_open=False,
+    ),
+    "region.axes": Bound(
+        -1e6,
+        1e6,
+        "",
+        "directions, normalized: each item at most 1e6 (their squared lengths stay floats) and "
+        f"each length at least {MIN_AXIS_LENGTH:g}",
+        low_open=False,
     ),
     "region.margin": Bound(
         0.0,
@@ -127,7 +174,14 @@ BOUNDS: dict[str, Bound | tuple[Bound, ...]] = {
         1.0, 10.0, "", "S2 = k S1 must fit in the joint-space torus; k > 1 for S2 to contain S1"
     ),
     "control.vmax": Bound(
-        0.0, 1000.0, "rad/s", "no joint motor turns faster than 1000 rad/s (160 rev/s)"
+        MIN_VMAX,
+        1000.0,
+        "rad/s",
+        "no joint motor turns faster than 1000 rad/s (160 rev/s); below 1e-3 rad/s (0.06 deg/s) "
+        "the integrator's error on the joint rates, about 1e-5 rad/s, is a share of V_max that "
+        "governed's bound does not hold against (measured: peak 1.07 V_max at 1e-4 rad/s on "
+        "three_link.toml, 9.3 at 1e-6 on spatial_arm.toml; 0.88 and 0.86 at 1e-3)",
+        low_open=False,
     ),
     "control.gamma": Bound(
         0.0,
@@ -177,6 +231,17 @@ BOUNDS: dict[str, Bound | tuple[Bound, ...]] = {
     ),
     "reference.waypoints": _ANGLE,
     "initial.theta": _ANGLE,
+    "arm.welded": Bound(
+        -100.0,
+        100.0,
+        "rad or m",
+        "a welded joint's position beyond 100 rad (16 turns) or 100 m is a mistake",
+        low_open=False,
+    ),
+    "region.fit_samples": Bound(
+        1, 2**20, "", "each pose is a geometry query (2^20 take minutes)", low_open=False
+    ),
+    "region.fit_seed": Bound(0, 2**32 - 1, "", "numpy's seeds are 32-bit", low_open=False),
     "initial.theta_dot": Bound(
         -100.0,
         100.0,
@@ -217,6 +282,8 @@ _PLURAL = {"obstacles.": "obstacle.", "regions.": "region."}
 
 def _bound_for(key: str, index: int | None = None) -> Bound | None:
     base = re.sub(r"\[\d+\]", "", key)
+    if base.startswith("arm.welded."):  # a table of joint positions: one bound for all
+        base = "arm.welded"
     for plural, singular in _PLURAL.items():
         if base.startswith(plural):
             base = singular + base[len(plural) :]
@@ -321,6 +388,25 @@ def number_or_vector(key, value, n: int | None = 2, **bounds) -> tuple[float, ..
         count = "one" if n is None else str(n)
         raise ScenarioError(key, value, f"must be a number, or {count} per joint")
     return tuple(number(f"{key}[{i}]", v, **bounds) for i, v in enumerate(value))
+
+
+def check_array(key: str, values, shown=None) -> np.ndarray:
+    """Finite numbers (any shape), each in BOUNDS[key]; raises ScenarioError
+    naming ``key`` and the first item refused, before any arithmetic on them
+    (a square of 1e300 overflows)."""
+    array = np.asarray(values, dtype=float)
+    bound = _bound_for(key)
+    shown = values if shown is None else shown
+    for index, value in np.ndenumerate(array):
+        where = "".join(f"[{i}]" for i in index)
+        if not math.isfinite(value):
+            raise ScenarioError(key, shown, f"item {where} must be a finite number")
+        if bound is not None and not bound.holds(value):
+            why = f": {bound.why}" if bound.why else ""
+            raise ScenarioError(
+                key, shown, f"item {where} = {value:g} must be {bound.describe()}{why}"
+            )
+    return array
 
 
 def bounds_markdown() -> str:

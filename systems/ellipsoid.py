@@ -25,7 +25,7 @@ import dataclasses
 
 import numpy as np
 
-from swerve.systems.checks import ScenarioError, number
+from swerve.systems.checks import MIN_AXIS_LENGTH, ScenarioError, check_array, number
 from swerve.systems.region import solve_a2
 
 
@@ -62,6 +62,7 @@ class EllipsoidRegion:
             theta0 = np.array([np.nan])
         if theta0.ndim != 1 or not len(theta0) or not np.all(np.isfinite(theta0)):
             raise ScenarioError("region.theta0", self.theta0, "must be n finite numbers (rad)")
+        check_array("region.theta0", theta0, self.theta0)
         if self.L is None:
             if self.semi_axes is None:
                 raise ScenarioError(
@@ -84,6 +85,8 @@ class EllipsoidRegion:
             raise ScenarioError(
                 "region.L", self.L, f"must be a finite m x {len(theta0)} matrix (1/rad)"
             )
+        if self.L is not None:
+            check_array("region.L", L, self.L)
         if L.shape[0] > L.shape[1] or np.linalg.matrix_rank(L) != L.shape[0]:
             raise ScenarioError("region.L", self.L, "must have full row rank m <= n")
         object.__setattr__(self, "k", number("region.k", self.k, low=1))
@@ -193,6 +196,7 @@ def _axes_matrix(theta0, semi_axes, axes) -> np.ndarray:
         semi = np.array([np.nan])
     if semi.ndim != 1 or not len(semi) or not np.all(np.isfinite(semi)) or np.any(semi <= 0):
         raise ScenarioError("region.semi_axes", semi_axes, "must be positive numbers (rad)")
+    check_array("region.semi_axes", semi, semi_axes)
     n = len(theta0)
     if axes is None:
         if len(semi) > n:
@@ -206,9 +210,14 @@ def _axes_matrix(theta0, semi_axes, axes) -> np.ndarray:
         raise ScenarioError(
             "region.axes", axes.tolist(), f"must be {len(semi)} axes of {n} numbers each"
         )
+    check_array("region.axes", axes, axes.tolist())
     norms = np.linalg.norm(axes, axis=1)
-    unit = axes / np.where(norms == 0, 1.0, norms)[:, None]
-    if np.any(norms == 0) or not np.allclose(unit @ unit.T, np.eye(len(semi)), atol=1e-6):
+    if np.any(norms < MIN_AXIS_LENGTH):
+        raise ScenarioError(
+            "region.axes", axes.tolist(), f"each axis must be at least {MIN_AXIS_LENGTH:g} long"
+        )
+    unit = axes / norms[:, None]
+    if not np.allclose(unit @ unit.T, np.eye(len(semi)), atol=1e-6):
         raise ScenarioError("region.axes", axes.tolist(), "must be mutually orthogonal axes")
     return np.diag(1.0 / semi) @ unit
 

@@ -49,8 +49,8 @@ def test_simulate_table():
 @pytest.mark.parametrize(
     "args, message",
     [
-        (["--vmax", "0"], "--vmax: 0: must be a number > 0 and <= 1000 (rad/s)"),
-        (["--vmax", "1e9"], "--vmax: 1e9: must be a number > 0 and <= 1000 (rad/s)"),
+        (["--vmax", "0"], "--vmax: 0: must be a number >= 0.001 and <= 1000 (rad/s)"),
+        (["--vmax", "1e9"], "--vmax: 1e9: must be a number >= 0.001 and <= 1000 (rad/s)"),
         (["--vmax", "nan"], "--vmax: nan: must be a finite number"),
         (["--gamma", "1", "-2"], "--gamma: -2: must be a number >= 0"),
         (["--duration", "abc"], "--duration: expected a number"),
