@@ -453,13 +453,16 @@ def bench_client(workers: int | None = None, scheduler: str | None = None):
     import shutil
     import tempfile
 
+    import dask
+
     scratch = tempfile.mkdtemp(prefix="swerve-dask-") if scheduler is None else None
     try:
-        client, cluster = make_client(workers, scheduler, scratch)
-        try:
-            yield client
-        finally:
-            close_quietly(client, cluster)
+        with dask.config.set({"temporary-directory": scratch} if scratch else {}):
+            client, cluster = make_client(workers, scheduler, scratch)
+            try:
+                yield client
+            finally:
+                close_quietly(client, cluster)
     finally:
         if scratch is not None:
             shutil.rmtree(scratch, ignore_errors=True)

@@ -58,8 +58,17 @@ ELLIPSOID_KEYS = ("L", "semi_axes", "axes")
 """The region keys that make it an ellipsoid in n joints (EllipsoidRegion)."""
 
 
-class ScenarioFileError(ValueError):
-    """A scenario file that cannot be used; the message says where the value came from."""
+class ScenarioFileError(ScenarioError):
+    """A scenario file that cannot be used; the message says where the value
+    came from. A ScenarioError (so the API raises one kind of error for bad
+    input); ``key``, ``value`` and ``accepted`` are the refused value's, when
+    it was one (``cause``), else "" and the message."""
+
+    def __init__(self, message: str, cause: ScenarioError | None = None):
+        ValueError.__init__(self, message)
+        self.key, self.value, self.accepted = (
+            (cause.key, cause.value, cause.accepted) if cause else ("", None, message)
+        )
 
 
 def _layout() -> tuple[dict[str, set[str]], dict[str, str]]:
@@ -99,15 +108,26 @@ def resolve_urdf(value, base_dir: Path) -> str:
                 f"unknown package {package!r}: package://{urdf.PACKAGE_NAME}/ and, with the "
                 f"robots extra, package://{robots.EXAMPLE_ROBOT_DATA}/ are known",
             )
-        if not os.path.isfile(os.path.join(folders[package], rest)):
+        root = os.path.realpath(folders[package])
+        target = os.path.realpath(os.path.join(root, rest))
+        if os.path.commonpath([root, target]) != root:
+            raise ScenarioError(
+                "arm.urdf", value, f"names a file outside package://{package}/ (.. leaves it)"
+            )
+        if not os.path.isfile(target):
             raise ScenarioError("arm.urdf", value, f"no such file in package://{package}/")
         return value
     path = Path(value)
     if not path.is_absolute():
         path = base_dir / path
-    if not path.is_file():
-        raise ScenarioError("arm.urdf", value, f"no such file: {path}")
-    return str(path.resolve())
+    try:
+        if path.is_dir():
+            raise ScenarioError("arm.urdf", value, f"{path} is a folder, not a model file")
+        if not path.is_file():
+            raise ScenarioError("arm.urdf", value, f"no such file: {path}")
+        return str(path.resolve(strict=True))
+    except (OSError, RuntimeError) as err:  # a loop of links, a name too long
+        raise ScenarioError("arm.urdf", value, f"cannot be read: {err}") from None
 
 
 def _checked_table(key: str, value, allowed) -> dict:
@@ -382,7 +402,7 @@ def load_scenario(path=None, overrides: dict | None = None) -> Scenario:
         data = with_overrides(read_toml(path), values)
         return scenario_from_dict(data, Path(path).parent)
     except ScenarioError as err:
-        raise ScenarioFileError(f"{source_of(err, path, overrides)}: {err}") from None
+        raise ScenarioFileError(f"{source_of(err, path, overrides)}: {err}", err) from None
 
 
 def _toml(value) -> str:

@@ -293,8 +293,16 @@ def _check_chain(plant: MultibodyPlant, arm, spec: Arm) -> None:
     """Refuses a model with no links, or whose driven joints are not one
     serial chain (two of them on different branches of the tree: a body
     with two driven child joints, or two driven joints on sibling branches)."""
-    if not plant.GetBodyIndices(arm):
+    bodies = plant.GetBodyIndices(arm)
+    if not bodies:
         raise ScenarioError("arm.urdf", spec.urdf, "the model holds no links: it is no arm")
+    if not any(plant.GetCollisionGeometriesForBody(plant.get_body(b)) for b in bodies):
+        raise ScenarioError(
+            "arm.urdf",
+            spec.urdf,
+            "the model has no collision geometry: the clearance to the obstacles, the fit and "
+            "the checks are measured on it; give its links <collision> shapes",
+        )
     driven = [plant.get_joint(j) for j in plant.GetJointIndices(arm)]
     driven = [j for j in driven if j.num_velocities() > 0]
     moved = {j.name(): set(plant.GetBodiesKinematicallyAffectedBy([j.index()])) for j in driven}
