@@ -208,7 +208,7 @@ def load_model(spec: Arm) -> Model:
         return _MODELS[key]
     path = _model_file(spec.urdf)
     builder = DiagramBuilder()
-    plant, _ = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
     with captured_warnings() as said:
         try:
             arm = _shape_arm(_make_parser(plant), plant, spec)
@@ -217,7 +217,7 @@ def load_model(spec: Arm) -> Model:
             raise
         except MODEL_ERRORS as err:
             raise _refusal(spec, err, said, path) from None
-    _check_chain(plant, arm, spec)
+    _check_chain(plant, scene_graph, arm, spec)
     model = Model(builder.Build(), plant, arm)
     check_dynamics(model, spec, None)
     warn_once("arm.urdf", spec.urdf, said, path)
@@ -289,7 +289,7 @@ def limits_reason(path) -> str | None:
     return None
 
 
-def _check_chain(plant: MultibodyPlant, arm, spec: Arm) -> None:
+def _check_chain(plant: MultibodyPlant, scene_graph, arm, spec: Arm) -> None:
     """Refuses a model with no links, or whose driven joints are not one
     serial chain (two of them on different branches of the tree: a body
     with two driven child joints, or two driven joints on sibling branches)."""
@@ -302,6 +302,15 @@ def _check_chain(plant: MultibodyPlant, arm, spec: Arm) -> None:
             spec.urdf,
             "the model has no collision geometry: the clearance to the obstacles, the fit and "
             "the checks are measured on it; give its links <collision> shapes",
+        )
+    reach = model_reach(plant, scene_graph, arm)
+    if not reach <= MAX_REACH:
+        raise ScenarioError(
+            "arm.urdf",
+            spec.urdf,
+            f"the model reaches up to {reach:.3g} m from its base (its joints' offsets and "
+            f"collision shapes added up); at most {MAX_REACH:g} m is accepted: the obstacles' "
+            "bounds, the distance queries' precision and the integrator are sized for arms",
         )
     driven = [plant.get_joint(j) for j in plant.GetJointIndices(arm)]
     driven = [j for j in driven if j.num_velocities() > 0]
@@ -316,6 +325,36 @@ def _check_chain(plant: MultibodyPlant, arm, spec: Arm) -> None:
                 "model's tree: the method drives one serial chain of joints; name the joints of "
                 "one chain in arm.joints, and the others are welded",
             )
+
+
+MAX_REACH = 100.0
+"""m: the farthest an arm's links may reach from its base (the obstacles'
+centres are bounded by 100 m too, systems.checks.BOUNDS)."""
+
+
+def model_reach(plant: MultibodyPlant, scene_graph, arm) -> float:
+    """An upper bound on how far the arm's links reach from its base, m:
+    every joint's offsets on both its bodies, plus the farthest point of any
+    body's collision shapes from its origin (a mesh counts by its pose)."""
+    from swerve.diagrams.swerve_diagram import _bounding_radius
+
+    inspector = scene_graph.model_inspector()
+
+    def extent(geometry) -> float:
+        pose = inspector.GetPoseInFrame(geometry)
+        radius = _bounding_radius(inspector.GetShape(geometry)) or 0.0
+        return float(np.linalg.norm(pose.translation())) + radius
+
+    total = 0.0
+    for index in plant.GetJointIndices(arm):
+        joint = plant.get_joint(index)
+        for frame in (joint.frame_on_parent(), joint.frame_on_child()):
+            total += float(np.linalg.norm(frame.GetFixedPoseInBodyFrame().translation()))
+    return total + max(
+        (extent(g) for b in plant.GetBodyIndices(arm)
+         for g in plant.GetCollisionGeometriesForBody(plant.get_body(b))),
+        default=0.0,
+    )  # fmt: skip
 
 
 def check_dynamics(model: Model, spec: Arm, theta) -> None:
