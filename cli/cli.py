@@ -1169,6 +1169,19 @@ def main(argv=None) -> int:
             return COMMANDS[args.command][1](args)
     except KeyboardInterrupt:
         return interrupted("interrupted")
+    except SystemExit as err:
+        if not isinstance(err.code, str):  # argparse's, and sys.exit's
+            raise
+        # A C++ assertion of Drake's (pydrake raises it as a SystemExit with its
+        # text): a defect, said in one line without its build paths.
+        from swerve.diagrams.drake_messages import plain
+
+        print(
+            f"{name}: internal error: Drake stopped: {plain(err.code)} (nothing written; "
+            "please report it)",
+            file=sys.stderr,
+        )
+        return EXIT_RUN_FAILED
     except budget.Terminated:
         return interrupted(budget.signalled() or "terminated")
     except Exception as err:
