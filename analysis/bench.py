@@ -392,10 +392,16 @@ def dask_setup(worker) -> None:
     session of its own (make_client says why). It still ends with the bench:
     its nanny stops it, and it exits when the bench's process dies."""
     import os
+    import warnings
+
+    from swerve.diagrams.drake_messages import ModelWarning
 
     if hasattr(os, "setsid"):
         with contextlib.suppress(OSError):  # already a group's leader: left as it is
             os.setsid()
+    # The bench said Drake's warnings about the arm once, before the workers
+    # started; each worker loading the arm again would repeat them.
+    warnings.simplefilter("ignore", ModelWarning)
 
 
 _STOPS = (
