@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import os
 import re
 import warnings
 
@@ -58,12 +59,27 @@ def plain(text: str, path: str | None = None) -> str:
     if path:
         for spelling in (f"/{path}", path):
             text = re.sub(re.escape(spelling) + r":(\d+):", r"line \1:", text)
-            text = text.replace(spelling, "the file")
+            text = text.replace(spelling, os.path.basename(path))
     text = re.sub(r"\b(error|warning): ", "", text)
     text = " ".join(text.split()).strip()
     if len(text) > MAX_REASON:
         text = text[: MAX_REASON - 3].rstrip() + "..."
     return text or "no reason given"
+
+
+_INVALID_INERTIA = re.compile(
+    r"invalid inertia|central inertia|PhysicallyValid|mass (is|must be)", re.I
+)
+"""A parse warning that Drake replaced a link's mass and inertia, which the
+file gives as not physically valid (a nan, a negative mass, moments that
+break the triangle inequality), by made-up ones: the arm simulated would not
+be the file's."""
+
+
+def replaced_inertia(messages: list[str], path: str | None = None) -> str | None:
+    """The first warning that Drake replaced a link's mass or inertia, in one
+    line; None when there is none."""
+    return next((plain(m, path) for m in messages if _INVALID_INERTIA.search(m)), None)
 
 
 def concerns_the_user(message: str) -> bool:

@@ -28,6 +28,7 @@ from swerve.diagrams.drake_messages import (
     captured_warnings,
     concerns_the_user,
     plain,
+    replaced_inertia,
     warn_once,
 )
 from swerve.diagrams.scenario import PAPER, Arm, Obstacle, Scenario
@@ -217,6 +218,15 @@ def load_model(spec: Arm) -> Model:
             raise
         except MODEL_ERRORS as err:
             raise _refusal(spec, err, said, path) from None
+    replaced = replaced_inertia(said, path)
+    if replaced:
+        raise ScenarioError(
+            "arm.urdf",
+            spec.urdf,
+            f"a link's mass or inertia is not physically valid, and Drake would simulate "
+            f"made-up ones in its place: {replaced}; give every link a positive mass and "
+            "moments of inertia that satisfy the triangle inequality",
+        )
     _check_chain(plant, scene_graph, arm, spec)
     model = Model(builder.Build(), plant, arm)
     check_dynamics(model, spec, None)
@@ -522,11 +532,12 @@ def _make_parser(plant: MultibodyPlant) -> Parser:
 
 
 def _load_arm(parser: Parser, url: str):
-    if "://" in url:
-        (arm,) = parser.AddModelsFromUrl(url)
-    else:
-        (arm,) = parser.AddModels(url)
-    return arm
+    models = parser.AddModelsFromUrl(url) if "://" in url else parser.AddModels(url)
+    if len(models) != 1:
+        raise ScenarioError(
+            "arm.urdf", url, f"the file holds {len(models)} models; an arm's file holds one"
+        )
+    return models[0]
 
 
 def _resize(scene_graph, plant, bodies, make_shape):

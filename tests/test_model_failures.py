@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -104,6 +105,19 @@ BROKEN = {
         "different branches",
     ),
     "package URL out of its package": (None, "outside package://swerve/"),
+    "inertia that breaks the triangle inequality": (
+        edit(LINK2_INERTIA, LINK2_INERTIA.replace('izz="0.33"', 'izz="5"')),
+        "not physically valid",
+    ),
+    "negative mass": (edit(LINK2_MASS, '<mass value="-1"/>'), "not physically valid"),
+    "no collision geometry": (
+        re.sub(r"<collision.*?</collision>", "", ARM, flags=re.S),
+        "no collision geometry",
+    ),
+    "a link a kilometre long": (
+        ARM.replace('<origin xyz="0.25 0 0"/>', '<origin xyz="1000 0 0"/>'),
+        "at most 100 m",
+    ),
 }
 """Each model the method cannot use, and what its refusal says."""
 
@@ -193,6 +207,50 @@ def test_the_api_raises_scenario_error_for_a_broken_model(tmp_path, call):
     scenario = PAPER.replace(**{"arm.urdf": str(tmp_path / "arm.urdf")})
     with pytest.raises(ScenarioError, match="arm.urdf"):
         call(scenario)
+
+
+SDF = """<?xml version="1.0"?>
+<sdf version="1.7"><model name="two">
+<link name="base"/>
+<joint name="w" type="fixed"><parent>world</parent><child>base</child></joint>
+<link name="l1"><inertial><mass>MASS</mass>
+<inertia><ixx>1</ixx><iyy>1</iyy><izz>1</izz><ixy>0</ixy><ixz>0</ixz><iyz>0</iyz></inertia>
+</inertial><collision name="c1"><geometry><sphere><radius>0.1</radius></sphere></geometry>
+</collision></link>
+<joint name="joint1" type="revolute"><parent>base</parent><child>l1</child>
+<axis><xyz>0 0 1</xyz><limit><lower>LOWER</lower><upper>1</upper></limit></axis></joint>
+</model>OTHER</sdf>"""
+
+
+@pytest.mark.parametrize(
+    "mass, lower, other, words",
+    [
+        ("nan", "-1", "", "invalid inertia"),
+        ("1", "2", "", "lower limit must be lower"),
+        ("1", "-1", '<model name="m2"><link name="x"/></model>', "holds 2 models"),
+    ],
+    ids=["nan mass", "lower > upper", "two models"],
+)
+def test_an_sdformat_model_the_method_cannot_use_is_refused(
+    tmp_path, capfd, mass, lower, other, words
+):
+    text = SDF.replace("MASS", mass).replace("LOWER", lower).replace("OTHER", other)
+    if other:
+        text = text.replace('<sdf version="1.7">', '<sdf version="1.7"><world name="w">')
+        text = text.replace("</sdf>", "</world></sdf>")
+    (tmp_path / "arm.sdf").write_text(text)
+    (tmp_path / "s.toml").write_text(scenario_text("arm.sdf"))
+    code, lines, _ = run(capfd, "simulate", "--scenario", str(tmp_path / "s.toml"))
+    assert code == 2
+    one_refusal(lines, "arm.urdf", str(tmp_path / "arm.sdf"), words)
+
+
+def test_a_folder_is_no_model(tmp_path, capfd):
+    (tmp_path / "arm.urdf").mkdir()
+    (tmp_path / "s.toml").write_text(scenario_text("arm.urdf"))
+    code, lines, _ = run(capfd, "simulate", "--scenario", str(tmp_path / "s.toml"))
+    assert code == 2
+    one_refusal(lines, "arm.urdf", "is a folder")
 
 
 def test_load_scenario_raises_scenario_error_for_a_broken_model_it_fits(tmp_path):
