@@ -218,6 +218,20 @@ def load_model(spec: Arm) -> Model:
             raise
         except MODEL_ERRORS as err:
             raise _refusal(spec, err, said, path) from None
+    _check_inertias(spec, said, path)
+    _check_chain(plant, scene_graph, arm, spec)
+    model = Model(builder.Build(), plant, arm)
+    check_dynamics(model, spec, None)
+    warn_once("arm.urdf", spec.urdf, said, path)
+    if len(_MODELS) >= 16:
+        _MODELS.clear()
+    _MODELS[key] = model
+    return model
+
+
+def _check_inertias(spec: Arm, said: list, path) -> None:
+    """Refuses a model where Drake warned that it replaced a link's mass or
+    inertia (not physically valid in the file) by made-up ones."""
     replaced = replaced_inertia(said, path)
     if replaced:
         raise ScenarioError(
@@ -227,14 +241,6 @@ def load_model(spec: Arm) -> Model:
             f"made-up ones in its place: {replaced}; give every link a positive mass and "
             "moments of inertia that satisfy the triangle inequality",
         )
-    _check_chain(plant, scene_graph, arm, spec)
-    model = Model(builder.Build(), plant, arm)
-    check_dynamics(model, spec, None)
-    warn_once("arm.urdf", spec.urdf, said, path)
-    if len(_MODELS) >= 16:
-        _MODELS.clear()
-    _MODELS[key] = model
-    return model
 
 
 def _model_file(url: str) -> str | None:
