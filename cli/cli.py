@@ -11,11 +11,13 @@ traceback (set SWERVE_DEBUG=1 to see one for an internal error).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import sys
 import tempfile
 import time
+import warnings
 from contextlib import nullcontext
 from pathlib import Path
 
@@ -386,7 +388,7 @@ def _simulate_parser(commands) -> None:
 
 
 def _simulate(args) -> int:
-    from swerve.analysis.report import write_traces_csv
+    from swerve.analysis.report import trace_columns, write_traces_csv
     from swerve.diagrams.run import SimulationError, simulate
     from swerve.output import check_new_file, output_lock, write_file
 
@@ -407,7 +409,7 @@ def _simulate(args) -> int:
         if traces_path is not None:
             write_file(
                 traces_path,
-                lambda tmp: write_traces_csv(tmp, result),
+                lambda tmp: write_traces_csv(tmp, result, trace_columns(scenario)),
                 force=args.force,
                 what=f"--traces {traces_path}",
             )
@@ -766,6 +768,12 @@ def _fit(args) -> int:
         out = check_new_file(
             args.out, force=args.force, what=f"--out {args.out}", suffixes=(".toml",)
         )
+    if args.grid is not None and _joints_of_file(args.scenario) != 2:
+        raise BadInput(
+            f"--grid {args.grid}: the N x N grid is the torus of an arm of two joints, and this "
+            "arm has more: a fit of n joints draws Sobol poses instead; set [region] "
+            "fit_samples (and fit_seed) in the scenario"
+        )
     try:
         scenario = load_scenario(args.scenario, scenario_overrides(args))
     except ScenarioFileError as err:
@@ -807,6 +815,20 @@ def _fit(args) -> int:
         write_file(out, lambda tmp: tmp.write_text(text), force=args.force, what=f"--out {out}")
     print(json.dumps(d) if args.json else text, end="" if not args.json else "\n")
     return 0
+
+
+def _joints_of_file(path) -> int:
+    """The joints a scenario file's reference moves, read without loading it
+    (a file with fit = true is fitted as it loads); 2 where it does not say."""
+    from swerve.diagrams.scenario_file import ScenarioFileError, read_toml
+
+    if path is None:
+        return 2
+    try:
+        waypoints = read_toml(path).get("reference", {}).get("waypoints")
+        return len(waypoints[0]) if isinstance(waypoints[0], list) else 2
+    except (ScenarioFileError, AttributeError, TypeError, IndexError, KeyError):
+        return 2  # load_scenario says what is wrong with it
 
 
 def _scenes_parser(commands) -> None:
@@ -1085,7 +1107,55 @@ COMMANDS = {
 """Each command: the function that adds its parser, and its handler."""
 
 
+@contextlib.contextmanager
+def one_line_warnings(name: str):
+    """Python warnings said as one line each, ``NAME: warning: ...`` (a
+    ModelWarning is Swerve's words for what Drake said of the model), not
+    Python's two lines of file, line number and source."""
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        text = " ".join(str(message).split())
+        print(f"{name}: warning: {text}", file=sys.stderr)
+
+    with warnings.catch_warnings():
+        warnings.showwarning = show
+        yield
+
+
+def _matplotlib_folder() -> None:
+    """Points matplotlib at a private temporary folder (MPLCONFIGDIR, removed
+    at exit) where its own config or cache folder cannot be written (a
+    read-only XDG_CACHE_HOME, say): it would print two warning lines at every
+    start, and make such a folder itself."""
+    import atexit
+    import shutil
+
+    if os.environ.get("MPLCONFIGDIR") or "matplotlib" in sys.modules:
+        return
+    home = os.path.expanduser("~")
+    folders = [
+        os.path.join(
+            os.environ.get("XDG_CONFIG_HOME") or os.path.join(home, ".config"), "matplotlib"
+        ),
+        os.path.join(
+            os.environ.get("XDG_CACHE_HOME") or os.path.join(home, ".cache"), "matplotlib"
+        ),
+    ]
+    for folder in folders:
+        try:
+            os.makedirs(folder, exist_ok=True)
+            if os.path.isdir(folder) and os.access(folder, os.W_OK):
+                continue
+        except OSError:
+            pass
+        private = tempfile.mkdtemp(prefix="swerve-matplotlib-")
+        atexit.register(shutil.rmtree, private, ignore_errors=True)
+        os.environ["MPLCONFIGDIR"] = private
+        return
+
+
 def main(argv=None) -> int:
+    _matplotlib_folder()
     args = _build_parser().parse_args(argv)
     from swerve.diagrams import budget
     from swerve.output import OutputRefused, WriteFailed
@@ -1097,10 +1167,27 @@ def main(argv=None) -> int:
         return EXIT_SIGNALLED[kind]
 
     try:
-        with budget.handle_signals(), budget.wall_budget(args.max_wall_s):
+        with (
+            budget.handle_signals(),
+            budget.wall_budget(args.max_wall_s),
+            one_line_warnings(name),
+        ):
             return COMMANDS[args.command][1](args)
     except KeyboardInterrupt:
         return interrupted("interrupted")
+    except SystemExit as err:
+        if not isinstance(err.code, str):  # argparse's, and sys.exit's
+            raise
+        # A C++ assertion of Drake's (pydrake raises it as a SystemExit with its
+        # text): a defect, said in one line without its build paths.
+        from swerve.diagrams.drake_messages import plain
+
+        print(
+            f"{name}: internal error: Drake stopped: {plain(err.code)} (nothing written; "
+            "please report it)",
+            file=sys.stderr,
+        )
+        return EXIT_RUN_FAILED
     except budget.Terminated:
         return interrupted(budget.signalled() or "terminated")
     except Exception as err:

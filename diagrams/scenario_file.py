@@ -59,8 +59,17 @@ ELLIPSOID_KEYS = ("L", "semi_axes", "axes")
 """The region keys that make it an ellipsoid in n joints (EllipsoidRegion)."""
 
 
-class ScenarioFileError(ValueError):
-    """A scenario file that cannot be used; the message says where the value came from."""
+class ScenarioFileError(ScenarioError):
+    """A scenario file that cannot be used; the message says where the value
+    came from. A ScenarioError (so the API raises one kind of error for bad
+    input); ``key``, ``value`` and ``accepted`` are the refused value's, when
+    it was one (``cause``), else "" and the message."""
+
+    def __init__(self, message: str, cause: ScenarioError | None = None):
+        ValueError.__init__(self, message)
+        self.key, self.value, self.accepted = (
+            (cause.key, cause.value, cause.accepted) if cause else ("", None, message)
+        )
 
 
 def _layout() -> tuple[dict[str, set[str]], dict[str, str]]:
@@ -100,15 +109,26 @@ def resolve_urdf(value, base_dir: Path) -> str:
                 f"unknown package {package!r}: package://{urdf.PACKAGE_NAME}/ and, with the "
                 f"robots extra, package://{robots.EXAMPLE_ROBOT_DATA}/ are known",
             )
-        if not os.path.isfile(os.path.join(folders[package], rest)):
+        root = os.path.realpath(folders[package])
+        target = os.path.realpath(os.path.join(root, rest))
+        if os.path.commonpath([root, target]) != root:
+            raise ScenarioError(
+                "arm.urdf", value, f"names a file outside package://{package}/ (.. leaves it)"
+            )
+        if not os.path.isfile(target):
             raise ScenarioError("arm.urdf", value, f"no such file in package://{package}/")
         return value
     path = Path(value)
     if not path.is_absolute():
         path = base_dir / path
-    if not path.is_file():
-        raise ScenarioError("arm.urdf", value, f"no such file: {path}")
-    return str(path.resolve())
+    try:
+        if path.is_dir():
+            raise ScenarioError("arm.urdf", value, f"{path} is a folder, not a model file")
+        if not path.is_file():
+            raise ScenarioError("arm.urdf", value, f"no such file: {path}")
+        return str(path.resolve(strict=True))
+    except (OSError, RuntimeError) as err:  # a loop of links, a name too long
+        raise ScenarioError("arm.urdf", value, f"cannot be read: {err}") from None
 
 
 def _checked_table(key: str, value, allowed) -> dict:
@@ -166,7 +186,9 @@ def _obstacle(table: dict, key: str) -> Obstacle:
     """An Obstacle from an [obstacle] or [[obstacles]] table: a key that
     applies to another shape than the table's is refused."""
     shape = table.get("shape", Obstacle.shape)
-    own = SHAPE_KEYS.get(shape, ())
+    if not isinstance(shape, str) or shape not in SHAPE_KEYS:  # first: the keys depend on it
+        raise ScenarioError(f"{key}.shape", shape, f"must be one of {', '.join(SHAPE_KEYS)}")
+    own = SHAPE_KEYS[shape]
     for name in sorted({k for keys in SHAPE_KEYS.values() for k in keys} - set(own)):
         if name in table:
             shapes = [s for s, keys in SHAPE_KEYS.items() if name in keys]
@@ -363,6 +385,14 @@ def load_scenario(path=None, overrides: dict | None = None) -> Scenario:
         ScenarioFileError: the file is missing, not TOML, or holds a bad
             value; the message names where the value came from.
     """
+    if path is not None and (isinstance(path, bool) or not isinstance(path, str | os.PathLike)):
+        raise ScenarioError(
+            "path",
+            type(path).__name__,
+            "must be a scenario file's path (str or os.PathLike) or None",
+        )
+    if overrides is not None and not isinstance(overrides, dict):
+        raise ScenarioError("overrides", type(overrides).__name__, "must be a dict or None")
     overrides = overrides or {}
     keys = file_keys()
     for key in overrides:
@@ -375,7 +405,7 @@ def load_scenario(path=None, overrides: dict | None = None) -> Scenario:
         data = with_overrides(read_toml(path), values)
         return scenario_from_dict(data, Path(path).parent)
     except ScenarioError as err:
-        raise ScenarioFileError(f"{source_of(err, path, overrides)}: {err}") from None
+        raise ScenarioFileError(f"{source_of(err, path, overrides)}: {err}", err) from None
 
 
 def _toml(value) -> str:
