@@ -478,6 +478,12 @@ def _write_fits(key: str, fits) -> None:
         }
         for f in fits
     ]
+    write_cache(key, data)
+
+
+def write_cache(key: str, data) -> None:
+    """Writes a fit's JSON under ``key`` in the fits' cache, whole or not at
+    all; a cache that cannot be written is no error."""
     path = _fit_path(key)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)

@@ -260,20 +260,9 @@ def _from_dict(d: dict) -> PlaneRegionFit:
 
 
 def _write_cached(key: str, fits) -> None:
-    """Caches the fits; a cache that cannot be written is no error."""
-    import json
-    import os
+    from swerve.diagrams.joint_fit import write_cache
 
-    from swerve.diagrams.joint_fit import _fit_path
-
-    path = _fit_path(key)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.name}.{os.getpid()}")
-        tmp.write_text(json.dumps([f.as_dict() for f in fits]))
-        os.replace(tmp, path)
-    except OSError:
-        pass
+    write_cache(key, [f.as_dict() for f in fits])
 
 
 def _fit_plane_regions(scenario: Scenario, margin: float, k):
