@@ -196,11 +196,7 @@ class JointRegionFit:
 
     def toml(self, table: str = "[region]") -> str:
         """The region as a scenario file's table."""
-        theta0 = ", ".join(f"{v:.6g}" for v in self.region.theta0)
-        rows = ",\n    ".join(
-            "[" + ", ".join(f"{v:.6g}" for v in row) + "]" for row in self.region.L
-        )
-        return f"{table}\ntheta0 = [{theta0}]\nL = [\n    {rows},\n]\nk = {self.region.k:.4g}\n"
+        return region_toml(self.region, table)
 
     def notes(self, which: str = "") -> str:
         """The fit's figures as comment lines (`swerve fit` prints them)."""
@@ -237,6 +233,13 @@ class JointRegionFit:
             "obstacles": list(self.obstacles),
             "margin": self.margin,
         }
+
+
+def region_toml(region: EllipsoidRegion, table: str, digits: int = 6, k_digits: int = 4) -> str:
+    """An ellipsoid region (theta0, L, k) as a scenario file's table."""
+    theta0 = ", ".join(f"{v:.{digits}g}" for v in region.theta0)
+    rows = ",\n    ".join("[" + ", ".join(f"{v:.{digits}g}" for v in row) + "]" for row in region.L)
+    return f"{table}\ntheta0 = [{theta0}]\nL = [\n    {rows},\n]\nk = {region.k:.{k_digits}g}\n"
 
 
 def k_limit(region: EllipsoidRegion, lower, upper, named: dict) -> tuple[float, str, int | None]:

@@ -108,11 +108,11 @@ class PlaneRegionFit:
     kind = "plane"
 
     def toml(self, table: str = "[region]") -> str:
-        theta0 = ", ".join(f"{v:.9g}" for v in self.region.theta0)
-        rows = ",\n    ".join(
-            "[" + ", ".join(f"{v:.9g}" for v in row) + "]" for row in self.region.L
-        )
-        return f"{table}\ntheta0 = [{theta0}]\nL = [\n    {rows},\n]\nk = {self.region.k:.6g}\n"
+        """The region as a scenario file's table (9 digits: the plane check is
+        exact to a cell)."""
+        from swerve.diagrams.joint_fit import region_toml
+
+        return region_toml(self.region, table, digits=9, k_digits=6)
 
     def notes(self, which: str = "") -> str:
         e = ", ".join(f"{v:.3f}" for v in self.e)
