@@ -62,14 +62,17 @@ deepest pose."""
 RANDOM_CANDIDATES = 8
 """Seeded random candidates for u, beside the gradient and the joint axes."""
 
-OFF_LINE_MIN = 0.02
-"""The least rho the stretch keeps from theta0 (2 % of S1's size): D^-1 takes
-each pose of the stretch out along its own direction from theta0, so on the
-stretch's line that direction flips at theta0 and the deformed reference
-jumps across S1; just off it, the deformed reference goes around S1 on the
-stretch's side (the time scalings slow the reference there), but at rho
-just above 1, where the arm's tracking error reaches S1's boundary (a
-stretch 0.0005 from theta0 ran the arm onto it)."""
+OFF_LINE = 0.05
+"""The least rho at which the stretch passes theta0 (5 % of S1's size): D^-1
+takes each pose of the stretch out along its own direction from theta0, so
+on the stretch's line that direction flips at theta0 and the deformed
+reference jumps across S1; just off it, the deformed reference goes around
+S1 on the stretch's side (the time scalings slow the reference there), but
+at rho just above 1, where the arm's tracking error reaches S1's boundary (a
+stretch 0.0005 from theta0 ran the arm onto it). Where the fitted ellipse's
+centre is closer, the ellipse is moved off the stretch and grown to hold
+itself (plane.off_line): an obstacle centred on the reference's path, the
+common case, has its centre on the stretch."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -224,7 +227,7 @@ def fit_plane_regions(scenario: Scenario, *, margin: float | None = None, k=None
     return fits
 
 
-PLANE_SETTINGS = (PLANE_CELL, PLANE_CELLS, RANDOM_CANDIDATES, OFF_LINE_MIN, K_MAX, K_MIN)
+PLANE_SETTINGS = (PLANE_CELL, PLANE_CELLS, RANDOM_CANDIDATES, OFF_LINE, K_MAX, K_MIN)
 """Part of a cached plane fit's key: the fit's constants."""
 
 
@@ -388,9 +391,8 @@ def _try_plane(scenario, grid, oracle, a, b, k_given):
     if not len(component):
         return "the stretch crosses no colliding cell of the plane"
     ellipse = fit.fit_ellipse(plane.corners(grid, component), grow=grid.h)
+    ellipse = plane.off_line(ellipse, p_range, OFF_LINE)
     region = plane.plane_region(grid, ellipse, K_MAX)
-    if plane.segment_rho_min(region, a, b) < OFF_LINE_MIN:
-        return "theta0 lies on the stretch's line"
     _measure_near(state, grid, oracle, region, lower, upper)
     inside = np.zeros_like(state, dtype=bool)
     inside[tuple(component.T)] = True

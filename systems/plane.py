@@ -138,6 +138,43 @@ def segment_rho_min(region: EllipsoidRegion, a, b) -> float:
     return float(np.linalg.norm(u + s * v))
 
 
+def ellipse_matrix(ellipse: fit.Ellipse) -> np.ndarray:
+    """A of a plane ellipse: rho = |A (x - theta0)| in (p, q)."""
+    c, s = math.cos(ellipse.phi0), math.sin(ellipse.phi0)
+    return np.diag([1.0 / ellipse.a, 1.0 / ellipse.b]) @ np.array([[c, s], [-s, c]])
+
+
+def off_line(ellipse: fit.Ellipse, p_range, least: float) -> fit.Ellipse:
+    """The ellipse (in (p, q)) whose centre the stretch (q = 0, p in p_range)
+    passes at rho >= ``least``: itself where it does, else moved off the
+    stretch along q (to the side its centre is on) and grown to hold itself.
+    Moved by d, it holds its old self grown by f = 1 + |A d|: for x with
+    |A (x - c)| <= 1, |A (x - c - d)| <= 1 + |A d|."""
+    ends = [(float(p_range[0]), 0.0), (float(p_range[1]), 0.0)]
+
+    def passes(e: fit.Ellipse) -> float:
+        region = EllipsoidRegion(theta0=e.theta0, L=ellipse_matrix(e))
+        return segment_rho_min(region, *ends)
+
+    if passes(ellipse) >= least:
+        return ellipse
+    A = ellipse_matrix(ellipse)
+    side = 1.0 if ellipse.theta0[1] >= 0 else -1.0
+
+    def moved(d: float) -> fit.Ellipse:
+        f = 1.0 + float(np.linalg.norm(A @ np.array([0.0, side * d])))
+        c = (ellipse.theta0[0], ellipse.theta0[1] + side * d)
+        return fit.Ellipse(c, f * ellipse.a, f * ellipse.b, ellipse.phi0)
+
+    lo, hi = 0.0, min(ellipse.a, ellipse.b)
+    while passes(moved(hi)) < least:
+        lo, hi = hi, 2.0 * hi
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if passes(moved(mid)) < least else (lo, mid)
+    return moved(hi)
+
+
 def rho_of_points(region: EllipsoidRegion, theta) -> np.ndarray:
     """rho of joint-space points (N x n), vectorised."""
     w = np.atleast_2d(np.asarray(theta, dtype=float)) - np.asarray(region.theta0)

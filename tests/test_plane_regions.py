@@ -234,3 +234,20 @@ def test_a_fit_mode_that_is_not_one_is_refused_naming_the_modes(tmp_path):
     with pytest.raises(ValueError) as refused:
         load_scenario(path)
     assert "region.fit = 'plain'" in str(refused.value) and '"plane"' in str(refused.value)
+
+
+def test_off_line_moves_an_ellipse_off_the_stretch_and_holds_the_old_one():
+    """An obstacle centred on the reference's path has its ellipse centred on
+    the stretch: moved off it along q and grown, it holds the old ellipse and
+    the stretch passes its centre at rho >= 0.05."""
+    ellipse = fit.Ellipse((0.1, 0.0), 0.5, 0.3, 0.3)
+    moved = plane.off_line(ellipse, (-1.0, 1.2), 0.05)
+    phi = np.linspace(-np.pi, np.pi, 720)
+    old = np.stack([np.cos(phi), np.sin(phi)], axis=-1) @ np.linalg.inv(
+        plane.ellipse_matrix(ellipse)
+    ).T + np.asarray(ellipse.theta0)
+    rho = np.linalg.norm((old - moved.theta0) @ plane.ellipse_matrix(moved).T, axis=1)
+    assert rho.max() <= 1.0 + 1e-9
+    region = EllipsoidRegion(theta0=moved.theta0, L=plane.ellipse_matrix(moved))
+    assert plane.segment_rho_min(region, (-1.0, 0.0), (1.2, 0.0)) >= 0.05 - 1e-9
+    assert plane.off_line(moved, (-1.0, 1.2), 0.05) == moved  # already off
