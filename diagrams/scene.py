@@ -319,6 +319,14 @@ def _check_chain(plant: MultibodyPlant, scene_graph, arm, spec: Arm) -> None:
             "the model has no collision geometry: the clearance to the obstacles, the fit and "
             "the checks are measured on it; give its links <collision> shapes",
         )
+    if plant.num_constraints():
+        raise ScenarioError(
+            "arm.urdf",
+            spec.urdf,
+            "the model couples joints (a <mimic> joint, or another constraint), and the "
+            "continuous-time plant the method runs simulates no constraints: drive the joints "
+            "that lead (arm.joints), and the coupled ones are welded",
+        )
     reach = model_reach(plant, scene_graph, arm)
     if not reach <= MAX_REACH:
         raise ScenarioError(
