@@ -166,9 +166,18 @@ def load_arm(parser: Parser, plant: MultibodyPlant, scenario: Scenario):
     first, once (load_model), and its dynamics at the scenario's start pose
     (check_dynamics): a model the method cannot use raises ScenarioError
     naming arm.urdf and Drake's reason, before the plant is touched."""
-    check_dynamics(load_model(scenario.arm), scenario.arm, scenario.theta_initial())
+    check_model(scenario)
     with captured_warnings():  # said once, by load_model
         return _shape_arm(parser, plant, scenario.arm)
+
+
+def check_model(scenario: Scenario) -> Model:
+    """The scenario's arm, checked (load_model) and its dynamics evaluated at
+    the scenario's start pose; what uses a model goes through it, a cached
+    grid of the model included. Raises ScenarioError naming arm.urdf."""
+    model = load_model(scenario.arm)
+    check_dynamics(model, scenario.arm, scenario.theta_initial())
+    return model
 
 
 _MODELS: dict = {}

@@ -595,3 +595,18 @@ def test_ctrl_c_during_the_bench_leaves_no_dask_scratch_space(tmp_path):
     assert process.returncode == 130, err
     assert list(scratch.rglob("*dirlock")) == [] and list(scratch.rglob("dask-scratch-space")) == []
     assert not (tmp_path / "b").exists()
+
+
+def test_a_cached_grid_does_not_let_a_broken_model_through(private_cache, capfd):
+    from swerve.diagrams import region_fit
+
+    folder = private_cache.parent
+    folder.mkdir(parents=True, exist_ok=True)
+    path, url = write_case(folder, BROKEN["zero mass"][0])
+    scenario = load_scenario(path)
+    key = region_fit._geometry_key(scenario, scenario.obstacles[0], 50)
+    (private_cache / "grids").mkdir(parents=True)
+    np.save(private_cache / "grids" / f"{key}.npy", np.ones((50, 50)))  # a grid that holds
+    code, lines, out = run(capfd, "fit", "--scenario", str(path))
+    assert code == 2 and out == ""
+    one_refusal(lines, "arm.urdf", url, "not positive-definite")
