@@ -125,6 +125,8 @@ def resolve_urdf(value, base_dir: Path) -> str:
             raise ScenarioError("arm.urdf", value, f"{path} is a folder, not a model file")
         if not path.is_file():
             raise ScenarioError("arm.urdf", value, f"no such file: {path}")
+        if not os.access(path, os.R_OK):
+            raise ScenarioError("arm.urdf", value, f"{path} cannot be read (permission denied)")
         return str(path.resolve(strict=True))
     except (OSError, RuntimeError) as err:  # a loop of links, a name too long
         raise ScenarioError("arm.urdf", value, f"cannot be read: {err}") from None
