@@ -166,9 +166,18 @@ def load_arm(parser: Parser, plant: MultibodyPlant, scenario: Scenario):
     first, once (load_model), and its dynamics at the scenario's start pose
     (check_dynamics): a model the method cannot use raises ScenarioError
     naming arm.urdf and Drake's reason, before the plant is touched."""
-    check_dynamics(load_model(scenario.arm), scenario.arm, scenario.theta_initial())
+    check_model(scenario)
     with captured_warnings():  # said once, by load_model
         return _shape_arm(parser, plant, scenario.arm)
+
+
+def check_model(scenario: Scenario) -> Model:
+    """The scenario's arm, checked (load_model) and its dynamics evaluated at
+    the scenario's start pose; what uses a model goes through it, a cached
+    grid of the model included. Raises ScenarioError naming arm.urdf."""
+    model = load_model(scenario.arm)
+    check_dynamics(model, scenario.arm, scenario.theta_initial())
+    return model
 
 
 _MODELS: dict = {}
@@ -318,6 +327,14 @@ def _check_chain(plant: MultibodyPlant, scene_graph, arm, spec: Arm) -> None:
             spec.urdf,
             "the model has no collision geometry: the clearance to the obstacles, the fit and "
             "the checks are measured on it; give its links <collision> shapes",
+        )
+    if plant.num_constraints():
+        raise ScenarioError(
+            "arm.urdf",
+            spec.urdf,
+            "the model couples joints (a <mimic> joint, or another constraint), and the "
+            "continuous-time plant the method runs simulates no constraints: drive the joints "
+            "that lead (arm.joints), and the coupled ones are welded",
         )
     reach = model_reach(plant, scene_graph, arm)
     if not reach <= MAX_REACH:
