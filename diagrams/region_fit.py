@@ -425,7 +425,9 @@ def _fit_in_joints(scenario: Scenario, margin: float, k, mode):
     pass the run's checks and the plane fit where they do not."""
     from swerve.diagrams.joint_fit import check_joint_regions, fit_joint_regions
     from swerve.diagrams.plane_fit import fit_plane_regions
+    from swerve.diagrams.scene import check_model
 
+    check_model(scenario)  # a model that cannot be used is no fit's refusal
     if mode == "plane":
         return fit_plane_regions(scenario, margin=margin, k=k)
     if mode == "box":
@@ -435,6 +437,8 @@ def _fit_in_joints(scenario: Scenario, margin: float, k, mode):
         check_joint_regions(scenario.replace(regions=[f.region for f in fits]))
         return fits
     except ScenarioError as box:
+        if not box.key.startswith("region"):
+            raise  # not the region's refusal: the input itself
         try:
             fits = fit_plane_regions(scenario, margin=margin, k=k)
             why = f"{box.key} = {format_value(box.value)}: {box.accepted}"

@@ -251,3 +251,15 @@ def test_off_line_moves_an_ellipse_off_the_stretch_and_holds_the_old_one():
     region = EllipsoidRegion(theta0=moved.theta0, L=plane.ellipse_matrix(moved))
     assert plane.segment_rho_min(region, (-1.0, 0.0), (1.2, 0.0)) >= 0.05 - 1e-9
     assert plane.off_line(moved, (-1.0, 1.2), 0.05) == moved  # already off
+
+
+def test_fit_true_names_a_broken_model_not_the_fits(tmp_path):
+    """A model that cannot be used is the input's fault, not a refusal of
+    both fits: fit = true names arm.urdf."""
+    (tmp_path / "bad.urdf").write_text('<robot name="x"><link name="a"/>')
+    path = tmp_path / "auto.toml"
+    path.write_text(MID_LINK.replace("package://swerve/spatial_arm.urdf", "bad.urdf").replace(
+        'fit = "plane"', "fit = true"))  # fmt: skip
+    with pytest.raises(ScenarioError) as refused:
+        load_scenario(path)
+    assert "arm.urdf" in str(refused.value) and "neither fit" not in str(refused.value)
