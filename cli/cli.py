@@ -719,7 +719,10 @@ def _fit_parser(commands) -> None:
             "colliding configurations, grown by one grid cell) and k (the largest k <= 2 with "
             "S2 inside its 2 pi square and the start and goal outside S2). Prints a [region] "
             "table ready to paste, with the coverage, the area, the free share inside S1, k and "
-            "what bound k."
+            "what bound k. For an arm of more than two joints the fit samples the joints' box "
+            "(the box fit) or a plane through each colliding stretch of the reference (the "
+            'plane fit, region.fit = "plane"; region.fit = true takes the box fit where it '
+            "serves, else the plane fit), and says which it used and its figures."
         ),
     )
     parser.add_argument(
@@ -758,6 +761,17 @@ def _fit_parser(commands) -> None:
     _add_budget_option(parser, "fit")
 
 
+def _fitted_k(path, scenario) -> float | None:
+    """The k a scenario file gives its fitted regions ([region] fit with k),
+    or None: `swerve fit` fits as the file's load did."""
+    if path is None or not scenario.fit.fit:
+        return None
+    from swerve.diagrams.scenario_file import read_toml
+
+    region = read_toml(path).get("region", {})
+    return region.get("k") if isinstance(region, dict) else None
+
+
 def _fit(args) -> int:
     from swerve.diagrams.region_fit import coverage, fit_regions, regions_toml
     from swerve.diagrams.scenario_file import ScenarioFileError, load_scenario
@@ -780,7 +794,13 @@ def _fit(args) -> int:
         raise BadInput(str(err)) from None
     try:
         mode = scenario.fit.fit if isinstance(scenario.fit.fit, str) else True
-        fits = fit_regions(scenario, grid=scenario.fit.grid, margin=scenario.fit.margin, mode=mode)
+        fits = fit_regions(
+            scenario,
+            grid=scenario.fit.grid,
+            margin=scenario.fit.margin,
+            k=_fitted_k(args.scenario, scenario),
+            mode=mode,
+        )
     except ScenarioError as err:
         where = f"{args.scenario}: " if args.scenario else ""
         raise BadInput(f"{where}{err}") from None

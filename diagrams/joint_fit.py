@@ -346,10 +346,13 @@ def _kept_apart(fits: list[JointRegionFit]) -> list[JointRegionFit]:
                 if min(f.region.k for f in pair) * 0.95 <= K_MIN:
                     raise ScenarioError(
                         "region.fit",
-                        True,
-                        f"obstacles {i} and {j} are too close in joint space: their regions "
-                        f"meet for every k > {K_MIN:g} (each squeeze needs an S2 of its own); "
-                        "move them apart",
+                        "the regions' S2 meet",
+                        f"regions {i} and {j} (of obstacles "
+                        f"{', '.join(map(str, fits[i].obstacles))} and "
+                        f"{', '.join(map(str, fits[j].obstacles))}) are too close in joint "
+                        f"space: they meet for every k > {K_MIN:g} (each squeeze needs an S2 of "
+                        "its own); move the obstacles, or the reference's stretches that pass "
+                        "them, apart",
                     )
                 fits[i], fits[j] = (
                     dataclasses.replace(

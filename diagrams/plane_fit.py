@@ -271,6 +271,7 @@ def _write_cached(key: str, fits) -> None:
 def _fit_plane_regions(scenario: Scenario, margin: float, k):
     from swerve.diagrams.joint_fit import _kept_apart
 
+    _check_waypoints_clear(scenario, margin)
     fits = []
     for index in range(len(scenario.obstacles)):
         segments = colliding_segments(scenario, index, margin)
@@ -281,9 +282,30 @@ def _fit_plane_regions(scenario: Scenario, margin: float, k):
             "region.fit",
             "plane",
             f"the reference comes within {margin:g} m of no obstacle: a plane region is fitted "
-            "to a stretch of the reference that hits one; give no region",
+            "to a stretch of the reference that hits one, and there is nothing to avoid; give a "
+            "region away from the reference by hand (theta0 and semi_axes), or move the "
+            "obstacle into its way",
         )
     return _kept_apart(fits) if k is None and len(fits) > 1 else fits
+
+
+def _check_waypoints_clear(scenario: Scenario, margin: float) -> None:
+    """The start and every waypoint clear of the obstacles by the margin: a
+    plane region squeezes the stretches between them, whose ends it leaves
+    where they are (or, in S2, moves off S1 only)."""
+    points = {"initial.theta": scenario.theta_initial()}
+    for i, w in enumerate(scenario.reference.waypoints):
+        points[f"reference.waypoints[{i}]"] = np.asarray(w, dtype=float)
+    hits = collisions(scenario, margin)(np.asarray(list(points.values())))[0]
+    for (key, theta), hit in zip(points.items(), hits, strict=True):
+        if hit:
+            raise ScenarioError(
+                key,
+                np.round(theta, 4).tolist(),
+                f"the arm there comes within {1000 * margin:g} mm of an obstacle (the plane "
+                "fit's margin): a plane region deforms the stretches between clear waypoints; "
+                "move the waypoint clear of the obstacles",
+            )
 
 
 def _stretch_origin(scenario, index, a, b, margin):
@@ -350,7 +372,7 @@ def _fit_segment(scenario: Scenario, index: int, segment: int, margin: float, k)
         tried.append((result, u, name))
     passing = sorted(tried, key=lambda t: t[0][3])
     for (region, why, cells, excursion), u, name in passing:
-        clearance = _deformed_clearance(scenario, [region], margin)
+        clearance = _deformed_clearance(scenario, [region], margin, everywhere=False)
         if clearance[0] < margin:
             reasons["the deformed reference comes within the margin"] = (
                 reasons.get("the deformed reference comes within the margin", 0) + 1
@@ -484,17 +506,27 @@ def _excursion(scenario: Scenario, region: EllipsoidRegion) -> float | None:
     return worst
 
 
-def _deformed_clearance(scenario: Scenario, regions, margin: float) -> tuple[float, float]:
+def _deformed_clearance(
+    scenario: Scenario, regions, margin: float, *, everywhere: bool = True
+) -> tuple[float, float]:
     """(least clearance, its time) of the deformed reference D^-1(theta_r) to
-    every obstacle, at dense samples where some region deforms it."""
+    every obstacle, at dense samples: all of them (the reference outside
+    every S2 is followed as it is, and must be clear too), or with
+    ``everywhere`` false only where some region deforms it. A pose the
+    reference holds is measured once."""
     path = scenario.path()
     transform = JointTransform(regions)
     times, poses = [], []
     for t in _dense_times(scenario):
         theta_r = np.asarray(path.value(t), dtype=float)
-        if any(r.rho(theta_r) < r.k for r in regions):
-            times.append(t)
-            poses.append(transform.inverse(theta_r))
+        deformed = any(r.rho(theta_r) < r.k for r in regions)
+        if not (deformed or everywhere):
+            continue
+        pose = transform.inverse(theta_r) if deformed else theta_r
+        if poses and np.array_equal(pose, poses[-1]):
+            continue
+        times.append(t)
+        poses.append(pose)
     if not poses:
         return math.inf, math.nan
     d = clearances(scenario, reach=max(1.0, 10 * margin))(np.asarray(poses))
@@ -504,6 +536,11 @@ def _deformed_clearance(scenario: Scenario, regions, margin: float) -> tuple[flo
 
 CHECK_CELLS_PER_AXIS = 5
 """The run's plane check: cells per smallest semi-axis of S1 (at most PLANE_CELL)."""
+
+CHECK_HALF_CELLS_MAX = 200
+"""The run's plane check: at most this many cells from theta0 to S2's edge
+along its longest axis (a long thin S1 is checked on coarser cells, the
+deformed reference's clearance on its dense samples still)."""
 
 
 def check_plane_regions(scenario: Scenario) -> None:
@@ -540,6 +577,7 @@ def _check_plane_cells(region, oracle, margin: float, key: str) -> None:
     basis = plane.plane_basis(region)
     semi = 1.0 / np.linalg.svd(region.matrix, compute_uv=False)
     h = min(PLANE_CELL, semi.min() / CHECK_CELLS_PER_AXIS)
+    h = max(h, region.k * semi.max() / CHECK_HALF_CELLS_MAX)  # a long thin S1
     half = int(math.ceil(region.k * semi.max() / h)) + 1
     grid = plane.PlaneGrid(np.asarray(region.theta0), basis[:, 0], basis[:, 1], h, 2 * half + 1)
     i = np.arange(grid.cells)
