@@ -263,3 +263,27 @@ def test_fit_true_names_a_broken_model_not_the_fits(tmp_path):
     with pytest.raises(ScenarioError) as refused:
         load_scenario(path)
     assert "arm.urdf" in str(refused.value) and "neither fit" not in str(refused.value)
+
+
+def test_a_plane_region_away_from_the_reference_is_refused_where_the_reference_hits(mid_link):
+    """The fitted region moved 2.5 rad along joint 1: it deforms nothing near
+    the sphere, and the reference, followed as it is there, hits it."""
+    (f,) = plane_fit.fit_plane_regions(mid_link)
+    theta0 = np.asarray(f.region.theta0) + [2.5, 0.0, 0.0]
+    away = EllipsoidRegion(theta0=tuple(theta0), L=f.region.matrix, k=f.region.k)
+    with pytest.raises(ScenarioError) as refused:
+        check_region(mid_link.replace(regions=[away]))
+    assert "clearance -" in str(refused.value)
+
+
+def test_the_plane_fit_names_a_waypoint_inside_the_obstacle(tmp_path):
+    path = tmp_path / "pause.toml"
+    path.write_text(
+        MID_LINK.replace("times = [0.0, 1.0, 4.0]", "times = [0.0, 1.0, 2.5, 3.0, 4.0]").replace(
+            "[-0.8, 0.3, 0.0], [0.8, 0.3, 0.0]]",
+            "[0.0, 0.3, 0.0], [0.0, 0.3, 0.0], [-0.8, 0.3, 0.0], [0.8, 0.3, 0.0]]",
+        )
+    )
+    with pytest.raises(ScenarioError) as refused:
+        load_scenario(path)
+    assert "pause.toml: reference.waypoints[1] = [0.0, 0.3, 0.0]" in str(refused.value)
