@@ -101,10 +101,8 @@ def corners(grid: PlaneGrid, cells) -> np.ndarray:
 def plane_region(grid: PlaneGrid, ellipse: fit.Ellipse, k: float) -> EllipsoidRegion:
     """The rank-2 region of the plane ellipse (in (p, q)): theta0 = origin +
     p0 e + q0 u, L = diag(1/a, 1/b) R(-phi0) [e; u]."""
-    c, s = math.cos(ellipse.phi0), math.sin(ellipse.phi0)
-    A = np.diag([1.0 / ellipse.a, 1.0 / ellipse.b]) @ np.array([[c, s], [-s, c]])
     theta0 = grid.origin + ellipse.theta0[0] * grid.e + ellipse.theta0[1] * grid.u
-    L = A @ np.vstack([grid.e, grid.u])
+    L = ellipse_matrix(ellipse) @ np.vstack([grid.e, grid.u])
     return EllipsoidRegion(theta0=tuple(theta0), L=L, k=k)
 
 
@@ -181,21 +179,6 @@ def rho_of_points(region: EllipsoidRegion, theta) -> np.ndarray:
     return np.linalg.norm(w @ region.matrix.T, axis=-1)
 
 
-def crossed_component(labels: np.ndarray, grid: PlaneGrid, p_range) -> tuple[int | None, str]:
-    """(label, why): the one component of ``labels`` (0 free) that the
-    stretch (q = 0, p in p_range) crosses, or (None, the reason)."""
-    lo, hi = sorted(p_range)
-    i = np.arange(grid.cells)
-    p = grid.coords(np.stack([i, np.full_like(i, grid.half)], axis=-1))[:, 0]
-    on = (p >= lo - grid.h) & (p <= hi + grid.h)
-    crossed = sorted(set(labels[on, grid.half].tolist()) - {0})
-    if not crossed:
-        return None, "the stretch crosses no colliding cell of the plane"
-    if len(crossed) > 1:
-        return None, f"the stretch crosses {len(crossed)} components of the plane's obstacle"
-    return crossed[0], ""
-
-
 def line_room(colliding, ends, least: float) -> tuple[float, float] | None:
     """A necessary condition on every plane through a stretch, from the
     stretch alone. Its colliding points (positions ``colliding`` along the
@@ -211,11 +194,6 @@ def line_room(colliding, ends, least: float) -> tuple[float, float] | None:
         if w > 0 and abs(float(x) - c) < least * w:
             return abs(float(x) - c) / w, float(x)
     return None
-
-
-def touches_edge(mask: np.ndarray) -> bool:
-    """Whether a boolean grid has a true cell on its border."""
-    return bool(mask[0].any() or mask[-1].any() or mask[:, 0].any() or mask[:, -1].any())
 
 
 def k_in_plane(region: EllipsoidRegion, grid: PlaneGrid, forbidden, named: dict, k_max: float):
