@@ -127,38 +127,49 @@ def _ancestors(plant, arm) -> dict:
     return out
 
 
+def arm_obstacle_pairs(scenario: Scenario, obstacle: int | None = None):
+    """pairs(q, reach): the (signed distance, arm body index) of each arm
+    geometry within ``reach`` of an obstacle (of ``obstacle`` alone, when
+    given) at the pose q, measured with the planning model's SceneGraph."""
+    model = planning(scenario)
+    plant = model.plant
+    context = model.diagram.CreateDefaultContext()
+    plant_context = plant.GetMyContextFromRoot(context)
+    sg_context = model.scene_graph.GetMyContextFromRoot(context)
+    inspector = model.scene_graph.model_inspector()
+    port = model.scene_graph.get_query_output_port()
+    obstacles = model.obstacle_geometries
+    if obstacle is not None:
+        obstacles = list(plant.GetCollisionGeometriesForBody(_obstacle_body(model, obstacle)))
+    wanted = set(obstacles)
+    body_of = {
+        g: int(plant.GetBodyFromFrameId(inspector.GetFrameId(g)).index())
+        for g in model.arm_geometries
+    }
+
+    def pairs(q, reach: float):
+        plant.SetPositions(plant_context, q)
+        for pair in port.Eval(sg_context).ComputeSignedDistancePairwiseClosestPoints(reach):
+            a, b = pair.id_A, pair.id_B
+            if a in body_of and b in wanted:
+                yield pair.distance, body_of[a]
+            elif b in body_of and a in wanted:
+                yield pair.distance, body_of[b]
+
+    return pairs
+
+
 def collisions(scenario: Scenario, margin: float = 0.0, obstacle: int | None = None):
     """The collision oracle of the scenario's geometry: poses (N x n) ->
     (colliding mask, the set of touching arm bodies per colliding pose). A
     pose collides where an arm geometry is within ``margin`` of an obstacle
     (of ``obstacle`` alone, when given)."""
-    model = planning(scenario)
-    plant, diagram = model.plant, model.diagram
-    context = diagram.CreateDefaultContext()
-    plant_context = plant.GetMyContextFromRoot(context)
-    sg_context = model.scene_graph.GetMyContextFromRoot(context)
-    inspector = model.scene_graph.model_inspector()
-    arm = set(model.arm_geometries)
-    obstacles = model.obstacle_geometries
-    if obstacle is not None:
-        obstacles = list(plant.GetCollisionGeometriesForBody(_obstacle_body(model, obstacle)))
-    wanted = set(obstacles)
-    body_of = {g: int(plant.GetBodyFromFrameId(inspector.GetFrameId(g)).index()) for g in arm}
+    pairs = arm_obstacle_pairs(scenario, obstacle)
 
     def collides(poses):
         mask, touching = np.zeros(len(poses), dtype=bool), []
         for i, q in enumerate(np.asarray(poses, dtype=float)):
-            plant.SetPositions(plant_context, q)
-            query = model.scene_graph.get_query_output_port().Eval(sg_context)
-            hits = set()
-            for pair in query.ComputeSignedDistancePairwiseClosestPoints(margin):
-                if pair.distance > margin:
-                    continue
-                a, b = pair.id_A, pair.id_B
-                if a in arm and b in wanted:
-                    hits.add(body_of[a])
-                elif b in arm and a in wanted:
-                    hits.add(body_of[b])
+            hits = {body for distance, body in pairs(q, margin) if distance <= margin}
             if hits:
                 mask[i] = True
                 touching.append(hits)
@@ -397,10 +408,7 @@ def _fit_path(key: str) -> Path:
 def _read_fits(key: str) -> list[JointRegionFit] | None:
     """The cached fits of this geometry and settings, or None (no file, or
     one that does not hold them: see _fit_of)."""
-    try:
-        data = json.loads(_fit_path(key).read_text())
-    except (OSError, ValueError, RecursionError):
-        return None
+    data = read_cache(key)
     if not isinstance(data, list) or not data:
         return None
     try:
@@ -485,6 +493,15 @@ def _write_fits(key: str, fits) -> None:
         for f in fits
     ]
     write_cache(key, data)
+
+
+def read_cache(key: str):
+    """The JSON cached under ``key`` in the fits' cache, or None where there is
+    none or it is not JSON (the caller checks what it holds)."""
+    try:
+        return json.loads(_fit_path(key).read_text())
+    except (OSError, ValueError, RecursionError):
+        return None
 
 
 def write_cache(key: str, data) -> None:

@@ -38,8 +38,8 @@ from swerve.diagrams.joint_fit import (
     K_MIN,
     LIMIT_SAMPLES_PER_S,
     _fit_file_key,
+    arm_obstacle_pairs,
     collisions,
-    planning,
     position_limits,
 )
 from swerve.diagrams.scenario import Scenario
@@ -165,28 +165,11 @@ def clearances(scenario: Scenario, obstacle: int | None = None, reach: float = 1
     """The clearance oracle: poses (N x n) -> the least signed distance (m)
     from the arm to the obstacles (to ``obstacle`` alone, when given), capped
     at ``reach``."""
-    model = planning(scenario)
-    plant, diagram = model.plant, model.diagram
-    context = diagram.CreateDefaultContext()
-    plant_context = plant.GetMyContextFromRoot(context)
-    sg_context = model.scene_graph.GetMyContextFromRoot(context)
-    arm = set(model.arm_geometries)
-    wanted = set(model.obstacle_geometries)
-    if obstacle is not None:
-        from swerve.diagrams.joint_fit import _obstacle_body
-
-        wanted = set(plant.GetCollisionGeometriesForBody(_obstacle_body(model, obstacle)))
-    port = model.scene_graph.get_query_output_port()
+    pairs = arm_obstacle_pairs(scenario, obstacle)
 
     def measure(poses):
-        out = np.full(len(poses), reach)
-        for i, q in enumerate(np.asarray(poses, dtype=float)):
-            plant.SetPositions(plant_context, q)
-            for pair in port.Eval(sg_context).ComputeSignedDistancePairwiseClosestPoints(reach):
-                a, b = pair.id_A, pair.id_B
-                if (a in arm and b in wanted) or (b in arm and a in wanted):
-                    out[i] = min(out[i], pair.distance)
-        return out
+        q = np.asarray(poses, dtype=float)
+        return np.array([min((d for d, _ in pairs(p, reach)), default=reach) for p in q])
 
     return measure
 
@@ -235,13 +218,10 @@ def _read_cached(scenario: Scenario, key: str):
     """The cached plane fits of this key, or None when there are none or they
     are not sound: malformed, or failing the run's own plane check (a cache
     is a copy of a fit, never trusted more than a fresh one)."""
-    import json
-
-    from swerve.diagrams.joint_fit import _fit_path
+    from swerve.diagrams.joint_fit import read_cache
 
     try:
-        data = json.loads(_fit_path(key).read_text())
-        fits = [_from_dict(d) for d in data]
+        fits = [_from_dict(d) for d in read_cache(key)]
         if not fits:
             return None
         check_plane_regions(scenario.replace(regions=[f.region for f in fits]))
