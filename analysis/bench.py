@@ -29,6 +29,7 @@ import csv
 import gc
 import logging
 import math
+import re
 import signal
 import threading
 import time
@@ -106,20 +107,76 @@ def draw_problem(index: int, seed: int, grid: int | None = None, base=None) -> d
     the arm's scenario (the paper's when None); an arm of two joints draws
     cylinders as swerve.analysis.scenes does, any other spheres on the arm
     (swerve.analysis.arm_problems)."""
+    return draw_with_reasons(index, seed, grid, base)[0]
+
+
+def draw_with_reasons(
+    index: int, seed: int, grid: int | None = None, base=None
+) -> tuple[dict | None, list[str]]:
+    """draw_problem's problem (or None) and why each refused draw of the index
+    was refused (the checks' messages, in order)."""
     from swerve.analysis.scenes import SCENE_GRID, random_scene
 
+    why: list[str] = []
     if base is not None and base.num_joints != 2:
         from swerve.analysis.arm_problems import draw_arm_problem, space_of
 
-        return draw_arm_problem(index, seed, space_of(base), base.num_joints)
+        return draw_arm_problem(index, seed, space_of(base), base.num_joints, why), why
     grid = SCENE_GRID if grid is None else grid
-    if base is None:
-        return random_scene(index, seed, counts=(1,), grid=grid).data
-    return random_scene(index, seed, counts=(1,), base=base, grid=grid).data
+    arm = {} if base is None else {"base": base}
+    scene = random_scene(index, seed, counts=(1,), grid=grid, draws=why, **arm)
+    if scene.data is None and not why:
+        why.append(scene.refused)
+    return scene.data, why
+
+
+_FIGURE = re.compile(r"(?<![A-Za-z_])[-+]?\d+(\.\d+)?(e[-+]?\d+)?")
+
+
+def refusal_reason(message: str) -> str:
+    """The reason class of a refused draw: the refusal's key and the head of
+    what it says (up to its first parenthesis, semicolon or colon), with its
+    figures and indices masked as #, so that draws refused by the same check
+    count together."""
+    key, equals, rest = message.partition(" = ")
+    if not equals:  # a reason the draw gives itself: "key: what"
+        key, _, rest = message.partition(": ")
+    elif ": " in rest:  # a ScenarioError's "key = value: what"
+        rest = rest.split(": ", 1)[1]
+    said = rest
+    head = re.split(r" \(|; |: ", said, maxsplit=1)[0]
+    return _FIGURE.sub("#", f"{key}: {head}")
+
+
+def refusal_table(draws) -> list[dict]:
+    """Refused draws counted by reason (refusal_reason), the most common
+    first: ``draws`` is each index's (found, reasons), as problems collects them."""
+    import collections
+
+    counts = collections.Counter(refusal_reason(w) for _, reasons in draws for w in reasons)
+    return [{"reason": r, "draws": n} for r, n in counts.most_common()]
+
+
+def draws_markdown(draws) -> str:
+    """The problems' draws, for summary.md: how many indices were drawn, how
+    many found no problem (each index draws until one passes its checks, at
+    most MAX_DRAWS of analysis.scenes or analysis.arm_problems), and the
+    refused draws by reason."""
+    found = sum(ok for ok, _ in draws)
+    refused = sum(len(r) for _, r in draws)
+    lines = [
+        f"{found} problems from {len(draws)} indices ({len(draws) - found} found none within "
+        f"their draws); {found + refused} draws, {refused} of them refused:",
+        "",
+        "| reason a draw was refused | draws |",
+        "|---|---|",
+    ]
+    lines += [f"| {r['reason']} | {r['draws']} |" for r in refusal_table(draws)]
+    return "\n".join(lines)
 
 
 def problems(
-    count: int, seed: int = 0, grid: int | None = None, client=None, base=None
+    count: int, seed: int = 0, grid: int | None = None, client=None, base=None, draws=None
 ) -> list[dict]:
     """``count`` single-obstacle problems of the stream ``seed`` for the arm of
     ``base`` (the paper's when None), as scenario dicts: the first ``count``
@@ -127,23 +184,32 @@ def problems(
     ``client`` the draws run on its workers (each draw fits its obstacle's
     region: about 0.7 s for the paper's arm, seconds in n joints), ``count``
     at a time and then as many more as were refused; the same problems
-    either way."""
+    either way. ``draws``, when given (a list), collects each index's (found,
+    reasons its refused draws give), in index order."""
     out: list[dict] = []
     index = 0
     while len(out) < count:
         batch = range(index, index + count - len(out))
         if client is None:
-            drawn = [draw_problem(i, seed, grid, base) for i in batch]
+            drawn = [draw_with_reasons(i, seed, grid, base) for i in batch]
         else:
             futures = [
                 client.submit(
-                    draw_problem, i, seed, grid, base, key=f"draw-{seed}-{i}", retries=TASK_RETRIES
+                    draw_with_reasons,
+                    i,
+                    seed,
+                    grid,
+                    base,
+                    key=f"draw-{seed}-{i}",
+                    retries=TASK_RETRIES,
                 )
                 for i in batch
             ]
             drawn = client.gather(futures)
         index = batch.stop
-        out += [data for data in drawn if data is not None]
+        out += [data for data, _ in drawn if data is not None]
+        if draws is not None:
+            draws += [(data is not None, why) for data, why in drawn]
     return out
 
 
@@ -655,9 +721,11 @@ def write_csv(path: Path, rows, fields=COLUMNS) -> None:
         writer.writerows([{k: "" if r.get(k) is None else r[k] for k in fields} for r in rows])
 
 
-def write_bench(out: Path, problem_dicts, rows, *, force: bool) -> Path:
+def write_bench(out: Path, problem_dicts, rows, *, force: bool, draws=None) -> Path:
     """The folder, whole or not at all: bench.csv (one row a run), summary.md
-    and summary.csv (per method), bench.png and problem-NNN.toml."""
+    and summary.csv (per method), bench.png and problem-NNN.toml; with the
+    problems' ``draws`` (problems collects them), refusals.csv (the refused
+    draws by reason) and their table in summary.md."""
     from swerve.analysis.scenes import toml_text
     from swerve.output import write_folder
 
@@ -666,9 +734,14 @@ def write_bench(out: Path, problem_dicts, rows, *, force: bool) -> Path:
     def fill(tmp: Path) -> list[str]:
         write_csv(tmp / "bench.csv", rows, COLUMNS)
         write_csv(tmp / "summary.csv", summary, summary[0].keys())
-        (tmp / "summary.md").write_text(bench_markdown(summary) + "\n")
-        bench_figure(tmp / "bench.png", rows)
+        text = bench_markdown(summary) + "\n"
         files = ["bench.csv", "summary.csv", "summary.md", "bench.png"]
+        if draws is not None:
+            text += "\n" + draws_markdown(draws) + "\n"
+            write_csv(tmp / "refusals.csv", refusal_table(draws), ("reason", "draws"))
+            files.append("refusals.csv")
+        (tmp / "summary.md").write_text(text)
+        bench_figure(tmp / "bench.png", rows)
         for i, data in enumerate(problem_dicts):
             files.append(f"problem-{i:03d}.toml")
             (tmp / files[-1]).write_text(toml_text(data))

@@ -159,9 +159,12 @@ def toml_text(data: dict) -> str:
     return "\n".join(lines)
 
 
-def random_scene(index: int, seed: int, counts=(2, 3), base: Scenario = PAPER, grid=SCENE_GRID):
+def random_scene(
+    index: int, seed: int, counts=(2, 3), base: Scenario = PAPER, grid=SCENE_GRID, draws=None
+):
     """Scene ``index`` of the stream ``seed`` (deterministic: the same pair
-    gives the same scene, whichever other scenes are drawn)."""
+    gives the same scene, whichever other scenes are drawn). ``draws``, when
+    given (a list), collects why each refused reference draw was refused."""
     rng = np.random.default_rng([seed, index])
     n = int(rng.choice(counts))
     obstacles = _random_obstacles(rng, n, base, grid)
@@ -201,7 +204,9 @@ def random_scene(index: int, seed: int, counts=(2, 3), base: Scenario = PAPER, g
             # The duration from the deformed reference, which the fitted regions give.
             data = scene_dict(reference_scenario(fitted, vmax), grid)
             check_region(scenario_from_dict(data), grid=grid)
-        except ScenarioError:
+        except ScenarioError as err:
+            if draws is not None:
+                draws.append(str(err))
             continue  # e.g. the segment meets a 2 pi copy of an S1: draw again
         return Scene(index, n, data)
     return Scene(index, n, None, f"no reference found in {MAX_DRAWS} draws")

@@ -959,9 +959,10 @@ def _bench_parser(commands) -> None:
             "on every problem on a Dask cluster (a LocalCluster of P worker processes, or "
             "--scheduler ADDRESS), and write into DIR: bench.csv (one row per run), summary.md "
             "and summary.csv (each method's success rate with its 95 % interval, collisions, "
-            "clearance, peak rate / V_max, settle time), bench.png and problem-NNN.toml, each a "
-            "scenario file that `swerve simulate --scenario` reruns. A worker that dies has "
-            "its runs retried; the table is complete or nothing is written."
+            "clearance, peak rate / V_max, settle time; and how many draws each problem took, "
+            "the refused ones counted by reason, also in refusals.csv), bench.png and "
+            "problem-NNN.toml, each a scenario file that `swerve simulate --scenario` reruns. "
+            "A worker that dies has its runs retried; the table is complete or nothing is written."
         ),
     )
     _add_draw_options(
@@ -1011,6 +1012,7 @@ def _bench(args) -> int:
         SchedulerError,
         bench_markdown,
         check_scheduler_address,
+        draws_markdown,
         summarize_bench,
         write_bench,
     )
@@ -1031,7 +1033,7 @@ def _bench(args) -> int:
     out = check_report_folder(args.out, force=args.force, what=f"--out {args.out}")
     with output_lock(out, f"--out {out}"):
         try:
-            drawn, rows = _bench_on_cluster(args, scheduler, base)
+            drawn, rows, draws = _bench_on_cluster(args, scheduler, base)
         except SchedulerError as err:
             print(f"swerve bench: error: {err}; nothing run or written", file=sys.stderr)
             return EXIT_RUN_FAILED
@@ -1043,7 +1045,7 @@ def _bench(args) -> int:
             )
             return EXIT_RUN_FAILED
         try:
-            write_bench(out, drawn, rows, force=args.force)
+            write_bench(out, drawn, rows, force=args.force, draws=draws)
         except Exception:
             # The runs took long: keep them whole even when the report fails.
             try:
@@ -1053,8 +1055,10 @@ def _bench(args) -> int:
                 print(f"swerve bench: the runs could not be kept either: {err}", file=sys.stderr)
             raise
     print(bench_markdown(summarize_bench(rows)))
+    print("\n" + draws_markdown(draws))
     print(
-        f"swerve bench: wrote {out}/bench.csv, summary.md, bench.png and the problems",
+        f"swerve bench: wrote {out}/bench.csv, summary.md, refusals.csv, bench.png and the "
+        "problems",
         file=sys.stderr,
     )
     return 0
@@ -1094,7 +1098,8 @@ def _bench_on_cluster(args, scheduler, base=None):
                 flush=True,
             )
             started = time.perf_counter()
-            drawn = problems(args.problems, args.seed, client=client, base=base)
+            draws: list = []
+            drawn = problems(args.problems, args.seed, client=client, base=base, draws=draws)
             runs_started = time.perf_counter()
             rows = run_bench(drawn, tuple(args.methods), client, progress=progress)
             print(file=sys.stderr)
@@ -1111,7 +1116,7 @@ def _bench_on_cluster(args, scheduler, base=None):
         f"{100 * busy:.0f} % of it)",
         file=sys.stderr,
     )
-    return drawn, rows
+    return drawn, rows, draws
 
 
 COMMANDS = {

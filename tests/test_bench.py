@@ -88,6 +88,7 @@ def test_bench_writes_a_complete_table_the_same_for_the_same_seed(tmp_path):
             "bench.png",
             "problem-000.toml",
             "problem-001.toml",
+            "refusals.csv",
             "summary.csv",
             "summary.md",
         ]
