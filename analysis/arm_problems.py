@@ -229,7 +229,7 @@ def draw_arm_problem(
             continue
         scenario = _problem(space, spheres, start, goal, rng)
         try:
-            _check_ends_clear(scenario)
+            _check_ends_clear(scenario, space)
             fitted += 1
             problem = _with_regions(scenario, fit_regions(scenario, mode=space.fit))
         except ScenarioError as err:
@@ -239,10 +239,15 @@ def draw_arm_problem(
     return None
 
 
-def _check_ends_clear(scenario: Scenario) -> None:
-    """The start and the goal clear of every obstacle (what the fit checks
+def _check_ends_clear(scenario: Scenario, space: ProblemSpace) -> None:
+    """The start and the goal clear of every obstacle, by the plane fit's
+    margin where the space's fit is the plane fit (what the fit checks
     first), without fitting."""
     from swerve.diagrams.joint_fit import collisions
+    from swerve.diagrams.plane_fit import check_waypoints_clear, plane_margin
+
+    if space.fit == "plane":
+        check_waypoints_clear(scenario, plane_margin(scenario))
 
     ends = np.array([scenario.reference.waypoints[0], scenario.reference.waypoints[-1]])
     hits = collisions(scenario)(ends)[0]
@@ -281,28 +286,17 @@ def _problem(space: ProblemSpace, spheres, start, goal, rng) -> Scenario:
 
 def _with_regions(scenario: Scenario, fits) -> Scenario:
     """The problem with its fitted regions, checked as a run checks it (the
-    start and goal outside S2 with 10 % to spare, each k lowered to leave
-    them that room where it must, and refused where that takes it to
-    K_MIN or below; the arm clear at both, the
-    segment through an S1, the coverage bound, the joint limits)."""
+    start and goal outside S2 by the fit's own rule, the arm clear at both,
+    the segment through an S1, the coverage bound, the joint limits)."""
     from swerve.analysis.sweep import reference_scenario
-    from swerve.diagrams.joint_fit import K_MIN, forget_coverage
+    from swerve.diagrams.joint_fit import forget_coverage
     from swerve.diagrams.region_fit import check_region
 
     ends = (
         np.asarray(scenario.reference.waypoints[0]),
         np.asarray(scenario.reference.waypoints[-1]),
     )
-    regions = []
-    for f in fits:
-        # The start and the goal 10 % outside S2: k lowered to that where needed.
-        room = min(float(f.region.rho(e)) for e in ends) / 1.1
-        if not room > K_MIN:
-            raise ScenarioError(
-                "reference.waypoints", "...", f"start or goal within 1.1 S2 for every k > {K_MIN}"
-            )
-        regions.append(dataclasses.replace(f.region, k=min(f.region.k, room)))
-    regions = tuple(regions)
+    regions = tuple(f.region for f in fits)
     segment = ends[0] + np.outer(np.linspace(0.0, 1.0, 201), ends[1] - ends[0])
     if not any(min(float(r.rho(p)) for p in segment) < 0.9 for r in regions):
         raise ScenarioError("reference.waypoints", "...", "the reference misses every S1")

@@ -149,7 +149,7 @@ class PlaneRegionFit:
             "candidates_tried": self.tried,
             "candidates_passed": self.passed,
             "obstacles": list(self.obstacles),
-            "segment": self.segment,
+            "segment": self.segment + 1,  # counted from 1, as the messages count it
             "margin": self.margin,
             "fit_wall_s": self.wall_s,
             "guarantee": "references in the plane",
@@ -210,8 +210,8 @@ def fit_plane_regions(scenario: Scenario, *, margin: float | None = None, k=None
     return fits
 
 
-PLANE_SETTINGS = (PLANE_CELL, PLANE_CELLS, RANDOM_CANDIDATES, OFF_LINE, K_MAX, K_MIN)
-"""Part of a cached plane fit's key: the fit's constants."""
+PLANE_SETTINGS = ("v2", PLANE_CELL, PLANE_CELLS, RANDOM_CANDIDATES, OFF_LINE, K_MAX, K_MIN)
+"""Part of a cached plane fit's key: the record's version and the fit's constants."""
 
 
 def _read_cached(scenario: Scenario, key: str):
@@ -238,7 +238,7 @@ def _from_dict(d: dict) -> PlaneRegionFit:
         region, str(d["k_bound"]), tuple(d["e"]), tuple(d["u"]), str(d["candidate"]),
         int(d["cells"]), float(d["clearance_m"]), float(d["excursion_rad"]),
         int(d["candidates_tried"]), int(d["candidates_passed"]), tuple(d["obstacles"]),
-        int(d["segment"]), float(d["margin"]), float(d["fit_wall_s"]),
+        int(d["segment"]) - 1, float(d["margin"]), float(d["fit_wall_s"]),
     )  # fmt: skip
 
 
@@ -251,7 +251,7 @@ def _write_cached(key: str, fits) -> None:
 def _fit_plane_regions(scenario: Scenario, margin: float, k):
     from swerve.diagrams.joint_fit import _kept_apart
 
-    _check_waypoints_clear(scenario, margin)
+    check_waypoints_clear(scenario, margin)
     fits = []
     for index in range(len(scenario.obstacles)):
         segments = colliding_segments(scenario, index, margin)
@@ -269,7 +269,7 @@ def _fit_plane_regions(scenario: Scenario, margin: float, k):
     return _kept_apart(fits) if k is None and len(fits) > 1 else fits
 
 
-def _check_waypoints_clear(scenario: Scenario, margin: float) -> None:
+def check_waypoints_clear(scenario: Scenario, margin: float) -> None:
     """The start and every waypoint clear of the obstacles by the margin: a
     plane region squeezes the stretches between them, whose ends it leaves
     where they are (or, in S2, moves off S1 only)."""

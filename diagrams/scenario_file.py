@@ -277,7 +277,25 @@ def scenario_from_dict(data: dict, base_dir: Path = Path(".")) -> Scenario:
     fields |= _arrays(tables, lists, fitting) | top
     if fitting:
         return _fitted_scenario(fields, k)
+    _check_default_region(fields)
     return Scenario(**fields)
+
+
+def _check_default_region(fields: dict) -> None:
+    """A file that gives no region gets the paper's; refused, naming the
+    region, where that one does not fit the file's reference."""
+    if "regions" in fields or "reference" not in fields:
+        return
+    default = Scenario.__dataclass_fields__["regions"].default
+    n = fields["reference"].num_joints
+    if default and len(default[0].theta0) != n:
+        raise ScenarioError(
+            "region",
+            "absent",
+            f"the file gives no region, and the default one (the paper's) has "
+            f"{len(default[0].theta0)} joints where this reference has {n}: add [region] "
+            f"fit = true (fitted from the obstacles) or a region of {n} joints",
+        )
 
 
 def _fitted_scenario(fields: dict, k) -> Scenario:

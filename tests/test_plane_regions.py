@@ -287,3 +287,23 @@ def test_the_plane_fit_names_a_waypoint_inside_the_obstacle(tmp_path):
     with pytest.raises(ScenarioError) as refused:
         load_scenario(path)
     assert "pause.toml: reference.waypoints[1] = [0.0, 0.3, 0.0]" in str(refused.value)
+
+
+def test_a_file_of_three_joints_without_a_region_names_the_region(tmp_path):
+    """The default region is the paper's, of two joints: the refusal names
+    the region the file left out and what to add, not the reference."""
+    path = tmp_path / "no_region.toml"
+    path.write_text(MID_LINK.replace('[region]\nfit = "plane"\n', ""))
+    with pytest.raises(ScenarioError) as refused:
+        load_scenario(path)
+    message = str(refused.value)
+    assert "region = 'absent'" in message and "fit = true" in message
+    assert "a region of 3 joints" in message
+
+
+def test_a_plane_fits_record_counts_its_segment_from_one(mid_link):
+    """As the messages and the fit's table count it (the stretch from
+    waypoint 1 to waypoint 2 is segment 2)."""
+    (f,) = plane_fit.fit_plane_regions(mid_link)
+    assert f.segment == 1 and f.as_dict()["segment"] == 2
+    assert "segment 2 of the reference" in f.notes()
