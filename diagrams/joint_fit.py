@@ -334,9 +334,10 @@ def _fit_joint_regions(scenario: Scenario, margin, samples, seed, k) -> list[Joi
                 if "box" in why
                 else "move the start or the goal away from it in joint space"
             )
+            given = k is not None  # name the user's k, else the fit that found none
             raise ScenarioError(
-                "region.k",
-                round(chosen, 4),
+                "region.k" if given else "region.fit",
+                round(chosen, 4) if given else "box",
                 f"no k > {K_MIN:g} fits the region of obstacle {index} ({why} allows at most "
                 f"{bound:.3f}; S1 fills {100 * fit.box_share:.1f} % of the joints' box): {advice}",
             )

@@ -213,7 +213,7 @@ def test_the_box_fit_of_the_panda_scenario_is_refused_saying_how_much_of_the_box
     with pytest.raises(ScenarioError) as refused:
         joint_fit.fit_joint_regions(scenario)
     message = str(refused.value)
-    assert message.startswith("region.k") and "of the joints' box" in message
+    assert message.startswith("region.fit = 'box'") and "of the joints' box" in message
 
 
 def test_diffik_runs_an_arm_of_three_joints_its_command_within_vmax(three_link):

@@ -224,8 +224,8 @@ def test_fit_true_takes_the_plane_fit_where_the_box_fit_does_not_serve(tmp_path)
     from swerve.diagrams.region_fit import fit_regions
 
     (f,) = fit_regions(scenario, mode=True)
-    assert f.kind == "plane" and "region.k" in f.instead_of
-    assert "# the box fit does not serve: region.k" in f.notes()
+    assert f.kind == "plane" and "no k > 1.2 fits" in f.instead_of
+    assert "# the box fit does not serve: region.fit = 'box'" in f.notes()
 
 
 def test_a_fit_mode_that_is_not_one_is_refused_naming_the_modes(tmp_path):
