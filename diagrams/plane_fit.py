@@ -56,11 +56,16 @@ PLANE_CELL = 0.05
 """The plane grid's cell, rad."""
 
 PLANE_CELLS = 201
-"""The plane grid's cells per side: a window of +-2.5 rad about the stretch's
+"""The plane grid's cells per side: a window of +-5 rad about the stretch's
 deepest pose."""
 
 RANDOM_CANDIDATES = 8
 """Seeded random candidates for u, beside the gradient and the joint axes."""
+
+MORE_CANDIDATES = 32
+"""Seeded random candidates for u tried after those, where none of them
+certifies a region (the same stream: the first RANDOM_CANDIDATES are the
+ones tried first)."""
 
 OFF_LINE = 0.05
 """The least rho at which the stretch passes theta0 (5 % of S1's size): D^-1
@@ -210,7 +215,16 @@ def fit_plane_regions(scenario: Scenario, *, margin: float | None = None, k=None
     return fits
 
 
-PLANE_SETTINGS = ("v2", PLANE_CELL, PLANE_CELLS, RANDOM_CANDIDATES, OFF_LINE, K_MAX, K_MIN)
+PLANE_SETTINGS = (
+    "v2",
+    PLANE_CELL,
+    PLANE_CELLS,
+    RANDOM_CANDIDATES,
+    MORE_CANDIDATES,
+    OFF_LINE,
+    K_MAX,
+    K_MIN,
+)
 """Part of a cached plane fit's key: the record's version and the fit's constants."""
 
 
@@ -338,11 +352,32 @@ def _fit_segment(scenario: Scenario, index: int, segment: int, margin: float, k)
     origin, gradient, colliding = _stretch_origin(scenario, index, a, b, margin)
     _check_line_room(scenario, index, segment, a, b, colliding, k)
     usable = gradient if np.linalg.norm(gradient) > 0 else None
-    candidates = plane.candidate_directions(
-        e, usable, random=RANDOM_CANDIDATES, seed=scenario.fit.fit_seed
+    seed = scenario.fit.fit_seed
+    candidates = plane.candidate_directions(e, usable, random=RANDOM_CANDIDATES, seed=seed)
+    first = len(candidates)  # the gradient, the axes, RANDOM_CANDIDATES; then the rest of
+    more = plane.candidate_directions(  # the same stream
+        e, usable, random=RANDOM_CANDIDATES + MORE_CANDIDATES, seed=seed
     )
+    names = {name for name, _ in candidates}
+    candidates += [(name, u) for name, u in more if name not in names]
     oracle = collisions(scenario, margin, obstacle=index)
-    tried, reasons = [], {}
+    reasons: dict = {}
+    for done, batch in ((first, candidates[:first]), (len(candidates), candidates[first:])):
+        found = _best_plane(scenario, oracle, origin, e, a, b, k, batch, margin, reasons)
+        if found is not None:
+            region, why, cells, excursion, clearance, u, name, passed = found
+            return PlaneRegionFit(
+                region, why, tuple(e), tuple(u), name, cells, clearance, excursion,
+                done, passed, (index,), segment, margin, time.perf_counter() - start,
+            )  # fmt: skip
+    raise _refusal(index, segment, len(candidates), reasons)
+
+
+def _best_plane(scenario, oracle, origin, e, a, b, k, candidates, margin, reasons):
+    """The passing candidate plane of least excursion whose deformed
+    reference clears the margin: (region, why, cells, excursion, clearance,
+    u, name, how many passed), or None; ``reasons`` counts the refusals."""
+    tried = []
     for name, u in candidates:
         grid = plane.PlaneGrid(origin, e, u, PLANE_CELL, PLANE_CELLS)
         result = _try_plane(scenario, grid, oracle, a, b, k)
@@ -354,16 +389,11 @@ def _fit_segment(scenario: Scenario, index: int, segment: int, margin: float, k)
     for (region, why, cells, excursion), u, name in passing:
         clearance = _deformed_clearance(scenario, [region], margin, everywhere=False)
         if clearance[0] < margin:
-            reasons["the deformed reference comes within the margin"] = (
-                reasons.get("the deformed reference comes within the margin", 0) + 1
-            )
+            why_not = "the deformed reference comes within the margin"
+            reasons[why_not] = reasons.get(why_not, 0) + 1
             continue
-        return PlaneRegionFit(
-            region, why, tuple(e), tuple(u), name, cells, clearance[0], excursion,
-            len(candidates), len(passing), (index,), segment, margin,
-            time.perf_counter() - start,
-        )  # fmt: skip
-    raise _refusal(index, segment, len(candidates), reasons)
+        return region, why, cells, excursion, clearance[0], u, name, len(passing)
+    return None
 
 
 def _refusal(index, segment, count, reasons) -> ScenarioError:
@@ -398,7 +428,10 @@ def _try_plane(scenario, grid, oracle, a, b, k_given):
     _measure_near(state, grid, oracle, region, lower, upper)
     inside = np.zeros_like(state, dtype=bool)
     inside[tuple(component.T)] = True
-    forbidden = np.argwhere(((state == 1) & ~inside) | (state == 2))
+    forbidden = {
+        "the plane's other colliding cells": np.argwhere((state == 1) & ~inside),
+        "the plane's cells past a joint limit": np.argwhere(state == 2),
+    }
     bound, why = plane.k_in_plane(region, grid, forbidden, _named(scenario), K_MAX)
     chosen = 0.98 * bound if k_given is None else float(k_given)
     if not chosen > K_MIN:

@@ -198,15 +198,14 @@ def line_room(colliding, ends, least: float) -> tuple[float, float] | None:
 
 def k_in_plane(region: EllipsoidRegion, grid: PlaneGrid, forbidden, named: dict, k_max: float):
     """(k, why): the largest k <= k_max keeping every ``forbidden`` cell
-    (N x 2 indices; all four corners), every named joint-space point and
-    the grid's edge outside S2."""
+    (a dict: what the cells are -> their N x 2 indices; all four corners of
+    each), every named joint-space point and the grid's edge outside S2."""
     bounds = {f"k <= {k_max:g}": k_max}
-    if len(forbidden):
-        pq = corners(grid, forbidden)
-        theta = grid.origin + np.outer(pq[:, 0], grid.e) + np.outer(pq[:, 1], grid.u)
-        bounds["the plane's other colliding or out-of-limit cells"] = float(
-            rho_of_points(region, theta).min()
-        )
+    for what, cells in forbidden.items():
+        if len(cells):
+            pq = corners(grid, cells)
+            theta = grid.origin + np.outer(pq[:, 0], grid.e) + np.outer(pq[:, 1], grid.u)
+            bounds[what] = float(rho_of_points(region, theta).min())
     for name, theta in named.items():
         bounds[name] = fit.K_OUTSIDE_MARGIN * float(rho_of_points(region, theta)[0])
     # S2's boundary in (p, q) is c + k d, d S1's boundary about theta0's c.

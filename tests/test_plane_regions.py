@@ -96,11 +96,11 @@ def test_the_candidates_are_orthogonal_to_the_stretch_and_distinct():
 def test_k_in_plane_keeps_forbidden_cells_and_named_points_outside_s2():
     region, grid = _random_plane_region()
     cell = np.array([[grid.half + 20, grid.half]])
-    k, why = plane.k_in_plane(region, grid, cell, {}, 2.0)
+    k, why = plane.k_in_plane(region, grid, {"a colliding cell": cell}, {}, 2.0)
     corners = plane.corners(grid, cell)
     theta = grid.origin + np.outer(corners[:, 0], grid.e) + np.outer(corners[:, 1], grid.u)
     assert plane.rho_of_points(region, theta).min() >= k - 1e-12
-    assert why in ("the plane's other colliding or out-of-limit cells", "k <= 2")
+    assert why in ("a colliding cell", "k <= 2")
 
 
 # --- the fit and the checks on a sphere at the middle of a link -------------
