@@ -303,7 +303,7 @@ def fit_joint_regions(
     if cached is not None and _fits_hold(scenario, cached, margin, k):
         _seed_coverage(scenario, cached, margin)
         return cached  # (a cache that fails its checks is refitted and rewritten)
-    fits = _fit_joint_regions(scenario, margin, samples, seed, k)
+    fits = cached_or_refused(key, lambda: _fit_joint_regions(scenario, margin, samples, seed, k))
     _write_fits(key, fits)
     _seed_coverage(scenario, fits, margin)
     return fits
@@ -516,6 +516,26 @@ def write_cache(key: str, data) -> None:
         os.replace(tmp, path)
     except OSError:
         pass
+
+
+def cached_or_refused(key: str, fit):
+    """``fit()``, with its refusal cached under ``key`` beside the fits: a fit
+    the same inputs refused is refused again at once, with the same message
+    (a fit takes seconds to refuse, a read of its refusal none). Only the
+    fit's own ScenarioError is kept; any other error is raised as it is."""
+    data = read_cache(f"{key}-refused")
+    if isinstance(data, dict) and {"key", "value", "accepted"} <= set(data):
+        raise ScenarioError(str(data["key"]), data["value"], str(data["accepted"]))
+    try:
+        return fit()
+    except ScenarioError as err:
+        value = err.value.tolist() if isinstance(err.value, np.ndarray) else err.value
+        try:
+            json.dumps(value)
+        except (TypeError, ValueError):
+            value = str(value)
+        write_cache(f"{key}-refused", {"key": err.key, "value": value, "accepted": err.accepted})
+        raise
 
 
 def _coverage_key(scenario: Scenario, regions, seed: int) -> tuple:

@@ -39,6 +39,7 @@ from swerve.diagrams.joint_fit import (
     LIMIT_SAMPLES_PER_S,
     _fit_file_key,
     arm_obstacle_pairs,
+    cached_or_refused,
     collisions,
     position_limits,
 )
@@ -210,7 +211,7 @@ def fit_plane_regions(scenario: Scenario, *, margin: float | None = None, k=None
     cached = _read_cached(scenario, key)
     if cached is not None:
         return cached
-    fits = _fit_plane_regions(scenario, margin, k)
+    fits = cached_or_refused(key, lambda: _fit_plane_regions(scenario, margin, k))
     _write_cached(key, fits)
     return fits
 

@@ -307,3 +307,22 @@ def test_a_plane_fits_record_counts_its_segment_from_one(mid_link):
     (f,) = plane_fit.fit_plane_regions(mid_link)
     assert f.segment == 1 and f.as_dict()["segment"] == 2
     assert "segment 2 of the reference" in f.notes()
+
+
+def test_a_refused_fit_is_cached_and_refused_again_with_its_message(tmp_path, monkeypatch):
+    """The fit's refusal is kept beside the fits: the same inputs are refused
+    again without fitting, with the same words."""
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    monkeypatch.delenv("SWERVE_CACHE_DIR", raising=False)
+    path = tmp_path / "inside.toml"
+    path.write_text(
+        MID_LINK.replace("[-0.8, 0.3, 0.0], [0.8, 0.3, 0.0]]", "[0.0, 0.3, 0.0], [0.8, 0.3, 0.0]]")
+    )
+    with pytest.raises(ScenarioError) as first:
+        load_scenario(path)
+    calls = []
+    monkeypatch.setattr(plane_fit, "_fit_plane_regions", lambda *a: calls.append(a))
+    with pytest.raises(ScenarioError) as again:
+        load_scenario(path)
+    assert str(again.value) == str(first.value) and not calls
+    assert list((tmp_path / "cache").rglob("*-refused.json"))
