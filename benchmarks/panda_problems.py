@@ -21,6 +21,7 @@ import time
 import numpy as np
 
 from swerve.analysis import arm_problems
+from swerve.analysis.bench import refusal_reason
 from swerve.diagrams.run import SimulationError, simulate
 from swerve.diagrams.scenario_file import scenario_from_dict
 
@@ -31,6 +32,7 @@ def main(count: int = 20, seed: int = 0, arm: str = "panda") -> None:
     # Each problem draws until its first sphere and reference that reach the
     # fit (the start and goal inside the limits and clear of the sphere).
     reasons: collections.Counter = collections.Counter()
+    planes: collections.Counter = collections.Counter()  # the candidate planes' refusals
     fits, runs = [], []
     for index in range(count):
         why: list = []
@@ -39,8 +41,8 @@ def main(count: int = 20, seed: int = 0, arm: str = "panda") -> None:
         fits.append(time.perf_counter() - start)
         cheap = [w for w in why if "region" not in w.split(" = ")[0]]
         if data is None:
-            reason = why[-1].split(" = ")[0] + ": " + why[-1].split(": ", 1)[1][:70]
-            reasons[reason] += 1
+            reasons[refusal_reason(why[-1])] += 1
+            planes.update(_candidate_reasons(why[-1]))
             print(
                 f"{index}: refused in {fits[-1]:.1f} s ({len(cheap)} draws redrawn before the "
                 f"fit): {why[-1][:300]}",
@@ -63,9 +65,26 @@ def main(count: int = 20, seed: int = 0, arm: str = "panda") -> None:
     print(f"\n{count} problems: {len(runs)} ran, {count - len(runs)} refused")
     for reason, n in reasons.most_common():
         print(f"  {n} x {reason}")
+    if planes:
+        print("the refused fits' candidate planes, by reason:")
+        for reason, n in planes.most_common():
+            print(f"  {n} x {reason}")
     print(f"draw and fit: median {np.median(fits):.1f} s, max {max(fits):.1f} s")
     if runs:
         print(f"run: median {np.median(runs):.1f} s")
+
+
+def _candidate_reasons(message: str) -> collections.Counter:
+    """The candidate planes' refusals a plane fit's refusal lists ("16
+    candidate planes: 3 x why; 2 x why ..."), without the figure each allows."""
+    out: collections.Counter = collections.Counter()
+    _, _, listed = message.partition("candidate planes: ")
+    for part in listed.rsplit("): ", 1)[0].split("; "):
+        n, x, why = part.partition(" x ")
+        if x and n.strip().isdigit():
+            why = why.split(" allows")[0].replace("no k > 1.2 (", "no k > 1.2: ")
+            out[why] += int(n)
+    return out
 
 
 if __name__ == "__main__":
