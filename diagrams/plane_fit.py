@@ -543,9 +543,20 @@ def _deformed_clearance(
         poses.append(pose)
     if not poses:
         return math.inf, math.nan
-    d = clearances(scenario, reach=max(1.0, 10 * margin))(np.asarray(poses))
+    # The least clearance only: measured within a near reach first (few of the
+    # arm's geometries are that near, so few pairs to read), the far one only
+    # where no pose comes that near. The least and its time are the same.
+    poses = np.asarray(poses)
+    near, far = max(NEAR_REACH, 2 * margin), max(1.0, 10 * margin)
+    d = clearances(scenario, reach=near)(poses)
+    if not d.min() < near:
+        d = clearances(scenario, reach=far)(poses)
     i = int(np.argmin(d))
     return float(d[i]), float(times[i])
+
+
+NEAR_REACH = 0.1
+"""m: the reach of _deformed_clearance's first measurement."""
 
 
 CHECK_CELLS_PER_AXIS = 5
