@@ -726,8 +726,8 @@ def write_bench(out: Path, problem_dicts, rows, *, force: bool, draws=None) -> P
     and summary.csv (per method), bench.png and problem-NNN.toml; with the
     problems' ``draws`` (problems collects them), refusals.csv (the refused
     draws by reason) and their table in summary.md."""
+    from swerve.analysis.output import write_folder
     from swerve.analysis.scenes import toml_text
-    from swerve.output import write_folder
 
     summary = summarize_bench(rows)
 

@@ -59,7 +59,7 @@ def _has_system_dot() -> bool:
 
 def _run_dot(dot_source: str, fmt: str, path: Path) -> None:
     # dot writes to its stdout and Python writes the file: a write error (a full
-    # disk) is then an OSError, which swerve.output reports as such.
+    # disk) is then an OSError, which swerve.analysis.output reports as such.
     command = find_dot() + [f"-T{fmt}", "-Gdpi=110"]
     try:
         done = subprocess.run(command, input=dot_source.encode(), capture_output=True, timeout=60)
@@ -106,7 +106,7 @@ def render_dot(dot_source: str, path: Path, *, force: bool = True) -> Path:
     without ``force`` an existing file is never replaced. Without a system
     Graphviz, the PDF is the PNG drawing on a page (graphviz-pure draws no PDF).
     """
-    from swerve.output import write_file
+    from swerve.analysis.output import write_file
 
     path = Path(path)
     fmt = path.suffix.lstrip(".").lower()

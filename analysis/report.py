@@ -3,7 +3,7 @@
 The folder is written whole or not at all: everything goes into a hidden
 folder beside it, which replaces the target only at the end (and only with
 ``force`` when the target exists and is a report Swerve wrote; see
-swerve.output).
+swerve.analysis.output).
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ import numpy as np
 from swerve.analysis import plots
 from swerve.analysis.graph import diagram_dot, render_dot
 from swerve.analysis.joint_space import measure_joint_space_obstacle
+from swerve.analysis.output import check_report_folder, output_lock, place_folder, temporary_folder
 from swerve.diagrams import budget
 from swerve.diagrams.region_fit import fit_regions
 from swerve.diagrams.run import SimulationResult, simulate
@@ -27,7 +28,6 @@ from swerve.diagrams.scene import link_radius
 from swerve.diagrams.summary import report_columns
 from swerve.diagrams.swerve_diagram import make_swerve_diagram
 from swerve.diagrams.variants import CONTROLLERS
-from swerve.output import check_report_folder, output_lock, place_folder, temporary_folder
 from swerve.systems.checks import ScenarioError
 from swerve.systems.plane import is_plane_region
 
@@ -493,7 +493,7 @@ def write_paper_report(
     ones, its joint space in two planes and its 3-D work space.
 
     The folder is built under a temporary name beside ``out`` and renamed into
-    place at the end, marked as Swerve's (swerve.output); it is locked for the
+    place at the end, marked as Swerve's (swerve.analysis.output); it is locked for the
     whole run, so a second writer of the same folder refuses at once.
 
     Raises:

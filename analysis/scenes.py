@@ -331,7 +331,7 @@ def scenes_markdown(summary) -> str:
 def write_scenes(out: Path, scenes, rows, *, force: bool) -> Path:
     """The folder, whole or not at all: scenes.csv (one row a run), scenes.md
     (the summary table) and scene-NNN.toml for every scene that was run."""
-    from swerve.output import write_folder
+    from swerve.analysis.output import write_folder
 
     def fill(tmp: Path) -> list[str]:
         fields = list(dict.fromkeys(k for r in rows for k in r))

@@ -43,6 +43,15 @@ NAMED_REFERENCES = {
 REFERENCE_NAMES = (*NAMED_REFERENCES, "random")
 """What a sweep's references can be: the named ones, and "random"."""
 
+
+def sweep_applies(scenario: Scenario) -> bool:
+    """Whether ``swerve sweep`` runs on the scenario's arm: its references
+    (REFERENCE_NAMES: the paper's (38), its reverse, the Limits table's B,
+    and random ones drawn in the 2 pi square of the first region) are paths
+    of two joints, so they run on an arm of two joints only; ``swerve bench
+    --scenario`` draws random problems for an arm of any number."""
+    return scenario.num_joints == 2
+
 SETTLE_MARGIN = 3.0
 """s: time given after the slowest traversal to settle."""
 
@@ -388,7 +397,7 @@ def grid_from_dict(data: dict, where: str = "") -> SweepGrid:
 def write_sweep(out: Path, rows, *, force: bool) -> Path:
     """The sweep's folder, whole or not at all: sweep.csv (one row a run),
     sweep.md (the table) and sweep_peak_rate.png."""
-    from swerve.output import write_folder
+    from swerve.analysis.output import write_folder
 
     def fill(tmp: Path) -> list[str]:
         write_sweep_csv(tmp / "sweep.csv", rows)

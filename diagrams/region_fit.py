@@ -329,6 +329,18 @@ def _check_ends_clear(scenario: Scenario) -> None:
             )
 
 
+def torus_fit_applies(arm) -> bool:
+    """Whether the region of ``arm`` (a Scenario, or its number of joints) is
+    fitted on the torus grid: the N x N grid (region.grid, ``swerve fit
+    --grid``) and the coverage measured on an independent grid (``coverage``,
+    ``swerve fit --verify``) sample the joint-space torus of two joints. An
+    arm of any other number of joints is fitted from samples of its joints'
+    box (the box fit, swerve.diagrams.joint_fit) or along its reference (the
+    plane fit, swerve.diagrams.plane_fit), each reporting its own bound."""
+    joints = arm if isinstance(arm, int) else arm.num_joints
+    return joints == 2
+
+
 def fit_regions(
     scenario: Scenario,
     *,
@@ -346,11 +358,38 @@ def fit_regions(
     separated, or no k > 1 fits; or, before any of that, when the start or
     the goal is in collision (no region can leave either outside it)."""
     instance("scenario", scenario, Scenario)
-    if scenario.num_joints != 2:  # sampled, in n joints (swerve.diagrams.joint_fit)
+    if not torus_fit_applies(scenario):  # sampled, in n joints (swerve.diagrams.joint_fit)
         return _fit_in_joints(scenario, margin, k, mode)
     _check_torus_mode(mode)
     check_fit_arguments(scenario, grid=grid, margin=margin, k=k)
     axis, colliding, components, ellipses = fit_ellipses(scenario, grid=grid, margin=margin)
+    ks, bounds = _torus_ks(scenario, components, ellipses, k)
+    grid_points = np.stack(np.meshgrid(axis, axis, indexing="ij"), axis=-1)
+    fits = []
+    for component, ellipse, k_value, bound in zip(components, ellipses, ks, bounds, strict=True):
+        # The free share: S1's grid points that do not collide.
+        in_s1 = fit.inside(ellipse, grid_points)
+        free = float(np.count_nonzero(in_s1 & ~colliding) / max(1, np.count_nonzero(in_s1)))
+        fits.append(
+            RegionFit(
+                region=JointSpaceRegion(
+                    theta0=ellipse.theta0, a=ellipse.a, b=ellipse.b, phi0=ellipse.phi0, k=k_value
+                ),
+                k_bound=bound,
+                grid=grid,
+                margin=margin,
+                coverage=float(fit.inside(ellipse, component.points).mean()),
+                free_share=free,
+                colliding_points=int(len(component.points)),
+                obstacles=component.obstacles,
+            )
+        )
+    return fits
+
+
+def _torus_ks(scenario: Scenario, components, ellipses, k) -> tuple[list, list]:
+    """Each torus region's k (``k`` where given, else the largest the region
+    alone allows, lowered where two S2 would meet) and what bounds it."""
     named = {
         "the initial state": scenario.theta_initial(),
         "the final waypoint": np.asarray(scenario.reference.waypoints[-1], dtype=float),
@@ -387,27 +426,7 @@ def fit_regions(
             ) from None
         for i, j in shrunk:
             bounds[i] = bounds[j] = f"regions {i} and {j} kept apart"
-    grid_points = np.stack(np.meshgrid(axis, axis, indexing="ij"), axis=-1)
-    fits = []
-    for component, ellipse, k_value, bound in zip(components, ellipses, ks, bounds, strict=True):
-        # The free share: S1's grid points that do not collide.
-        in_s1 = fit.inside(ellipse, grid_points)
-        free = float(np.count_nonzero(in_s1 & ~colliding) / max(1, np.count_nonzero(in_s1)))
-        fits.append(
-            RegionFit(
-                region=JointSpaceRegion(
-                    theta0=ellipse.theta0, a=ellipse.a, b=ellipse.b, phi0=ellipse.phi0, k=k_value
-                ),
-                k_bound=bound,
-                grid=grid,
-                margin=margin,
-                coverage=float(fit.inside(ellipse, component.points).mean()),
-                free_share=free,
-                colliding_points=int(len(component.points)),
-                obstacles=component.obstacles,
-            )
-        )
-    return fits
+    return ks, bounds
 
 
 def _check_torus_mode(mode) -> None:

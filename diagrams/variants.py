@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 
 from swerve.systems.checks import ScenarioError
+from swerve.systems.composition import OUTPUT_MAPS
 
 
 @dataclasses.dataclass(frozen=True)
@@ -111,6 +112,30 @@ ANY_ARM_METHODS = tuple(name for name in METHODS if CONTROLLERS[name].any_psi or
 """The methods that run an arm of any number of joints: Swerve's variants
 that need only psi^-1, J and h, and every baseline (docs/reading.md,
 section 11); full's polar map and feedback scales are two-dimensional."""
+
+
+def _two_joints(arm) -> bool:
+    """Whether ``arm`` (a Scenario, whose reference's joints are its arm's, or
+    None for the paper's arm) has the two joints of the paper's plane."""
+    return arm is None or arm.num_joints == 2
+
+
+def methods_for(arm) -> tuple[str, ...]:
+    """The methods an arm runs, whatever its obstacles and regions, for
+    ``arm`` a Scenario (its arm) or None (the paper's arm): every one (METHODS)
+    on an arm of two joints; on any other, ANY_ARM_METHODS, for full's
+    feedback time scales (28)-(32) and the polar output map they need are
+    defined in the plane of two joints (docs/reading.md, section 11). What a
+    scenario's own regions allow as well is diagrams.scenario.supported_variants."""
+    return METHODS if _two_joints(arm) else ANY_ARM_METHODS
+
+
+def output_maps_for(arm) -> tuple[str, ...]:
+    """psi's output maps P an arm runs, its default first, for ``arm`` as in
+    methods_for: polar and identity (OUTPUT_MAPS) on an arm of two joints;
+    identity alone on any other, for the polar map psi0 (the angle and the
+    radius about theta0) is defined in the plane of two joints."""
+    return OUTPUT_MAPS if _two_joints(arm) else ("identity",)
 
 
 def spec_of(variant, key: str = "control.variant") -> VariantSpec:

@@ -314,7 +314,7 @@ def test_failed_trace_names_never_collide(tmp_path):
 
 
 def test_unique_file_takes_a_free_name(tmp_path):
-    from swerve.output import unique_file
+    from swerve.analysis.output import unique_file
 
     paths = [unique_file(tmp_path, "x", ".csv", lambda p: p.write_text("t [s],a\n")) for _ in "ab"]
     assert [p.name for p in paths] == ["x.csv", "x-2.csv"]

@@ -126,7 +126,7 @@ def test_a_disk_that_fills_during_the_report_leaves_nothing(tiny, tmp_path, free
 def test_every_write_error_of_the_environment_is_write_failed(read_only):
     """A read-only filesystem met at writing (not at the check before the run)
     is WriteFailed too, and the lock is not left."""
-    from swerve.output import WriteFailed, output_lock, write_file
+    from swerve.analysis.output import WriteFailed, output_lock, write_file
 
     with pytest.raises(WriteFailed, match="Read-only file system; nothing written"):
         write_file(read_only / "t.csv", lambda tmp: tmp.write_text("t [s],a\n"))
@@ -177,7 +177,12 @@ def test_a_legal_240_byte_report_folder_name_works(tmp_path):
 
 
 def test_derived_names_fit_and_stale_ones_are_found(tmp_path):
-    from swerve.output import _lock_path, _temporary, remove_stale_temporaries, write_folder
+    from swerve.analysis.output import (
+        _lock_path,
+        _temporary,
+        remove_stale_temporaries,
+        write_folder,
+    )
 
     out = tmp_path / ("e" * 255)
     for derived in (_temporary(out), _lock_path(out)):
@@ -219,7 +224,7 @@ def test_failed_traces_ignore_links_planted_in_the_temporary_folder(
 
 
 def test_the_private_folder_is_never_another_users_nor_open(tmp_path):
-    from swerve.output import private_folder
+    from swerve.analysis.output import private_folder
 
     uid = os.geteuid()
     first = private_folder(tmp_path, "swerve-failed")
