@@ -52,6 +52,7 @@ def sweep_applies(scenario: Scenario) -> bool:
     --scenario`` draws random problems for an arm of any number."""
     return scenario.num_joints == 2
 
+
 SETTLE_MARGIN = 3.0
 """s: time given after the slowest traversal to settle."""
 
