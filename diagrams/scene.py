@@ -24,6 +24,7 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.multibody.tree import BodyIndex, FixedOffsetFrame, JointIndex, SpatialInertia
 
 from swerve import urdf
+from swerve.diagrams.budget import WallTimeExceeded
 from swerve.diagrams.drake_messages import (
     captured_warnings,
     concerns_the_user,
@@ -408,6 +409,8 @@ def check_dynamics(model: Model, spec: Arm, theta) -> None:
         np.linalg.cholesky(M)
     except np.linalg.LinAlgError:
         reason = "its mass matrix is not positive-definite (a link of the chain without mass)"
+    except WallTimeExceeded:
+        raise  # the command's budget ran out here: not the model's fault
     except (RuntimeError, ValueError) as err:
         reason = plain(err)
     else:

@@ -27,6 +27,7 @@ from pydrake.systems.primitives import (
     ZeroOrderHold,
 )
 
+from swerve.diagrams.budget import WallTimeExceeded
 from swerve.diagrams.controller import SwerveController, add_swerve_controller
 from swerve.diagrams.scenario import MAX_SAMPLES, PAPER, Scenario
 from swerve.diagrams.scene import (
@@ -430,8 +431,8 @@ def check_scenario(scenario: Scenario, *, variant: bool = True) -> None:
 
     try:
         swerve = make_swerve_diagram(scenario, variant=None if variant else "none", log_period=None)
-    except ScenarioError:
-        raise
+    except (ScenarioError, WallTimeExceeded):
+        raise  # (the budget's end is the command's, not the model's)
     except (RuntimeError, ValueError) as err:  # what load_model did not foresee
         from swerve.diagrams.drake_messages import plain
 
