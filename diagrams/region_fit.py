@@ -3,7 +3,8 @@
 The arm is posed on an N x N grid over the joint-space torus and measured with
 the diagram's own SceneGraph query (ClearanceMonitor's); the math of the fit
 is in swerve.systems.fit. The grid is cached per geometry, in memory and on
-disk (``$XDG_CACHE_HOME/swerve``, or ``~/.cache/swerve``), so a repeated run
+disk (in Swerve's cache folder, ``_cache_dir``'s parent: ``$SWERVE_CACHE_DIR``,
+else ``$XDG_CACHE_HOME/swerve``, else ``~/.cache/swerve``), so a repeated run
 does not pay for it again.
 """
 
@@ -61,8 +62,11 @@ def _geometry_key(scenario: Scenario, obstacle, n: int) -> str:
 
 
 def _cache_dir() -> Path:
+    """The grids' folder in Swerve's cache folder, which is $SWERVE_CACHE_DIR
+    where it is set, else $XDG_CACHE_HOME/swerve, else ~/.cache/swerve (the
+    n-joint fits are in its sibling ``fits``: swerve.diagrams.joint_fit)."""
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base, "swerve", "grids")
+    return Path(os.environ.get("SWERVE_CACHE_DIR") or os.path.join(base, "swerve"), "grids")
 
 
 MAX_CLEARANCE = 1e3

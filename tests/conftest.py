@@ -1,11 +1,41 @@
-"""Shared fixtures: the paper's experiment, run once per test session."""
+"""Shared fixtures: the paper's experiment, run once per test session (per
+xdist worker), and one temporary Swerve cache for the whole test run."""
 
 import os
+import shutil
+import tempfile
 from pathlib import Path
 
 import pytest
 
 os.environ.setdefault("MPLBACKEND", "Agg")
+
+_CACHE = "SWERVE_CACHE_DIR"
+
+
+def pytest_configure(config):
+    """The run's own cache folder (SWERVE_CACHE_DIR, docs/failure_paths.md):
+    made once, by the xdist controller or by a run without xdist, never the
+    user's ~/.cache/swerve. The workers, and every command a test starts,
+    inherit it through the environment, so a fit made by one is read by the
+    others; it is removed when the run ends."""
+    if hasattr(config, "workerinput"):  # an xdist worker: the controller made it
+        return
+    folder = tempfile.mkdtemp(prefix="swerve-test-cache-")
+    config._swerve_cache = (folder, os.environ.get(_CACHE))
+    os.environ[_CACHE] = folder
+
+
+def pytest_unconfigure(config):
+    made = getattr(config, "_swerve_cache", None)
+    if made is None:
+        return
+    folder, before = made
+    shutil.rmtree(folder, ignore_errors=True)
+    if before is None:
+        os.environ.pop(_CACHE, None)
+    else:
+        os.environ[_CACHE] = before
 
 
 @pytest.fixture(scope="session")
@@ -25,3 +55,11 @@ def the_checkout_is_left_clean():
     before = results.exists()
     yield
     assert before or not results.exists(), f"a test left {results} behind"
+
+
+@pytest.fixture(scope="session", autouse=True)
+def the_cache_is_the_runs_own():
+    """Every test reads and writes the run's temporary cache, not the user's."""
+    folder = os.environ.get(_CACHE, "")
+    assert Path(folder).name.startswith("swerve-test-cache-"), folder
+    yield

@@ -320,12 +320,34 @@ def test_a_warning_that_concerns_the_user_is_said_once_in_swerves_words(tmp_path
 
 @pytest.fixture
 def private_cache(tmp_path, monkeypatch):
+    # Without SWERVE_CACHE_DIR (the suite's own cache), the cache is under XDG_CACHE_HOME.
+    monkeypatch.delenv("SWERVE_CACHE_DIR", raising=False)
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
     from swerve.diagrams import region_fit
 
     region_fit._GRIDS.clear()
     yield tmp_path / "cache" / "swerve"
     region_fit._GRIDS.clear()
+
+
+def test_the_cache_folder_is_swerve_cache_dir_else_under_xdg_cache_home_else_home(
+    tmp_path, monkeypatch
+):
+    from swerve.diagrams import joint_fit, region_fit
+
+    monkeypatch.setenv("SWERVE_CACHE_DIR", str(tmp_path / "own"))
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    assert region_fit._cache_dir() == tmp_path / "own" / "grids"
+    assert joint_fit._fit_path("k") == tmp_path / "own" / "fits" / "k.json"
+    for unset in ("", None):  # set but empty, or not set: as before the variable
+        if unset is None:
+            monkeypatch.delenv("SWERVE_CACHE_DIR")
+        else:
+            monkeypatch.setenv("SWERVE_CACHE_DIR", unset)
+        assert region_fit._cache_dir() == tmp_path / "xdg" / "swerve" / "grids"
+    monkeypatch.delenv("XDG_CACHE_HOME")
+    assert region_fit._cache_dir() == tmp_path / "home" / ".cache" / "swerve" / "grids"
 
 
 @pytest.mark.parametrize(
