@@ -1,6 +1,7 @@
 """Shared fixtures: the paper's experiment, run once per test session (per
 xdist worker), and one temporary Swerve cache for the whole test run."""
 
+import inspect
 import os
 import shutil
 import tempfile
@@ -36,6 +37,42 @@ def pytest_unconfigure(config):
         os.environ.pop(_CACHE, None)
     else:
         os.environ[_CACHE] = before
+
+
+def pytest_collection_modifyitems(config, items):
+    """Under xdist (--dist loadgroup), the tests that share a module's fixture
+    (a module- or class-scoped one: a fit, the scenes, a report) run on one
+    worker, so that it is computed once; so do those that share a session
+    fixture of the suite's (paper_runs). Every other test goes where a worker
+    is free. Groups are handed out first, the largest first (xdist orders
+    them by their number of tests), so a long group does not start last."""
+    for item in items:
+        info = getattr(item, "_fixtureinfo", None)
+        if info is None:
+            continue
+        shared = [
+            (d.scope, name)
+            for name in info.names_closure
+            for d in info.name2fixturedefs.get(name, ())[-1:]
+            if d.scope != "function" and _ours(d) and name not in _FREE
+        ]
+        module = [name for scope, name in shared if scope in ("module", "class", "package")]
+        if module:
+            item.add_marker(pytest.mark.xdist_group(item.module.__name__))
+        elif shared:
+            item.add_marker(pytest.mark.xdist_group(min(name for _, name in shared)))
+
+
+_FREE = {"the_checkout_is_left_clean", "the_cache_is_the_runs_own"}
+"""The suite's session fixtures that cost nothing: they group no tests."""
+
+
+def _ours(fixturedef) -> bool:
+    """A fixture of the suite's (tests/), not of pytest's or a plugin's."""
+    return Path(inspect.getfile(fixturedef.func)).resolve().parent == _TESTS
+
+
+_TESTS = Path(__file__).resolve().parent
 
 
 @pytest.fixture(scope="session")

@@ -1,9 +1,11 @@
-"""The ``swerve`` command line, run as a user would."""
+"""The ``swerve`` command line, run as a user would: in this process
+(tests/cli_runner.py), and the installed command in a process of its own for
+its exit codes."""
 
 import json
 
 import pytest
-from cli_runner import swerve
+from cli_runner import swerve, swerve_process
 
 from swerve.diagrams.summary import Summary
 
@@ -94,3 +96,51 @@ def test_a_colliding_run_warns(tmp_path):
     done = swerve("simulate", "--scenario", str(tmp_path / "s.toml"), "--check")
     assert done.returncode == 3
     assert "warning: the arm collided with the obstacle: clearance -0.05" in done.stderr
+
+
+def test_the_installed_command_exits_0_2_and_3_with_its_words():
+    """The installed entry point (swerve.entry:main), in a process of its own,
+    as the in-process runs' swerve.cli.main: its help, a refused option, and a
+    run that --check fails; each says what the in-process runs say."""
+    done = swerve_process("simulate", "--help")
+    assert done.returncode == 0 and "--vmax" in done.stdout
+    done = swerve_process("simulate", "--vmax", "0")
+    assert done.returncode == 2 and done.stdout == ""
+    assert "--vmax: 0: must be a number >= 0.001 and <= 1000 (rad/s)" in done.stderr
+    done = swerve_process("simulate", "--variant", "none", "--check", "--json")
+    assert done.returncode == 3 and json.loads(done.stdout)["rate_violation"] > 0
+    assert "warning: a joint rate exceeded V_max = 5 rad/s: peak 5.722" in done.stderr
+    assert done.stderr == swerve("simulate", "--variant", "none", "--check", "--json").stderr
+
+
+def test_an_in_process_run_leaves_the_process_as_it_was(tmp_path):
+    """What swerve.cli.main changes of the process while it runs (signal
+    handlers, the interval timer, MPLCONFIGDIR, warnings filters, the working
+    folder) is put back by the in-process runner, so no run leaks into the
+    tests after it."""
+    import os
+    import signal
+    import sys
+    import warnings
+
+    names = [n for n in ("SIGINT", "SIGTERM", "SIGHUP", "SIGALRM") if hasattr(signal, n)]
+    before = (
+        {n: signal.getsignal(getattr(signal, n)) for n in names},
+        dict(os.environ),
+        list(warnings.filters),
+        os.getcwd(),
+        sys.stdout,
+        sys.stderr,
+    )
+    done = swerve("simulate", "--duration", "0.5", "--traces", "t.csv", cwd=tmp_path)
+    assert done.returncode == 0 and (tmp_path / "t.csv").exists()
+    after = (
+        {n: signal.getsignal(getattr(signal, n)) for n in names},
+        dict(os.environ),
+        list(warnings.filters),
+        os.getcwd(),
+        sys.stdout,
+        sys.stderr,
+    )
+    assert after == before
+    assert signal.getitimer(signal.ITIMER_REAL) == (0.0, 0.0)

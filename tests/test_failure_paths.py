@@ -191,14 +191,40 @@ def test_docs_list_every_bound():
 # 3. The whole command's wall time is bounded.
 
 
+def complete_traces(path: Path) -> int:
+    """Asserts that a traces CSV is whole: its header of named columns, then
+    rows of as many numbers, in time order; returns its number of rows."""
+    header, *rows = path.read_text().splitlines()
+    columns = header.split(",")
+    assert columns[0] == "t [s]" and len(columns) > 5, header
+    data = np.array([[float(x) for x in row.split(",")] for row in rows])
+    assert data.shape == (len(rows), len(columns)) and len(rows) > 1, (path, data.shape)
+    assert np.all(np.diff(data[:, 0]) >= 0) and np.isfinite(data[:, 0]).all()
+    return len(rows)
+
+
 def test_the_command_budget_stops_a_long_run_and_keeps_its_traces(tmp_path):
+    # 600 s with a 1 ms digital controller is minutes of wall time on any
+    # machine, and the run starts well inside the 6 s: the budget always ends
+    # it in the run, which stops as failed and keeps its traces.
     done = swerve(
-        "simulate", "--duration", "600", "--max-wall-s", "3", "--json", cwd=tmp_path, timeout=120
+        "simulate",
+        "--duration",
+        "600",
+        "--control-period",
+        "0.001",
+        "--max-wall-s",
+        "6",
+        "--json",
+        cwd=tmp_path,
+        timeout=120,
     )
-    assert done.returncode == 1 and no_traceback(done)
-    assert "wall-time budget (3 s)" in done.stderr
+    assert done.returncode == 1 and no_traceback(done), done.stderr
+    summary = Summary(**json.loads(done.stdout))
+    assert summary.failure and summary.duration_s is None  # the run's, not a finished one
     (saved,) = (tmp_path / "results" / "failed").iterdir()
-    assert saved.stat().st_size > 0
+    assert complete_traces(saved) > 10
+    assert names(tmp_path) == ["results"]
 
 
 def test_the_command_budget_bounds_paper(tmp_path):

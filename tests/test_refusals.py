@@ -12,8 +12,8 @@ import time
 from pathlib import Path
 
 import pytest
-from cli_runner import swerve
-from test_failure_paths import PAPER_TOML, names, no_traceback, start
+from cli_runner import swerve, swerve_process
+from test_failure_paths import PAPER_TOML, complete_traces, names, no_traceback, start
 
 from swerve.diagrams import PAPER, add_swerve_controller, make_swerve_diagram, simulate
 from swerve.diagrams.region_fit import check_region, coverage, fit_regions
@@ -95,15 +95,18 @@ def test_a_sweep_that_would_run_nothing_is_refused(tmp_path):
 
 
 def test_a_deadline_stops_limits_whole(tmp_path):
+    # Where the 2 s run out depends on the machine's speed (in the first case's
+    # run, which then keeps its traces, or before it): what holds wherever is
+    # the exit code, no table, and at most that run's traces, whole.
     done = swerve("limits", "--max-wall-s", "2", cwd=tmp_path)
     assert done.returncode == 1, done.stderr
-    last = done.stderr.strip().splitlines()[-1]
-    assert last == (
-        "swerve limits: the command took more than its 2 s of wall time (stopped after a "
-        "case) (--max-wall-s); nothing written"
-    ), done.stderr
+    assert done.stderr.strip().splitlines()[-1].endswith("; nothing written"), done.stderr
     assert "internal error" not in done.stderr and no_traceback(done)
     assert done.stdout == ""  # no table of runs the deadline cut
+    written = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*") if p.is_file())
+    assert len(written) <= 1 and all(p.parent == Path("results/failed") for p in written)
+    for path in written:
+        complete_traces(tmp_path / path)
 
 
 def test_a_closed_terminal_leaves_nothing(tmp_path):
@@ -119,7 +122,8 @@ def test_a_closed_terminal_leaves_nothing(tmp_path):
 def test_a_fifo_is_refused_at_once(tmp_path):
     os.mkfifo(tmp_path / "pipe.toml")
     started = time.monotonic()
-    done = swerve("simulate", "--scenario", "pipe.toml", cwd=tmp_path, timeout=60)
+    # In a process of its own: a command that blocked on the FIFO would be stopped by the timeout.
+    done = swerve_process("simulate", "--scenario", "pipe.toml", cwd=tmp_path, timeout=60)
     assert done.returncode == 2 and "not a regular file" in done.stderr
     assert time.monotonic() - started < 30
 

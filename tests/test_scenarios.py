@@ -2,12 +2,10 @@
 clear message, exit code 2 and nothing written."""
 
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from cli_runner import swerve
 
 from swerve.diagrams.scenario import PAPER
 from swerve.diagrams.scenario_file import ScenarioFileError, load_scenario
@@ -34,21 +32,7 @@ def run_in(tmp_path, toml_text, *extra):
     """Runs `swerve simulate` on a scenario file in a folder of its own."""
     path = tmp_path / "scenario.toml"
     path.write_text(toml_text)
-    done = subprocess.run(
-        _command() + ["simulate", "--scenario", str(path), "--traces", "out.csv", *extra],
-        capture_output=True,
-        text=True,
-        cwd=tmp_path,
-        timeout=300,
-    )
-    return done
-
-
-def _command():
-    import shutil
-
-    exe = shutil.which("swerve", path=os.path.dirname(sys.executable)) or shutil.which("swerve")
-    return [exe] if exe else [sys.executable, "-m", "swerve.cli"]
+    return swerve("simulate", "--scenario", str(path), "--traces", "out.csv", *extra, cwd=tmp_path)
 
 
 def test_a_scenario_file_runs_and_options_override_it(tmp_path):
@@ -160,26 +144,14 @@ def test_bad_input_is_refused_and_nothing_is_written(tmp_path, what, old, new, w
 def test_paper_refuses_a_bad_scenario_before_writing(tmp_path):
     path = tmp_path / "scenario.toml"
     path.write_text(edited(PAPER_TOML, "k = 2.0", "k = 0.5"))
-    done = subprocess.run(
-        _command() + ["paper", "--scenario", str(path), "--out", "report"],
-        capture_output=True,
-        text=True,
-        cwd=tmp_path,
-        timeout=300,
-    )
+    done = swerve("paper", "--scenario", str(path), "--out", "report", cwd=tmp_path)
     assert done.returncode == 2
     assert "region.k = 0.5" in done.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["scenario.toml"]
 
 
 def test_a_missing_scenario_file(tmp_path):
-    done = subprocess.run(
-        _command() + ["simulate", "--scenario", "nope.toml"],
-        capture_output=True,
-        text=True,
-        cwd=tmp_path,
-        timeout=300,
-    )
+    done = swerve("simulate", "--scenario", "nope.toml", cwd=tmp_path)
     assert done.returncode == 2 and "nope.toml: no such scenario file" in done.stderr
     with pytest.raises(ScenarioFileError, match="no such scenario file"):
         load_scenario(tmp_path / "nope.toml")
@@ -211,13 +183,7 @@ def test_a_failed_run_stops_clearly_and_keeps_its_traces(tmp_path):
 def test_a_failed_run_without_traces_option_saves_them_anyway(tmp_path):
     path = tmp_path / "scenario.toml"
     path.write_text(edited(PAPER_TOML, "model_scale = 1.0", "model_scale = 0.05"))
-    done = subprocess.run(
-        _command() + ["simulate", "--scenario", str(path)],
-        capture_output=True,
-        text=True,
-        cwd=tmp_path,
-        timeout=300,
-    )
+    done = swerve("simulate", "--scenario", str(path), cwd=tmp_path)
     assert done.returncode == 1
     saved = list((tmp_path / "results" / "failed").iterdir())
     assert len(saved) == 1 and saved[0].suffix == ".csv"

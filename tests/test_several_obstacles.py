@@ -243,12 +243,15 @@ def test_a_scene_file_reruns_the_same_run(scenes, tmp_path):
     assert again.min_clearance_m == pytest.approx(row["min_clearance_m"])
 
 
-def test_scenes_are_deterministic():
+def test_scenes_are_deterministic(scenes):
+    # Drawn again, scene 3 of seed 0 is the one the scenes' run drew (and
+    # fitted: the grids are at hand); scene 4 is another.
     from swerve.analysis.scenes import random_scene
 
-    assert random_scene(3, 7) == random_scene(3, 7)
-    assert random_scene(3, 7).data != random_scene(4, 7).data
-    assert isinstance(random_scene(3, 7).scenario().obstacles[0], Obstacle)
+    scene_list, _ = scenes
+    assert random_scene(3, 0) == scene_list[3] and scene_list[3].index == 3
+    assert scene_list[3].data is not None and scene_list[3].data != scene_list[4].data
+    assert isinstance(random_scene(3, 0).scenario().obstacles[0], Obstacle)
 
 
 def test_a_sweep_of_several_regions_refuses_full_before_any_run(tmp_path):
