@@ -41,11 +41,12 @@ def pytest_unconfigure(config):
 
 def pytest_collection_modifyitems(config, items):
     """Under xdist (--dist loadgroup), the tests that share a module's fixture
-    (a module- or class-scoped one: a fit, the scenes, a report) run on one
-    worker, so that it is computed once; so do those that share a session
-    fixture of the suite's (paper_runs). Every other test goes where a worker
-    is free. Groups are handed out first, the largest first (xdist orders
-    them by their number of tests), so a long group does not start last."""
+    (a module- or class-scoped one: a fit, the scenes) run on one worker, so
+    that it is computed once; so do those that share a session fixture of
+    the suite's (paper_runs, paper_report). Every other test goes where a
+    worker is free. Groups are handed out first, the largest first (xdist
+    orders them by their number of tests), so a long group does not start
+    last. A test that uses several shared fixtures goes with the first by name."""
     for item in items:
         info = getattr(item, "_fixtureinfo", None)
         if info is None:
@@ -58,7 +59,7 @@ def pytest_collection_modifyitems(config, items):
         ]
         module = [name for scope, name in shared if scope in ("module", "class", "package")]
         if module:
-            item.add_marker(pytest.mark.xdist_group(item.module.__name__))
+            item.add_marker(pytest.mark.xdist_group(f"{item.module.__name__}.{min(module)}"))
         elif shared:
             item.add_marker(pytest.mark.xdist_group(min(name for _, name in shared)))
 
@@ -82,6 +83,18 @@ def paper_runs():
     from swerve.diagrams.variants import VARIANTS
 
     return {variant: simulate(variant=variant) for variant in VARIANTS}
+
+
+@pytest.fixture(scope="session")
+def paper_report(tmp_path_factory):
+    """``swerve paper`` as a user runs it, once: (its folder, the finished
+    command). Read only: a test that changes a report makes its own."""
+    from cli_runner import swerve
+
+    out = tmp_path_factory.mktemp("report") / "paper"
+    done = swerve("paper", "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    return out, done
 
 
 @pytest.fixture(scope="session", autouse=True)

@@ -237,16 +237,22 @@ def test_the_command_budget_bounds_paper(tmp_path):
     assert [n for n in names(tmp_path) if n.startswith(".")] == []
 
 
-def test_the_command_budget_bounds_post_processing(tmp_path):
+def test_the_command_budget_bounds_post_processing(tmp_path, paper_runs):
     from swerve.analysis import report
     from swerve.diagrams.budget import WallTimeExceeded, wall_budget
 
     def slow(*args, **kwargs):
         time.sleep(30)
 
+    # The runs are the session's, at once: on a loaded machine the runs
+    # themselves could use up the budget (a run stopped by it fails instead),
+    # so the budget ends in the post-processing, which takes 30 s, wherever.
     t0 = time.perf_counter()
-    with mock.patch.object(report, "measure_joint_space_obstacle", slow):
-        with pytest.raises(WallTimeExceeded), wall_budget(8.0):
+    with (
+        mock.patch.object(report, "_run_variants", lambda scenario, progress: dict(paper_runs)),
+        mock.patch.object(report, "measure_joint_space_obstacle", slow),
+    ):
+        with pytest.raises(WallTimeExceeded), wall_budget(3.0):
             report.write_paper_report(tmp_path / "rep", animation=False, progress=lambda _: None)
     assert time.perf_counter() - t0 < 25
     assert names(tmp_path) == []

@@ -10,7 +10,7 @@ hand ("figures identical to the bit").
    The wall-time keys (WALL_TIME_KEYS) are measurements of the machine, not
    figures, and are left out. A key added to or removed from the summary
    fails the test too.
-2. ``swerve paper --no-animation``'s files, by SHA-256: the CSVs (the summary
+2. ``swerve paper``'s files (those of ``--no-animation``), by SHA-256: the CSVs (the summary
    table and each variant's traces) exact; the PNG figures exact too, but only
    where matplotlib and FreeType are the versions that wrote the stored hashes
    (a PNG is matplotlib's rendering: another version draws other bytes), and
@@ -96,7 +96,7 @@ def _same(got, want, where: str) -> None:
         assert type(got) is type(want) and got == want, (where, got, want)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture
 def golden():
     return json.loads(GOLDEN.read_text())
 
@@ -111,11 +111,12 @@ def test_every_methods_summary_is_the_stored_one(golden, paper_runs):
             _same(got[method][key], value, f"{method}.{key}")
 
 
-@pytest.fixture(scope="module")
-def paper(tmp_path_factory):
-    out = tmp_path_factory.mktemp("golden") / "paper"
-    write_paper(out)
-    return paper_files(out)
+@pytest.fixture
+def paper(paper_report):
+    """The files of the suite's one ``swerve paper`` run (conftest.paper_report,
+    which test_report checks too); its animation aside, they are the files
+    ``swerve paper --no-animation`` writes, which main() hashes."""
+    return paper_files(paper_report[0])
 
 
 def test_the_papers_csvs_are_the_stored_bytes(golden, paper):

@@ -31,12 +31,10 @@ def digest(folder):
     return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(folder.iterdir())}
 
 
-@pytest.fixture(scope="module")
-def report(tmp_path_factory):
-    out = tmp_path_factory.mktemp("report") / "paper"
-    done = swerve("paper", "--out", str(out))
-    assert done.returncode == 0, done.stderr
-    return out, done
+@pytest.fixture
+def report(paper_report):
+    """The suite's one ``swerve paper`` run (conftest.paper_report; test_golden reads it too)."""
+    return paper_report
 
 
 def test_progress_is_shown(report):
