@@ -39,7 +39,10 @@ def test_python_m_benchmarks_runs_from_the_root():
 
 
 def test_python_m_pytest_collects_from_the_root():
-    done = _python("-m", "pytest", "--collect-only", "-q", "tests/test_region.py", cwd=REPO)
+    # -n 0: collecting needs no xdist workers (the suite's addopts start them).
+    done = _python(
+        "-m", "pytest", "--collect-only", "-q", "-n", "0", "tests/test_region.py", cwd=REPO
+    )
     assert done.returncode == 0, done.stdout + done.stderr
 
 
