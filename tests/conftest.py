@@ -42,11 +42,12 @@ def pytest_unconfigure(config):
 def pytest_collection_modifyitems(config, items):
     """Under xdist (--dist loadgroup), the tests that share a module's fixture
     (a module- or class-scoped one: a fit, the scenes) run on one worker, so
-    that it is computed once; so do those that share a session fixture of
-    the suite's (paper_runs, paper_report). Every other test goes where a
-    worker is free. Groups are handed out first, the largest first (xdist
-    orders them by their number of tests), so a long group does not start
-    last. A test that uses several shared fixtures goes with the first by name."""
+    that it is computed once; those that use the suite's session fixtures
+    (paper_runs, paper_report: the report's tests use both) run on one worker
+    too. Every other test goes where a worker is free. Groups are handed out
+    first, the largest first (xdist orders them by their number of tests), so
+    a long group does not start last. A test that uses several module
+    fixtures goes with the first by name."""
     for item in items:
         info = getattr(item, "_fixtureinfo", None)
         if info is None:
@@ -61,7 +62,7 @@ def pytest_collection_modifyitems(config, items):
         if module:
             item.add_marker(pytest.mark.xdist_group(f"{item.module.__name__}.{min(module)}"))
         elif shared:
-            item.add_marker(pytest.mark.xdist_group(min(name for _, name in shared)))
+            item.add_marker(pytest.mark.xdist_group("session fixtures"))
 
 
 _FREE = {"the_checkout_is_left_clean", "the_cache_is_the_runs_own"}
