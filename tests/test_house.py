@@ -22,7 +22,7 @@ from swerve.diagrams.summary import Summary
 from swerve.systems.checks import ScenarioError
 
 REPO = Path(__file__).resolve().parent.parent
-PACKAGE_DIRS = ("cli", "diagrams", "systems", "analysis")
+PACKAGE_DIRS = ("cli", "cli/commands", "diagrams", "systems", "analysis")
 
 
 def _two_cylinders(tmp_path: Path, variant: str) -> Path:

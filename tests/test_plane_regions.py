@@ -312,8 +312,7 @@ def test_a_plane_fits_record_counts_its_segment_from_one(mid_link):
 def test_a_refused_fit_is_cached_and_refused_again_with_its_message(tmp_path, monkeypatch):
     """The fit's refusal is kept beside the fits: the same inputs are refused
     again without fitting, with the same words."""
-    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
-    monkeypatch.delenv("SWERVE_CACHE_DIR", raising=False)
+    monkeypatch.setenv("SWERVE_CACHE_DIR", str(tmp_path / "cache"))
     path = tmp_path / "inside.toml"
     path.write_text(
         MID_LINK.replace("[-0.8, 0.3, 0.0], [0.8, 0.3, 0.0]]", "[0.0, 0.3, 0.0], [0.8, 0.3, 0.0]]")
