@@ -113,18 +113,14 @@ def test_the_installed_command_exits_0_2_and_3_with_its_words():
     assert done.stderr == swerve("simulate", "--variant", "none", "--check", "--json").stderr
 
 
-def test_an_in_process_run_leaves_the_process_as_it_was(tmp_path):
-    """What swerve.cli.main changes of the process while it runs (signal
-    handlers, the interval timer, MPLCONFIGDIR, warnings filters, the working
-    folder) is put back by the in-process runner, so no run leaks into the
-    tests after it."""
+def _global_state(names):
+    """What a command run in process could leave changed behind it."""
     import os
     import signal
     import sys
     import warnings
 
-    names = [n for n in ("SIGINT", "SIGTERM", "SIGHUP", "SIGALRM") if hasattr(signal, n)]
-    before = (
+    return (
         {n: signal.getsignal(getattr(signal, n)) for n in names},
         dict(os.environ),
         list(warnings.filters),
@@ -132,15 +128,19 @@ def test_an_in_process_run_leaves_the_process_as_it_was(tmp_path):
         sys.stdout,
         sys.stderr,
     )
+
+
+def test_an_in_process_run_leaves_the_process_as_it_was(tmp_path):
+    """What swerve.cli.main changes of the process while it runs (signal
+    handlers, the interval timer, MPLCONFIGDIR, warnings filters, the working
+    folder) is put back by the in-process runner, so no run leaks into the
+    tests after it."""
+    import signal
+
+    names = [n for n in ("SIGINT", "SIGTERM", "SIGHUP", "SIGALRM") if hasattr(signal, n)]
+    before = _global_state(names)
     done = swerve("simulate", "--duration", "0.5", "--traces", "t.csv", cwd=tmp_path)
     assert done.returncode == 0 and (tmp_path / "t.csv").exists()
-    after = (
-        {n: signal.getsignal(getattr(signal, n)) for n in names},
-        dict(os.environ),
-        list(warnings.filters),
-        os.getcwd(),
-        sys.stdout,
-        sys.stderr,
-    )
+    after = _global_state(names)
     assert after == before
     assert signal.getitimer(signal.ITIMER_REAL) == (0.0, 0.0)
