@@ -439,7 +439,10 @@ def make_client(
                 # Its HTTP server (health, metrics) on a free port of this
                 # host only: on 8787, taken by another cluster, it warns in 4 lines.
                 scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
-                silence_logs=logging.ERROR,
+                # Its own errors reach the user through the bench (a task's
+                # failure, a lost worker retried); a worker's ERROR lines as a
+                # signal ends it (a heartbeat's closed comm) would not be one line.
+                silence_logs=logging.CRITICAL,
                 preload=[__name__],  # dask_setup
                 # The workers' scratch space (their worker-*.dirlock): a folder
                 # of the bench's own, which bench_client removes however it ends.
