@@ -246,8 +246,9 @@ def _check_ends_clear(scenario: Scenario, space: ProblemSpace) -> None:
     from swerve.diagrams.joint_fit import collisions
     from swerve.diagrams.plane_fit import check_waypoints_clear, plane_margin
 
-    if space.fit == "plane":
+    if space.fit == "plane":  # the margin's check holds the plain one
         check_waypoints_clear(scenario, plane_margin(scenario))
+        return
 
     ends = np.array([scenario.reference.waypoints[0], scenario.reference.waypoints[-1]])
     hits = collisions(scenario)(ends)[0]

@@ -143,8 +143,7 @@ def refusal_reason(message: str) -> str:
         key, _, rest = message.partition(": ")
     elif ": " in rest:  # a ScenarioError's "key = value: what"
         rest = rest.split(": ", 1)[1]
-    said = rest
-    head = re.split(r" \(|; |: ", said, maxsplit=1)[0]
+    head = re.split(r" \(|; |: ", rest, maxsplit=1)[0]
     return _FIGURE.sub("#", f"{key}: {head}")
 
 
