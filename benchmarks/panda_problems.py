@@ -15,6 +15,7 @@ Needs the robots extra (pip install "swerve[robots]").
 from __future__ import annotations
 
 import collections
+import re
 import sys
 import time
 
@@ -33,6 +34,7 @@ def main(count: int = 20, seed: int = 0, arm: str = "panda") -> None:
     # fit (the start and goal inside the limits and clear of the sphere).
     reasons: collections.Counter = collections.Counter()
     planes: collections.Counter = collections.Counter()  # the candidate planes' refusals
+    best: list = []  # per refused fit: the largest k bound any candidate allowed, and why
     fits, runs = [], []
     for index in range(count):
         why: list = []
@@ -43,6 +45,8 @@ def main(count: int = 20, seed: int = 0, arm: str = "panda") -> None:
         if data is None:
             reasons[refusal_reason(why[-1])] += 1
             planes.update(_candidate_reasons(why[-1]))
+            if _best_bound(why[-1]) is not None:
+                best.append((index, *_best_bound(why[-1])))
             print(
                 f"{index}: refused in {fits[-1]:.1f} s ({len(cheap)} draws redrawn before the "
                 f"fit): {why[-1][:300]}",
@@ -69,6 +73,10 @@ def main(count: int = 20, seed: int = 0, arm: str = "panda") -> None:
         print("the refused fits' candidate planes, by reason:")
         for reason, n in planes.most_common():
             print(f"  {n} x {reason}")
+    if best:
+        print("the refused fits' best candidate (the largest k bound; k > 1.2 needs 1.22):")
+        for index, bound, why in sorted(best, key=lambda b: -b[1]):
+            print(f"  problem {index}: {bound:.3f} ({why})")
     print(f"draw and fit: median {np.median(fits):.1f} s, max {max(fits):.1f} s")
     if runs:
         print(f"run: median {np.median(runs):.1f} s")
@@ -85,6 +93,16 @@ def _candidate_reasons(message: str) -> collections.Counter:
             why = why.split(" allows")[0].replace("no k > 1.2 (", "no k > 1.2: ")
             out[why] += int(n)
     return out
+
+
+def _best_bound(message: str):
+    """(the largest bound on k a refused fit's candidates allowed, what set
+    it), or None where no candidate reached a bound."""
+    found = re.findall(r"no k > [0-9.]+ \((.+?) allows (-?[0-9.]+)\)", message)
+    if not found:
+        return None
+    why, bound = max(found, key=lambda f: float(f[1]))
+    return float(bound), why
 
 
 if __name__ == "__main__":
