@@ -132,7 +132,7 @@ def _base(space: ProblemSpace, theta) -> Scenario:
 def _sphere(space: ProblemSpace, theta, rng) -> Obstacle:
     """A sphere centred on the arm at theta (the tip, the body's origin, or
     a point anywhere along its links)."""
-    from swerve.diagrams.joint_fit import planning
+    from swerve.diagrams.planning import planning
     from swerve.urdf import TIP_FRAME
 
     model = planning(_base(space, theta))
@@ -186,7 +186,7 @@ def point_along_links(segments, t: float) -> np.ndarray:
 
 def _box(space: ProblemSpace, n: int, scenario: Scenario):
     """(low, high) of theta_s's box and the model's (lower, upper) limits."""
-    from swerve.diagrams.joint_fit import planning
+    from swerve.diagrams.planning import planning
 
     model = planning(scenario)
     low = model.lower if space.low is None else np.maximum(space.low, model.lower)
@@ -208,7 +208,7 @@ def draw_arm_problem(
     each refused draw was refused. With several ``obstacles``, each is a
     sphere on the arm at a pose of its own; the reference passes the first
     one's. ``fits``: the most draws that may reach the fit (None: any)."""
-    from swerve.diagrams.region_fit import fit_regions
+    from swerve.diagrams.fitting import fit_regions
 
     rng = np.random.default_rng([seed, index])
     low, high, limits = _box(space, n, _base(space, np.zeros(n)))
@@ -243,8 +243,8 @@ def _check_ends_clear(scenario: Scenario, space: ProblemSpace) -> None:
     """The start and the goal clear of every obstacle, by the plane fit's
     margin where the space's fit is the plane fit (what the fit checks
     first), without fitting."""
-    from swerve.diagrams.joint_fit import collisions
     from swerve.diagrams.plane_fit import check_waypoints_clear, plane_margin
+    from swerve.diagrams.planning import collisions
 
     if space.fit == "plane":  # the margin's check holds the plain one
         check_waypoints_clear(scenario, plane_margin(scenario))
@@ -290,8 +290,8 @@ def _with_regions(scenario: Scenario, fits) -> Scenario:
     start and goal outside S2 by the fit's own rule, the arm clear at both,
     the segment through an S1, the coverage bound, the joint limits)."""
     from swerve.analysis.sweep import reference_scenario
+    from swerve.diagrams.fitting import check_regions
     from swerve.diagrams.joint_fit import forget_coverage
-    from swerve.diagrams.region_fit import check_region
 
     ends = (
         np.asarray(scenario.reference.waypoints[0]),
@@ -305,7 +305,7 @@ def _with_regions(scenario: Scenario, fits) -> Scenario:
     # Checked on the very sample a run of the problem file draws (a new
     # process has no fit whose check sample it could reuse).
     forget_coverage(problem)
-    check_region(problem)
+    check_regions(problem)
     return problem
 
 
@@ -358,22 +358,6 @@ def _problem_dict(scenario: Scenario) -> dict:
             "waypoints": [list(w) for w in scenario.reference.waypoints],
         },
     }
-
-
-def random_arm_scene(index: int, seed: int, counts, base: Scenario):
-    """Scene ``index`` of the stream ``seed`` for an arm of n joints, as
-    swerve.analysis.scenes.random_scene draws them for two: a number of
-    spheres drawn from ``counts``, their regions fitted, a reference through
-    the first."""
-    from swerve.analysis.scenes import Scene
-
-    rng = np.random.default_rng([seed, index, 1])
-    count = int(rng.choice(counts))
-    draws: list = []
-    data = draw_arm_problem(index, seed, space_of(base), base.num_joints, draws, obstacles=count)
-    if data is None:
-        return Scene(index, count, None, draws[-1] if draws else "no problem found")
-    return Scene(index, count, data)
 
 
 def arm_scenario(name: str) -> Scenario:

@@ -21,7 +21,7 @@ from swerve.analysis.graph import diagram_dot, render_dot
 from swerve.analysis.joint_space import measure_joint_space_obstacle
 from swerve.analysis.output import check_report_folder, output_lock, place_folder, temporary_folder
 from swerve.diagrams import budget
-from swerve.diagrams.region_fit import fit_regions
+from swerve.diagrams.fitting import fit_regions
 from swerve.diagrams.run import SimulationResult, simulate
 from swerve.diagrams.scenario import PAPER, Scenario, supported_variants
 from swerve.diagrams.scene import link_radius

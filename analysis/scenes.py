@@ -30,10 +30,12 @@ from pathlib import Path
 
 import numpy as np
 
+from swerve.analysis import arm_problems
 from swerve.analysis.arm_problems import arm_table
 from swerve.analysis.sweep import random_references, reference_scenario
 from swerve.diagrams import budget
-from swerve.diagrams.region_fit import _NOWHERE, check_region, fit_ellipses
+from swerve.diagrams.fitting import check_regions
+from swerve.diagrams.region_fit import _NOWHERE, fit_ellipses
 from swerve.diagrams.run import SimulationError, simulate
 from swerve.diagrams.scenario import PAPER, Obstacle, Scenario
 from swerve.diagrams.scenario_file import scenario_from_dict
@@ -82,6 +84,22 @@ class Scene:
 
     def scenario(self) -> Scenario:
         return scenario_from_dict(self.data)
+
+
+def random_arm_scene(index: int, seed: int, counts, base: Scenario):
+    """Scene ``index`` of the stream ``seed`` for an arm of n joints, as
+    random_scene draws them for two: a number of
+    spheres drawn from ``counts``, their regions fitted, a reference through
+    the first."""
+    rng = np.random.default_rng([seed, index, 1])
+    count = int(rng.choice(counts))
+    draws: list = []
+    data = arm_problems.draw_arm_problem(
+        index, seed, arm_problems.space_of(base), base.num_joints, draws, obstacles=count
+    )
+    if data is None:
+        return Scene(index, count, None, draws[-1] if draws else "no problem found")
+    return Scene(index, count, data)
 
 
 def _in_image(base: Scenario, obstacle: Obstacle, grid: int) -> bool:
@@ -203,7 +221,7 @@ def random_scene(
             fitted = scenario_from_dict(scene_dict(drawn.replace(**{"control.vmax": vmax}), grid))
             # The duration from the deformed reference, which the fitted regions give.
             data = scene_dict(reference_scenario(fitted, vmax), grid)
-            check_region(scenario_from_dict(data), grid=grid)
+            check_regions(scenario_from_dict(data), grid=grid)
         except ScenarioError as err:
             if draws is not None:
                 draws.append(str(err))
@@ -257,8 +275,6 @@ def run_scenes(
     paper's when None; spheres on the arm for n joints,
     swerve.analysis.arm_problems), each run for every variant and output
     map: (scenes, rows)."""
-    from swerve.analysis.arm_problems import random_arm_scene
-
     scenes, rows = [], []
     start = time.perf_counter()
     for index in range(count):

@@ -60,7 +60,7 @@ SETTLE_MARGIN = 3.0
 def deformed_path_length(scenario: Scenario, samples_per_rad: int = 200) -> float:
     """The deformed reference psi^-1(P(theta_r))'s length in the max-norm, rad:
     the least time any controller within V_max needs to follow it is this / V_max."""
-    from swerve.diagrams.joint_fit import deformed as deformed_pose
+    from swerve.diagrams.planning import deformed as deformed_pose
 
     transform = scenario.transform()
 

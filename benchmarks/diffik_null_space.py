@@ -29,8 +29,8 @@ import sys
 
 import numpy as np
 
-from swerve.diagrams.joint_fit import planning
 from swerve.diagrams.plane_fit import clearances
+from swerve.diagrams.planning import planning
 from swerve.diagrams.run import SimulationError, simulate
 from swerve.diagrams.scenario_file import load_scenario
 from swerve.urdf import TIP_FRAME

@@ -21,18 +21,16 @@ the arm's own collision geometry (swerve.systems.sampled_fit has the math):
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import json
 import math
-import os
-from pathlib import Path
 
 import numpy as np
 
+from swerve.diagrams.fit_cache import cached_or_refused, fit_file_key, read_cache, write_cache
+from swerve.diagrams.planning import collisions, geometry_key, planning
 from swerve.diagrams.scenario import Scenario
 from swerve.systems import sampled_fit
 from swerve.systems.checks import ScenarioError
-from swerve.systems.ellipsoid import EllipsoidRegion, JointTransform, as_ellipsoid
+from swerve.systems.ellipsoid import EllipsoidRegion, as_ellipsoid
 from swerve.systems.plane import is_plane_region
 
 COVERAGE_MIN = 0.99
@@ -52,139 +50,6 @@ four times as many poses (up to MAX_FIT_SAMPLES)."""
 
 MAX_FIT_SAMPLES = 1 << 18
 """The most poses a fit draws."""
-
-LIMIT_TOLERANCE = 1e-9
-"""How far past a position limit (rad) the deformed reference may go."""
-
-
-@dataclasses.dataclass(frozen=True)
-class Planning:
-    """The scenario's arm and obstacles in a planning model, for posing."""
-
-    diagram: object
-    plant: object
-    scene_graph: object
-    arm: object
-    arm_geometries: list
-    obstacle_geometries: list
-    lower: np.ndarray  # the joints' box
-    upper: np.ndarray
-    limits: tuple  # the model's position limits (lower, upper), +-inf where none
-    ancestors: dict  # body index -> the driven joints (coordinates) that move it
-
-
-def _geometry_key(scenario: Scenario) -> tuple:
-    return (
-        scenario.arm.key(),
-        tuple(o.key() for o in scenario.obstacles),
-        tuple(map(tuple, scenario.reference.waypoints)),
-    )
-
-
-_PLANNING: dict = {}
-
-
-def planning(scenario: Scenario) -> Planning:
-    """The planning model of the scenario's geometry (cached per geometry)."""
-    key = _geometry_key(scenario)
-    if key in _PLANNING:
-        return _PLANNING[key]
-    from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
-    from pydrake.systems.framework import DiagramBuilder
-
-    from swerve.diagrams.scene import populate_scene
-
-    builder = DiagramBuilder()
-    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
-    scene = populate_scene(plant, scene_graph, scenario, simulated=False)
-    diagram = builder.Build()
-    lower = plant.GetPositionLowerLimits()
-    upper = plant.GetPositionUpperLimits()
-    limits = position_limits(scenario)
-    centre = np.asarray(scenario.reference.waypoints, dtype=float)
-    centre = 0.5 * (centre.min(axis=0) + centre.max(axis=0))
-    box = sampled_fit.joint_box(lower, upper, centre=centre)
-    ancestors = _ancestors(plant, scene.arm)
-    if len(_PLANNING) >= 8:
-        _PLANNING.clear()
-    _PLANNING[key] = Planning(
-        diagram, plant, scene_graph, scene.arm, scene.arm_geometries,
-        scene.obstacle_geometries, box[0], box[1], limits, ancestors,
-    )  # fmt: skip
-    return _PLANNING[key]
-
-
-def _ancestors(plant, arm) -> dict:
-    """body index -> the set of position coordinates whose joints move it."""
-    out = {int(b): set() for b in plant.GetBodyIndices(arm)}
-    for index in plant.GetJointIndices(arm):
-        joint = plant.get_joint(index)
-        if joint.num_positions() == 0:
-            continue
-        for body in plant.GetBodiesKinematicallyAffectedBy([index]):
-            if int(body) in out:
-                out[int(body)].add(joint.position_start())
-    return out
-
-
-def arm_obstacle_pairs(scenario: Scenario, obstacle: int | None = None):
-    """pairs(q, reach): the (signed distance, arm body index) of each arm
-    geometry within ``reach`` of an obstacle (of ``obstacle`` alone, when
-    given) at the pose q, measured with the planning model's SceneGraph."""
-    model = planning(scenario)
-    plant = model.plant
-    context = model.diagram.CreateDefaultContext()
-    plant_context = plant.GetMyContextFromRoot(context)
-    sg_context = model.scene_graph.GetMyContextFromRoot(context)
-    inspector = model.scene_graph.model_inspector()
-    port = model.scene_graph.get_query_output_port()
-    obstacles = model.obstacle_geometries
-    if obstacle is not None:
-        obstacles = list(plant.GetCollisionGeometriesForBody(_obstacle_body(model, obstacle)))
-    wanted = set(obstacles)
-    body_of = {
-        g: int(plant.GetBodyFromFrameId(inspector.GetFrameId(g)).index())
-        for g in model.arm_geometries
-    }
-
-    def pairs(q, reach: float):
-        plant.SetPositions(plant_context, q)
-        for pair in port.Eval(sg_context).ComputeSignedDistancePairwiseClosestPoints(reach):
-            a, b = pair.id_A, pair.id_B
-            if a in body_of and b in wanted:
-                yield pair.distance, body_of[a]
-            elif b in body_of and a in wanted:
-                yield pair.distance, body_of[b]
-
-    return pairs
-
-
-def collisions(scenario: Scenario, margin: float = 0.0, obstacle: int | None = None):
-    """The collision oracle of the scenario's geometry: poses (N x n) ->
-    (colliding mask, the set of touching arm bodies per colliding pose). A
-    pose collides where an arm geometry is within ``margin`` of an obstacle
-    (of ``obstacle`` alone, when given)."""
-    pairs = arm_obstacle_pairs(scenario, obstacle)
-
-    def collides(poses):
-        mask, touching = np.zeros(len(poses), dtype=bool), []
-        for i, q in enumerate(np.asarray(poses, dtype=float)):
-            hits = {body for distance, body in pairs(q, margin) if distance <= margin}
-            if hits:
-                mask[i] = True
-                touching.append(hits)
-        return mask, touching
-
-    return collides
-
-
-def _obstacle_body(model: Planning, index: int):
-    from pydrake.multibody.tree import ModelInstanceIndex
-
-    names = ["obstacle"] + [f"obstacle_{i}" for i in range(1, 64)]
-    instance = model.plant.GetModelInstanceByName(names[index])
-    assert isinstance(instance, ModelInstanceIndex)
-    return model.plant.GetBodyByName("obstacle", instance)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -298,7 +163,7 @@ def fit_joint_regions(
     margin = settings.margin if margin is None else margin
     samples = settings.fit_samples if samples is None else samples
     seed = settings.fit_seed if seed is None else seed
-    key = _fit_file_key(scenario, margin, samples, seed, k)
+    key = fit_file_key(scenario, margin, samples, seed, k)
     cached = _read_fits(key)
     if cached is not None and _fits_hold(scenario, cached, margin, k):
         _seed_coverage(scenario, cached, margin)
@@ -344,10 +209,10 @@ def _fit_joint_regions(scenario: Scenario, margin, samples, seed, k) -> list[Joi
         region = dataclasses.replace(region, k=chosen)
         fits.append(JointRegionFit(region, why if k is None else "region.k (given)", fit,
                                    (index,), margin))  # fmt: skip
-    return _kept_apart(fits) if k is None else fits
+    return kept_apart(fits) if k is None else fits
 
 
-def _kept_apart(fits: list[JointRegionFit]) -> list[JointRegionFit]:
+def kept_apart(fits: list[JointRegionFit]) -> list[JointRegionFit]:
     """The fits with the k of any two whose S2 meet lowered together (by 5 %
     steps) until their S2 are apart; refused where that takes k below K_MIN."""
     fits = list(fits)
@@ -384,26 +249,6 @@ def _seed_coverage(scenario: Scenario, fits, margin: float) -> None:
         f = fits[0].fit
         drawn = (f.coverage, f.coverage_bound, f.check_colliding, f.check_samples)
         _COVERAGE[_coverage_key(scenario, [fits[0].region], 1)] = drawn
-
-
-FIT_CACHE_VERSION = 1
-"""Part of every cached fit's key: raise it when the fit or the oracle changes."""
-
-
-def _fit_file_key(scenario: Scenario, *settings) -> str:
-    from swerve.urdf.robots import model_path
-
-    h = hashlib.sha256(Path(model_path(scenario.arm.urdf)).read_bytes())
-    # The start matters too: the fit refuses one that collides, and k keeps it outside S2.
-    start = tuple(scenario.theta_initial().tolist())
-    h.update(repr((FIT_CACHE_VERSION, _geometry_key(scenario), start, settings)).encode())
-    return h.hexdigest()[:24]
-
-
-def _fit_path(key: str) -> Path:
-    from swerve.diagrams.region_fit import _cache_dir
-
-    return _cache_dir().parent / "fits" / f"{key}.json"
 
 
 def _read_fits(key: str) -> list[JointRegionFit] | None:
@@ -496,52 +341,10 @@ def _write_fits(key: str, fits) -> None:
     write_cache(key, data)
 
 
-def read_cache(key: str):
-    """The JSON cached under ``key`` in the fits' cache, or None where there is
-    none or it is not JSON (the caller checks what it holds)."""
-    try:
-        return json.loads(_fit_path(key).read_text())
-    except (OSError, ValueError, RecursionError):
-        return None
-
-
-def write_cache(key: str, data) -> None:
-    """Writes a fit's JSON under ``key`` in the fits' cache, whole or not at
-    all; a cache that cannot be written is no error."""
-    path = _fit_path(key)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.name}.{os.getpid()}")
-        tmp.write_text(json.dumps(data))
-        os.replace(tmp, path)
-    except OSError:
-        pass
-
-
-def cached_or_refused(key: str, fit):
-    """``fit()``, with its refusal cached under ``key`` beside the fits: a fit
-    the same inputs refused is refused again at once, with the same message
-    (a fit takes seconds to refuse, a read of its refusal none). Only the
-    fit's own ScenarioError is kept; any other error is raised as it is."""
-    data = read_cache(f"{key}-refused")
-    if isinstance(data, dict) and {"key", "value", "accepted"} <= set(data):
-        raise ScenarioError(str(data["key"]), data["value"], str(data["accepted"]))
-    try:
-        return fit()
-    except ScenarioError as err:
-        value = err.value.tolist() if isinstance(err.value, np.ndarray) else err.value
-        try:
-            json.dumps(value)
-        except (TypeError, ValueError):
-            value = str(value)
-        write_cache(f"{key}-refused", {"key": err.key, "value": value, "accepted": err.accepted})
-        raise
-
-
 def _coverage_key(scenario: Scenario, regions, seed: int) -> tuple:
     """The coverage of S1 depends on the geometry and each S1, not on k."""
     shapes = tuple((tuple(r.theta0), tuple(map(tuple, as_ellipsoid(r).matrix))) for r in regions)
-    return (_geometry_key(scenario), shapes, seed)
+    return (geometry_key(scenario), shapes, seed)
 
 
 def _fit_one(scenario, oracle, index, named, samples, seed):
@@ -633,8 +436,11 @@ def forget_coverage(scenario: Scenario) -> None:
 
 
 def check_joint_regions(scenario: Scenario) -> None:
-    """The checks every n-joint run passes (see the module). Raises
-    ScenarioError saying what is wrong and what to do."""
+    """The checks of an n-joint run's regions that need no sampling: the
+    start and the goal outside every S2, each S2 of the box fit inside the
+    joints' box, no reference across a slab, the S2 apart (the coverage is
+    check_joint_coverage's). Raises ScenarioError saying what is wrong and
+    what to do."""
     model = planning(scenario)
     regions = [as_ellipsoid(r) for r in scenario.regions]
     several = len(regions) > 1
@@ -672,12 +478,15 @@ def check_joint_regions(scenario: Scenario) -> None:
                     f"regions[{i}] and regions[{j}]",
                     "their S2 meet; each squeeze needs an S2 of its own: lower their k",
                 )
-    from swerve.diagrams.plane_fit import check_plane_regions
 
-    check_plane_regions(scenario)
-    if all(is_plane_region(r) for r in regions):
-        check_joint_limits(scenario)
+
+def check_joint_coverage(scenario: Scenario) -> None:
+    """The coverage check of the box fit's regions: a one-sided 95 % lower
+    bound of at least COVERAGE_MIN on an independent sample (a plane region
+    has the plane check instead: swerve.diagrams.plane_fit)."""
+    if all(is_plane_region(r) for r in scenario.regions):
         return
+    several = len(scenario.regions) > 1
     estimate, lower_bound, total, poses = joint_coverage(scenario)
     if lower_bound < COVERAGE_MIN:
         raise ScenarioError(
@@ -687,7 +496,6 @@ def check_joint_regions(scenario: Scenario) -> None:
             f"sampled, a one-sided 95 % lower bound of {100 * lower_bound:.2f} % (at least "
             f"{100 * COVERAGE_MIN:g} % is needed): set [region] fit = true, or run `swerve fit`",
         )
-    check_joint_limits(scenario)
 
 
 def _check_not_crossing_a_slab(scenario: Scenario, region: EllipsoidRegion, key: str) -> None:
@@ -708,97 +516,3 @@ def _check_not_crossing_a_slab(scenario: Scenario, region: EllipsoidRegion, key:
             "and the reference crosses it: no path goes around a slab. Give the region "
             "bounds in at least two directions (L of two rows or more)",
         )
-
-
-LIMIT_SAMPLES_PER_S = 2000
-"""Poses per second of reference on which check_joint_limits evaluates D^-1."""
-
-
-_LIMITS: dict = {}
-
-
-def position_limits(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
-    """The arm's position limits (lower, upper), +-inf where it has none
-    (cached per arm; read off the controller's model, without a scene)."""
-    key = scenario.arm.key()
-    if key not in _LIMITS:
-        from swerve.diagrams.scene import make_controller_plant
-
-        plant = make_controller_plant(scenario)
-        lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
-        big = sampled_fit.UNBOUNDED_LIMIT
-        _LIMITS[key] = (
-            np.where(np.abs(lower) > big, -np.inf, lower),
-            np.where(np.abs(upper) > big, np.inf, upper),
-        )
-    return _LIMITS[key]
-
-
-def check_joint_limits(scenario: Scenario) -> None:
-    """Refuses a deformed reference D^-1(theta_r) that leaves the model's
-    position limits, naming the joint, the time and by how much (the paper
-    has no position limits; docs/reading.md, section 11)."""
-    lower, upper = position_limits(scenario)
-    if not (np.isfinite(lower).any() or np.isfinite(upper).any()):
-        return  # an arm without position limits (the paper's)
-    _check_start_within_limits(scenario, lower, upper)
-    transform = scenario.transform()
-    path = scenario.path()
-    end = path.end_time
-    times = np.linspace(
-        path.times[0], end, max(2, int(LIMIT_SAMPLES_PER_S * (end - path.times[0])))
-    )
-    for t in times:
-        theta = deformed(transform, path.value(t))
-        over = np.maximum(theta - upper, lower - theta)
-        j = int(np.argmax(over))
-        if over[j] > LIMIT_TOLERANCE:
-            side = "upper" if theta[j] > upper[j] else "lower"
-            limit = upper[j] if side == "upper" else lower[j]
-            raise ScenarioError(
-                "reference.waypoints",
-                f"joint {j + 1} at t = {t:.3f} s",
-                f"the deformed reference psi^-1(x_r) = {np.round(theta, 3).tolist()} passes "
-                f"joint {j + 1}'s {side} limit {limit:.4f} rad by {over[j]:.4f} rad: the arm "
-                "would have to leave its range to go around the obstacle; move the reference "
-                "or the obstacle, or lower k",
-            )
-
-
-def _check_start_within_limits(scenario: Scenario, lower, upper) -> None:
-    """Refuses an initial state past a joint's position limit, naming the joint."""
-    from swerve.diagrams.scene import load_model
-
-    theta = scenario.theta_initial()
-    over = np.maximum(theta - upper, lower - theta)
-    j = int(np.argmax(over))
-    if over[j] <= LIMIT_TOLERANCE:
-        return
-    model = load_model(scenario.arm)
-    movable = [model.plant.get_joint(i) for i in model.plant.GetJointIndices(model.arm)]
-    names = [joint.name() for joint in movable if joint.num_positions() > 0]
-    side, limit = ("upper", upper[j]) if theta[j] > upper[j] else ("lower", lower[j])
-    raise ScenarioError(
-        "initial.theta",
-        np.round(theta, 4).tolist(),
-        f"joint {j + 1} ({names[j] if j < len(names) else '?'}) starts at {theta[j]:.4f} rad, "
-        f"past its {side} position limit {limit:.4f} rad: start within the joint's range",
-    )
-
-
-def deformed(transform, theta_r) -> np.ndarray:
-    """psi^-1(P(theta_r)): the pose the arm is asked to follow."""
-    if isinstance(transform, JointTransform):
-        return transform.inverse(theta_r)
-    x = transform.output_terms(*np.asarray(theta_r, dtype=float).tolist(), 0.0, 0.0)
-    return transform.inverse(x[:2])
-
-
-def limit_violation(plant, theta: np.ndarray) -> float:
-    """The most any joint of the traces ``theta`` (N x n) goes past the
-    plant's position limits, rad (0 within them)."""
-    lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
-    if not len(theta):
-        return 0.0
-    over = np.maximum(theta - upper, lower - theta)
-    return float(max(0.0, over.max()))

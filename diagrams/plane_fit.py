@@ -33,13 +33,11 @@ import time
 
 import numpy as np
 
-from swerve.diagrams.joint_fit import (
-    K_MAX,
-    K_MIN,
+from swerve.diagrams.fit_cache import cached_or_refused, fit_file_key, read_cache, write_cache
+from swerve.diagrams.joint_fit import K_MAX, K_MIN, kept_apart, region_toml
+from swerve.diagrams.planning import (
     LIMIT_SAMPLES_PER_S,
-    _fit_file_key,
     arm_obstacle_pairs,
-    cached_or_refused,
     collisions,
     position_limits,
 )
@@ -119,8 +117,6 @@ class PlaneRegionFit:
     def toml(self, table: str = "[region]") -> str:
         """The region as a scenario file's table (9 digits: the plane check is
         exact to a cell)."""
-        from swerve.diagrams.joint_fit import region_toml
-
         return region_toml(self.region, table, digits=9, k_digits=6)
 
     def notes(self, which: str = "") -> str:
@@ -207,7 +203,7 @@ def fit_plane_regions(scenario: Scenario, *, margin: float | None = None, k=None
     ScenarioError naming what failed for each candidate plane and what the
     user can change."""
     margin = plane_margin(scenario) if margin is None else max(margin, PLANE_MARGIN)
-    key = _fit_file_key(scenario, "plane", margin, k, scenario.fit.fit_seed, PLANE_SETTINGS)
+    key = fit_file_key(scenario, "plane", margin, k, scenario.fit.fit_seed, PLANE_SETTINGS)
     cached = _read_cached(scenario, key)
     if cached is not None:
         return cached
@@ -233,8 +229,6 @@ def _read_cached(scenario: Scenario, key: str):
     """The cached plane fits of this key, or None when there are none or they
     are not sound: malformed, or failing the run's own plane check (a cache
     is a copy of a fit, never trusted more than a fresh one)."""
-    from swerve.diagrams.joint_fit import read_cache
-
     try:
         fits = [_from_dict(d) for d in read_cache(key)]
         if not fits:
@@ -258,14 +252,10 @@ def _from_dict(d: dict) -> PlaneRegionFit:
 
 
 def _write_cached(key: str, fits) -> None:
-    from swerve.diagrams.joint_fit import write_cache
-
     write_cache(key, [f.as_dict() for f in fits])
 
 
 def _fit_plane_regions(scenario: Scenario, margin: float, k):
-    from swerve.diagrams.joint_fit import _kept_apart
-
     check_waypoints_clear(scenario, margin)
     fits = []
     for index in range(len(scenario.obstacles)):
@@ -281,7 +271,7 @@ def _fit_plane_regions(scenario: Scenario, margin: float, k):
             "region away from the reference by hand (theta0 and semi_axes), or move the "
             "obstacle into its way",
         )
-    return _kept_apart(fits) if k is None and len(fits) > 1 else fits
+    return kept_apart(fits) if k is None and len(fits) > 1 else fits
 
 
 def check_waypoints_clear(scenario: Scenario, margin: float) -> None:

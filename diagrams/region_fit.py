@@ -3,7 +3,7 @@
 The arm is posed on an N x N grid over the joint-space torus and measured with
 the diagram's own SceneGraph query (ClearanceMonitor's); the math of the fit
 is in swerve.systems.fit. The grid is cached per geometry, in memory and on
-disk (in Swerve's cache folder, ``_cache_dir``'s parent: ``$SWERVE_CACHE_DIR``,
+disk (in Swerve's cache folder, swerve.diagrams.fit_cache: ``$SWERVE_CACHE_DIR``,
 else ``$XDG_CACHE_HOME/swerve``, else ``~/.cache/swerve``), so a repeated run
 does not pay for it again.
 """
@@ -18,9 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
+from swerve.diagrams.fit_cache import grids_folder
+from swerve.diagrams.planning import check_joint_limits
 from swerve.diagrams.scenario import REGION_GRID, Scenario
 from swerve.systems import fit
-from swerve.systems.checks import ScenarioError, format_value, instance
+from swerve.systems.checks import ScenarioError
 from swerve.systems.region import JointSpaceRegion
 
 DEFAULT_GRID = REGION_GRID
@@ -61,14 +63,6 @@ def _geometry_key(scenario: Scenario, obstacle, n: int) -> str:
     return h.hexdigest()[:24]
 
 
-def _cache_dir() -> Path:
-    """The grids' folder in Swerve's cache folder, which is $SWERVE_CACHE_DIR
-    where it is set, else $XDG_CACHE_HOME/swerve, else ~/.cache/swerve (the
-    n-joint fits are in its sibling ``fits``: swerve.diagrams.joint_fit)."""
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(os.environ.get("SWERVE_CACHE_DIR") or os.path.join(base, "swerve"), "grids")
-
-
 MAX_CLEARANCE = 1e3
 """m: no clearance of an arm within the scenario's bounds reaches 1 km; a
 cached grid beyond it is not one Swerve measured."""
@@ -105,7 +99,7 @@ def obstacle_clearances(scenario: Scenario, n: int = DEFAULT_GRID) -> tuple[np.n
     for obstacle in scenario.obstacles:
         key = _geometry_key(scenario, obstacle, n)
         if key not in _GRIDS:
-            path = _cache_dir() / f"{key}.npy"
+            path = grids_folder() / f"{key}.npy"
             cached = _read_grid(path, n)
             if cached is not None:
                 _GRIDS[key] = cached
@@ -345,13 +339,12 @@ def torus_fit_applies(arm) -> bool:
     return joints == 2
 
 
-def fit_regions(
+def fit_torus_regions(
     scenario: Scenario,
     *,
     grid: int = DEFAULT_GRID,
     margin: float = 0.0,
     k: float | None = None,
-    mode: bool | str = True,
 ) -> list[RegionFit]:
     """One region per component of the joint-space obstacle, each fitted to
     its component with its own k (see the module and swerve.systems.fit),
@@ -360,11 +353,8 @@ def fit_regions(
     both. Raises ScenarioError, naming the region key, when nothing
     collides, a component wraps around the torus, two regions cannot be
     separated, or no k > 1 fits; or, before any of that, when the start or
-    the goal is in collision (no region can leave either outside it)."""
-    instance("scenario", scenario, Scenario)
-    if not torus_fit_applies(scenario):  # sampled, in n joints (swerve.diagrams.joint_fit)
-        return _fit_in_joints(scenario, margin, k, mode)
-    _check_torus_mode(mode)
+    the goal is in collision (no region can leave either outside it). The
+    torus sampler of swerve.diagrams.fitting.fit_regions, for two joints."""
     check_fit_arguments(scenario, grid=grid, margin=margin, k=k)
     axis, colliding, components, ellipses = fit_ellipses(scenario, grid=grid, margin=margin)
     ks, bounds = _torus_ks(scenario, components, ellipses, k)
@@ -433,7 +423,7 @@ def _torus_ks(scenario: Scenario, components, ellipses, k) -> tuple[list, list]:
     return ks, bounds
 
 
-def _check_torus_mode(mode) -> None:
+def check_torus_mode(mode) -> None:
     if mode not in (True, False):
         raise ScenarioError(
             "region.fit",
@@ -443,63 +433,11 @@ def _check_torus_mode(mode) -> None:
         )
 
 
-def _fit_in_joints(scenario: Scenario, margin: float, k, mode):
-    """The box fit, the plane fit, or (mode true) the box fit where its regions
-    pass the run's checks and the plane fit where they do not."""
-    from swerve.diagrams.joint_fit import check_joint_regions, fit_joint_regions
-    from swerve.diagrams.plane_fit import fit_plane_regions
-    from swerve.diagrams.scene import check_model
-
-    check_model(scenario)  # a model that cannot be used is no fit's refusal
-    if mode == "plane":
-        return fit_plane_regions(scenario, margin=margin, k=k)
-    if mode == "box":
-        return fit_joint_regions(scenario, margin=margin, k=k)
-    try:
-        fits = fit_joint_regions(scenario, margin=margin, k=k)
-        check_joint_regions(scenario.replace(regions=[f.region for f in fits]))
-        return fits
-    except ScenarioError as box:
-        if not box.key.startswith("region"):
-            raise  # not the region's refusal: the input itself
-        try:
-            fits = fit_plane_regions(scenario, margin=margin, k=k)
-            why = f"{box.key} = {format_value(box.value)}: {box.accepted}"
-            return [dataclasses.replace(f, instead_of=why) for f in fits]
-        except ScenarioError as flat:
-            raise ScenarioError(
-                "region.fit",
-                True,
-                f"neither fit serves: the plane fit: {flat.accepted}; the box fit: {box.key} = "
-                f"{format_value(box.value)}: {box.accepted}",
-            ) from None
-
-
-def fit_region(
-    scenario: Scenario,
-    *,
-    grid: int = DEFAULT_GRID,
-    margin: float = 0.0,
-    k: float | None = None,
-) -> RegionFit:
-    """The one fitted region of a scenario whose joint-space obstacle is one
-    component (fit_regions, which this calls, fits several)."""
-    fits = fit_regions(scenario, grid=grid, margin=margin, k=k)
-    if len(fits) > 1:
-        raise ScenarioError(
-            "region.fit",
-            True,
-            f"the joint-space obstacle has {len(fits)} components, one region each: use "
-            "fit_regions",
-        )
-    return fits[0]
-
-
 def coverage(scenario: Scenario, regions=None, *, grid: int = DEFAULT_GRID) -> float:
     """The share of the scenario's colliding configurations (on a grid x grid
     sampling of the torus) that the S1 of ``regions`` (a region or several;
     the scenario's own by default) cover, 2 pi copies counted; 1.0 when
-    nothing collides. Raises ScenarioError as check_region's (b)."""
+    nothing collides. Raises ScenarioError as check_torus_regions' (b)."""
     check_fit_arguments(scenario, grid=grid, margin=0.0, k=None)
     if regions is None:
         regions = scenario.regions
@@ -517,9 +455,10 @@ def _in_s1_copy(region: JointSpaceRegion, points) -> np.ndarray:
     return fit.inside(region, points) & ~fit.inside(region, points, wrapped=False)
 
 
-def check_region(scenario: Scenario, *, grid: int | None = None) -> None:
-    """The checks every run passes before it starts (docs/reading.md,
-    sections 8 and 9), for fitted or hand-given regions, each region in turn.
+def check_torus_regions(scenario: Scenario, *, grid: int | None = None) -> None:
+    """The checks every run of two joints' regions passes before it starts
+    (docs/reading.md, sections 8 and 9), for fitted or hand-given regions,
+    each region in turn: the torus part of swerve.diagrams.fitting.check_regions.
     Raises ScenarioError, whose message says what is wrong and what to do:
 
     (e) no waypoint, not the initial state and no reference segment lies in a
@@ -533,12 +472,6 @@ def check_region(scenario: Scenario, *, grid: int | None = None) -> None:
     The geometry is sampled on a ``grid`` x ``grid`` grid (by default the
     scenario's region.grid).
     """
-    instance("scenario", scenario, Scenario)
-    from swerve.diagrams.joint_fit import check_joint_limits, check_joint_regions
-
-    if not scenario.planar_regions:
-        check_joint_regions(scenario)
-        return
     check_joint_limits(scenario)
     grid = scenario.fit.grid if grid is None else grid
     check_fit_arguments(scenario, grid=grid, margin=0.0, k=None)
@@ -665,7 +598,7 @@ def k_for_reference(scenario: Scenario) -> Scenario:
             regions.append(dataclasses.replace(region, k=k) if lowered else region)
             continue
         k, _ = fit.choose_k(region, named, k_max=region.k)
-        # unchanged where k cannot be lowered: check_region says why
+        # unchanged where k cannot be lowered: check_regions says why
         lowered = k < region.k and k > 1.0
         regions.append(dataclasses.replace(region, k=k) if lowered else region)
     return scenario.replace(regions=regions)

@@ -11,7 +11,7 @@ from pydrake.systems.analysis import GetIntegrationSchemes, ResetIntegratorFromF
 from pydrake.systems.framework import EventStatus
 
 from swerve.diagrams import budget
-from swerve.diagrams.region_fit import check_region
+from swerve.diagrams.fitting import check_regions, check_start
 from swerve.diagrams.scenario import PAPER, Scenario
 from swerve.diagrams.summary import Summary
 from swerve.diagrams.swerve_diagram import (
@@ -20,7 +20,6 @@ from swerve.diagrams.swerve_diagram import (
     SwerveDiagram,
     arm_reach,
     check_log_period,
-    check_start,
     clearance_along,
     make_swerve_diagram,
 )
@@ -400,7 +399,7 @@ def _variant_figures(swerve: SwerveDiagram, traces) -> dict:
 
 def limit_violation(swerve: SwerveDiagram, theta) -> float:
     """How far the traces went past the arm's position limits, rad."""
-    from swerve.diagrams.joint_fit import limit_violation as past_limits
+    from swerve.diagrams.planning import limit_violation as past_limits
 
     return past_limits(swerve.plant, np.asarray(theta))
 
@@ -548,7 +547,7 @@ def simulate(
         time_controller=time_controller,
     )
     check_start(swerve)
-    check_region(scenario)
+    check_regions(scenario)
     simulator = Simulator(swerve.diagram)
     last: dict = {}
     failure, integ, wall = _advance(

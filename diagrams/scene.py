@@ -14,6 +14,7 @@ from pydrake.geometry import (
     Capsule,
     CollisionFilterDeclaration,
     Cylinder,
+    Ellipsoid,
     GeometrySet,
     SceneGraph,
     Sphere,
@@ -361,6 +362,21 @@ def _check_chain(plant: MultibodyPlant, scene_graph, arm, spec: Arm) -> None:
             )
 
 
+def bounding_radius(shape) -> float | None:
+    """The radius of a sphere about the shape's frame that holds it, or None."""
+    if isinstance(shape, Capsule):
+        return 0.5 * shape.length() + shape.radius()
+    if isinstance(shape, Cylinder):
+        return float(np.hypot(0.5 * shape.length(), shape.radius()))
+    if isinstance(shape, Sphere):
+        return shape.radius()
+    if isinstance(shape, Box):
+        return 0.5 * float(np.linalg.norm([shape.width(), shape.depth(), shape.height()]))
+    if isinstance(shape, Ellipsoid):
+        return max(shape.a(), shape.b(), shape.c())
+    return None
+
+
 MAX_REACH = 100.0
 """m: the farthest an arm's links may reach from its base (the obstacles'
 centres are bounded by 100 m too, systems.checks.BOUNDS)."""
@@ -370,13 +386,11 @@ def model_reach(plant: MultibodyPlant, scene_graph, arm) -> float:
     """An upper bound on how far the arm's links reach from its base, m:
     every joint's offsets on both its bodies, plus the farthest point of any
     body's collision shapes from its origin (a mesh counts by its pose)."""
-    from swerve.diagrams.swerve_diagram import _bounding_radius
-
     inspector = scene_graph.model_inspector()
 
     def extent(geometry) -> float:
         pose = inspector.GetPoseInFrame(geometry)
-        radius = _bounding_radius(inspector.GetShape(geometry)) or 0.0
+        radius = bounding_radius(inspector.GetShape(geometry)) or 0.0
         return float(np.linalg.norm(pose.translation())) + radius
 
     total = 0.0

@@ -14,7 +14,7 @@ import functools
 
 import numpy as np
 from pydrake.common import RandomDistribution
-from pydrake.geometry import Box, Capsule, Cylinder, Ellipsoid, Role, SceneGraph, Sphere
+from pydrake.geometry import Role, SceneGraph
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import (
@@ -27,12 +27,12 @@ from pydrake.systems.primitives import (
     ZeroOrderHold,
 )
 
-from swerve.diagrams.budget import WallTimeExceeded
 from swerve.diagrams.controller import SwerveController, add_swerve_controller
 from swerve.diagrams.scenario import MAX_SAMPLES, PAPER, Scenario
 from swerve.diagrams.scene import (
     Scene,
     add_plant_and_scene,
+    bounding_radius,
     controller_model_context,
     make_controller_plant,
     turns_in_plane,
@@ -318,21 +318,6 @@ def clearance_along(swerve: SwerveDiagram, thetas) -> np.ndarray:
     return np.array([scratch(theta) for theta in points], dtype=float)
 
 
-def _bounding_radius(shape) -> float | None:
-    """The radius of a sphere about the shape's frame that holds it, or None."""
-    if isinstance(shape, Capsule):
-        return 0.5 * shape.length() + shape.radius()
-    if isinstance(shape, Cylinder):
-        return float(np.hypot(0.5 * shape.length(), shape.radius()))
-    if isinstance(shape, Sphere):
-        return shape.radius()
-    if isinstance(shape, Box):
-        return 0.5 * float(np.linalg.norm([shape.width(), shape.depth(), shape.height()]))
-    if isinstance(shape, Ellipsoid):
-        return max(shape.a(), shape.b(), shape.c())
-    return None
-
-
 def arm_reach(swerve: SwerveDiagram, samples: int = 73) -> float:
     """The farthest any point of the arm's collision geometry gets from the
     base (joint 1's axis), m, over theta2 (theta1 only turns the arm).
@@ -364,7 +349,7 @@ def _bounding_spheres(plant, arm, inspector, context):
         body = plant.get_body(index)
         X_WB = plant.EvalBodyPoseInWorld(context, body)
         for geometry_id in plant.GetCollisionGeometriesForBody(body):
-            radius = _bounding_radius(inspector.GetShape(geometry_id))
+            radius = bounding_radius(inspector.GetShape(geometry_id))
             yield body, X_WB, (X_WB @ inspector.GetPoseInFrame(geometry_id)).translation(), radius
 
 
@@ -405,39 +390,3 @@ def chain_reach(swerve: SwerveDiagram) -> float:
             reach, chain(body.index()) + float(np.linalg.norm(p - X_WB.translation())) + radius
         )
     return reach
-
-
-def check_start(swerve: SwerveDiagram) -> None:
-    """Raises ScenarioError if the arm starts in collision with an obstacle."""
-    theta = swerve.scenario.theta_initial()
-    clearance = clearance_along(swerve, [theta])[0]
-    if clearance < 0:
-        raise ScenarioError(
-            "initial.theta",
-            theta.tolist(),
-            f"the arm starts in collision with the obstacle (clearance {clearance:.4f} m); "
-            "start it clear of the obstacle",
-        )
-
-
-def check_scenario(scenario: Scenario, *, variant: bool = True) -> None:
-    """Everything about a scenario that needs the models, checked without
-    simulating: the arm's model loads as an arm the method can drive, the
-    scenario's variant runs its psi (with ``variant``; a command that runs
-    variants of its own passes False), the arm does not start in collision,
-    and the regions pass the checks of region_fit.check_region. Raises
-    ScenarioError."""
-    from swerve.diagrams.region_fit import check_region
-
-    try:
-        swerve = make_swerve_diagram(scenario, variant=None if variant else "none", log_period=None)
-    except (ScenarioError, WallTimeExceeded):
-        raise  # (the budget's end is the command's, not the model's)
-    except (RuntimeError, ValueError) as err:  # what load_model did not foresee
-        from swerve.diagrams.drake_messages import plain
-
-        raise ScenarioError(
-            "arm.urdf", scenario.arm.urdf, f"could not be used: {plain(err)}"
-        ) from None
-    check_start(swerve)
-    check_region(scenario)

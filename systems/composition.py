@@ -105,7 +105,7 @@ class Transform:
     One region with the polar output map is the paper's psi (14), computed
     by the very same functions (swerve.systems.region), so the paper's
     figures do not move. The caller checks disjointness
-    (swerve.diagrams.region_fit.check_region); where two S2 overlapped, the
+    (swerve.diagrams.fitting.check_regions); where two S2 overlapped, the
     first region holding theta would win.
 
     Args:

@@ -130,10 +130,10 @@ def test_the_figure_takes_success_rates_of_0_and_1(tmp_path):
 
 
 def test_the_runs_are_kept_when_the_report_fails(tmp_path, monkeypatch):
-    from swerve.cli import _save_bench_rows
+    from swerve.commands.failed_runs import save_bench_rows
 
     monkeypatch.chdir(tmp_path)
-    saved = _save_bench_rows([_row("full", True), _row("governed", False)])
+    saved = save_bench_rows([_row("full", True), _row("governed", False)])
     with open(saved) as f:
         rows = list(csv.DictReader(f))
     assert saved.parent.resolve() == (tmp_path / "results" / "failed").resolve()

@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from swerve.diagrams import scene, swerve_diagram
+from swerve.diagrams import fitting, scene
 from swerve.diagrams.budget import WallTimeExceeded
 from swerve.diagrams.scenario import PAPER
 
@@ -36,6 +36,6 @@ def test_building_the_diagram_lets_the_budgets_end_through(monkeypatch):
     def interrupted(*args, **kwargs):
         raise WallTimeExceeded("the command took more than its budget")
 
-    monkeypatch.setattr(swerve_diagram, "make_swerve_diagram", interrupted)
+    monkeypatch.setattr(fitting, "make_swerve_diagram", interrupted)
     with pytest.raises(WallTimeExceeded):
-        swerve_diagram.check_scenario(PAPER)
+        fitting.check_scenario(PAPER)

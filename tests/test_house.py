@@ -287,3 +287,87 @@ def test_no_variant_is_dispatched_by_comparing_strings_outside_the_variant_table
                         if isinstance(value, ast.Constant) and value.value in names:
                             found.append(f"{path.relative_to(REPO)}:{node.lineno}")
     assert not found, found
+
+
+PACKAGE_NAMES = {
+    "cli": "swerve",
+    "cli/commands": "swerve.commands",
+    "diagrams": "swerve.diagrams",
+    "systems": "swerve.systems",
+    "analysis": "swerve.analysis",
+    "urdf": "swerve.urdf",
+}
+
+
+def _modules() -> dict:
+    """swerve's module names -> their files."""
+    out = {}
+    for folder, package in PACKAGE_NAMES.items():
+        for path in sorted((REPO / folder).glob("*.py")):
+            out[package if path.stem == "__init__" else f"{package}.{path.stem}"] = path
+    return out
+
+
+def _imported(name: str, path: Path, modules: dict) -> set:
+    """The swerve modules a module imports anywhere in it (inside functions
+    too: an import deferred to a call is a dependency all the same)."""
+    package = name if path.stem == "__init__" else name.rpartition(".")[0]
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            out |= {a.name for a in node.names if a.name in modules}
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                parts = package.split(".")[: len(package.split(".")) - node.level + 1]
+                base = ".".join(parts + ([node.module] if node.module else []))
+            for alias in node.names:
+                if f"{base}.{alias.name}" in modules:
+                    out.add(f"{base}.{alias.name}")
+                elif base in modules:
+                    out.add(base)
+    out.discard(name)
+    return out
+
+
+def _cycles(graph: dict) -> list:
+    """The strongly connected components of more than one module (Tarjan)."""
+    index, low, stack, on, found = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in sorted(graph[v]):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                found.append(sorted(component))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return found
+
+
+def test_the_cycle_finder_finds_a_cycle():
+    assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    assert _cycles({"a": {"b"}, "b": set()}) == []
+
+
+def test_no_module_imports_one_that_imports_it_back():
+    modules = _modules()
+    graph = {name: _imported(name, path, modules) for name, path in modules.items()}
+    assert "swerve.diagrams.planning" in graph["swerve.diagrams.plane_fit"]  # the finder reads
+    assert not _cycles(graph), _cycles(graph)

@@ -22,8 +22,8 @@ import pytest
 from cli_runner import command
 
 from swerve.cli import main
-from swerve.diagrams import PAPER, add_swerve_controller, make_swerve_diagram, simulate
-from swerve.diagrams.region_fit import fit_regions
+from swerve.diagrams import PAPER, add_swerve_controller, fit_cache, make_swerve_diagram, simulate
+from swerve.diagrams.fitting import fit_regions
 from swerve.diagrams.scenario_file import load_scenario
 from swerve.systems.checks import ScenarioError
 
@@ -333,21 +333,20 @@ def private_cache(tmp_path, monkeypatch):
 def test_the_cache_folder_is_swerve_cache_dir_else_under_xdg_cache_home_else_home(
     tmp_path, monkeypatch
 ):
-    from swerve.diagrams import joint_fit, region_fit
 
     monkeypatch.setenv("SWERVE_CACHE_DIR", str(tmp_path / "own"))
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
     monkeypatch.setenv("HOME", str(tmp_path / "home"))
-    assert region_fit._cache_dir() == tmp_path / "own" / "grids"
-    assert joint_fit._fit_path("k") == tmp_path / "own" / "fits" / "k.json"
+    assert fit_cache.grids_folder() == tmp_path / "own" / "grids"
+    assert fit_cache.fit_path("k") == tmp_path / "own" / "fits" / "k.json"
     for unset in ("", None):  # set but empty, or not set: as before the variable
         if unset is None:
             monkeypatch.delenv("SWERVE_CACHE_DIR")
         else:
             monkeypatch.setenv("SWERVE_CACHE_DIR", unset)
-        assert region_fit._cache_dir() == tmp_path / "xdg" / "swerve" / "grids"
+        assert fit_cache.grids_folder() == tmp_path / "xdg" / "swerve" / "grids"
     monkeypatch.delenv("XDG_CACHE_HOME")
-    assert region_fit._cache_dir() == tmp_path / "home" / ".cache" / "swerve" / "grids"
+    assert fit_cache.grids_folder() == tmp_path / "home" / ".cache" / "swerve" / "grids"
 
 
 @pytest.mark.parametrize(
@@ -415,7 +414,7 @@ def test_an_n_joint_fit_cache_that_lies_is_refitted(private_cache, monkeypatch, 
         **{"region.fit_samples": 1024}
     )
     settings = (scenario.fit.margin, scenario.fit.fit_samples, scenario.fit.fit_seed, None)
-    key = joint_fit._fit_file_key(scenario, *settings)
+    key = fit_cache.fit_file_key(scenario, *settings)
     region = joint_fit.EllipsoidRegion(
         theta0=scenario.regions[0].theta0, L=scenario.regions[0].L, k=1.5
     )
@@ -445,7 +444,7 @@ def test_an_n_joint_fit_cache_that_lies_is_refitted(private_cache, monkeypatch, 
     fitted = []
     monkeypatch.setattr(joint_fit, "_fit_joint_regions", lambda *args: fitted.append(1) or truth)
     assert joint_fit.fit_joint_regions(scenario) and fitted == []  # the cache holds
-    path = joint_fit._fit_path(key)
+    path = fit_cache.fit_path(key)
     data = json.loads(path.read_text())
     if lie.startswith(("{", "[")):
         path.write_text(lie)

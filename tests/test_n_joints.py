@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from swerve.diagrams import joint_fit
+from swerve.diagrams import joint_fit, planning
 from swerve.diagrams.run import simulate
 from swerve.diagrams.scenario import Arm, Obstacle, Reference
 from swerve.diagrams.scenario_file import load_scenario
@@ -161,9 +161,9 @@ def test_a_3d_obstacle_is_measured_at_its_true_distance(spatial, obstacle, expec
 def test_the_fits_coverage_bound_holds_on_a_dense_independent_sample(three_link):
     (fit,) = joint_fit.fit_joint_regions(three_link)
     assert fit.fit.coverage_bound >= joint_fit.COVERAGE_MIN
-    model = joint_fit.planning(three_link)
+    model = planning.planning(three_link)
     poses = np.random.default_rng(12345).uniform(model.lower, model.upper, (1 << 17, 3))
-    hits = poses[joint_fit.collisions(three_link)(poses)[0]]
+    hits = poses[planning.collisions(three_link)(poses)[0]]
     covered = sampled_fit.in_s1(fit.region.matrix, np.asarray(fit.region.theta0), hits)
     assert len(hits) > 300
     assert covered.mean() >= fit.fit.coverage_bound
@@ -178,7 +178,7 @@ def test_a_deformed_reference_past_a_joint_limit_is_refused(spatial):
         reference=Reference(times=(0.0, 2.0), waypoints=((-1.5, 1.35, 0.0), (1.5, 1.35, 0.0))),
     )
     with pytest.raises(ScenarioError) as refused:
-        joint_fit.check_joint_limits(scenario)
+        planning.check_joint_limits(scenario)
     message = str(refused.value)
     assert "joint 2" in message and "upper limit 1.6000 rad by" in message and "t = " in message
 
@@ -233,7 +233,7 @@ def test_diffik_runs_an_arm_of_three_joints_its_command_within_vmax(three_link):
 def test_a_random_problem_of_the_3_link_arm_is_deterministic_and_reruns():
     from swerve.analysis.arm_problems import arm_scenario
     from swerve.analysis.bench import draw_problem
-    from swerve.diagrams.region_fit import check_region
+    from swerve.diagrams.fitting import check_regions
     from swerve.diagrams.scenario_file import scenario_from_dict
 
     base = arm_scenario("three_link")
@@ -241,7 +241,7 @@ def test_a_random_problem_of_the_3_link_arm_is_deterministic_and_reruns():
     assert first is not None and first == draw_problem(0, 7, base=base)
     problem = scenario_from_dict(first)
     assert problem.num_joints == 3 and problem.obstacles[0].shape == "sphere"
-    check_region(problem)  # the problem file passes every check a run makes
+    check_regions(problem)  # the problem file passes every check a run makes
 
 
 @pytest.mark.parametrize(

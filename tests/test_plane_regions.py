@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from swerve.diagrams import plane_fit
-from swerve.diagrams.region_fit import check_region
+from swerve.diagrams.fitting import check_regions
 from swerve.diagrams.run import simulate
 from swerve.diagrams.scenario import Obstacle
 from swerve.diagrams.scenario_file import load_scenario
@@ -111,7 +111,7 @@ def test_the_plane_fit_certifies_a_sphere_at_the_middle_of_a_link(mid_link):
     assert plane.is_plane_region(f.region)
     assert f.clearance >= plane_fit.PLANE_MARGIN and f.region.k > 1.2
     assert abs(np.asarray(f.e) @ np.asarray(f.u)) < 1e-12
-    check_region(mid_link.replace(regions=[f.region]))  # the run's checks pass
+    check_regions(mid_link.replace(regions=[f.region]))  # the run's checks pass
 
 
 def test_a_region_with_a_colliding_cell_in_s2_outside_s1_is_refused(mid_link):
@@ -154,7 +154,7 @@ def test_governed_goes_around_a_sphere_at_the_middle_of_a_link(mid_link):
 
 
 def _sphere_at_tip(scenario, pose):
-    from swerve.diagrams.joint_fit import planning
+    from swerve.diagrams.planning import planning
     from swerve.urdf import TIP_FRAME
 
     model = planning(scenario)
@@ -212,7 +212,7 @@ def test_a_plane_region_given_by_hand_runs_with_the_plane_check(mid_link, tmp_pa
     path.write_text(MID_LINK.replace('[region]\nfit = "plane"\n', f.toml()))
     given = load_scenario(path)
     assert not given.fit.fit and plane.is_plane_region(given.regions[0])
-    check_region(given)
+    check_regions(given)
     assert plane.guarantee(given.regions) == "references in the plane"
 
 
@@ -221,7 +221,7 @@ def test_fit_true_takes_the_plane_fit_where_the_box_fit_does_not_serve(tmp_path)
     path.write_text(MID_LINK.replace('fit = "plane"', "fit = true"))
     scenario = load_scenario(path)
     assert plane.is_plane_region(scenario.regions[0])
-    from swerve.diagrams.region_fit import fit_regions
+    from swerve.diagrams.fitting import fit_regions
 
     (f,) = fit_regions(scenario, mode=True)
     assert f.kind == "plane" and "no k > 1.2 fits" in f.instead_of
@@ -272,7 +272,7 @@ def test_a_plane_region_away_from_the_reference_is_refused_where_the_reference_h
     theta0 = np.asarray(f.region.theta0) + [2.5, 0.0, 0.0]
     away = EllipsoidRegion(theta0=tuple(theta0), L=f.region.matrix, k=f.region.k)
     with pytest.raises(ScenarioError) as refused:
-        check_region(mid_link.replace(regions=[away]))
+        check_regions(mid_link.replace(regions=[away]))
     assert "clearance -" in str(refused.value)
 
 

@@ -16,7 +16,8 @@ from cli_runner import swerve, swerve_process
 from test_failure_paths import PAPER_TOML, complete_traces, names, no_traceback, start
 
 from swerve.diagrams import PAPER, add_swerve_controller, make_swerve_diagram, simulate
-from swerve.diagrams.region_fit import check_region, coverage, fit_regions
+from swerve.diagrams.fitting import check_regions, fit_regions
+from swerve.diagrams.region_fit import coverage
 from swerve.diagrams.scenario import Obstacle
 from swerve.diagrams.scenario_file import ScenarioFileError, load_scenario
 from swerve.diagrams.swerve_diagram import clearance_along
@@ -42,7 +43,7 @@ from swerve.systems.checks import ScenarioError
         (lambda: fit_regions(PAPER, margin=math.nan), "region.margin"),
         (lambda: fit_regions("paper"), "scenario"),
         (lambda: coverage(PAPER, grid=1.5), "region.grid"),
-        (lambda: check_region(None), "scenario"),
+        (lambda: check_regions(None), "scenario"),
         (lambda: add_swerve_controller(None, None, None, PAPER), "builder"),
         (lambda: load_scenario(None, {"control.speed": (1.0, "--speed")}), "control.speed"),
     ],

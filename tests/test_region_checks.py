@@ -10,7 +10,8 @@ import pytest
 from cli_runner import swerve
 
 from swerve.diagrams import PAPER, simulate
-from swerve.diagrams.region_fit import check_region, fit_region, k_for_reference, torus_clearance
+from swerve.diagrams.fitting import check_regions, fit_region
+from swerve.diagrams.region_fit import k_for_reference, torus_clearance
 from swerve.diagrams.summary import Summary
 from swerve.systems.checks import ScenarioError
 from swerve.systems.region import in_s1
@@ -130,16 +131,16 @@ def test_the_python_simulate_checks_too():
 
 
 def test_the_papers_hand_region_passes():
-    check_region(PAPER)
+    check_regions(PAPER)
 
 
 def test_k_is_lowered_for_a_reference_that_starts_in_s2():
     b = PAPER.replace(**{"reference.waypoints": ((2.6, -0.5), (2.6, -0.5), (0.4, 0.6))})
     with pytest.raises(ScenarioError, match="lies inside S2"):
-        check_region(b)
+        check_regions(b)
     lowered = k_for_reference(b)
     assert 1.0 < lowered.regions[0].k < 1.6
-    check_region(lowered)
+    check_regions(lowered)
 
 
 def test_the_fit_on_the_papers_obstacle():

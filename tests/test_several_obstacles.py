@@ -11,7 +11,7 @@ import pytest
 from cli_runner import swerve
 
 from swerve.analysis.scenes import PEAK_MAX, SETTLED, run_scenes, summarize_scenes, toml_text
-from swerve.diagrams.region_fit import check_region, fit_regions
+from swerve.diagrams.fitting import check_regions, fit_regions
 from swerve.diagrams.run import simulate
 from swerve.diagrams.scenario import PAPER, Obstacle
 from swerve.diagrams.scenario_file import load_scenario, read_toml, scenario_from_dict
@@ -46,7 +46,7 @@ def test_every_component_gets_its_own_region_kept_apart(two):
     fits = fit_regions(two, grid=two.fit.grid)
     assert [f.obstacles for f in fits] == [(0,), (1,)]
     assert all(f.coverage == 1.0 for f in fits)
-    check_region(two)  # the checks every run makes pass
+    check_regions(two)  # the checks every run makes pass
 
 
 def test_one_table_of_obstacles_is_the_single_obstacle():
@@ -136,14 +136,14 @@ def _with_k(two, *ks):
 def test_regions_whose_s2_meet_are_refused(two):
     # Each k alone keeps the start and the goal outside (1.63 and 1.84 would).
     with pytest.raises(ScenarioError, match=r"their S2 meet.*lower regions\[0\]\.k"):
-        check_region(_with_k(two, 1.6, 1.8))
+        check_regions(_with_k(two, 1.6, 1.8))
 
 
 def test_regions_whose_s1_meet_are_refused_as_too_close(two):
     first, second = two.regions
     moved = dataclasses.replace(first, theta0=(first.theta0[0] + 0.6, 0.0), k=1.05)
     with pytest.raises(ScenarioError, match="their S1 meet too.*too close in joint space"):
-        check_region(two.replace(regions=[first, moved]))
+        check_regions(two.replace(regions=[first, moved]))
 
 
 def test_a_goal_inside_the_second_s2_is_refused(two):
@@ -153,7 +153,7 @@ def test_a_goal_inside_the_second_s2_is_refused(two):
     goal = tuple(np.array(second.theta0) + r * np.array([np.cos(phi), np.sin(phi)]))
     s = two.replace(**{"reference.waypoints": (*two.reference.waypoints[:-1], goal)})
     with pytest.raises(ScenarioError, match=r"inside S2 of regions\[1\].*regions\[1\]\.k"):
-        check_region(s)
+        check_regions(s)
 
 
 def test_obstacles_too_close_in_joint_space_are_refused_naming_them():

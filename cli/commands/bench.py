@@ -85,7 +85,7 @@ def run(args) -> int:
         write_bench,
     )
     from swerve.analysis.output import check_report_folder, output_lock
-    from swerve.cli import _save_bench_rows
+    from swerve.commands.failed_runs import save_bench_rows
 
     scheduler = args.scheduler
     if scheduler is not None:
@@ -117,7 +117,7 @@ def run(args) -> int:
         except Exception:
             # The runs took long: keep them whole even when the report fails.
             try:
-                saved = _save_bench_rows(rows)
+                saved = save_bench_rows(rows)
                 print(f"swerve bench: the runs are kept in {saved}", file=sys.stderr)
             except Exception as err:  # the report's error is the one to tell
                 print(f"swerve bench: the runs could not be kept either: {err}", file=sys.stderr)

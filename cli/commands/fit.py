@@ -101,7 +101,7 @@ def run(args) -> int:
 
 def _fitted(args):
     """The scenario the options describe, loaded, and its fitted regions."""
-    from swerve.diagrams.region_fit import fit_regions
+    from swerve.diagrams.fitting import fit_regions
     from swerve.diagrams.scenario_file import ScenarioFileError, load_scenario
 
     try:

@@ -17,8 +17,8 @@ def scenario_of(args, *, runs_variant: bool = True):
     the file's before any check; with ``runs_variant``, checked with the
     models for the scenario's variant. Raises BadInput naming where a refused
     value came from (the option, or the file)."""
+    from swerve.diagrams.fitting import check_scenario
     from swerve.diagrams.scenario_file import ScenarioFileError, load_scenario, source_of
-    from swerve.diagrams.swerve_diagram import check_scenario
 
     overrides = scenario_overrides(args)
     path = getattr(args, "scenario", None)

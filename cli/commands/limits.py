@@ -32,7 +32,7 @@ def add_parser(commands) -> None:
 
 def run(args) -> int:
     from swerve.analysis.limits import limits_markdown, run_limits
-    from swerve.cli import save_failed_traces
+    from swerve.commands.failed_runs import save_failed_traces
 
     def failed(case, result):
         save_failed_traces(result, case.name.replace(" ", "_").replace("/", "_"), "limits")

@@ -40,7 +40,7 @@ def add_parser(commands) -> None:
 def run(args) -> int:
     from swerve.analysis.output import check_report_folder
     from swerve.analysis.report import write_paper_report
-    from swerve.cli import save_failed_traces
+    from swerve.commands.failed_runs import save_failed_traces
     from swerve.diagrams.run import SimulationError
 
     out = check_report_folder(

@@ -75,7 +75,7 @@ def add_parser(commands) -> None:
 def run(args) -> int:
     from swerve.analysis.output import check_report_folder, output_lock
     from swerve.analysis.sweep import run_sweep, sweep_applies, sweep_markdown, write_sweep
-    from swerve.cli import save_failed_traces
+    from swerve.commands.failed_runs import save_failed_traces
 
     out = check_report_folder(
         args.out, force=args.force, what=f"--out {args.out}", protect=input_files(args)
