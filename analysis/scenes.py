@@ -8,7 +8,7 @@ Each scene (docs/reading.md, section 9; docs/several_obstacles.md reads the resu
   empty or wraps around the torus (link 1 reaches it) is drawn again.
 - The regions fitted from the geometry as ``[region] fit = true`` fits them
   (one per joint-space component, on a SCENE_GRID grid). A scene whose regions
-  cannot be kept apart (their S1 meet at k = fit.K_SEPARATED_MIN) is refused,
+  cannot be kept apart (their S1 meet at k = fit.K_MIN) is refused,
   never run: the share refused is reported.
 - A random reference (analysis.sweep.random_references): start and goal
   outside every S2, a straight segment that crosses at least one S1, held 1 s
@@ -192,14 +192,14 @@ def random_scene(
     _, _, components, ellipses = fit_ellipses(provisional, grid=grid)
     for i in range(len(ellipses)):
         for j in range(i + 1, len(ellipses)):
-            k = fit.K_SEPARATED_MIN
+            k = fit.K_MIN
             if fit.overlap(ellipses[i], k, ellipses[j], k):
                 names = " and ".join("+".join(map(str, components[c].obstacles)) for c in (i, j))
                 return Scene(
                     index, n, None, f"the regions of obstacles {names} cannot be kept apart"
                 )
     # Regions with k = 1.3 to draw the reference against: start and goal 10 %
-    # beyond them leave the fit a k of at least 1.36 > K_SEPARATED_MIN.
+    # beyond them leave the fit a k of at least 1.36 > K_MIN.
     regions = [
         JointSpaceRegion(theta0=e.theta0, a=e.a, b=e.b, phi0=e.phi0, k=1.3) for e in ellipses
     ]

@@ -36,7 +36,7 @@ def grids_folder() -> Path:
     return cache_folder() / "grids"
 
 
-FIT_CACHE_VERSION = 1
+FIT_CACHE_VERSION = 2
 """Part of every cached fit's key: raise it when the fit or the oracle changes."""
 
 

@@ -31,18 +31,8 @@ from swerve.diagrams.scenario import Scenario
 from swerve.systems import sampled_fit
 from swerve.systems.checks import ScenarioError
 from swerve.systems.ellipsoid import EllipsoidRegion, as_ellipsoid
+from swerve.systems.fit import COVERAGE_MIN, K_MAX, K_MIN, keep_apart
 from swerve.systems.plane import is_plane_region
-
-COVERAGE_MIN = 0.99
-"""The one-sided 95 % lower confidence bound S1 must reach on the colliding
-poses of an independent sample."""
-
-K_MAX = 2.0
-"""The largest k the fit chooses (the paper's)."""
-
-K_MIN = 1.2
-"""The smallest k the fit accepts: below it the squeeze, from S1 to S2 within
-a fifth of S1's size, is too steep to follow."""
 
 MIN_COLLIDING = 200
 """The fewest colliding poses a fit is made from: with fewer, the fit draws
@@ -212,34 +202,36 @@ def _fit_joint_regions(scenario: Scenario, margin, samples, seed, k) -> list[Joi
     return kept_apart(fits) if k is None else fits
 
 
-def kept_apart(fits: list[JointRegionFit]) -> list[JointRegionFit]:
-    """The fits with the k of any two whose S2 meet lowered together (by 5 %
-    steps) until their S2 are apart; refused where that takes k below K_MIN."""
-    fits = list(fits)
-    for i in range(len(fits)):
-        for j in range(i + 1, len(fits)):
-            while _regions_meet(fits[i].region, fits[j].region, 1.0):
-                pair = [fits[i], fits[j]]
-                if min(f.region.k for f in pair) * 0.95 <= K_MIN:
-                    raise ScenarioError(
-                        "region.fit",
-                        "the regions' S2 meet",
-                        f"regions {i} and {j} (of obstacles "
-                        f"{', '.join(map(str, fits[i].obstacles))} and "
-                        f"{', '.join(map(str, fits[j].obstacles))}) are too close in joint "
-                        f"space: they meet for every k > {K_MIN:g} (each squeeze needs an S2 of "
-                        "its own); move the obstacles, or the reference's stretches that pass "
-                        "them, apart",
-                    )
-                fits[i], fits[j] = (
-                    dataclasses.replace(
-                        f,
-                        region=dataclasses.replace(f.region, k=0.95 * f.region.k),
-                        k_bound=f"regions {i} and {j} kept apart",
-                    )
-                    for f in pair
-                )
-    return fits
+def kept_apart(fits: list) -> list:
+    """The fits (of the box or the plane fit) with the k of any two whose S2
+    meet lowered together until their S2 are apart, by the one rule of
+    swerve.systems.fit.keep_apart; refused where that takes k to K_MIN."""
+    regions = [f.region for f in fits]
+
+    def meet(i, j, k_i, k_j):
+        first = dataclasses.replace(regions[i], k=k_i)
+        return _regions_meet(first, dataclasses.replace(regions[j], k=k_j), 1.0)
+
+    try:
+        ks, shrunk = keep_apart([r.k for r in regions], meet, K_MIN)
+    except ValueError as err:
+        i, j = err.args
+        raise ScenarioError(
+            "region.fit",
+            "the regions' S2 meet",
+            f"regions {i} and {j} (of obstacles {', '.join(map(str, fits[i].obstacles))} and "
+            f"{', '.join(map(str, fits[j].obstacles))}) are too close in joint space: they "
+            f"meet for every k > {K_MIN:g} (each squeeze needs an S2 of its own); move the "
+            "obstacles, or the reference's stretches that pass them, apart",
+        ) from None
+    bounds = {i: f"regions {i} and {j} kept apart" for i, j in shrunk}
+    bounds.update({j: f"regions {i} and {j} kept apart" for i, j in shrunk})
+    return [
+        dataclasses.replace(f, region=dataclasses.replace(f.region, k=k), k_bound=bounds[n])
+        if n in bounds
+        else f
+        for n, (f, k) in enumerate(zip(fits, ks, strict=True))
+    ]
 
 
 def _seed_coverage(scenario: Scenario, fits, margin: float) -> None:

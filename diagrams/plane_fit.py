@@ -34,7 +34,7 @@ import time
 import numpy as np
 
 from swerve.diagrams.fit_cache import cached_or_refused, fit_file_key, read_cache, write_cache
-from swerve.diagrams.joint_fit import K_MAX, K_MIN, kept_apart, region_toml
+from swerve.diagrams.joint_fit import kept_apart, region_toml
 from swerve.diagrams.planning import (
     LIMIT_SAMPLES_PER_S,
     arm_obstacle_pairs,
@@ -45,6 +45,7 @@ from swerve.diagrams.scenario import Scenario
 from swerve.systems import fit, plane
 from swerve.systems.checks import ScenarioError
 from swerve.systems.ellipsoid import EllipsoidRegion, JointTransform
+from swerve.systems.fit import K_MAX, K_MIN
 
 PLANE_MARGIN = 0.01
 """The least clearance (m) a plane region's deformed reference must keep, and
@@ -213,7 +214,7 @@ def fit_plane_regions(scenario: Scenario, *, margin: float | None = None, k=None
 
 
 PLANE_SETTINGS = (
-    "v2",
+    "v3",
     PLANE_CELL,
     PLANE_CELLS,
     RANDOM_CANDIDATES,

@@ -26,9 +26,6 @@ from swerve.systems.checks import ScenarioError
 from swerve.systems.region import JointSpaceRegion
 
 DEFAULT_GRID = REGION_GRID
-COVERAGE_MIN = 0.99
-"""The share of colliding configurations S1 must cover (docs/reading.md, section 8; the
-paper's hand fit covers 99.6 %)."""
 
 _GRIDS: dict = {}
 
@@ -415,7 +412,7 @@ def _torus_ks(scenario: Scenario, components, ellipses, k) -> tuple[list, list]:
                 True,
                 f"{_obstacle_names(scenario, components[i].obstacles)} and "
                 f"{_obstacle_names(scenario, components[j].obstacles)} are too close in joint "
-                f"space: their regions S1 come so close that no k >= {fit.K_SEPARATED_MIN:g} "
+                f"space: their regions S1 come so close that no k >= {fit.K_MIN:g} "
                 "keeps their S2 apart (each region needs S2 of its own); move them apart",
             ) from None
         for i, j in shrunk:
@@ -467,7 +464,7 @@ def check_torus_regions(scenario: Scenario, *, grid: int | None = None) -> None:
     (c) each S2 lies inside its 2 pi square, and the S2 closures are
         pairwise disjoint, 2 pi copies counted;
     (b) no component of the joint-space obstacle wraps around the torus;
-    (a) the S1 cover at least COVERAGE_MIN of it.
+    (a) the S1 cover at least fit.COVERAGE_MIN of it.
 
     The geometry is sampled on a ``grid`` x ``grid`` grid (by default the
     scenario's region.grid).
@@ -496,12 +493,12 @@ def check_torus_regions(scenario: Scenario, *, grid: int | None = None) -> None:
     _check_apart(regions)
     # (b) and (a) from the geometry.
     covered = coverage(scenario, grid=grid)
-    if covered < COVERAGE_MIN:
+    if covered < fit.COVERAGE_MIN:
         raise ScenarioError(
             "regions" if several else "region",
             f"coverage {100 * covered:.2f} %",
             f"S1 covers only {100 * covered:.2f} % of the configurations where the arm hits "
-            f"an obstacle (at least {100 * COVERAGE_MIN:g} % is needed, or the arm collides "
+            f"an obstacle (at least {100 * fit.COVERAGE_MIN:g} % is needed, or the arm collides "
             "where S1 does not reach): set [region] fit = true to fit it to the geometry, or "
             "run `swerve fit` and paste its tables",
         )

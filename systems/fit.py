@@ -21,8 +21,21 @@ import math
 
 import numpy as np
 
-K_DEFAULT_MAX = 2.0
-"""The largest k the fit chooses (the paper's)."""
+K_MAX = 2.0
+"""The largest k any fit chooses (the paper's)."""
+
+K_MIN = 1.2
+"""The smallest k the box and plane fits accept, and the smallest to which
+separate_k lowers a k to keep two S2 apart. Near k = 1, nu is steep at the
+boundary of S1: d nu / d r there is 1 + a2^2, 6.4 at k = 2, 37 at k = 1.2 and
+300 at k = 1.1, so the tracking error in x and the torques near S1 grow with
+it. (The torus fit keeps the paper's rule, k > 1, for a region alone.)"""
+
+COVERAGE_MIN = 0.99
+"""The share of the colliding configurations S1 must cover (docs/reading.md,
+section 8; the paper's hand fit covers 99.6 %): on the torus grid of two
+joints, the share itself; in n joints, its one-sided 95 % lower confidence
+bound on an independent sample."""
 
 K_OUTSIDE_MARGIN = 0.95
 """Start and goal must lie beyond k mu / this: S2 stays 5 % short of them."""
@@ -167,7 +180,7 @@ def k_outside_limit(ellipse, theta) -> float:
     return K_OUTSIDE_MARGIN * float(r) / float(mu_of(ellipse, phi))
 
 
-def choose_k(ellipse, named_points: dict, k_max: float = K_DEFAULT_MAX) -> tuple[float, str]:
+def choose_k(ellipse, named_points: dict, k_max: float = K_MAX) -> tuple[float, str]:
     """The largest k <= k_max that keeps S2 inside its 2 pi square and every
     named point (e.g. the initial state, the final waypoint) outside S2, and
     what bound it ("the default k <= 2", "the 2 pi square", or the point's
@@ -216,17 +229,19 @@ def overlap(first, k_first: float, second, k_second: float) -> bool:
 SEPARATION_STEPS = 8
 """Bisection steps of separate_k: k found to within 0.4 % of its range."""
 
-K_SEPARATED_MIN = 1.2
-"""The smallest k separate_k gives a region. Near k = 1, nu is steep at the
-boundary of S1: d nu / d r there is 1 + a2^2, 6.4 at k = 2, 37 at k = 1.2 and
-300 at k = 1.1, so the tracking error in x and the torques near S1 grow with
-it. Two regions that only a smaller k would separate are refused as too
-close."""
+
+def separate_k(ellipses, ks, k_min: float = K_MIN):
+    """k per region of the torus so that the S2 closures are pairwise
+    disjoint, 2 pi copies counted (docs/reading.md, section 9): the rule of
+    keep_apart with overlap as what meets."""
+    return keep_apart(ks, lambda i, j, k_i, k_j: overlap(ellipses[i], k_i, ellipses[j], k_j), k_min)
 
 
-def separate_k(ellipses, ks, k_min: float = K_SEPARATED_MIN):
-    """k per region so that the S2 closures are pairwise disjoint on the
-    torus (docs/reading.md, section 9), from the k each would have alone.
+def keep_apart(ks, meet, k_min: float = K_MIN):
+    """k per region so that the S2 closures are pairwise disjoint, from the
+    k each would have alone: the one rule every fit keeps its S2 apart by.
+    ``meet(i, j, k_i, k_j)`` says whether region i's S2 at k_i meets region
+    j's at k_j.
 
     Where two S2 meet, both k shrink toward k_min by the same fraction of
     their range, k = k_min + t (k_alone - k_min), t the largest (by
@@ -240,18 +255,17 @@ def separate_k(ellipses, ks, k_min: float = K_SEPARATED_MIN):
     """
     ks = [float(k) for k in ks]
     shrunk = []
-    for i in range(len(ellipses)):
-        for j in range(i + 1, len(ellipses)):
-            if not overlap(ellipses[i], ks[i], ellipses[j], ks[j]):
+    for i in range(len(ks)):
+        for j in range(i + 1, len(ks)):
+            if not meet(i, j, ks[i], ks[j]):
                 continue
             low_i, low_j = min(k_min, ks[i]), min(k_min, ks[j])
-            if overlap(ellipses[i], low_i, ellipses[j], low_j):
+            if meet(i, j, low_i, low_j):
                 raise ValueError(i, j)
             lo, hi = 0.0, 1.0  # disjoint at t = lo, overlapping at t = hi
             for _ in range(SEPARATION_STEPS):
                 t = 0.5 * (lo + hi)
-                k_i, k_j = low_i + t * (ks[i] - low_i), low_j + t * (ks[j] - low_j)
-                if overlap(ellipses[i], k_i, ellipses[j], k_j):
+                if meet(i, j, low_i + t * (ks[i] - low_i), low_j + t * (ks[j] - low_j)):
                     hi = t
                 else:
                     lo = t

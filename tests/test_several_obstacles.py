@@ -42,7 +42,7 @@ def test_every_component_gets_its_own_region_kept_apart(two):
     assert len(two.obstacles) == 2 and len(two.regions) == 2
     first, second = two.regions
     assert not fit.overlap(first, first.k, second, second.k)
-    assert all(r.k > fit.K_SEPARATED_MIN for r in two.regions)
+    assert all(r.k > fit.K_MIN for r in two.regions)
     fits = fit_regions(two, grid=two.fit.grid)
     assert [f.obstacles for f in fits] == [(0,), (1,)]
     assert all(f.coverage == 1.0 for f in fits)
