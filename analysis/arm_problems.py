@@ -117,7 +117,7 @@ def space_of(scenario: Scenario) -> ProblemSpace:
 
 
 def _base(space: ProblemSpace, theta) -> Scenario:
-    from swerve.diagrams.region_fit import nowhere
+    from swerve.systems.ellipsoid import nowhere
 
     n = len(theta)
     return Scenario(
@@ -243,7 +243,8 @@ def _check_ends_clear(scenario: Scenario, space: ProblemSpace) -> None:
     """The start and the goal clear of every obstacle, by the plane fit's
     margin where the space's fit is the plane fit (what the fit checks
     first), without fitting."""
-    from swerve.diagrams.plane_fit import check_waypoints_clear, plane_margin
+    from swerve.diagrams.plane_checks import plane_margin
+    from swerve.diagrams.plane_fit import check_waypoints_clear
     from swerve.diagrams.planning import collisions
 
     if space.fit == "plane":  # the margin's check holds the plain one
@@ -270,7 +271,7 @@ def _refused(draws, why: str) -> None:
 def _problem(space: ProblemSpace, spheres, start, goal, rng) -> Scenario:
     """The provisional problem: the spheres, the reference, V_max; a region
     far away (the fit gives the real ones)."""
-    from swerve.diagrams.region_fit import nowhere
+    from swerve.systems.ellipsoid import nowhere
 
     vmax = round(float(rng.uniform(*VMAX)), 3)
     speed = float(rng.uniform(*SPEED)) * vmax
@@ -290,8 +291,8 @@ def _with_regions(scenario: Scenario, fits) -> Scenario:
     start and goal outside S2 by the fit's own rule, the arm clear at both,
     the segment through an S1, the coverage bound, the joint limits)."""
     from swerve.analysis.sweep import reference_scenario
+    from swerve.diagrams.box_coverage import forget_coverage
     from swerve.diagrams.fitting import check_regions
-    from swerve.diagrams.joint_fit import forget_coverage
 
     ends = (
         np.asarray(scenario.reference.waypoints[0]),

@@ -543,7 +543,7 @@ def _measure_coverage(scenario: Scenario, progress):
             f"(S1 covers {100 * obstacle.coverage:.2f} %)"
         )
         return obstacle
-    from swerve.diagrams.joint_fit import joint_coverage
+    from swerve.diagrams.box_coverage import joint_coverage
 
     if all(is_plane_region(r) for r in scenario.regions):
         return None  # checked in their planes, not on the box (_arm_coverage)

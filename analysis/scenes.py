@@ -35,12 +35,13 @@ from swerve.analysis.arm_problems import arm_table
 from swerve.analysis.sweep import random_references, reference_scenario
 from swerve.diagrams import budget
 from swerve.diagrams.fitting import check_regions
-from swerve.diagrams.region_fit import _NOWHERE, fit_ellipses
+from swerve.diagrams.region_fit import fit_ellipses
 from swerve.diagrams.run import SimulationError, simulate
 from swerve.diagrams.scenario import PAPER, Obstacle, Scenario
 from swerve.diagrams.scenario_file import scenario_from_dict
 from swerve.systems import fit
 from swerve.systems.checks import ScenarioError
+from swerve.systems.ellipsoid import nowhere
 from swerve.systems.region import JointSpaceRegion
 
 SCENE_RADII = (0.05, 0.12)
@@ -105,7 +106,7 @@ def random_arm_scene(index: int, seed: int, counts, base: Scenario):
 def _in_image(base: Scenario, obstacle: Obstacle, grid: int) -> bool:
     """Whether the cylinder's joint-space image is one bounded component the
     method covers: the arm reaches it, and link 1 does not (no wrap)."""
-    alone = base.replace(obstacles=[obstacle], regions=[_NOWHERE], **{"control.variant": "none"})
+    alone = base.replace(obstacles=[obstacle], regions=[nowhere()], **{"control.variant": "none"})
     try:
         fit_ellipses(alone, grid=grid)
     except ScenarioError:
@@ -187,7 +188,7 @@ def random_scene(
     n = int(rng.choice(counts))
     obstacles = _random_obstacles(rng, n, base, grid)
     provisional = base.replace(
-        obstacles=obstacles, regions=[_NOWHERE], **{"control.variant": "none"}
+        obstacles=obstacles, regions=[nowhere()], **{"control.variant": "none"}
     )
     _, _, components, ellipses = fit_ellipses(provisional, grid=grid)
     for i in range(len(ellipses)):
@@ -210,7 +211,7 @@ def random_scene(
         move = float(np.abs(np.subtract(waypoints[-1], waypoints[0])).max()) / speed
         drawn = base.replace(
             obstacles=obstacles,
-            regions=[_NOWHERE],
+            regions=[nowhere()],
             **{
                 "reference.waypoints": waypoints,
                 "reference.times": (0.0, 1.0, round(1.0 + move, 3)),

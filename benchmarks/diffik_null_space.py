@@ -29,7 +29,7 @@ import sys
 
 import numpy as np
 
-from swerve.diagrams.plane_fit import clearances
+from swerve.diagrams.plane_checks import clearances
 from swerve.diagrams.planning import planning
 from swerve.diagrams.run import SimulationError, simulate
 from swerve.diagrams.scenario_file import load_scenario

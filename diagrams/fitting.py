@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from swerve.diagrams import joint_fit, plane_fit, region_fit
+from swerve.diagrams import box_coverage, joint_fit, plane_checks, plane_fit, region_fit
 from swerve.diagrams.budget import WallTimeExceeded
 from swerve.diagrams.planning import check_joint_limits
 from swerve.diagrams.scenario import Scenario
@@ -133,8 +133,8 @@ def check_regions(scenario: Scenario, *, grid: int | None = None) -> None:
     - n joints: the start and the goal outside every S2, each box region's
       S2 inside the joints' box, the S2 apart
       (swerve.diagrams.joint_fit.check_joint_regions); each plane region's
-      plane check (swerve.diagrams.plane_fit.check_plane_regions); the box
-      regions' coverage bound (check_joint_coverage);
+      plane check (swerve.diagrams.plane_checks.check_plane_regions); the box
+      regions' coverage bound (swerve.diagrams.box_coverage.check_joint_coverage);
     - and for every arm, the deformed reference inside the joints' position
       limits (swerve.diagrams.planning.check_joint_limits).
     """
@@ -147,8 +147,8 @@ def check_regions(scenario: Scenario, *, grid: int | None = None) -> None:
 
 def _check_joint_space_regions(scenario: Scenario) -> None:
     joint_fit.check_joint_regions(scenario)
-    plane_fit.check_plane_regions(scenario)
-    joint_fit.check_joint_coverage(scenario)
+    plane_checks.check_plane_regions(scenario)
+    box_coverage.check_joint_coverage(scenario)
     check_joint_limits(scenario)
 
 

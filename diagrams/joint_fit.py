@@ -25,13 +25,14 @@ import math
 
 import numpy as np
 
+from swerve.diagrams.box_coverage import seed_coverage
 from swerve.diagrams.fit_cache import cached_or_refused, fit_file_key, read_cache, write_cache
-from swerve.diagrams.planning import collisions, geometry_key, planning
+from swerve.diagrams.planning import collisions, planning
 from swerve.diagrams.scenario import Scenario
 from swerve.systems import sampled_fit
 from swerve.systems.checks import ScenarioError
 from swerve.systems.ellipsoid import EllipsoidRegion, as_ellipsoid
-from swerve.systems.fit import COVERAGE_MIN, K_MAX, K_MIN, keep_apart
+from swerve.systems.fit import K_MAX, K_MIN, keep_apart
 from swerve.systems.plane import is_plane_region
 
 MIN_COLLIDING = 200
@@ -156,11 +157,11 @@ def fit_joint_regions(
     key = fit_file_key(scenario, margin, samples, seed, k)
     cached = _read_fits(key)
     if cached is not None and _fits_hold(scenario, cached, margin, k):
-        _seed_coverage(scenario, cached, margin)
+        seed_coverage(scenario, cached, margin)
         return cached  # (a cache that fails its checks is refitted and rewritten)
     fits = cached_or_refused(key, lambda: _fit_joint_regions(scenario, margin, samples, seed, k))
     _write_fits(key, fits)
-    _seed_coverage(scenario, fits, margin)
+    seed_coverage(scenario, fits, margin)
     return fits
 
 
@@ -232,15 +233,6 @@ def kept_apart(fits: list) -> list:
         else f
         for n, (f, k) in enumerate(zip(fits, ks, strict=True))
     ]
-
-
-def _seed_coverage(scenario: Scenario, fits, margin: float) -> None:
-    """The fit's own check sample (i.i.d., independent of the fit) is the
-    run's coverage check of its one region: the run need not draw another."""
-    if len(fits) == 1 and margin == 0.0:
-        f = fits[0].fit
-        drawn = (f.coverage, f.coverage_bound, f.check_colliding, f.check_samples)
-        _COVERAGE[_coverage_key(scenario, [fits[0].region], 1)] = drawn
 
 
 def _read_fits(key: str) -> list[JointRegionFit] | None:
@@ -333,12 +325,6 @@ def _write_fits(key: str, fits) -> None:
     write_cache(key, data)
 
 
-def _coverage_key(scenario: Scenario, regions, seed: int) -> tuple:
-    """The coverage of S1 depends on the geometry and each S1, not on k."""
-    shapes = tuple((tuple(r.theta0), tuple(map(tuple, as_ellipsoid(r).matrix))) for r in regions)
-    return (geometry_key(scenario), shapes, seed)
-
-
 def _fit_one(scenario, oracle, index, named, samples, seed):
     """(fit, region, k bound, why) of one obstacle. Where S2 cannot fit in the
     box along a joint (the colliding poses span its whole range, e.g. a joint
@@ -373,58 +359,6 @@ def _regions_meet(first: EllipsoidRegion, second: EllipsoidRegion, scale: float)
 
     sets = [Hyperellipsoid(r.matrix / (scale * r.k), np.asarray(r.theta0)) for r in (first, second)]
     return bool(sets[0].IntersectsWith(sets[1]))
-
-
-_COVERAGE: dict = {}
-
-
-CHECK_BATCH = 4096
-"""Poses per batch of the coverage check."""
-
-CHECK_MAX = 1 << 19
-"""The most poses the coverage check draws."""
-
-
-def joint_coverage(scenario: Scenario, *, seed: int = 1) -> tuple:
-    """(point estimate, one-sided 95 % lower bound, colliding poses, poses) of
-    the share of colliding poses that the scenario's S1 cover, on i.i.d.
-    uniform poses of the joints' box drawn in batches until 1.5 x
-    samples_for_bound() of them collide (or CHECK_MAX are drawn); cached per
-    geometry and regions."""
-    key = _coverage_key(scenario, scenario.regions, seed)
-    if key in _COVERAGE:
-        return _COVERAGE[key]
-    model = planning(scenario)
-    rng = np.random.default_rng(seed)
-    oracle = collisions(scenario)
-    wanted = 1.5 * sampled_fit.samples_for_bound(COVERAGE_MIN)
-    hits, drawn = [], 0
-    while drawn < CHECK_MAX and sum(len(h) for h in hits) < wanted:
-        poses = rng.uniform(model.lower, model.upper, size=(CHECK_BATCH, len(model.lower)))
-        hits.append(poses[oracle(poses)[0]])
-        drawn += CHECK_BATCH
-    hits = np.vstack(hits)
-    covered = np.zeros(len(hits), dtype=bool)
-    for region in scenario.regions:
-        r = as_ellipsoid(region)
-        covered |= sampled_fit.in_s1(r.matrix, np.asarray(r.theta0), hits)
-    total = len(hits)
-    result = (
-        float(covered.mean()) if total else 1.0,
-        sampled_fit.coverage_bound(int(covered.sum()), total) if total else 1.0,
-        total,
-        drawn,
-    )
-    if len(_COVERAGE) >= 64:
-        _COVERAGE.clear()
-    _COVERAGE[key] = result
-    return result
-
-
-def forget_coverage(scenario: Scenario) -> None:
-    """Drops the cached coverage of the scenario's regions, so that the next
-    check draws the run's own sample (as a run in a new process does)."""
-    _COVERAGE.pop(_coverage_key(scenario, scenario.regions, 1), None)
 
 
 def check_joint_regions(scenario: Scenario) -> None:
@@ -470,24 +404,6 @@ def check_joint_regions(scenario: Scenario) -> None:
                     f"regions[{i}] and regions[{j}]",
                     "their S2 meet; each squeeze needs an S2 of its own: lower their k",
                 )
-
-
-def check_joint_coverage(scenario: Scenario) -> None:
-    """The coverage check of the box fit's regions: a one-sided 95 % lower
-    bound of at least COVERAGE_MIN on an independent sample (a plane region
-    has the plane check instead: swerve.diagrams.plane_fit)."""
-    if all(is_plane_region(r) for r in scenario.regions):
-        return
-    several = len(scenario.regions) > 1
-    estimate, lower_bound, total, poses = joint_coverage(scenario)
-    if lower_bound < COVERAGE_MIN:
-        raise ScenarioError(
-            "regions" if several else "region",
-            f"coverage bound {100 * lower_bound:.2f} %",
-            f"S1 covers {100 * estimate:.2f} % of the {total} colliding poses of {poses} "
-            f"sampled, a one-sided 95 % lower bound of {100 * lower_bound:.2f} % (at least "
-            f"{100 * COVERAGE_MIN:g} % is needed): set [region] fit = true, or run `swerve fit`",
-        )
 
 
 def _check_not_crossing_a_slab(scenario: Scenario, region: EllipsoidRegion, key: str) -> None:

@@ -1,132 +1,28 @@
 """The region fitted from the scenario's own geometry (docs/reading.md, section 8).
 
-The arm is posed on an N x N grid over the joint-space torus and measured with
-the diagram's own SceneGraph query (ClearanceMonitor's); the math of the fit
-is in swerve.systems.fit. The grid is cached per geometry, in memory and on
-disk (in Swerve's cache folder, swerve.diagrams.fit_cache: ``$SWERVE_CACHE_DIR``,
-else ``$XDG_CACHE_HOME/swerve``, else ``~/.cache/swerve``), so a repeated run
-does not pay for it again.
+The torus sampler of swerve.diagrams.fitting, for the paper's two joints: the
+arm is posed on an N x N grid over the joint-space torus and measured with the
+diagram's own SceneGraph query (swerve.diagrams.torus_grid, which caches the
+grids); the math of the fit is in swerve.systems.fit.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import math
-import os
-from pathlib import Path
 
 import numpy as np
 
-from swerve.diagrams.fit_cache import grids_folder
 from swerve.diagrams.planning import check_joint_limits
-from swerve.diagrams.scenario import REGION_GRID, Scenario
+from swerve.diagrams.scenario import Scenario
+from swerve.diagrams.torus_grid import DEFAULT_GRID, obstacle_clearances
 from swerve.systems import fit
 from swerve.systems.checks import ScenarioError
+from swerve.systems.ellipsoid import nowhere
 from swerve.systems.region import JointSpaceRegion
-
-DEFAULT_GRID = REGION_GRID
-
-_GRIDS: dict = {}
-
-GRID_CACHE_VERSION = 2
-"""Part of every cached grid's key: raise it when the clearance or the grid's
-layout changes, so no grid measured by older code is read back."""
 
 # A region far from anything, so that a scenario can be built for its geometry
 # before its own region is known.
-_NOWHERE = JointSpaceRegion(theta0=(90.0, 90.0), a=0.01, b=0.01, phi0=0.0, k=2.0)
-
-
-def nowhere(n: int = 2):
-    """A region far from anything in n joints (_NOWHERE for two)."""
-    if n == 2:
-        return _NOWHERE
-    from swerve.systems.ellipsoid import EllipsoidRegion
-
-    return EllipsoidRegion(theta0=(90.0,) * n, L=100.0 * np.eye(n), k=2.0)
-
-
-def _geometry_key(scenario: Scenario, obstacle, n: int) -> str:
-    from swerve.urdf.robots import model_path
-
-    content = Path(model_path(scenario.arm.urdf)).read_bytes()
-    h = hashlib.sha256(content)
-    h.update(f"v{GRID_CACHE_VERSION}".encode())
-    h.update(repr((scenario.arm.link_radius, *obstacle.key(), n)).encode())
-    arm = scenario.arm
-    if (arm.joints, arm.welded, arm.base) != (None, None, None):
-        h.update(repr(arm.key()[2:]).encode())
-    return h.hexdigest()[:24]
-
-
-MAX_CLEARANCE = 1e3
-"""m: no clearance of an arm within the scenario's bounds reaches 1 km; a
-cached grid beyond it is not one Swerve measured."""
-
-
-def _read_grid(path: Path, n: int) -> np.ndarray | None:
-    """A cached clearance grid: an n x n array of finite clearances in
-    metres, or None for a file that does not hold one (it is measured anew
-    and rewritten)."""
-    try:
-        clearance = np.load(path, allow_pickle=False)
-    except (OSError, ValueError, EOFError):
-        return None
-    if not isinstance(clearance, np.ndarray) or clearance.shape != (n, n):
-        return None
-    if clearance.dtype.kind != "f" or not np.all(np.isfinite(clearance)):
-        return None
-    if np.abs(clearance).max() > MAX_CLEARANCE:
-        return None
-    return clearance.astype(float)
-
-
-def obstacle_clearances(scenario: Scenario, n: int = DEFAULT_GRID) -> tuple[np.ndarray, list]:
-    """(axis, [clearance]): the grid axis (cell centres (i + 1/2) 2 pi / n,
-    rad, for both joints) and, per obstacle, the signed distance, m, from the
-    arm at every (theta1, theta2) to that obstacle alone, shape (n, n). Each
-    is cached per geometry (the arm and that obstacle)."""
-    from swerve.diagrams.scene import check_model
-    from swerve.diagrams.swerve_diagram import clearance_along, make_swerve_diagram
-
-    check_model(scenario)  # a cached grid is no licence to skip the model's checks
-    axis = (np.arange(n) + 0.5) * (2 * math.pi / n)
-    grids = []
-    for obstacle in scenario.obstacles:
-        key = _geometry_key(scenario, obstacle, n)
-        if key not in _GRIDS:
-            path = grids_folder() / f"{key}.npy"
-            cached = _read_grid(path, n)
-            if cached is not None:
-                _GRIDS[key] = cached
-        if key not in _GRIDS:
-            alone = scenario.replace(
-                obstacles=[obstacle],
-                regions=[_NOWHERE],
-                **{"control.output_map": "polar", "control.variant": "none"},
-            )
-            swerve = make_swerve_diagram(alone, log_period=None)
-            grid = np.stack(np.meshgrid(axis, axis, indexing="ij"), axis=-1).reshape(-1, 2)
-            clearance = clearance_along(swerve, grid).reshape(n, n)
-            _GRIDS[key] = clearance
-            try:  # a cache that cannot be written is no error
-                path.parent.mkdir(parents=True, exist_ok=True)
-                tmp = path.with_name(f".{path.name}.{os.getpid()}.npy")
-                np.save(tmp, clearance)
-                os.replace(tmp, path)
-            except OSError:
-                pass
-        grids.append(_GRIDS[key])
-    return axis, grids
-
-
-def torus_clearance(scenario: Scenario, n: int = DEFAULT_GRID) -> tuple[np.ndarray, np.ndarray]:
-    """(axis, clearance): the grid axis and the signed distance from the arm
-    to the nearest obstacle, m, at every (theta1, theta2), shape (n, n)
-    (see obstacle_clearances)."""
-    axis, grids = obstacle_clearances(scenario, n)
-    return axis, np.minimum.reduce(grids)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -305,7 +201,7 @@ def _check_ends_clear(scenario: Scenario) -> None:
     """The arm's start and goal are clear of every obstacle."""
     from swerve.diagrams.swerve_diagram import clearance_along, make_swerve_diagram
 
-    alone = scenario.replace(regions=[_NOWHERE], **{"control.output_map": "polar"})
+    alone = scenario.replace(regions=[nowhere()], **{"control.output_map": "polar"})
     swerve = make_swerve_diagram(alone, variant="none", log_period=None)
     last = len(scenario.reference.waypoints) - 1
     ends = {

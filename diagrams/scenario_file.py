@@ -301,8 +301,8 @@ def _check_default_region(fields: dict) -> None:
 def _fitted_scenario(fields: dict, k) -> Scenario:
     """The scenario with its regions fitted from its geometry ([region] fit = true)."""
     from swerve.diagrams.fitting import fit_regions
-    from swerve.diagrams.region_fit import nowhere
     from swerve.systems.checks import number
+    from swerve.systems.ellipsoid import nowhere
 
     k = number("region.k", k, low=1) if k is not None else None
     # The geometry, before its regions are known (the variant is checked where it runs).

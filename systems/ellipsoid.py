@@ -26,7 +26,7 @@ import dataclasses
 import numpy as np
 
 from swerve.systems.checks import MIN_AXIS_LENGTH, ScenarioError, check_array, number
-from swerve.systems.region import solve_a2
+from swerve.systems.region import JointSpaceRegion, solve_a2
 
 
 def _value(x) -> float:
@@ -333,3 +333,15 @@ class JointTransform:
         rhos = [float(r.rho(np.asarray(theta, dtype=float))) for r in self.regions]
         i = int(np.argmin(rhos))
         return rhos[i], i
+
+
+# A region far from anything, so that a scenario can be built for its geometry
+# before its own region is known.
+_NOWHERE = JointSpaceRegion(theta0=(90.0, 90.0), a=0.01, b=0.01, phi0=0.0, k=2.0)
+
+
+def nowhere(n: int = 2):
+    """A region far from anything in n joints (_NOWHERE for two)."""
+    if n == 2:
+        return _NOWHERE
+    return EllipsoidRegion(theta0=(90.0,) * n, L=100.0 * np.eye(n), k=2.0)

@@ -323,11 +323,11 @@ def private_cache(tmp_path, monkeypatch):
     # Without SWERVE_CACHE_DIR (the suite's own cache), the cache is under XDG_CACHE_HOME.
     monkeypatch.delenv("SWERVE_CACHE_DIR", raising=False)
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
-    from swerve.diagrams import region_fit
+    from swerve.diagrams import torus_grid
 
-    region_fit._GRIDS.clear()
+    torus_grid._GRIDS.clear()
     yield tmp_path / "cache" / "swerve"
-    region_fit._GRIDS.clear()
+    torus_grid._GRIDS.clear()
 
 
 def test_the_cache_folder_is_swerve_cache_dir_else_under_xdg_cache_home_else_home(
@@ -354,10 +354,10 @@ def test_the_cache_folder_is_swerve_cache_dir_else_under_xdg_cache_home_else_hom
     [b"", b"garbage", "shape (3, 3)", "nan", "object", "huge"],
 )
 def test_a_2_joint_grid_cache_that_lies_is_measured_anew(private_cache, content):
-    from swerve.diagrams import region_fit
+    from swerve.diagrams import torus_grid
 
     scenario = PAPER.replace(**{"region.grid": 50})
-    _, (good,) = region_fit.obstacle_clearances(scenario, 50)
+    _, (good,) = torus_grid.obstacle_clearances(scenario, 50)
     (path,) = (private_cache / "grids").glob("*.npy")
     if isinstance(content, bytes):
         path.write_bytes(content)
@@ -369,8 +369,8 @@ def test_a_2_joint_grid_cache_that_lies_is_measured_anew(private_cache, content)
             "huge": np.full((50, 50), 1e300),
         }[content]
         np.save(path, bad, allow_pickle=True)
-    region_fit._GRIDS.clear()
-    _, (again,) = region_fit.obstacle_clearances(scenario, 50)
+    torus_grid._GRIDS.clear()
+    _, (again,) = torus_grid.obstacle_clearances(scenario, 50)
     np.testing.assert_allclose(again, good)
     np.testing.assert_allclose(np.load(path), good)  # and rewritten
 
@@ -619,13 +619,13 @@ def test_ctrl_c_during_the_bench_leaves_no_dask_scratch_space(tmp_path):
 
 
 def test_a_cached_grid_does_not_let_a_broken_model_through(private_cache, capfd):
-    from swerve.diagrams import region_fit
+    from swerve.diagrams import torus_grid
 
     folder = private_cache.parent
     folder.mkdir(parents=True, exist_ok=True)
     path, url = write_case(folder, BROKEN["zero mass"][0])
     scenario = load_scenario(path)
-    key = region_fit._geometry_key(scenario, scenario.obstacles[0], 50)
+    key = torus_grid._geometry_key(scenario, scenario.obstacles[0], 50)
     (private_cache / "grids").mkdir(parents=True)
     np.save(private_cache / "grids" / f"{key}.npy", np.ones((50, 50)))  # a grid that holds
     code, lines, out = run(capfd, "fit", "--scenario", str(path))

@@ -17,6 +17,7 @@ from swerve.systems import sampled_fit
 from swerve.systems.checks import ScenarioError
 from swerve.systems.control import linearized_acceleration, pd_law
 from swerve.systems.ellipsoid import JointTransform, axes_region
+from swerve.systems.fit import COVERAGE_MIN
 from swerve.systems.scaling import governed_terms, governed_terms_flat
 
 ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
@@ -160,7 +161,7 @@ def test_a_3d_obstacle_is_measured_at_its_true_distance(spatial, obstacle, expec
 
 def test_the_fits_coverage_bound_holds_on_a_dense_independent_sample(three_link):
     (fit,) = joint_fit.fit_joint_regions(three_link)
-    assert fit.fit.coverage_bound >= joint_fit.COVERAGE_MIN
+    assert fit.fit.coverage_bound >= COVERAGE_MIN
     model = planning.planning(three_link)
     poses = np.random.default_rng(12345).uniform(model.lower, model.upper, (1 << 17, 3))
     hits = poses[planning.collisions(three_link)(poses)[0]]

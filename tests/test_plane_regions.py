@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from swerve.diagrams import plane_fit
+from swerve.diagrams import plane_checks, plane_fit
 from swerve.diagrams.fitting import check_regions
 from swerve.diagrams.run import simulate
 from swerve.diagrams.scenario import Obstacle
@@ -109,7 +109,7 @@ def test_k_in_plane_keeps_forbidden_cells_and_named_points_outside_s2():
 def test_the_plane_fit_certifies_a_sphere_at_the_middle_of_a_link(mid_link):
     (f,) = plane_fit.fit_plane_regions(mid_link)
     assert plane.is_plane_region(f.region)
-    assert f.clearance >= plane_fit.PLANE_MARGIN and f.region.k > 1.2
+    assert f.clearance >= plane_checks.PLANE_MARGIN and f.region.k > 1.2
     assert abs(np.asarray(f.e) @ np.asarray(f.u)) < 1e-12
     check_regions(mid_link.replace(regions=[f.region]))  # the run's checks pass
 
@@ -127,7 +127,7 @@ def test_a_region_with_a_colliding_cell_in_s2_outside_s1_is_refused(mid_link):
     sphere = _sphere_at_tip(mid_link, pose)
     crafted = mid_link.replace(obstacles=[*mid_link.obstacles, sphere], regions=[region])
     with pytest.raises(ScenarioError) as refused:
-        plane_fit.check_plane_regions(crafted)
+        plane_checks.check_plane_regions(crafted)
     assert "inside S2 but outside S1" in str(refused.value)
 
 
@@ -138,7 +138,7 @@ def test_a_deformed_reference_that_clips_the_obstacle_is_refused(mid_link):
     (sphere,) = mid_link.obstacles
     bigger = Obstacle(shape="sphere", center=sphere.center, radius=sphere.radius + 0.05)
     with pytest.raises(ScenarioError) as refused:
-        plane_fit.check_plane_regions(mid_link.replace(obstacles=[bigger], regions=[f.region]))
+        plane_checks.check_plane_regions(mid_link.replace(obstacles=[bigger], regions=[f.region]))
     message = str(refused.value)
     assert message.startswith("region = 'clearance") and "deformed reference" in message
 
