@@ -99,27 +99,8 @@ def add_swerve_controller(
             plant whose arm cannot be told.
     """
     instance("builder", builder, DiagramBuilder)
-    instance("plant", plant, MultibodyPlant)
-    instance("scene_graph", scene_graph, SceneGraph)
-    instance("scenario", scenario, Scenario)
-    if controller_plant is not None:
-        instance("controller_plant", controller_plant, MultibodyPlant)
-    if arm is not None:
-        instance("arm", arm, ModelInstanceIndex, "a ModelInstanceIndex of the plant")
-    key = "control.variant" if variant is None else "variant"
-    name = scenario.control.variant if variant is None else variant
-    spec = spec_of(check_variant_supported(scenario, name, key=key), key)
-    if not plant.is_finalized():
-        raise ScenarioError("plant", plant.get_name(), "must be finalized (plant.Finalize())")
-    arm = _default_arm(plant) if arm is None else arm
+    spec, arm = _checked_inputs(plant, scene_graph, scenario, variant, arm, controller_plant)
     n = plant.num_positions(arm)
-    if n != scenario.num_joints or plant.num_velocities(arm) != n:
-        raise ScenarioError(
-            "plant",
-            plant.get_name(),
-            f"its arm ({plant.GetModelInstanceName(arm)}) has {n} positions and the scenario's "
-            f"reference moves {scenario.num_joints} joints: give the plant of the scenario's arm",
-        )
     if controller_plant is None:
         controller_plant = make_controller_plant(scenario)
     state = builder.AddNamedSystem("estimated_state", PassThrough(2 * n))
@@ -141,6 +122,33 @@ def add_swerve_controller(
         spec=spec,
         controller_plant=controller_plant,
     )
+
+
+def _checked_inputs(plant, scene_graph, scenario, variant, arm, controller_plant):
+    """(the variant's spec, the arm's model instance) of add_swerve_controller's
+    arguments, each checked; raises ScenarioError naming the one that is wrong."""
+    instance("plant", plant, MultibodyPlant)
+    instance("scene_graph", scene_graph, SceneGraph)
+    instance("scenario", scenario, Scenario)
+    if controller_plant is not None:
+        instance("controller_plant", controller_plant, MultibodyPlant)
+    if arm is not None:
+        instance("arm", arm, ModelInstanceIndex, "a ModelInstanceIndex of the plant")
+    key = "control.variant" if variant is None else "variant"
+    name = scenario.control.variant if variant is None else variant
+    spec = spec_of(check_variant_supported(scenario, name, key=key), key)
+    if not plant.is_finalized():
+        raise ScenarioError("plant", plant.get_name(), "must be finalized (plant.Finalize())")
+    arm = _default_arm(plant) if arm is None else arm
+    n = plant.num_positions(arm)
+    if n != scenario.num_joints or plant.num_velocities(arm) != n:
+        raise ScenarioError(
+            "plant",
+            plant.get_name(),
+            f"its arm ({plant.GetModelInstanceName(arm)}) has {n} positions and the scenario's "
+            f"reference moves {scenario.num_joints} joints: give the plant of the scenario's arm",
+        )
+    return spec, arm
 
 
 @dataclasses.dataclass

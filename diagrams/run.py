@@ -188,17 +188,20 @@ def _make_monitor(swerve: SwerveDiagram, max_wall_s: float, last: dict):
                 f"(r / mu = {ratio:.3f}; psi is singular at {singular[i]:.3f})",
             )
         if time.perf_counter() - start > wall:
-            if wall != max_wall_s:
-                budget.mark_spent()  # the command stops after this run: see budget.check
-            what = (
-                f"{wall:g} s of wall time (max_wall_s)"
-                if wall == max_wall_s
-                else f"the command's wall-time budget ({budget.limit():g} s)"
-            )
-            return failed(context, theta, theta_dot, f"the run took more than {what}")
+            return failed(context, theta, theta_dot, _out_of_time(wall, max_wall_s))
         return EventStatus.Succeeded()
 
     return monitor
+
+
+def _out_of_time(wall: float, max_wall_s: float) -> str:
+    """Why a run that took more than ``wall`` s stopped: its own max_wall_s,
+    or the command's budget (then spent: the command stops after this run,
+    see budget.check)."""
+    if wall == max_wall_s:
+        return f"the run took more than {wall:g} s of wall time (max_wall_s)"
+    budget.mark_spent()
+    return f"the run took more than the command's wall-time budget ({budget.limit():g} s)"
 
 
 INTEGRATORS = tuple(GetIntegrationSchemes())
@@ -420,17 +423,7 @@ def summarize(
     target = transform.inverse(
         reference_terms(transform, path, path.end_time)[: scenario.num_joints]
     )
-    figures = {
-        "variant": swerve.variant,
-        "vmax": control.vmax,
-        "gamma": list(control.gamma),
-        "controller": "continuous"
-        if control.period is None
-        else f"digital, {control.period:g} s zero-order hold",
-        "control_period_s": control.period,
-        "final_reference_rad": [float(v) for v in target],
-        "sim_wall_s": float(sim_wall_s),
-    }
+    figures = _settings_figures(swerve, target, sim_wall_s)
     if len(t) == 0:
         return Summary(**figures)
     rates = np.abs(theta_dot)
@@ -468,6 +461,23 @@ def summarize(
     }
     figures |= _controller_times(swerve)
     return Summary(**(figures | _variant_figures(swerve, traces)))
+
+
+def _settings_figures(swerve: SwerveDiagram, target, sim_wall_s: float) -> dict:
+    """The figures every summary has, a run's samples or not: the settings
+    and the final reference."""
+    control = swerve.scenario.control
+    return {
+        "variant": swerve.variant,
+        "vmax": control.vmax,
+        "gamma": list(control.gamma),
+        "controller": "continuous"
+        if control.period is None
+        else f"digital, {control.period:g} s zero-order hold",
+        "control_period_s": control.period,
+        "final_reference_rad": [float(v) for v in target],
+        "sim_wall_s": float(sim_wall_s),
+    }
 
 
 def tip_path_length(swerve: SwerveDiagram, theta) -> float:

@@ -156,34 +156,27 @@ def make_swerve_diagram(
         scenario, log_period=log_period, meshcat=meshcat, controller_plant=controller_plant
     )
     builder = DiagramBuilder()
-    # The plant and scene.
-    scene = add_plant_and_scene(builder, scenario)
-    # The controller, from the variant's spec.
+    scene = add_plant_and_scene(builder, scenario)  # the plant and scene
+    plant, scene_graph = scene.plant, scene.scene_graph
     controller = add_swerve_controller(
         builder,
-        scene.plant,
-        scene.scene_graph,
+        plant,
+        scene_graph,
         scenario,
         variant,
         arm=scene.arm,
         controller_plant=controller_plant,
     )
-    # Sensing, actuation and the clearance monitor.
-    measured = _add_sensing(builder, scenario, scene)
-    builder.Connect(measured, controller.estimated_state)
-    if controller.geometry_query is not None:
-        builder.Connect(scene.scene_graph.get_query_output_port(), controller.geometry_query)
-    actuation = _add_timer(builder, scene, controller) if time_controller else controller.actuation
-    applied = _add_actuation(builder, scenario, scene, actuation)
-    clearance = _add_clearance(builder, scene)
-    # The loggers and the visualisation.
-    signals = {
-        "state": scene.plant.get_state_output_port(scene.arm),
-        "torque": applied,
-        "clearance": clearance.GetOutputPort("clearance"),
-    } | controller.outputs
-    loggers = _add_loggers(builder, signals, log_period)
+    # Sensing, actuation, the clearance monitor, the loggers and the visualisation.
+    clearance, loggers = _add_around(
+        builder, scenario, scene, controller, time_controller, log_period
+    )
     visualizers = _add_visualizers(builder, scene.scene_graph, meshcat)
+    return _built(builder, scenario, scene, controller, clearance, loggers, visualizers)
+
+
+def _built(builder, scenario, scene, controller, clearance, loggers, visualizers) -> SwerveDiagram:
+    """The diagram built, named for its variant, with its handles."""
     diagram = builder.Build()
     diagram.set_name(f"swerve_{controller.spec.name}")
     return SwerveDiagram(
@@ -198,6 +191,24 @@ def make_swerve_diagram(
         spec=controller.spec,
         visualizers=visualizers,
     )
+
+
+def _add_around(builder, scenario: Scenario, scene: Scene, controller, time_controller, log_period):
+    """Sensing, actuation, the clearance monitor and the loggers around the
+    controller: (the clearance monitor, the loggers)."""
+    measured = _add_sensing(builder, scenario, scene)
+    builder.Connect(measured, controller.estimated_state)
+    if controller.geometry_query is not None:
+        builder.Connect(scene.scene_graph.get_query_output_port(), controller.geometry_query)
+    actuation = _add_timer(builder, scene, controller) if time_controller else controller.actuation
+    applied = _add_actuation(builder, scenario, scene, actuation)
+    clearance = _add_clearance(builder, scene)
+    signals = {
+        "state": scene.plant.get_state_output_port(scene.arm),
+        "torque": applied,
+        "clearance": clearance.GetOutputPort("clearance"),
+    } | controller.outputs
+    return clearance, _add_loggers(builder, signals, log_period)
 
 
 def _add_sensing(builder, scenario: Scenario, scene: Scene):

@@ -417,21 +417,19 @@ def fit_sampled(
 ) -> SampledFit:
     """Fit a region to sampled collisions and bound its coverage on an independent sample.
 
-    Draws ``count`` Sobol poses (rounded up to a power of two) with ``seed``, asks the
-    oracle which collide, finds the relevant joints, fits the ellipsoid grown by the
-    sampling resolution in those joints, then draws an independent sample of i.i.d.
-    uniform poses (a seed of its own): ``check_count`` poses or, by default, enough
-    that about ``samples_for_bound()`` (299) colliding poses are expected from the fit
-    sample's collision share, at least ``count`` and at most ``CHECK_COUNT_MAX``
-    (2^19). The coverage is the share of its colliding poses inside S1, with its
-    Clopper-Pearson bound, which holds as stated because the check poses are
-    independent uniform draws (scrambled Sobol poses are uniform only one at a time).
+    Draws ``count`` Sobol poses with ``seed``, asks the oracle which collide, finds the
+    relevant joints, fits the ellipsoid grown by the sampling resolution in those
+    joints, then draws an independent sample of i.i.d. uniform poses (a seed of its
+    own; by default 1.5 x enough for samples_for_bound() colliding poses, between
+    ``count`` and CHECK_COUNT_MAX). The coverage is the share of its colliding poses
+    inside S1, with its Clopper-Pearson bound, which holds as stated because the check
+    poses are independent uniform draws (scrambled Sobol poses are uniform only one at
+    a time).
 
     Args:
         collides: the oracle: for an N x n array of poses, (a boolean mask of N, the set
             of touching link indices for each colliding pose in order).
-        lower: the box's lower corner (n finite numbers, rad; see ``joint_box``).
-        upper: the box's upper corner (n finite numbers, rad).
+        lower, upper: the box's corners (n finite numbers each, rad; see ``joint_box``).
         ancestors: ``ancestors[b]``, the set of joints that move link b.
         count: the fit sample's size (rounded up to a power of two).
         check_count: the check sample's size (rounded up to a power of two); see above.
@@ -439,35 +437,17 @@ def fit_sampled(
         confidence: the coverage bound's confidence.
         joints: the mask of joints to fit in (default: ``relevant_joints``).
 
-    Returns:
-        The ``SampledFit``.
-
-    Raises:
-        ValueError: when nothing collides in the fit sample, no joint moves a touching
-            link, or the colliding poses are too few or flat for ``fit_ellipsoid``.
+    Returns the ``SampledFit``. Raises ValueError when nothing collides in the fit
+    sample, no joint moves a touching link, or the colliding poses are too few or flat
+    for ``fit_ellipsoid``.
     """
     start = time.perf_counter()
     lower, upper = _box(lower, upper)
-    poses = sobol_poses(lower, upper, count, _stream_seed(seed, 0))
-    mask, touching = _oracle(collides, poses)
-    if not mask.any():
-        raise ValueError(f"nothing collides in the fit sample of {len(poses)} poses (seed {seed})")
-    if joints is None:
-        joints = relevant_joints(touching, ancestors, n=len(lower))
-    joints = np.asarray(joints, dtype=bool)
-    if not joints.any():
-        raise ValueError("no joint moves a link that touches the obstacle: S1 would be all")
-    grow = sampling_resolution(lower, upper, len(poses), joints)
+    poses, mask, joints, grow = _fit_sample(collides, lower, upper, count, seed, ancestors, joints)
     theta0, L = fit_ellipsoid(poses[mask], joints, grow)
     if check_count is None:
-        # 1.5 x: i.i.d. draws fall short of their expected count about half the time.
-        wanted = 1.5 * samples_for_bound(confidence=confidence) / mask.mean()
-        check_count = int(min(max(math.ceil(wanted), count), CHECK_COUNT_MAX))
-    rng = np.random.default_rng(_stream_seed(seed, 1))
-    check = rng.uniform(lower, upper, size=(check_count, len(lower)))
-    check_mask, _ = _oracle(collides, check)
-    total = int(check_mask.sum())
-    covered = int(np.sum(in_s1(L, theta0, check[check_mask])))
+        check_count = _check_count(confidence, float(mask.mean()), count)
+    check, covered, total = _check_sample(collides, lower, upper, check_count, seed, L, theta0)
     return SampledFit(
         theta0=theta0,
         L=L,
@@ -482,3 +462,38 @@ def fit_sampled(
         box_share=box_share(L, theta0, lower, upper, seed=_stream_seed(seed, 2)),
         wall_s=time.perf_counter() - start,
     )
+
+
+def _check_count(confidence: float, share: float, count: int) -> int:
+    """The check sample's default size: enough that samples_for_bound()
+    colliding poses are expected at the fit sample's collision ``share``,
+    1.5 x over (i.i.d. draws fall short of their expected count about half
+    the time), at least ``count`` and at most CHECK_COUNT_MAX."""
+    wanted = 1.5 * samples_for_bound(confidence=confidence) / share
+    return int(min(max(math.ceil(wanted), count), CHECK_COUNT_MAX))
+
+
+def _fit_sample(collides, lower, upper, count: int, seed: int, ancestors, joints):
+    """(the fit sample's poses, its collision mask, the joints to fit in, the
+    growth): ``count`` Sobol poses of the box, measured; raises ValueError
+    when none collides or no joint moves a touching link."""
+    poses = sobol_poses(lower, upper, count, _stream_seed(seed, 0))
+    mask, touching = _oracle(collides, poses)
+    if not mask.any():
+        raise ValueError(f"nothing collides in the fit sample of {len(poses)} poses (seed {seed})")
+    if joints is None:
+        joints = relevant_joints(touching, ancestors, n=len(lower))
+    joints = np.asarray(joints, dtype=bool)
+    if not joints.any():
+        raise ValueError("no joint moves a link that touches the obstacle: S1 would be all")
+    return poses, mask, joints, sampling_resolution(lower, upper, len(poses), joints)
+
+
+def _check_sample(collides, lower, upper, count: int, seed: int, L, theta0):
+    """(the check sample, its colliding poses inside S1, its colliding poses):
+    ``count`` i.i.d. uniform poses of the box, from a stream of their own."""
+    rng = np.random.default_rng(_stream_seed(seed, 1))
+    check = rng.uniform(lower, upper, size=(count, len(lower)))
+    check_mask, _ = _oracle(collides, check)
+    covered = int(np.sum(in_s1(L, theta0, check[check_mask])))
+    return check, covered, int(check_mask.sum())

@@ -260,11 +260,11 @@ def _functions():
                     yield path, node, tree
 
 
-def test_no_function_in_the_package_is_longer_than_80_lines():
+def test_no_function_in_the_package_is_longer_than_60_lines():
     long = [
         f"{path.relative_to(REPO)}:{node.lineno} {node.name} ({node.end_lineno - node.lineno + 1})"
         for path, node, _ in _functions()
-        if node.end_lineno - node.lineno + 1 > 80
+        if node.end_lineno - node.lineno + 1 > 60
     ]
     assert not long, long
 
