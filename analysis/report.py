@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from swerve.analysis import plots
+from swerve.analysis import paper_figures, plots
 from swerve.analysis.graph import diagram_dot, render_dot
 from swerve.analysis.joint_space import measure_joint_space_obstacle
 from swerve.analysis.output import check_report_folder, output_lock, place_folder, temporary_folder
@@ -565,15 +565,17 @@ def _paper_figures(save, scenario: Scenario, swerve, runs, obstacle, reference) 
         fitted = () if tuple(fitted) == scenario.regions else fitted
     except ScenarioError:
         fitted = ()
-    save("fig4_joint_space", plots.figure4_joint_space(scenario, obstacle, reference, fitted))
+    save(
+        "fig4_joint_space", paper_figures.figure4_joint_space(scenario, obstacle, reference, fitted)
+    )
     save(
         "fig4_workspace",
-        plots.figure4_workspace(scenario, swerve, t_ref, reference, reference_clearance),
+        paper_figures.figure4_workspace(scenario, swerve, t_ref, reference, reference_clearance),
     )
     save("fig5_joint_rates", plots.figure5_joint_rates(runs, scenario.control.vmax))
     save("fig6_joint_angles", plots.figure6_joint_angles(runs, t_ref, reference))
-    save("fig7_phi_r", plots.figure7_phi_r(scenario, runs, reference))
-    save("fig8_workspace", plots.figure8_workspace(scenario, swerve, runs))
+    save("fig7_phi_r", paper_figures.figure7_phi_r(scenario, runs, reference))
+    save("fig8_workspace", paper_figures.figure8_workspace(scenario, swerve, runs))
     save("clearance", plots.clearance_figure(runs))
     save("time_scales", plots.time_scales_figure(runs))
     save("torques", plots.torques_figure(runs))

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
-from swerve.analysis import plots
+from swerve.analysis import paper_figures, plots
 
 
 @pytest.fixture(scope="module")
@@ -52,11 +52,13 @@ FIGURES = {
 
 
 def test_every_public_figure_function_is_listed_and_takes_no_path():
-    # The public functions of plots that return a Figure (save_figure takes one).
+    # The public functions of plots and paper_figures that return a Figure
+    # (save_figure takes one).
     drawn = {
         name: function
-        for name, function in vars(plots).items()
-        if inspect.isfunction(function) and function.__module__ == plots.__name__
+        for module in (plots, paper_figures)
+        for name, function in vars(module).items()
+        if inspect.isfunction(function) and function.__module__ == module.__name__
         if not name.startswith("_") and function.__annotations__.get("return") == "Figure"
     }
     assert set(drawn) == set(FIGURES)
@@ -68,10 +70,14 @@ def test_every_public_figure_function_is_listed_and_takes_no_path():
         assert parameters[keyword].default is None, name
 
 
+def _figure(name: str):
+    return getattr(paper_figures, name, None) or getattr(plots, name)
+
+
 @pytest.mark.parametrize("name", FIGURES)
 def test_a_new_figure_is_returned_and_saved(name, short, tmp_path):
     _, args = FIGURES[name]
-    fig = getattr(plots, name)(*args(short))
+    fig = _figure(name)(*args(short))
     assert isinstance(fig, Figure)
     assert fig.axes and all(ax.has_data() for ax in fig.axes)
     path = plots.save_figure(fig, tmp_path / f"{name}.png")
@@ -83,7 +89,7 @@ def test_draws_into_the_callers_axes(name, short):
     mine = Figure()
     axes = mine.subplots(1, 2)
     _, args = FIGURES[name]
-    assert getattr(plots, name)(*args(short), ax=axes[1]) is mine
+    assert _figure(name)(*args(short), ax=axes[1]) is mine
     assert axes[1].lines and not axes[0].has_data()
 
 
@@ -93,7 +99,7 @@ def test_draws_into_the_callers_subfigure(name, short):
     left, right = mine.subfigures(1, 2)
     left.subplots().plot([0, 1], [0, 1])
     _, args = FIGURES[name]
-    assert getattr(plots, name)(*args(short), fig=right) is mine
+    assert _figure(name)(*args(short), fig=right) is mine
     assert len(left.axes) == 1 and len(right.axes) >= 2
     assert all(ax.lines for ax in right.axes)
 
