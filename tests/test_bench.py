@@ -9,7 +9,8 @@ import signal
 import pytest
 from cli_runner import swerve
 
-from swerve.analysis.bench import COLUMNS, make_client, problems, run_bench, wilson
+from swerve.analysis.bench import COLUMNS, problems, run_bench, wilson
+from swerve.analysis.bench_cluster import make_client
 from swerve.diagrams.scenario_file import scenario_from_dict
 
 METHODS = ("full", "governed")

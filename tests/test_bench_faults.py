@@ -19,7 +19,7 @@ import psutil
 import pytest
 from cli_runner import command, swerve
 
-from swerve.analysis.bench import SCHEDULER_TIMEOUT_S
+from swerve.analysis.bench_cluster import SCHEDULER_TIMEOUT_S
 
 
 def _lines(text: str) -> list[str]:

@@ -56,7 +56,7 @@ def add_parser(commands) -> None:
         metavar="ADDRESS",
         help="join an existing Dask cluster instead: its scheduler's address, tcp://HOST:PORT "
         "(or tls://, ws://, wss://; e.g. tcp://10.0.0.1:8786), which must answer Dask's "
-        "handshake within 10 s (swerve.analysis.bench.SCHEDULER_TIMEOUT_S)",
+        "handshake within 10 s (swerve.analysis.bench_cluster.SCHEDULER_TIMEOUT_S)",
     )
     parser.add_argument(
         "--out", default="results/bench", metavar="DIR", help="output folder (default: %(default)s)"
@@ -76,14 +76,8 @@ def _cluster_failures() -> tuple:
 
 
 def run(args) -> int:
-    from swerve.analysis.bench import (
-        SchedulerError,
-        bench_markdown,
-        check_scheduler_address,
-        draws_markdown,
-        summarize_bench,
-        write_bench,
-    )
+    from swerve.analysis.bench import bench_markdown, draws_markdown, summarize_bench, write_bench
+    from swerve.analysis.bench_cluster import SchedulerError, check_scheduler_address
     from swerve.analysis.output import check_report_folder, output_lock
     from swerve.commands.failed_runs import save_bench_rows
 
@@ -135,7 +129,8 @@ def run(args) -> int:
 def _bench_on_cluster(args, scheduler, base=None):
     """The problems drawn and the runs' rows, on the cluster (a local one, or
     the scheduler's), with the progress and timing lines on stderr."""
-    from swerve.analysis.bench import bench_client, problems, run_bench
+    from swerve.analysis.bench import problems, run_bench
+    from swerve.analysis.bench_cluster import bench_client
 
     progress_open = False  # the progress line, drawn with \r, awaits its newline
 
@@ -166,7 +161,7 @@ def _bench_on_cluster(args, scheduler, base=None):
 def _workers_of(client, scheduler, args) -> int:
     """How many workers the cluster has, said on stderr with what is drawn on
     them; SchedulerError where it has none."""
-    from swerve.analysis.bench import SchedulerError
+    from swerve.analysis.bench_cluster import SchedulerError
 
     workers = len(client.scheduler_info()["workers"])
     if workers == 0:  # its tasks would wait for a worker until the budget ends
