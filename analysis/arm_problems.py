@@ -325,9 +325,9 @@ def arm_of_file(path) -> Scenario:
     rest of the file is not read): for drawing random problems for it."""
     from pathlib import Path
 
+    from swerve.diagrams.arm_model import load_model
     from swerve.diagrams.scenario import PAPER
     from swerve.diagrams.scenario_file import read_toml, resolve_urdf
-    from swerve.diagrams.scene import load_model
 
     table = read_toml(path).get("arm", {})
     if not isinstance(table, dict):

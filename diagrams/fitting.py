@@ -69,7 +69,7 @@ def fit_regions(
     sampler = sampler_for(scenario, mode)
     if sampler == "torus":
         return region_fit.fit_torus_regions(scenario, grid=grid, margin=margin, k=k)
-    from swerve.diagrams.scene import check_model
+    from swerve.diagrams.arm_model import check_model
 
     check_model(scenario)  # a model that cannot be used is no fit's refusal
     if sampler == "plane":

@@ -211,7 +211,7 @@ def check_joint_limits(scenario: Scenario) -> None:
 
 def _check_start_within_limits(scenario: Scenario, lower, upper) -> None:
     """Refuses an initial state past a joint's position limit, naming the joint."""
-    from swerve.diagrams.scene import load_model
+    from swerve.diagrams.arm_model import load_model
 
     theta = scenario.theta_initial()
     over = np.maximum(theta - upper, lower - theta)

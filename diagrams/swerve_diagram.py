@@ -27,12 +27,12 @@ from pydrake.systems.primitives import (
     ZeroOrderHold,
 )
 
+from swerve.diagrams.arm_model import bounding_radius
 from swerve.diagrams.controller import SwerveController, add_swerve_controller
 from swerve.diagrams.scenario import MAX_SAMPLES, PAPER, Scenario
 from swerve.diagrams.scene import (
     Scene,
     add_plant_and_scene,
-    bounding_radius,
     controller_model_context,
     make_controller_plant,
     turns_in_plane,

@@ -72,7 +72,7 @@ def obstacle_clearances(scenario: Scenario, n: int = DEFAULT_GRID) -> tuple[np.n
     rad, for both joints) and, per obstacle, the signed distance, m, from the
     arm at every (theta1, theta2) to that obstacle alone, shape (n, n). Each
     is cached per geometry (the arm and that obstacle)."""
-    from swerve.diagrams.scene import check_model
+    from swerve.diagrams.arm_model import check_model
     from swerve.diagrams.swerve_diagram import clearance_along, make_swerve_diagram
 
     check_model(scenario)  # a cached grid is no licence to skip the model's checks

@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from swerve.diagrams import fitting, scene
+from swerve.diagrams import arm_model, fitting
 from swerve.diagrams.budget import WallTimeExceeded
 from swerve.diagrams.scenario import PAPER
 
@@ -26,10 +26,10 @@ class _Plant:
 
 
 def test_the_dynamics_check_lets_the_budgets_end_through():
-    model = scene.load_model(PAPER.arm)
+    model = arm_model.load_model(PAPER.arm)
     interrupted = dataclasses.replace(model, plant=_Plant(model.plant))
     with pytest.raises(WallTimeExceeded):
-        scene.check_dynamics(interrupted, PAPER.arm, np.zeros(2))
+        arm_model.check_dynamics(interrupted, PAPER.arm, np.zeros(2))
 
 
 def test_building_the_diagram_lets_the_budgets_end_through(monkeypatch):
