@@ -95,7 +95,7 @@ def peer_run(scenario=None, *, rtol: float = 1e-4, atol: float = 1e-7) -> dict:
     minimum clearance on the dense output, settle time)."""
     from scipy.integrate import solve_ivp
 
-    from swerve.diagrams.run import settle_time, time_above
+    from swerve.diagrams.run_figures import settle_time, time_above
     from swerve.diagrams.scenario import PAPER
     from swerve.systems.reference import reference_terms
     from swerve.systems.region import psi_inverse

@@ -477,7 +477,7 @@ def test_a_huge_max_depth_is_refused(tmp_path):
 
 def test_a_collision_shorter_than_a_millisecond_is_not_missed():
     from swerve.diagrams import make_swerve_diagram
-    from swerve.diagrams.run import reference_min_clearance
+    from swerve.diagrams.run_figures import reference_min_clearance
     from swerve.diagrams.swerve_diagram import clearance_along
 
     # Across the obstacle in 0.4 ms: a 1 ms grid poses the arm only before and after.

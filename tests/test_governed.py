@@ -137,7 +137,7 @@ def test_full_keeps_the_papers_figures(paper_runs):
 
 
 def test_the_minimum_clearance_is_found_between_steps():
-    from swerve.diagrams.run import refined_min_clearance
+    from swerve.diagrams.run_figures import refined_min_clearance
 
     run = simulate(PAPER.replace(duration=3.0), variant="governed")
     t, c = run.traces["t"], run.traces["clearance"]

@@ -252,7 +252,7 @@ def test_feedforward_scale_is_19():
 
 
 def test_settle_time_and_time_above_interpolate_crossings():
-    from swerve.diagrams.run import settle_time, time_above
+    from swerve.diagrams.run_figures import settle_time, time_above
 
     t = np.array([0.0, 1.0, 2.0, 3.0])
     theta = np.array([[0.5, 0.0], [0.03, 0.0], [0.0, 0.005], [0.0, 0.0]])
