@@ -8,8 +8,6 @@ swerve.analysis.output).
 
 from __future__ import annotations
 
-import csv
-import logging
 import shutil
 import time
 from pathlib import Path
@@ -17,15 +15,20 @@ from pathlib import Path
 import numpy as np
 
 from swerve.analysis import paper_figures, plots
+from swerve.analysis.animation import write_animation
 from swerve.analysis.graph import diagram_dot, render_dot
 from swerve.analysis.joint_space import measure_joint_space_obstacle
 from swerve.analysis.output import check_report_folder, output_lock, place_folder, temporary_folder
+from swerve.analysis.run_files import (
+    summary_markdown,
+    trace_columns,
+    write_summary_csv,
+    write_traces_csv,
+)
 from swerve.diagrams import budget
 from swerve.diagrams.fitting import fit_regions
 from swerve.diagrams.run import SimulationResult, simulate
 from swerve.diagrams.scenario import PAPER, Scenario, supported_variants
-from swerve.diagrams.scene import link_radius
-from swerve.diagrams.summary import report_columns
 from swerve.diagrams.swerve_diagram import make_swerve_diagram
 from swerve.diagrams.variants import CONTROLLERS
 from swerve.systems.checks import ScenarioError
@@ -34,224 +37,6 @@ from swerve.systems.plane import is_plane_region
 DEFAULT_OUT = Path("results/paper")
 
 # (column, unit, trace, index) of the traces files.
-TRACE_COLUMNS = [
-    ("t", "s", "t", None),
-    ("theta1", "rad", "theta", 0),
-    ("theta2", "rad", "theta", 1),
-    ("theta1_dot", "rad/s", "theta_dot", 0),
-    ("theta2_dot", "rad/s", "theta_dot", 1),
-    ("torque1", "N m", "torque", 0),
-    ("torque2", "N m", "torque", 1),
-    ("phi", "rad", "x", 0),
-    ("nu", "rad", "x", 1),
-    ("phi_dot", "rad/s", "x_rate", 0),
-    ("nu_dot", "rad/s", "x_rate", 1),
-    ("phi_ref", "rad", "x_ref", 0),
-    ("r_ref", "rad", "x_ref", 1),
-    ("phi_ref_dot", "rad/s", "x_ref_rate", 0),
-    ("r_ref_dot", "rad/s", "x_ref_rate", 1),
-    ("theta_d1", "rad", "theta_d", 0),
-    ("theta_d2", "rad", "theta_d", 1),
-    ("theta_r1", "rad", "theta_r", 0),
-    ("theta_r2", "rad", "theta_r", 1),
-    ("tau", "s", "tau", None),
-    ("s", "1", "s", None),
-    ("s1", "1", "s_feedback", 0),
-    ("s2", "1", "s_feedback", 1),
-    ("clearance", "m", "clearance", None),
-    ("reference_clearance", "m", "reference_clearance", None),
-    ("slack", "1", "slack", None),
-    ("q_cmd1", "rad", "diffik_reference", 0),
-    ("q_cmd2", "rad", "diffik_reference", 1),
-    ("v_cmd1", "rad/s", "diffik_reference", 2),
-    ("v_cmd2", "rad/s", "diffik_reference", 3),
-]
-
-
-def arm_trace_columns(n: int) -> list[tuple]:
-    """The traces files' (column, unit, trace, index) for a scenario that is
-    not the paper's kind (n joints, or ellipsoid regions): one column per
-    joint of every per-joint signal; x is in joint coordinates (psi = D)."""
-
-    def joints(name, unit, trace, first=0):
-        return [(name.format(j + 1), unit, trace, first + j) for j in range(n)]
-
-    return [
-        ("t", "s", "t", None),
-        *joints("theta{}", "rad", "theta"),
-        *joints("theta{}_dot", "rad/s", "theta_dot"),
-        *joints("torque{}", "N m", "torque"),
-        *joints("x{}", "rad", "x"),
-        *joints("x{}_dot", "rad/s", "x_rate"),
-        *joints("x_ref{}", "rad", "x_ref"),
-        *joints("x_ref{}_dot", "rad/s", "x_ref_rate"),
-        *joints("theta_d{}", "rad", "theta_d"),
-        *joints("theta_r{}", "rad", "theta_r"),
-        ("tau", "s", "tau", None),
-        ("s", "1", "s", None),
-        *joints("s{}", "1", "s_feedback"),
-        ("clearance", "m", "clearance", None),
-        ("reference_clearance", "m", "reference_clearance", None),
-        ("slack", "1", "slack", None),
-        *joints("q_cmd{}", "rad", "diffik_reference"),
-        *joints("v_cmd{}", "rad/s", "diffik_reference", n),
-    ]
-
-
-def summary_rows(runs: dict[str, SimulationResult]) -> list[list]:
-    """The summary table's rows, one per variant, as numbers (None: never settled)."""
-    return report_columns([run.summary for run in runs.values()])[1]
-
-
-def _headers(runs):
-    return report_columns([run.summary for run in runs.values()])[0]
-
-
-def write_summary_csv(path: Path, runs) -> Path:
-    with open(path, "w", newline="") as f:
-        writer = csv.writer(f)
-        writer.writerow(_headers(runs))
-        for row in summary_rows(runs):
-            writer.writerow(
-                ["" if v is None else (repr(v) if isinstance(v, float) else v) for v in row]
-            )
-    return path
-
-
-def summary_markdown(runs) -> str:
-    def cell(v):
-        if v is None:
-            return "never"
-        return f"{v:.4g}" if isinstance(v, float) else str(v)
-
-    headers = _headers(runs)
-    lines = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
-    lines += ["| " + " | ".join(cell(v) for v in row) + " |" for row in summary_rows(runs)]
-    return "\n".join(lines)
-
-
-def trace_columns(scenario: Scenario) -> list[tuple]:
-    """The traces files' columns for a scenario: TRACE_COLUMNS for the
-    paper's kind (two joints, elliptic regions), arm_trace_columns otherwise."""
-    return TRACE_COLUMNS if scenario.planar_regions else arm_trace_columns(scenario.num_joints)
-
-
-def write_traces_csv(path: Path, run: SimulationResult, trace_columns=None) -> Path:
-    """The run's traces as CSV, one column per signal it has (a baseline logs
-    no x, x_ref, s or tau), units in the header; ``trace_columns`` as
-    trace_columns(scenario) gives them, or when None for as many joints as
-    the run has (TRACE_COLUMNS for two, arm_trace_columns for any other)."""
-    if trace_columns is None:
-        n = run.traces["theta"].shape[1] if "theta" in run.traces else 2
-        trace_columns = TRACE_COLUMNS if n == 2 else arm_trace_columns(n)
-    columns, names = [], []
-    for name, unit, trace, index in trace_columns:
-        if trace not in run.traces:
-            continue
-        data = run.traces[trace]
-        columns.append(data if index is None else data[:, index])
-        names.append(f"{name} [{unit}]")
-    header = ",".join(names)
-    np.savetxt(
-        path, np.column_stack(columns), delimiter=",", header=header, comments="", fmt="%.9g"
-    )
-    return path
-
-
-def draw_padded_regions(meshcat, scenario: Scenario) -> list[str]:
-    """Draws each obstacle's padded region (34) in Meshcat, an outline on top
-    of the obstacles (z = 0.5 m); returns the paths."""
-    from pydrake.geometry import Rgba
-
-    from swerve.analysis.plots import obstacle_outline
-
-    paths = []
-    for i, obstacle in enumerate(scenario.obstacles):
-        ring = obstacle_outline(obstacle, link_radius(scenario), n=180)
-        paths.append(f"padded_region/{i}")
-        meshcat.SetLine(
-            paths[-1],
-            np.vstack([ring.T, np.full(len(ring), 0.5)]),
-            line_width=2.0,
-            rgba=Rgba(0.2, 0.2, 0.2, 1.0),
-        )
-    return paths
-
-
-def _moves_in_plane(scenario: Scenario, swerve, samples: int = 49) -> bool:
-    """Whether the arm's links stay in the plane z = 0 along the reference
-    (sampled) and every obstacle is a vertical prism on it: then the replay
-    is seen from above, with the padded regions (34) in the plane."""
-    from swerve.analysis.plots import link_segments_3d
-
-    if not all(obstacle.is_planar for obstacle in scenario.obstacles):
-        return False
-    path = scenario.path()
-    poses = [path.value(t) for t in np.linspace(0.0, path.end_time, samples)]
-    return bool(np.all(np.abs(link_segments_3d(swerve, poses)[..., 2]) < 1e-9))
-
-
-def _view_from_above(meshcat, scenario: Scenario, swerve) -> None:
-    """Looks down on the arm's plane (+x right, +y up), framing the arm's
-    reach and the padded obstacles, read from the model; draws the padded
-    regions (34)."""
-    from pydrake.math import RigidTransform, RotationMatrix
-
-    from swerve.analysis.plots import padded_outlines
-    from swerve.diagrams.swerve_diagram import arm_reach
-
-    reach = arm_reach(swerve)
-    outline = padded_outlines(scenario)
-    draw_padded_regions(meshcat, scenario)
-    lo = np.minimum(outline.min(axis=0), -reach) - 0.05
-    hi = np.maximum(outline.max(axis=0), reach) + 0.05
-    meshcat.Set2dRenderMode(
-        X_WC=RigidTransform(RotationMatrix.MakeXRotation(-np.pi / 2), [0.0, 0.0, 2.0]),
-        xmin=float(lo[0]),
-        xmax=float(hi[0]),
-        ymin=float(lo[1]),
-        ymax=float(hi[1]),
-    )
-
-
-def _view_in_3d(meshcat, scenario: Scenario, swerve) -> None:
-    """An oblique camera on an arm that leaves the plane: from the front
-    right, above, aimed between the base and the obstacles."""
-    from swerve.diagrams.swerve_diagram import arm_reach
-
-    reach = arm_reach(swerve)
-    target = 0.5 * np.mean([obstacle.position for obstacle in scenario.obstacles], axis=0)
-    camera = target + reach * np.array([1.2, -1.8, 1.2])
-    meshcat.SetCameraPose(camera_in_world=camera, target_in_world=target)
-
-
-def write_animation(path: Path, scenario: Scenario, variant: str = "full") -> Path:
-    """Replays a variant in Meshcat and saves it as one offline HTML file:
-    the arm and every obstacle; an arm in the plane z = 0 (the paper's) seen
-    from above, each obstacle's padded region (34) a dashed outline in the
-    plane; an arm that leaves the plane in 3-D, from an oblique camera."""
-    from pydrake.geometry import StartMeshcat
-
-    # Drake logs "Meshcat listening for connections at ..." at INFO: a server
-    # nobody connects to (the replay is saved as a file), so not in the progress.
-    drake_log = logging.getLogger("drake")
-    level = drake_log.level
-    drake_log.setLevel(logging.WARNING)
-    try:
-        meshcat = StartMeshcat()
-    finally:
-        drake_log.setLevel(level)
-    try:
-        swerve = make_swerve_diagram(scenario, variant=variant, log_period=None)
-        if scenario.planar_regions or _moves_in_plane(scenario, swerve):
-            _view_from_above(meshcat, scenario, swerve)
-        else:
-            _view_in_3d(meshcat, scenario, swerve)
-        simulate(scenario, variant=variant, meshcat=meshcat)
-        path.write_text(meshcat.StaticHtml())
-    finally:
-        del meshcat
-    return path
 
 
 def _report_intro(runs, scenario: Scenario) -> list[str]:

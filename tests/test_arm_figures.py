@@ -145,7 +145,7 @@ def test_axis_labels_name_the_joints_and_drop_small_weights():
 
 
 def test_the_report_has_a_caption_for_every_arm_figure_and_traces_per_joint(arm, tmp_path):
-    from swerve.analysis import report
+    from swerve.analysis import report, run_files
 
     saved = {}
 
@@ -158,8 +158,8 @@ def test_the_report_has_a_caption_for_every_arm_figure_and_traces_per_joint(arm,
     captioned = [key for key, _ in report._arm_captions(files, "governed")]
     assert set(captioned) == set(files) - {"diagram_svg"}
     assert not {"fig4_joint_space", "fig7_phi_r", "fig8_workspace"} & set(saved)
-    columns = report.arm_trace_columns(3)
-    path = report.write_traces_csv(tmp_path / "t.csv", arm["runs"]["governed"], columns)
+    columns = run_files.arm_trace_columns(3)
+    path = run_files.write_traces_csv(tmp_path / "t.csv", arm["runs"]["governed"], columns)
     header = path.read_text().splitlines()[0].split(",")
     assert "theta3 [rad]" in header and "s3 [1]" in header and "theta_d3 [rad]" in header
     assert len(header) == len(set(header))

@@ -242,11 +242,11 @@ def test_the_private_folder_is_never_another_users_nor_open(tmp_path):
 
 
 def test_failed_trace_names_are_made_of_safe_characters(tmp_path, monkeypatch):
-    from swerve.analysis import report
+    from swerve.analysis import run_files
     from swerve.commands import failed_runs
 
     monkeypatch.setattr(failed_runs, "FAILED_DIR", tmp_path / "failed")
-    monkeypatch.setattr(report, "write_traces_csv", lambda path, run: path.write_text("t [s]\n"))
+    monkeypatch.setattr(run_files, "write_traces_csv", lambda path, run: path.write_text("t [s]\n"))
     result = SimpleNamespace()
     for label in ["controller's rho +20 %", "torque 60 N m, 1/5 ms", "../..", ""]:
         path = failed_runs.save_failed_traces(result, label, "limits")

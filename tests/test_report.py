@@ -10,7 +10,7 @@ import pytest
 from PIL import Image
 from test_cli import swerve
 
-from swerve.analysis.report import TRACE_COLUMNS, summary_rows
+from swerve.analysis.run_files import TRACE_COLUMNS, summary_rows
 
 FIGURES = {
     # name: the smallest (width, height) in pixels at the report's 110 dpi (the

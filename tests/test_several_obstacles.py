@@ -193,7 +193,7 @@ def test_the_report_of_several_obstacles(tmp_path, two):
 def test_the_meshcat_replay_shows_every_obstacle_and_its_padded_region(two):
     from pydrake.geometry import StartMeshcat
 
-    from swerve.analysis.report import draw_padded_regions
+    from swerve.analysis.animation import draw_padded_regions
 
     meshcat = StartMeshcat()
     paths = draw_padded_regions(meshcat, two)

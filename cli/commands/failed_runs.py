@@ -47,7 +47,7 @@ def save_failed_traces(result, label: str, command: str) -> Path | None:
     import re
 
     from swerve.analysis.output import OutputRefused, WriteFailed, unique_file
-    from swerve.analysis.report import write_traces_csv
+    from swerve.analysis.run_files import write_traces_csv
 
     stamp = time.strftime("%Y%m%d-%H%M%S")
     label = re.sub(r"[^A-Za-z0-9._-]+", "_", str(label)).strip("._-")[:80] or "run"

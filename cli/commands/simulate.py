@@ -48,7 +48,7 @@ def add_parser(commands) -> None:
 
 def run(args) -> int:
     from swerve.analysis.output import check_new_file, output_lock, write_file
-    from swerve.analysis.report import trace_columns, write_traces_csv
+    from swerve.analysis.run_files import trace_columns, write_traces_csv
     from swerve.commands.failed_runs import save_failed_traces
     from swerve.diagrams.run import SimulationError, simulate
 
