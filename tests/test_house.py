@@ -371,3 +371,12 @@ def test_no_module_imports_one_that_imports_it_back():
     graph = {name: _imported(name, path, modules) for name, path in modules.items()}
     assert "swerve.diagrams.planning" in graph["swerve.diagrams.plane_fit"]  # the finder reads
     assert not _cycles(graph), _cycles(graph)
+
+
+def test_no_module_in_the_package_is_longer_than_500_lines():
+    long = [
+        f"{path.relative_to(REPO)} ({len(path.read_text().splitlines())})"
+        for path in _modules().values()
+        if len(path.read_text().splitlines()) >= 500
+    ]
+    assert not long, long
