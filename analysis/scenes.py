@@ -74,7 +74,7 @@ MAX_DRAWS = 100
 
 
 @dataclasses.dataclass(frozen=True)
-class Scene:
+class RandomScene:
     """One random scene: its scenario file's content (a plain dict, as
     scenario_from_dict reads it), or the reason it was refused."""
 
@@ -99,8 +99,8 @@ def random_arm_scene(index: int, seed: int, counts, base: Scenario):
         index, seed, arm_problems.space_of(base), base.num_joints, draws, obstacles=count
     )
     if data is None:
-        return Scene(index, count, None, draws[-1] if draws else "no problem found")
-    return Scene(index, count, data)
+        return RandomScene(index, count, None, draws[-1] if draws else "no problem found")
+    return RandomScene(index, count, data)
 
 
 def _in_image(base: Scenario, obstacle: Obstacle, grid: int) -> bool:
@@ -196,7 +196,7 @@ def random_scene(
             k = fit.K_MIN
             if fit.overlap(ellipses[i], k, ellipses[j], k):
                 names = " and ".join("+".join(map(str, components[c].obstacles)) for c in (i, j))
-                return Scene(
+                return RandomScene(
                     index, n, None, f"the regions of obstacles {names} cannot be kept apart"
                 )
     # Regions with k = 1.3 to draw the reference against: start and goal 10 %
@@ -227,11 +227,11 @@ def random_scene(
             if draws is not None:
                 draws.append(str(err))
             continue  # e.g. the segment meets a 2 pi copy of an S1: draw again
-        return Scene(index, n, data)
-    return Scene(index, n, None, f"no reference found in {MAX_DRAWS} draws")
+        return RandomScene(index, n, data)
+    return RandomScene(index, n, None, f"no reference found in {MAX_DRAWS} draws")
 
 
-def run_scene(scene: Scene, variant="governed", output_map="polar") -> dict:
+def run_scene(scene: RandomScene, variant="governed", output_map="polar") -> dict:
     """One run of a scene: its figures as a row."""
     row = {"scene": scene.index, "obstacles": scene.obstacles, "variant": variant}
     if scene.data is None:

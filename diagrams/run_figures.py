@@ -14,6 +14,7 @@ import math
 import numpy as np
 
 from swerve.diagrams import budget
+from swerve.diagrams.planning import limit_violation
 from swerve.diagrams.summary import Summary
 from swerve.diagrams.swerve_diagram import (
     ClearanceScratch,
@@ -228,13 +229,6 @@ def _variant_figures(swerve: SwerveDiagram, traces) -> dict:
     return figures
 
 
-def limit_violation(swerve: SwerveDiagram, theta) -> float:
-    """How far the traces went past the arm's position limits, rad."""
-    from swerve.diagrams.planning import limit_violation as past_limits
-
-    return past_limits(swerve.plant, np.asarray(theta))
-
-
 def summarize(
     swerve: SwerveDiagram, traces, sim_wall_s: float, last: dict | None = None
 ) -> Summary:
@@ -276,7 +270,7 @@ def summarize(
         "collided": bool(min_clearance is not None and min_clearance < 0.0),
         "entered_s1": bool(s1_margin < 1.0),
         "min_r_over_mu": float(s1_margin),
-        "joint_limit_violation": limit_violation(swerve, theta),
+        "joint_limit_violation": limit_violation(swerve.plant, np.asarray(theta)),
         "region_guarantee": guarantee(scenario.regions),
         "settle_time_s": settle_time(t, theta, target),
         "final_error_rad": float(np.max(np.abs(theta[-1] - target))),
