@@ -322,9 +322,9 @@ def summarize_bench(rows) -> list[dict]:
                 "collisions": sum(r["collided"] for r in sel),
                 "median_min_clearance_m": float(np.median(values("min_clearance_m"))),
                 "worst_peak_over_vmax": max(values("peak_over_vmax"), default=math.nan),
-                "median_settle_time_s": float(np.median(values("settle_time_s")))
-                if values("settle_time_s")
-                else math.nan,
+                "median_settle_time_s": _median(values("settle_time_s")),
+                "settled": len(values("settle_time_s")),
+                "reached_goal": len(values("time_to_goal_s")),
                 "median_us_per_evaluation": float(np.median(values("us_per_evaluation"))),
                 "median_time_to_goal_s": _median(values("time_to_goal_s")),
                 "median_joint_path_rad": _median(values("joint_path_rad")),
@@ -340,6 +340,13 @@ def _median(values) -> float:
     return float(np.median(values)) if values else math.nan
 
 
+def _of_runs(median: float, got: int, runs: int) -> str:
+    """A median over the runs that got there, with how many did where some did not."""
+    if not got:
+        return f"none of {runs}"
+    return f"{median:.2f}" if got == runs else f"{median:.2f} ({got} of {runs})"
+
+
 def bench_markdown(summary) -> str:
     lines = [
         "| method | runs | success (95 % interval) | collisions | median min clearance (mm) | "
@@ -353,7 +360,8 @@ def bench_markdown(summary) -> str:
             f"| {s['method']} | {s['runs']} | {100 * s['success_rate']:.1f} % "
             f"({100 * s['success_low']:.1f}-{100 * s['success_high']:.1f}) | {s['collisions']} | "
             f"{1000 * s['median_min_clearance_m']:.1f} | {s['worst_peak_over_vmax']:.3f} | "
-            f"{s['median_settle_time_s']:.2f} | {s['median_time_to_goal_s']:.2f} | "
+            f"{_of_runs(s['median_settle_time_s'], s['settled'], s['runs'])} | "
+            f"{_of_runs(s['median_time_to_goal_s'], s['reached_goal'], s['runs'])} | "
             f"{s['median_joint_path_rad']:.2f} | {s['median_tip_path_m']:.2f} | "
             f"{s['median_controller_us']:.0f} / {s['p99_controller_us']:.0f} | "
             f"{s['median_us_per_evaluation']:.0f} |"

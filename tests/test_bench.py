@@ -146,3 +146,11 @@ def test_parallel_efficiency_is_the_workers_busy_share():
 
     rows = [{"wall_s": 3.0}, {"wall_s": 1.0}, {"wall_s": None}]
     assert parallel_efficiency(rows, workers=2, wall_s=2.5) == 0.8
+
+
+def test_a_median_of_the_runs_that_got_there_says_how_many_did():
+    from swerve.analysis.bench import _of_runs
+
+    assert _of_runs(2.5, 50, 50) == "2.50"
+    assert _of_runs(2.5, 18, 50) == "2.50 (18 of 50)"
+    assert _of_runs(float("nan"), 0, 50) == "none of 50"
