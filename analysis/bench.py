@@ -323,14 +323,14 @@ def summarize_bench(rows) -> list[dict]:
                 "median_min_clearance_m": float(np.median(values("min_clearance_m"))),
                 "worst_peak_over_vmax": max(values("peak_over_vmax"), default=math.nan),
                 "median_settle_time_s": _median(values("settle_time_s")),
-                "settled": len(values("settle_time_s")),
-                "reached_goal": len(values("time_to_goal_s")),
                 "median_us_per_evaluation": float(np.median(values("us_per_evaluation"))),
                 "median_time_to_goal_s": _median(values("time_to_goal_s")),
                 "median_joint_path_rad": _median(values("joint_path_rad")),
                 "median_tip_path_m": _median(values("tip_path_m")),
                 "median_controller_us": _median(values("controller_median_us")),
                 "p99_controller_us": _median(values("controller_p99_us")),
+                "settled": len(values("settle_time_s")),
+                "reached_goal": len(values("time_to_goal_s")),
             }
         )
     return out

@@ -36,8 +36,6 @@ from swerve.systems.plane import is_plane_region
 
 DEFAULT_OUT = Path("results/paper")
 
-# (column, unit, trace, index) of the traces files.
-
 
 def _report_intro(runs, scenario: Scenario) -> list[str]:
     """The report's title and what was run."""

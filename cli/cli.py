@@ -37,13 +37,12 @@ from swerve.commands import (
     simulate,
     sweep,
 )
-from swerve.commands.failed_runs import FAILED_DIR, save_failed_traces
+from swerve.commands.failed_runs import save_failed_traces
 from swerve.commands.options import scenario_overrides
 from swerve.systems.checks import ScenarioError
 
 __all__ = [
     "COMMANDS",
-    "FAILED_DIR",
     "main",
     "one_line_warnings",
     "save_failed_traces",

@@ -92,7 +92,7 @@ def forget_coverage(scenario: Scenario) -> None:
 def check_joint_coverage(scenario: Scenario) -> None:
     """The coverage check of the box fit's regions: a one-sided 95 % lower
     bound of at least COVERAGE_MIN on an independent sample (a plane region
-    has the plane check instead: swerve.diagrams.plane_fit)."""
+    has the plane check instead: swerve.diagrams.plane_checks)."""
     if all(is_plane_region(r) for r in scenario.regions):
         return
     several = len(scenario.regions) > 1

@@ -1,6 +1,6 @@
-"""The one cache of the region fits: fitted regions and the fits' refusals,
-as JSON under Swerve's cache folder, and the torus fit's clearance grids
-beside them.
+"""The one cache folder of the region fits: fitted regions and the fits'
+refusals as JSON here, and the folder of the torus fit's clearance grids
+beside them (swerve.diagrams.torus_grid reads and writes those).
 
 Swerve's cache folder is $SWERVE_CACHE_DIR where it is set, else
 $XDG_CACHE_HOME/swerve, else ~/.cache/swerve; the fits are in its ``fits``
@@ -32,7 +32,7 @@ def cache_folder() -> Path:
 
 
 def grids_folder() -> Path:
-    """The torus fit's clearance grids (swerve.diagrams.region_fit)."""
+    """The folder of the torus fit's clearance grids (swerve.diagrams.torus_grid)."""
     return cache_folder() / "grids"
 
 

@@ -14,9 +14,11 @@ ellipsoid regions to what it finds:
 
 The scenario's ``[region] fit`` picks the sampler: ``true`` takes the torus for
 two joints and, for more, the box where its regions pass the run's checks and
-the plane where they do not. The geometry is measured the same way for every
-sampler (swerve.diagrams.planning), and fits and refusals are kept in one
-cache (swerve.diagrams.fit_cache).
+the plane where they do not. The box and plane samplers and the checks
+measure the geometry the same way (swerve.diagrams.planning; the torus grid
+with the diagram's own clearance monitor, swerve.diagrams.torus_grid), and
+fits, refusals and grids are kept in one cache folder
+(swerve.diagrams.fit_cache).
 
 check_regions is what every run checks before it starts, for fitted or
 hand-given regions alike; check_scenario adds what needs the diagram's

@@ -12,10 +12,12 @@ the arm's own collision geometry (swerve.systems.sampled_fit has the math):
   obstacle touches (the others are left free: S1 is a cylinder along them),
   grown by the sampling resolution; its coverage is reported as a one-sided
   95 % lower confidence bound on an independent sample;
-- the checks every run passes: that bound at least COVERAGE_MIN, the start and
-  the goal outside every S2, each S2 inside the box, the S2 pairwise
-  disjoint, and the deformed reference D^-1(theta_r) inside the joints'
-  position limits.
+- the checks here: the start and the goal outside every S2, each S2 inside
+  the box, the S2 pairwise disjoint (check_joint_regions); the coverage bound
+  of at least COVERAGE_MIN is swerve.diagrams.box_coverage's, the deformed
+  reference D^-1(theta_r) inside the joints' position limits
+  swerve.diagrams.planning's, and swerve.diagrams.fitting.check_regions makes
+  them all.
 """
 
 from __future__ import annotations
@@ -216,23 +218,29 @@ def kept_apart(fits: list) -> list:
     try:
         ks, shrunk = keep_apart([r.k for r in regions], meet, K_MIN)
     except ValueError as err:
-        i, j = err.args
-        raise ScenarioError(
-            "region.fit",
-            "the regions' S2 meet",
-            f"regions {i} and {j} (of obstacles {', '.join(map(str, fits[i].obstacles))} and "
-            f"{', '.join(map(str, fits[j].obstacles))}) are too close in joint space: they "
-            f"meet for every k > {K_MIN:g} (each squeeze needs an S2 of its own); move the "
-            "obstacles, or the reference's stretches that pass them, apart",
-        ) from None
-    bounds = {i: f"regions {i} and {j} kept apart" for i, j in shrunk}
-    bounds.update({j: f"regions {i} and {j} kept apart" for i, j in shrunk})
+        raise _too_close(fits, *err.args) from None
+    bounds = {}
+    for i, j in shrunk:  # a region in several pairs: the last one that lowered it
+        if min(ks[i], ks[j]) <= K_MIN:  # apart only at K_MIN itself: no k > K_MIN
+            raise _too_close(fits, i, j)
+        bounds[i] = bounds[j] = f"regions {i} and {j} kept apart"
     return [
         dataclasses.replace(f, region=dataclasses.replace(f.region, k=k), k_bound=bounds[n])
         if n in bounds
         else f
         for n, (f, k) in enumerate(zip(fits, ks, strict=True))
     ]
+
+
+def _too_close(fits, i: int, j: int) -> ScenarioError:
+    return ScenarioError(
+        "region.fit",
+        "the regions' S2 meet",
+        f"regions {i} and {j} (of obstacles {', '.join(map(str, fits[i].obstacles))} and "
+        f"{', '.join(map(str, fits[j].obstacles))}) are too close in joint space: they "
+        f"meet for every k > {K_MIN:g} (each squeeze needs an S2 of its own); move the "
+        "obstacles, or the reference's stretches that pass them, apart",
+    )
 
 
 def _read_fits(key: str) -> list[JointRegionFit] | None:

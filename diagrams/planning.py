@@ -1,12 +1,13 @@
-"""The arm and its obstacles as a planning model: the oracles every region fit
-samples (SceneGraph's signed distances at a pose, a collision mask over
-poses), the arm's position limits, and the check that the deformed reference
-stays inside them (docs/reading.md, section 11).
+"""The arm and its obstacles as a planning model: the oracles the box and
+plane fits sample (SceneGraph's signed distances at a pose, a collision mask
+over poses), the arm's position limits, and the check that the deformed
+reference stays inside them (docs/reading.md, section 11).
 
 The paper's arm has no position limits; a URDF arm's are read off the
-controller's model. Every fit (the torus grid, the box's Sobol sample, the
-plane's grid) and every check before a run uses these, so that what a fit
-certifies and what a run checks are measured the same way.
+controller's model. The box's Sobol sample, the plane's grid and the checks
+before a run use these, so that what those fits certify and what a run checks
+are measured the same way (the torus grid of two joints is measured with the
+diagram's own clearance monitor: swerve.diagrams.torus_grid).
 """
 
 from __future__ import annotations

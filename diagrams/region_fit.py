@@ -21,9 +21,6 @@ from swerve.systems.checks import ScenarioError
 from swerve.systems.ellipsoid import nowhere
 from swerve.systems.region import JointSpaceRegion
 
-# A region far from anything, so that a scenario can be built for its geometry
-# before its own region is known.
-
 
 @dataclasses.dataclass(frozen=True)
 class RegionFit:

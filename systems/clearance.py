@@ -21,7 +21,7 @@ class ClearanceMonitor(LeafSystem):
     each vertical cylinder the proximity shape of a sphere of its radius in
     the plane, at the same distance and computed in closed form by Drake,
     where FCL's capsule-cylinder GJK errs by up to 3.3 mm
-    (swerve_diagram.exact_cylinder_distances). Other shapes go to FCL's GJK/EPA;
+    (swerve.diagrams.scene.exact_cylinder_distances). Other shapes go to FCL's GJK/EPA;
     where it fails on shapes that touch to within round-off, the clearance
     is 0.
 

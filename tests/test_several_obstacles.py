@@ -270,3 +270,48 @@ def test_a_sweep_of_several_regions_refuses_full_before_any_run(tmp_path):
     assert out.returncode == 2 and "variants = 'full'" in out.stderr, out.stderr
     assert "[1/" not in out.stderr  # nothing ran
     assert list(tmp_path.iterdir()) == []
+
+
+# --- the one rule that keeps S2 apart ----------------------------------------------
+
+
+def test_keep_apart_lowers_both_k_by_one_share_until_apart():
+    def meet(i, j, k_i, k_j):  # two S2 of radius k about centres 3 apart
+        return k_i + k_j >= 3.0
+
+    ks, shrunk = fit.keep_apart([2.0, 2.0], meet, 1.2)
+    assert shrunk == [(0, 1)] and ks[0] == ks[1] and 1.2 < ks[0] < 1.5
+    assert fit.keep_apart([1.4, 1.4], meet, 1.2) == ([1.4, 1.4], [])
+    with pytest.raises(ValueError) as refused:
+        fit.keep_apart([2.0, 2.0], lambda i, j, a, b: a + b >= 2.0, 1.0)
+    assert refused.value.args == (0, 1)
+
+
+@dataclasses.dataclass(frozen=True)
+class _Fit:
+    region: object
+    k_bound: str
+    obstacles: tuple
+
+
+def _circle(centre, k: float = 2.0):
+    from swerve.systems.ellipsoid import EllipsoidRegion
+
+    return EllipsoidRegion(theta0=tuple(centre), L=np.eye(2), k=k)
+
+
+def test_the_box_and_plane_fits_keep_their_regions_apart_by_the_same_rule():
+    from swerve.diagrams.joint_fit import K_MIN, kept_apart
+
+    fits = [_Fit(_circle((0.0, 0.0)), "k <= 2", (0,)), _Fit(_circle((3.0, 0.0)), "k <= 2", (1,))]
+    apart = kept_apart(fits)
+    assert all(K_MIN < f.region.k < 1.5 for f in apart)
+    assert [f.k_bound for f in apart] == ["regions 0 and 1 kept apart"] * 2
+    three = fits + [_Fit(_circle((6.0, 0.0)), "k <= 2", (2,))]
+    assert [f.k_bound for f in kept_apart(three)][1] == "regions 1 and 2 kept apart"  # the last
+    # S1 that meet, S2 that meet at K_MIN, and S2 that part only at K_MIN itself
+    # (at t = 0 of the bisection: no k > K_MIN) are refused.
+    for second in ((1.5, 0.0), (2 * K_MIN, 0.0), (2 * K_MIN + 1e-3, 0.0)):
+        close = [fits[0], _Fit(_circle(second), "k <= 2", (1,))]
+        with pytest.raises(ScenarioError, match="too close in joint space"):
+            kept_apart(close)
