@@ -315,9 +315,11 @@ def _run_variants(scenario: Scenario, progress) -> dict[str, SimulationResult]:
     return runs
 
 
-def _measure_coverage(scenario: Scenario, progress):
+def _measure_coverage(scenario: Scenario, runs, progress):
     """The exact joint-space obstacle on the torus grid (the paper's kind of
-    scenario) or joint_coverage's (estimate, bound, colliding, poses)."""
+    scenario; Figure 4 draws it) or, read off the runs' record of their
+    checks, the box sample's (estimate, bound, colliding, poses), or None for
+    plane regions."""
     t0 = time.perf_counter()
     if scenario.planar_regions:
         obstacle = measure_joint_space_obstacle(scenario)
@@ -326,11 +328,9 @@ def _measure_coverage(scenario: Scenario, progress):
             f"(S1 covers {100 * obstacle.coverage:.2f} %)"
         )
         return obstacle
-    from swerve.diagrams.box_coverage import joint_coverage
-
-    if all(is_plane_region(r) for r in scenario.regions):
-        return None  # checked in their planes, not on the box (_arm_coverage)
-    coverage = joint_coverage(scenario)  # measured already by the runs' checks, and cached
+    coverage = next(iter(runs.values())).checks.coverage  # the checks measured it
+    if coverage is None:
+        return None  # plane regions: checked in their planes, not on the box (_arm_coverage)
     progress(
         f"joint-space obstacle: S1 covers "
         f"{100 * coverage[0]:.2f} % of {coverage[2]} colliding poses of {coverage[3]}, "
@@ -388,7 +388,7 @@ def _arm_figures(save, scenario: Scenario, swerve, runs, reference) -> None:
 def _write_report_files(tmp: Path, scenario: Scenario, animation: bool, progress):
     runs = _run_variants(scenario, progress)
     t0 = time.perf_counter()
-    coverage = _measure_coverage(scenario, progress)
+    coverage = _measure_coverage(scenario, runs, progress)
     budget.check("before the report")
     shown = plots.featured(runs)
     swerve = make_swerve_diagram(scenario, variant=shown, log_period=None)

@@ -89,12 +89,14 @@ def forget_coverage(scenario: Scenario) -> None:
     _COVERAGE.pop(_coverage_key(scenario, scenario.regions, 1), None)
 
 
-def check_joint_coverage(scenario: Scenario) -> None:
+def check_joint_coverage(scenario: Scenario) -> tuple | None:
     """The coverage check of the box fit's regions: a one-sided 95 % lower
     bound of at least COVERAGE_MIN on an independent sample (a plane region
-    has the plane check instead: swerve.diagrams.plane_checks)."""
+    has the plane check instead: swerve.diagrams.plane_checks). Returns
+    joint_coverage's (estimate, bound, colliding poses, poses), or None where
+    every region is a plane region."""
     if all(is_plane_region(r) for r in scenario.regions):
-        return
+        return None
     several = len(scenario.regions) > 1
     estimate, lower_bound, total, poses = joint_coverage(scenario)
     if lower_bound < COVERAGE_MIN:
@@ -105,3 +107,4 @@ def check_joint_coverage(scenario: Scenario) -> None:
             f"sampled, a one-sided 95 % lower bound of {100 * lower_bound:.2f} % (at least "
             f"{100 * COVERAGE_MIN:g} % is needed): set [region] fit = true, or run `swerve fit`",
         )
+    return estimate, lower_bound, total, poses

@@ -35,6 +35,7 @@ from swerve.diagrams.planning import check_joint_limits
 from swerve.diagrams.scenario import Scenario
 from swerve.diagrams.swerve_diagram import SwerveDiagram, clearance_along, make_swerve_diagram
 from swerve.systems.checks import ScenarioError, format_value, instance
+from swerve.systems.plane import guarantee
 
 SAMPLERS = ("torus", "box", "plane")
 """The fits' samplers (see the module)."""
@@ -123,10 +124,30 @@ def fit_region(
     return fits[0]
 
 
-def check_regions(scenario: Scenario, *, grid: int | None = None) -> None:
+@dataclasses.dataclass(frozen=True)
+class RegionChecks:
+    """What check_regions measured of a scenario's regions, for the run's
+    record (swerve.diagrams.run.SimulationResult.checks) and its report.
+
+    Attributes:
+        guarantee: what the regions promise (swerve.systems.plane.guarantee).
+        coverage: the share of the colliding configurations S1 covers: on the
+            torus grid (two joints, a float), or the box's sample's
+            (estimate, one-sided 95 % lower bound, colliding poses, poses);
+            None where every region is a plane region.
+        plane_clearance_m: the deformed reference's least clearance where a
+            plane region deforms it (None without plane regions).
+    """
+
+    guarantee: str
+    coverage: float | tuple | None = None
+    plane_clearance_m: float | None = None
+
+
+def check_regions(scenario: Scenario, *, grid: int | None = None) -> RegionChecks:
     """The checks every run passes before it starts, for fitted or hand-given
-    regions. Raises ScenarioError, whose message says what is wrong and what
-    to do:
+    regions; returns what they measured (RegionChecks). Raises
+    ScenarioError, whose message says what is wrong and what to do:
 
     - the paper's two joints: swerve.diagrams.region_fit.check_torus_regions
       (no reference in a 2 pi copy of an S1, the start and the goal outside
@@ -141,17 +162,18 @@ def check_regions(scenario: Scenario, *, grid: int | None = None) -> None:
       limits (swerve.diagrams.planning.check_joint_limits).
     """
     instance("scenario", scenario, Scenario)
+    promise = guarantee(scenario.regions)
     if scenario.planar_regions:
-        region_fit.check_torus_regions(scenario, grid=grid)
-        return
-    _check_joint_space_regions(scenario)
+        return RegionChecks(promise, region_fit.check_torus_regions(scenario, grid=grid))
+    return _check_joint_space_regions(scenario)
 
 
-def _check_joint_space_regions(scenario: Scenario) -> None:
+def _check_joint_space_regions(scenario: Scenario) -> RegionChecks:
     joint_fit.check_joint_regions(scenario)
-    plane_checks.check_plane_regions(scenario)
-    box_coverage.check_joint_coverage(scenario)
+    clearance = plane_checks.check_plane_regions(scenario)
+    coverage = box_coverage.check_joint_coverage(scenario)
     check_joint_limits(scenario)
+    return RegionChecks(guarantee(scenario.regions), coverage, clearance)
 
 
 def check_start(swerve: SwerveDiagram) -> None:

@@ -105,16 +105,17 @@ along its longest axis (a long thin S1 is checked on coarser cells, the
 deformed reference's clearance on its dense samples still)."""
 
 
-def check_plane_regions(scenario: Scenario) -> None:
+def check_plane_regions(scenario: Scenario) -> float | None:
     """The checks every run of a plane region passes, beside the start and
     the goal outside S2 and the S2 apart (swerve.diagrams.joint_fit): the
     deformed reference clears every obstacle by the margin, and every
     colliding cell of each region's plane inside S2 lies inside S1 (its joint
-    limits are check_joint_limits'). Raises ScenarioError saying what failed, by how
-    much, and what to change."""
+    limits are check_joint_limits'). Returns the deformed reference's least
+    clearance, m (None without plane regions). Raises ScenarioError saying
+    what failed, by how much, and what to change."""
     regions = [r for r in scenario.regions if plane.is_plane_region(r)]
     if not regions:
-        return
+        return None
     margin = plane_margin(scenario)
     several = len(scenario.regions) > 1
     clearance, t = deformed_clearance(scenario, list(scenario.regions), margin)
@@ -131,6 +132,7 @@ def check_plane_regions(scenario: Scenario) -> None:
     for i, region in enumerate(scenario.regions):
         if region in regions:
             _check_plane_cells(region, oracle, margin, f"regions[{i}]" if several else "region")
+    return clearance
 
 
 def _check_plane_cells(region, oracle, margin: float, key: str) -> None:

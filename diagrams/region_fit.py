@@ -345,7 +345,7 @@ def _in_s1_copy(region: JointSpaceRegion, points) -> np.ndarray:
     return fit.inside(region, points) & ~fit.inside(region, points, wrapped=False)
 
 
-def check_torus_regions(scenario: Scenario, *, grid: int | None = None) -> None:
+def check_torus_regions(scenario: Scenario, *, grid: int | None = None) -> float:
     """The checks every run of two joints' regions passes before it starts
     (docs/reading.md, sections 8 and 9), for fitted or hand-given regions,
     each region in turn: the torus part of swerve.diagrams.fitting.check_regions.
@@ -360,7 +360,7 @@ def check_torus_regions(scenario: Scenario, *, grid: int | None = None) -> None:
     (a) the S1 cover at least fit.COVERAGE_MIN of it.
 
     The geometry is sampled on a ``grid`` x ``grid`` grid (by default the
-    scenario's region.grid).
+    scenario's region.grid). Returns (a)'s share.
     """
     check_joint_limits(scenario)
     grid = scenario.fit.grid if grid is None else grid
@@ -395,6 +395,7 @@ def check_torus_regions(scenario: Scenario, *, grid: int | None = None) -> None:
             "where S1 does not reach): set [region] fit = true to fit it to the geometry, or "
             "run `swerve fit` and paste its tables",
         )
+    return covered
 
 
 def _check_off_s1_copies(region, s1: str, start, waypoints) -> None:

@@ -11,7 +11,7 @@ from pydrake.systems.analysis import GetIntegrationSchemes, ResetIntegratorFromF
 from pydrake.systems.framework import EventStatus
 
 from swerve.diagrams import budget
-from swerve.diagrams.fitting import check_regions, check_start
+from swerve.diagrams.fitting import RegionChecks, check_regions, check_start
 from swerve.diagrams.run_figures import finite_or_none, summarize
 from swerve.diagrams.scenario import PAPER, Scenario
 from swerve.diagrams.summary import Summary
@@ -54,10 +54,15 @@ class SimulationError(RuntimeError):
 
 @dataclasses.dataclass
 class SimulationResult:
-    """Traces (arrays over ``traces["t"]``) and the summary of one run."""
+    """One run's record: its traces (arrays over ``traces["t"]``), its
+    summary, and what the checks before it measured of its regions
+    (swerve.diagrams.fitting.RegionChecks: the guarantee, the coverage, a
+    plane region's certified clearance), which a report reads instead of
+    measuring again."""
 
     traces: dict[str, np.ndarray]
     summary: Summary
+    checks: RegionChecks | None = None
 
 
 def _collect(swerve: SwerveDiagram, context) -> dict[str, np.ndarray]:
@@ -246,13 +251,14 @@ def simulate(
         time_controller=time_controller,
     )
     check_start(swerve)
-    check_regions(scenario)
+    checks = check_regions(scenario)
     simulator = Simulator(swerve.diagram)
     last: dict = {}
     failure, integ, wall = _advance(
         simulator, swerve, duration, integrator, accuracy, max_step, max_wall_s, last
     )
     result, message = _finish(swerve, simulator.get_context(), failure, integ, wall, last)
+    result.checks = checks
     if message is not None:
         raise SimulationError(message, result)
     return result

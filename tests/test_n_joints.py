@@ -196,7 +196,11 @@ def test_a_slab_region_that_the_reference_crosses_is_refused(three_link):
 @pytest.mark.parametrize("name", ["three_link", "spatial"])
 def test_governed_avoids_the_obstacle_under_vmax_on_a_shipped_arm(request, name):
     scenario = request.getfixturevalue(name)
-    s = simulate(scenario, variant="governed").summary
+    result = simulate(scenario, variant="governed")
+    s = result.summary
+    estimate, bound, colliding, drawn = result.checks.coverage  # the box's coverage check
+    assert bound >= COVERAGE_MIN and 0 < colliding <= drawn and estimate >= bound
+    assert result.checks.plane_clearance_m is None
     assert s.reference_min_clearance_m < -0.05  # followed exactly, the reference collides
     assert not s.collided and s.min_clearance_m > 0.01
     assert max(s.max_joint_rate) < scenario.control.vmax

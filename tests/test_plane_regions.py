@@ -151,6 +151,10 @@ def test_governed_goes_around_a_sphere_at_the_middle_of_a_link(mid_link):
     assert max(s.max_joint_rate) <= mid_link.control.vmax
     assert s.settle_time_s is not None and s.final_error_rad < 1e-3
     assert s.region_guarantee == "references in the plane"
+    # The run's record keeps what its checks measured: the certified clearance.
+    checks = result.checks
+    assert checks.guarantee == s.region_guarantee and checks.coverage is None
+    assert checks.plane_clearance_m >= plane_checks.PLANE_MARGIN
 
 
 def _sphere_at_tip(scenario, pose):

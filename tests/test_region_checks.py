@@ -132,7 +132,9 @@ def test_the_python_simulate_checks_too():
 
 
 def test_the_papers_hand_region_passes():
-    check_regions(PAPER)
+    checks = check_regions(PAPER)
+    assert checks.guarantee == "every reference" and checks.coverage >= 0.99
+    assert simulate(PAPER, duration=0.05).checks == checks  # the run's record keeps them
 
 
 def test_k_is_lowered_for_a_reference_that_starts_in_s2():
