@@ -10,7 +10,6 @@ from pathlib import Path
 
 import numpy as np
 
-from swerve.diagrams.run import simulate
 from swerve.diagrams.scenario import Scenario
 from swerve.diagrams.scene import link_radius
 from swerve.diagrams.swerve_diagram import make_swerve_diagram
@@ -83,11 +82,13 @@ def _view_in_3d(meshcat, scenario: Scenario, swerve) -> None:
     meshcat.SetCameraPose(camera_in_world=camera, target_in_world=target)
 
 
-def write_animation(path: Path, scenario: Scenario, variant: str = "full") -> Path:
-    """Replays a variant in Meshcat and saves it as one offline HTML file:
-    the arm and every obstacle; an arm in the plane z = 0 (the paper's) seen
-    from above, each obstacle's padded region (34) a dashed outline in the
-    plane; an arm that leaves the plane in 3-D, from an oblique camera."""
+def write_animation(path: Path, scenario: Scenario, run, variant: str = "full") -> Path:
+    """Replays ``run`` (the SimulationResult of ``variant``) in Meshcat and
+    saves it as one offline HTML file: the arm and every obstacle; an arm in
+    the plane z = 0 (the paper's) seen from above, each obstacle's padded
+    region (34) a dashed outline in the plane; an arm that leaves the plane
+    in 3-D, from an oblique camera. The run's own logged poses are replayed,
+    so the animation is the run itself, not a second simulation of it."""
     from pydrake.geometry import StartMeshcat
 
     # Drake logs "Meshcat listening for connections at ..." at INFO: a server
@@ -100,13 +101,30 @@ def write_animation(path: Path, scenario: Scenario, variant: str = "full") -> Pa
     finally:
         drake_log.setLevel(level)
     try:
-        swerve = make_swerve_diagram(scenario, variant=variant, log_period=None)
+        swerve = make_swerve_diagram(scenario, variant=variant, meshcat=meshcat, log_period=None)
         if scenario.planar_regions or _moves_in_plane(scenario, swerve):
             _view_from_above(meshcat, scenario, swerve)
         else:
             _view_in_3d(meshcat, scenario, swerve)
-        simulate(scenario, variant=variant, meshcat=meshcat)
+        _replay(swerve, run.traces["t"], run.traces["theta"])
         path.write_text(meshcat.StaticHtml())
     finally:
         del meshcat
     return path
+
+
+def _replay(swerve, times, thetas) -> None:
+    """Records the arm posed at each logged time in the diagram's Meshcat
+    visualizers, and publishes the recording."""
+    context = swerve.diagram.CreateDefaultContext()
+    plant_context = swerve.plant.GetMyMutableContextFromRoot(context)
+    for visualizer in swerve.visualizers:
+        visualizer.StartRecording()
+    for t, theta in zip(times, thetas, strict=True):
+        context.SetTime(float(t))
+        swerve.plant.SetPositions(plant_context, swerve.arm, theta)
+        for visualizer in swerve.visualizers:
+            visualizer.ForcedPublish(visualizer.GetMyContextFromRoot(context))
+    for visualizer in swerve.visualizers:
+        visualizer.StopRecording()
+        visualizer.PublishRecording()

@@ -420,7 +420,7 @@ def _write_report_files(tmp: Path, scenario: Scenario, animation: bool, progress
         write_traces_csv(put(f"traces_{variant}", f"traces_{variant}.csv"), run, columns)
     if animation:
         t0 = time.perf_counter()
-        write_animation(put("animation", f"animation_{shown}.html"), scenario, shown)
+        write_animation(put("animation", f"animation_{shown}.html"), scenario, runs[shown], shown)
         progress(f"animation recorded in {time.perf_counter() - t0:.1f} s")
     if scenario.planar_regions:
         coverage = coverage.coverage

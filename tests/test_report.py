@@ -213,3 +213,14 @@ def test_graph_rejects_an_unknown_format(tmp_path):
     assert done.returncode == 2
     assert "must be one of .svg, .png, .pdf, .dot" in done.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+def test_the_animation_is_written_from_the_runs_record(tmp_path):
+    from swerve.analysis.animation import write_animation
+    from swerve.diagrams import PAPER, simulate
+
+    run = simulate(PAPER, variant="full", duration=0.3)
+    path = write_animation(tmp_path / "a.html", PAPER, run, "full")
+    text = path.read_text()
+    assert text.lstrip().lower().startswith("<!doctype html") or "<html" in text[:200].lower()
+    assert len(text) > 100_000  # the models and the recorded frames, offline
