@@ -62,9 +62,10 @@ def fit_regions(
     mode: bool | str = True,
 ) -> list:
     """The scenario's regions, fitted with the sampler ``mode`` picks (see
-    the module): a list of the sampler's fit records (RegionFit,
-    JointRegionFit or PlaneRegionFit), each with its ``region``, ordered by
-    their obstacles. ``grid`` is the torus sampler's; ``margin`` counts poses
+    the module): a list of fit records (swerve.diagrams.fit_record.FitRecord:
+    each sampler's RegionFit, JointRegionFit or PlaneRegionFit), each with
+    its ``region``, ``k_bound``, ``kind`` and ``guarantee``, ordered by their
+    obstacles. ``grid`` is the torus sampler's; ``margin`` counts poses
     that near an obstacle as colliding; ``k`` is every region's k where
     given, else each sampler chooses the largest its rules allow. Raises
     ScenarioError naming what failed and what to change."""

@@ -24,11 +24,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import ClassVar
 
 import numpy as np
 
 from swerve.diagrams.box_coverage import seed_coverage
 from swerve.diagrams.fit_cache import cached_or_refused, fit_file_key, read_cache, write_cache
+from swerve.diagrams.fit_record import FitRecord
 from swerve.diagrams.planning import collisions, planning
 from swerve.diagrams.scenario import Scenario
 from swerve.systems import sampled_fit
@@ -46,7 +48,7 @@ MAX_FIT_SAMPLES = 1 << 18
 
 
 @dataclasses.dataclass(frozen=True)
-class JointRegionFit:
+class JointRegionFit(FitRecord):
     """One region fitted in n joints, with the figures the fit reports.
 
     Attributes:
@@ -62,6 +64,7 @@ class JointRegionFit:
     fit: sampled_fit.SampledFit
     obstacles: tuple
     margin: float
+    kind: ClassVar[str] = "box"
 
     def toml(self, table: str = "[region]") -> str:
         """The region as a scenario file's table."""

@@ -29,10 +29,12 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from typing import ClassVar
 
 import numpy as np
 
 from swerve.diagrams.fit_cache import cached_or_refused, fit_file_key, read_cache, write_cache
+from swerve.diagrams.fit_record import FitRecord
 from swerve.diagrams.joint_fit import kept_apart, region_toml
 from swerve.diagrams.plane_checks import (
     PLANE_CELL,
@@ -79,7 +81,7 @@ common case, has its centre on the stretch."""
 
 
 @dataclasses.dataclass(frozen=True)
-class PlaneRegionFit:
+class PlaneRegionFit(FitRecord):
     """One plane region and the figures its fit reports.
 
     Attributes:
@@ -111,7 +113,7 @@ class PlaneRegionFit:
     margin: float
     wall_s: float
     instead_of: str = ""  # why the box fit did not serve, where fit = true tried it first
-    kind = "plane"
+    kind: ClassVar[str] = "plane"
 
     def toml(self, table: str = "[region]") -> str:
         """The region as a scenario file's table (9 digits: the plane check is

@@ -10,9 +10,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import ClassVar
 
 import numpy as np
 
+from swerve.diagrams.fit_record import FitRecord
 from swerve.diagrams.planning import check_joint_limits
 from swerve.diagrams.scenario import Scenario
 from swerve.diagrams.torus_grid import DEFAULT_GRID, obstacle_clearances
@@ -23,7 +25,7 @@ from swerve.systems.region import JointSpaceRegion
 
 
 @dataclasses.dataclass(frozen=True)
-class RegionFit:
+class RegionFit(FitRecord):
     """A fitted region and how it was found.
 
     Attributes:
@@ -46,6 +48,7 @@ class RegionFit:
     free_share: float
     colliding_points: int
     obstacles: tuple[int, ...] = (0,)
+    kind: ClassVar[str] = "torus"
 
     @property
     def area(self) -> float:

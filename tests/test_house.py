@@ -380,3 +380,19 @@ def test_no_module_in_the_package_is_longer_than_500_lines():
         if len(path.read_text().splitlines()) >= 500
     ]
     assert not long, long
+
+
+def test_every_sampler_returns_the_one_fit_record():
+    from swerve.diagrams.fit_record import FitRecord
+    from swerve.diagrams.joint_fit import JointRegionFit
+    from swerve.diagrams.plane_fit import PlaneRegionFit
+    from swerve.diagrams.region_fit import RegionFit
+
+    records = (RegionFit, JointRegionFit, PlaneRegionFit)
+    assert all(issubclass(r, FitRecord) for r in records)
+    assert [r.kind for r in records] == ["torus", "box", "plane"]
+    for record in records:  # each gives every view of the record itself
+        assert all(
+            getattr(record, view) is not getattr(FitRecord, view)
+            for view in ("toml", "notes", "as_dict")
+        )
