@@ -37,8 +37,11 @@ from swerve.systems.plane import is_plane_region
 DEFAULT_OUT = Path("results/paper")
 
 
-def _report_intro(runs, scenario: Scenario) -> list[str]:
-    """The report's title and what was run."""
+def _intro(runs, scenario: Scenario) -> list[str]:
+    """The report's title and what was run: the paper's experiment, several
+    elliptic regions of two joints, or any other arm and its regions."""
+    if not scenario.planar_regions:
+        return _arm_intro(runs, scenario)
     if any(CONTROLLERS[variant].paper_scales for variant in runs):
         return [
             "# Swerve: the paper's experiment",
@@ -61,9 +64,12 @@ def _report_intro(runs, scenario: Scenario) -> list[str]:
     ]
 
 
-def _report_captions(files: dict[str, str], shown: str) -> list[tuple[str, str]]:
-    """(file key, caption) of each figure, in the report's order."""
-    return [
+def _captions(files: dict[str, str], shown: str, polar: bool) -> list[tuple[str, str]]:
+    """(file key, caption) of each figure the report has, in its order: the
+    paper's figures where psi's output map is polar, an n-joint arm's joint
+    space and 3-D work space otherwise, and the per-joint traces either way."""
+    per_joint = "" if polar else ", one panel per joint"
+    captions = [
         (
             "diagram_png",
             f"The control system (Figure 2) as a Drake diagram, {shown} variant, loggers "
@@ -80,11 +86,18 @@ def _report_captions(files: dict[str, str], shown: str) -> list[tuple[str, str]]
         ),
         (
             "fig5_joint_rates",
-            "Figure 5: joint rates against time, every variant, the V_max band.",
+            "Figure 5: joint rates against time, every variant, the V_max band."
+            if polar
+            else "Joint rates against time, one panel per joint, every variant, the V_max band "
+            "(as the paper's Figure 5).",
         ),
         (
             "fig6_joint_angles",
-            "Figure 6: joint angles against time, with the reference and the avoidance trajectory.",
+            "Figure 6: joint angles against time, with the reference and the avoidance trajectory."
+            if polar
+            else "Joint angles against time, one panel per joint, with the reference theta_r and "
+            f"the {shown} run's deformed reference theta_d = psi^-1(x_ref) (as the paper's "
+            "Figure 6).",
         ),
         (
             "fig7_phi_r",
@@ -96,13 +109,40 @@ def _report_captions(files: dict[str, str], shown: str) -> list[tuple[str, str]]
             "the arm and of the avoidance trajectory.",
         ),
         (
+            "joint_space_principal",
+            "Joint space in the plane through theta0 spanned by S1's two largest principal axes "
+            "(the labels give each axis's joint weights): S1 and S2 where the plane cuts them, "
+            "in this plane also their shadows, so a path drawn outside the S1 ellipse stays "
+            "outside S1; the reference, the deformed reference theta_d and each run's arm "
+            "path, projected onto the plane.",
+        ),
+        (
+            "joint_space_reference",
+            "The same in the plane through theta0 that holds the reference (theta_r and theta_d "
+            "lie in it when the reference moves along one straight segment): S1 and S2 where "
+            "the plane cuts them; the arm paths, projected, may leave the plane.",
+        ),
+        (
+            "workspace_3d",
+            f"The arm in the 3-D work space: snapshots of the {shown} run (its links' capsule "
+            "centre lines, coloured by time), the tip path of every run and of theta_d, the "
+            "obstacles as wireframes.",
+        ),
+        (
             "clearance",
             "Clearance (the geometry query's signed distance) against time, each variant and "
             "the reference.",
         ),
-        ("time_scales", "Time-scale factors s, s1, s2 against time."),
-        ("torques", "Joint torques against time."),
+        (
+            "time_scales",
+            "Time-scale factors s, s1, s2 against time."
+            if polar
+            else "Time-scale factors: s (eta) of each variant, and the governed run's feedback "
+            "time scale (one for every joint).",
+        ),
+        ("torques", f"Joint torques against time{per_joint}."),
     ]
+    return [(key, caption) for key, caption in captions if key in files]
 
 
 def _report_data(files: dict[str, str], runs, shown: str) -> list[str]:
@@ -122,8 +162,8 @@ def _report_data(files: dict[str, str], runs, shown: str) -> list[str]:
 
 
 def _arm_intro(runs, scenario: Scenario) -> list[str]:
-    """The title and what was run, for an arm that is not the paper's kind
-    (n joints, or ellipsoid regions), and its regions."""
+    """_intro of an arm that is not the paper's kind (n joints, or ellipsoid
+    regions), and its regions."""
     from swerve.systems.ellipsoid import as_ellipsoid, semi_axes
 
     n, obstacles, regions = scenario.num_joints, len(scenario.obstacles), len(scenario.regions)
@@ -156,62 +196,12 @@ def _arm_intro(runs, scenario: Scenario) -> list[str]:
     return lines
 
 
-def _arm_captions(files: dict[str, str], shown: str) -> list[tuple[str, str]]:
-    """(file key, caption) of each figure of an n-joint report, in its order."""
-    captions = [
-        (
-            "diagram_png",
-            f"The control system (Figure 2) as a Drake diagram, {shown} variant, loggers "
-            f"left out ([SVG]({files['diagram_svg']})).",
-        ),
-        (
-            "fig5_joint_rates",
-            "Joint rates against time, one panel per joint, every variant, the V_max band (as "
-            "the paper's Figure 5).",
-        ),
-        (
-            "fig6_joint_angles",
-            "Joint angles against time, one panel per joint, with the reference theta_r and the "
-            f"{shown} run's deformed reference theta_d = psi^-1(x_ref) (as the paper's Figure 6).",
-        ),
-        (
-            "joint_space_principal",
-            "Joint space in the plane through theta0 spanned by S1's two largest principal axes "
-            "(the labels give each axis's joint weights): S1 and S2 where the plane cuts them, "
-            "in this plane also their shadows, so a path drawn outside the S1 ellipse stays "
-            "outside S1; the reference, the deformed reference theta_d and each run's arm "
-            "path, projected onto the plane.",
-        ),
-        (
-            "joint_space_reference",
-            "The same in the plane through theta0 that holds the reference (theta_r and theta_d "
-            "lie in it when the reference moves along one straight segment): S1 and S2 where "
-            "the plane cuts them; the arm paths, projected, may leave the plane.",
-        ),
-        (
-            "workspace_3d",
-            f"The arm in the 3-D work space: snapshots of the {shown} run (its links' capsule "
-            "centre lines, coloured by time), the tip path of every run and of theta_d, the "
-            "obstacles as wireframes.",
-        ),
-        (
-            "clearance",
-            "Clearance (the geometry query's signed distance) against time, each variant and "
-            "the reference.",
-        ),
-        (
-            "time_scales",
-            "Time-scale factors: s (eta) of each variant, and the governed run's feedback time "
-            "scale (one for every joint).",
-        ),
-        ("torques", "Joint torques against time, one panel per joint."),
-    ]
-    return [(key, caption) for key, caption in captions if key in files]
-
-
-def _arm_coverage(coverage) -> str:
-    """The coverage sentence of an n-joint report, from joint_coverage's
-    (estimate, lower bound, colliding, poses), or None for plane regions."""
+def _coverage_sentence(coverage) -> str:
+    """The report's coverage sentence: from the exact obstacle's share in S1
+    (the paper's kind of scenario, a float), the box sample's (estimate,
+    lower bound, colliding, poses), or None for plane regions."""
+    if isinstance(coverage, float):
+        return f"The ellipse S1 covers {100 * coverage:.2f} % of the exact joint-space obstacle. "
     if coverage is None:
         return (
             "The regions are plane regions: their guarantee is for references in their planes, "
@@ -232,16 +222,9 @@ def _report_markdown(files: dict[str, str], runs, scenario: Scenario, coverage) 
     paper's kind of scenario) or joint_coverage's tuple (any other)."""
     reference_min = next(iter(runs.values())).summary.reference_min_clearance_m
     shown = plots.featured(runs)
-    if scenario.planar_regions:
-        intro, captions = _report_intro(runs, scenario), _report_captions(files, shown)
-        covered = (
-            f"The ellipse S1 covers {100 * coverage:.2f} % of the exact joint-space obstacle. "
-        )
-    else:
-        intro, captions = _arm_intro(runs, scenario), _arm_captions(files, shown)
-        covered = _arm_coverage(coverage)
+    covered = _coverage_sentence(coverage)
     lines = [
-        *intro,
+        *_intro(runs, scenario),
         "",
         "## Summary",
         "",
@@ -255,7 +238,7 @@ def _report_markdown(files: dict[str, str], runs, scenario: Scenario, coverage) 
         "## Figures",
         "",
     ]
-    for key, caption in captions:
+    for key, caption in _captions(files, shown, polar=scenario.planar_regions):
         lines += [f"![{key}]({files[key]})", "", caption, ""]
     lines += _report_data(files, runs, shown)
     return "\n".join(lines) + "\n"
@@ -330,7 +313,7 @@ def _measure_coverage(scenario: Scenario, runs, progress):
         return obstacle
     coverage = next(iter(runs.values())).checks.coverage  # the checks measured it
     if coverage is None:
-        return None  # plane regions: checked in their planes, not on the box (_arm_coverage)
+        return None  # plane regions: checked in their planes, not on the box (_coverage_sentence)
     progress(
         f"joint-space obstacle: S1 covers "
         f"{100 * coverage[0]:.2f} % of {coverage[2]} colliding poses of {coverage[3]}, "
@@ -339,39 +322,56 @@ def _measure_coverage(scenario: Scenario, runs, progress):
     return coverage
 
 
-def _paper_figures(save, scenario: Scenario, swerve, runs, obstacle, reference) -> None:
-    """The figures of the paper's kind of scenario (two joints, elliptic regions)."""
-    t_ref = next(iter(runs.values())).traces["t"]
-    reference_clearance = next(iter(runs.values())).traces["reference_clearance"]
-    try:  # the regions fitted from the geometry, beside hand-given ones
-        fitted = [f.region for f in fit_regions(scenario, grid=scenario.fit.grid)]
-        fitted = () if tuple(fitted) == scenario.regions else fitted
-    except ScenarioError:
-        fitted = ()
-    save(
-        "fig4_joint_space", paper_figures.figure4_joint_space(scenario, obstacle, reference, fitted)
-    )
-    save(
-        "fig4_workspace",
-        paper_figures.figure4_workspace(scenario, swerve, t_ref, reference, reference_clearance),
-    )
+def _figures(save, scenario: Scenario, swerve, runs, obstacle, reference) -> None:
+    """Every figure of the report, each saved as soon as drawn: the per-joint
+    traces (the paper's Figures 5 and 6), and where psi's output map is polar
+    (the paper's kind of scenario: two joints, elliptic regions) the paper's
+    Figures 4, 7 and 8 in joint space, (phi, r) and the work space; for any
+    other arm its joint space cut by two planes and its 3-D work space; then
+    clearance, time scales and torques. ``obstacle`` is the exact joint-space
+    obstacle the paper's Figure 4 draws (None for other arms)."""
+    first = next(iter(runs.values()))
+    t_ref = first.traces["t"]
+    polar = scenario.planar_regions
+    if polar:
+        fitted = _fitted_beside(scenario)
+        save(
+            "fig4_joint_space",
+            paper_figures.figure4_joint_space(scenario, obstacle, reference, fitted),
+        )
+        reference_clearance = first.traces["reference_clearance"]
+        save(
+            "fig4_workspace",
+            paper_figures.figure4_workspace(
+                scenario, swerve, t_ref, reference, reference_clearance
+            ),
+        )
     save("fig5_joint_rates", plots.figure5_joint_rates(runs, scenario.control.vmax))
     save("fig6_joint_angles", plots.figure6_joint_angles(runs, t_ref, reference))
-    save("fig7_phi_r", paper_figures.figure7_phi_r(scenario, runs, reference))
-    save("fig8_workspace", paper_figures.figure8_workspace(scenario, swerve, runs))
+    if polar:
+        save("fig7_phi_r", paper_figures.figure7_phi_r(scenario, runs, reference))
+        save("fig8_workspace", paper_figures.figure8_workspace(scenario, swerve, runs))
+    else:
+        _joint_space_figures(save, scenario, swerve, runs, reference)
     save("clearance", plots.clearance_figure(runs))
     save("time_scales", plots.time_scales_figure(runs))
     save("torques", plots.torques_figure(runs))
 
 
-def _arm_figures(save, scenario: Scenario, swerve, runs, reference) -> None:
-    """The figures of any other arm (n joints, or ellipsoid regions): the
-    paper's per-joint ones, the joint space in two planes, the 3-D work space."""
+def _fitted_beside(scenario: Scenario) -> tuple:
+    """The regions fitted from the geometry, which Figure 4 draws beside
+    hand-given ones (none where they are the scenario's own, or none fit)."""
+    try:
+        fitted = [f.region for f in fit_regions(scenario, grid=scenario.fit.grid)]
+    except ScenarioError:
+        return ()
+    return () if tuple(fitted) == scenario.regions else tuple(fitted)
+
+
+def _joint_space_figures(save, scenario: Scenario, swerve, runs, reference) -> None:
+    """An n-joint arm's joint space in two planes and its 3-D work space."""
     from swerve.analysis import arm_figures
 
-    t_ref = next(iter(runs.values())).traces["t"]
-    save("fig5_joint_rates", plots.figure5_joint_rates(runs, scenario.control.vmax))
-    save("fig6_joint_angles", plots.figure6_joint_angles(runs, t_ref, reference))
     if scenario.num_joints >= 2:
         save("joint_space_principal", arm_figures.principal_plane_figure(scenario, runs, reference))
         plane = arm_figures.reference_plane(scenario.regions[0], reference)
@@ -380,9 +380,6 @@ def _arm_figures(save, scenario: Scenario, swerve, runs, reference) -> None:
             arm_figures.principal_plane_figure(scenario, runs, reference, plane=plane),
         )
     save("workspace_3d", arm_figures.workspace_3d_figure(scenario, swerve, runs))
-    save("clearance", plots.clearance_figure(runs))
-    save("time_scales", plots.time_scales_figure(runs))
-    save("torques", plots.torques_figure(runs))
 
 
 def _write_report_files(tmp: Path, scenario: Scenario, animation: bool, progress):
@@ -408,10 +405,8 @@ def _write_report_files(tmp: Path, scenario: Scenario, animation: bool, progress
     def save(key, fig):  # each as soon as drawn, so that one figure at a time is alive
         plots.save_figure(fig, put(key, f"{key}.png"))
 
-    if scenario.planar_regions:
-        _paper_figures(save, scenario, swerve, runs, coverage, reference)
-    else:
-        _arm_figures(save, scenario, swerve, runs, reference)
+    obstacle = coverage if scenario.planar_regions else None  # the paper's Figure 4 draws it
+    _figures(save, scenario, swerve, runs, obstacle, reference)
     columns = trace_columns(scenario)
     progress(f"figures drawn in {time.perf_counter() - t0:.1f} s")
     write_summary_csv(put("summary_csv", "summary.csv"), runs)

@@ -153,9 +153,9 @@ def test_the_report_has_a_caption_for_every_arm_figure_and_traces_per_joint(arm,
         assert isinstance(fig, Figure), key
         saved[key] = f"{key}.png"
 
-    report._arm_figures(save, arm["scenario"], arm["swerve"], arm["runs"], arm["reference"])
+    report._figures(save, arm["scenario"], arm["swerve"], arm["runs"], None, arm["reference"])
     files = {**saved, "diagram_svg": "diagram.svg", "diagram_png": "diagram.png"}
-    captioned = [key for key, _ in report._arm_captions(files, "governed")]
+    captioned = [key for key, _ in report._captions(files, "governed", polar=False)]
     assert set(captioned) == set(files) - {"diagram_svg"}
     assert not {"fig4_joint_space", "fig7_phi_r", "fig8_workspace"} & set(saved)
     columns = run_files.arm_trace_columns(3)
