@@ -64,85 +64,97 @@ def _intro(runs, scenario: Scenario) -> list[str]:
     ]
 
 
+_DIAGRAM = (
+    "The control system (Figure 2) as a Drake diagram, {shown} variant, loggers left out "
+    "([SVG]({svg}))."
+)
+_CLEARANCE = (
+    "Clearance (the geometry query's signed distance) against time, each variant and the reference."
+)
+
+CAPTIONS = (
+    ("diagram_png", _DIAGRAM, _DIAGRAM),
+    (
+        "fig4_joint_space",
+        "Figure 4: S1, S2, the exact joint-space obstacle (geometry query) and the reference, "
+        "in (theta1, theta2) and in (phi, r).",
+        None,
+    ),
+    (
+        "fig4_workspace",
+        "Figure 4: the reference followed exactly, posed in the work space; red poses collide.",
+        None,
+    ),
+    (
+        "fig5_joint_rates",
+        "Figure 5: joint rates against time, every variant, the V_max band.",
+        "Joint rates against time, one panel per joint, every variant, the V_max band (as the "
+        "paper's Figure 5).",
+    ),
+    (
+        "fig6_joint_angles",
+        "Figure 6: joint angles against time, with the reference and the avoidance trajectory.",
+        "Joint angles against time, one panel per joint, with the reference theta_r and the "
+        "{shown} run's deformed reference theta_d = psi^-1(x_ref) (as the paper's Figure 6).",
+    ),
+    (
+        "fig7_phi_r",
+        "Figure 7: the arm's path against the avoidance trajectory psi^-1(x_r) in (phi, r).",
+        None,
+    ),
+    (
+        "fig8_workspace",
+        "Figure 8: arm snapshots of the {shown} variant in the work space, tip paths of the arm "
+        "and of the avoidance trajectory.",
+        None,
+    ),
+    (
+        "joint_space_principal",
+        None,
+        "Joint space in the plane through theta0 spanned by S1's two largest principal axes "
+        "(the labels give each axis's joint weights): S1 and S2 where the plane cuts them, in "
+        "this plane also their shadows, so a path drawn outside the S1 ellipse stays outside "
+        "S1; the reference, the deformed reference theta_d and each run's arm path, projected "
+        "onto the plane.",
+    ),
+    (
+        "joint_space_reference",
+        None,
+        "The same in the plane through theta0 that holds the reference (theta_r and theta_d lie "
+        "in it when the reference moves along one straight segment): S1 and S2 where the plane "
+        "cuts them; the arm paths, projected, may leave the plane.",
+    ),
+    (
+        "workspace_3d",
+        None,
+        "The arm in the 3-D work space: snapshots of the {shown} run (its links' capsule centre "
+        "lines, coloured by time), the tip path of every run and of theta_d, the obstacles as "
+        "wireframes.",
+    ),
+    ("clearance", _CLEARANCE, _CLEARANCE),
+    (
+        "time_scales",
+        "Time-scale factors s, s1, s2 against time.",
+        "Time-scale factors: s (eta) of each variant, and the governed run's feedback time "
+        "scale (one for every joint).",
+    ),
+    ("torques", "Joint torques against time.", "Joint torques against time, one panel per joint."),
+)
+"""(file key, caption where psi's output map is polar, caption otherwise) of
+each figure, in the report's order; None where the report has no such figure."""
+
+
 def _captions(files: dict[str, str], shown: str, polar: bool) -> list[tuple[str, str]]:
-    """(file key, caption) of each figure the report has, in its order: the
-    paper's figures where psi's output map is polar, an n-joint arm's joint
-    space and 3-D work space otherwise, and the per-joint traces either way."""
-    per_joint = "" if polar else ", one panel per joint"
-    captions = [
-        (
-            "diagram_png",
-            f"The control system (Figure 2) as a Drake diagram, {shown} variant, loggers "
-            f"left out ([SVG]({files['diagram_svg']})).",
-        ),
-        (
-            "fig4_joint_space",
-            "Figure 4: S1, S2, the exact joint-space obstacle (geometry query) and the "
-            "reference, in (theta1, theta2) and in (phi, r).",
-        ),
-        (
-            "fig4_workspace",
-            "Figure 4: the reference followed exactly, posed in the work space; red poses collide.",
-        ),
-        (
-            "fig5_joint_rates",
-            "Figure 5: joint rates against time, every variant, the V_max band."
-            if polar
-            else "Joint rates against time, one panel per joint, every variant, the V_max band "
-            "(as the paper's Figure 5).",
-        ),
-        (
-            "fig6_joint_angles",
-            "Figure 6: joint angles against time, with the reference and the avoidance trajectory."
-            if polar
-            else "Joint angles against time, one panel per joint, with the reference theta_r and "
-            f"the {shown} run's deformed reference theta_d = psi^-1(x_ref) (as the paper's "
-            "Figure 6).",
-        ),
-        (
-            "fig7_phi_r",
-            "Figure 7: the arm's path against the avoidance trajectory psi^-1(x_r) in (phi, r).",
-        ),
-        (
-            "fig8_workspace",
-            f"Figure 8: arm snapshots of the {shown} variant in the work space, tip paths of "
-            "the arm and of the avoidance trajectory.",
-        ),
-        (
-            "joint_space_principal",
-            "Joint space in the plane through theta0 spanned by S1's two largest principal axes "
-            "(the labels give each axis's joint weights): S1 and S2 where the plane cuts them, "
-            "in this plane also their shadows, so a path drawn outside the S1 ellipse stays "
-            "outside S1; the reference, the deformed reference theta_d and each run's arm "
-            "path, projected onto the plane.",
-        ),
-        (
-            "joint_space_reference",
-            "The same in the plane through theta0 that holds the reference (theta_r and theta_d "
-            "lie in it when the reference moves along one straight segment): S1 and S2 where "
-            "the plane cuts them; the arm paths, projected, may leave the plane.",
-        ),
-        (
-            "workspace_3d",
-            f"The arm in the 3-D work space: snapshots of the {shown} run (its links' capsule "
-            "centre lines, coloured by time), the tip path of every run and of theta_d, the "
-            "obstacles as wireframes.",
-        ),
-        (
-            "clearance",
-            "Clearance (the geometry query's signed distance) against time, each variant and "
-            "the reference.",
-        ),
-        (
-            "time_scales",
-            "Time-scale factors s, s1, s2 against time."
-            if polar
-            else "Time-scale factors: s (eta) of each variant, and the governed run's feedback "
-            "time scale (one for every joint).",
-        ),
-        ("torques", f"Joint torques against time{per_joint}."),
+    """(file key, caption) of each figure the report has, in its order
+    (CAPTIONS): the paper's figures where psi's output map is polar, an
+    n-joint arm's joint space and 3-D work space otherwise, and the per-joint
+    traces either way."""
+    svg = files.get("diagram_svg", "")
+    return [
+        (key, (paper if polar else arm).format(shown=shown, svg=svg))
+        for key, paper, arm in CAPTIONS
+        if key in files and (paper if polar else arm) is not None
     ]
-    return [(key, caption) for key, caption in captions if key in files]
 
 
 def _report_data(files: dict[str, str], runs, shown: str) -> list[str]:
