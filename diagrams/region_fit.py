@@ -245,7 +245,7 @@ def fit_torus_regions(
     allows the region alone; where two S2 would meet, fit.separate_k lowers
     both. Raises ScenarioError, naming the region key, when nothing
     collides, a component wraps around the torus, two regions cannot be
-    separated, or no k > 1 fits; or, before any of that, when the start or
+    separated, or no k > K_MIN (1.2) fits; or, before any of that, when the start or
     the goal is in collision (no region can leave either outside it). The
     torus sampler of swerve.diagrams.fitting.fit_regions, for two joints."""
     check_fit_arguments(scenario, grid=grid, margin=margin, k=k)
@@ -287,12 +287,13 @@ def _torus_ks(scenario: Scenario, components, ellipses, k) -> tuple[list, list]:
             k_value, bound = fit.choose_k(ellipse, named)
         else:
             k_value, bound = float(k), "region.k (given)"
-        if not k_value > 1.0:
+        if not k_value > fit.K_MIN:
             _check_ends_clear(scenario)  # the likeliest cause, said plainly
             raise ScenarioError(
                 "region.k",
                 round(k_value, 4),
-                f"no k > 1 fits the region of {_obstacle_names(scenario, component.obstacles)}: "
+                f"no k > {fit.K_MIN:g} fits the region of "
+                f"{_obstacle_names(scenario, component.obstacles)}: "
                 f"{bound} allows at most {k_value:.3f}; move the start or the goal away from it "
                 "in joint space",
             )

@@ -25,11 +25,12 @@ K_MAX = 2.0
 """The largest k any fit chooses (the paper's)."""
 
 K_MIN = 1.2
-"""The smallest k the box and plane fits accept, and the smallest to which
-separate_k lowers a k to keep two S2 apart. Near k = 1, nu is steep at the
+"""The smallest k any fit accepts (the torus, the box and the plane fits, a
+k given or chosen), and the smallest to which keep_apart lowers a k to keep
+two S2 apart. Near k = 1, nu is steep at the
 boundary of S1: d nu / d r there is 1 + a2^2, 6.4 at k = 2, 37 at k = 1.2 and
 300 at k = 1.1, so the tracking error in x and the torques near S1 grow with
-it. (The torus fit keeps the paper's rule, k > 1, for a region alone.)"""
+it. (A region given by hand needs only k > 1, the paper's rule.)"""
 
 COVERAGE_MIN = 0.99
 """The share of the colliding configurations S1 must cover (docs/reading.md,
@@ -184,7 +185,7 @@ def choose_k(ellipse, named_points: dict, k_max: float = K_MAX) -> tuple[float, 
     """The largest k <= k_max that keeps S2 inside its 2 pi square and every
     named point (e.g. the initial state, the final waypoint) outside S2, and
     what bound it ("the default k <= 2", "the 2 pi square", or the point's
-    name). k <= 1 means no region fits; the caller refuses it."""
+    name). k <= K_MIN means no region fits; the caller refuses it."""
     # 0.1 % inside the square's limit: S2's closure stays off its copies.
     bounds = {
         f"the default k <= {k_max:g}": k_max,

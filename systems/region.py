@@ -65,9 +65,10 @@ class JointSpaceRegion:
         phi0: the angle of the ellipse's a-axis, rad.
         k: S2's boundary is k mu(phi), k > 1 (a constant, as in (36)); a2
             of nu is derived from it. With fit = true: the k of every
-            region, or absent to let the fit choose the largest k <= 2 that
-            keeps S2 inside its 2 pi square and the start and goal outside
-            S2 (lowering the k of two regions whose S2 would meet).
+            region (above 1.2, as every fitted k), or absent to let the fit
+            choose the largest k <= 2 that keeps S2 inside its 2 pi square
+            and the start and goal outside S2 (lowering the k of two regions
+            whose S2 would meet); a fit that leaves no k > 1.2 is refused.
     """
 
     theta0: tuple[float, float] = (0.5 * math.pi, 0.0)

@@ -239,3 +239,12 @@ def test_the_moved_obstacle_is_refused_with_the_way_out(tmp_path):
     done = swerve("simulate", "--scenario", "s.toml", cwd=tmp_path)
     assert done.returncode == 2
     assert "S1 covers only" in done.stderr and "fit = true" in done.stderr
+
+
+def test_the_torus_fit_accepts_no_k_of_k_min_or_less_as_every_fit():
+    from swerve.systems.fit import K_MIN
+
+    with pytest.raises(ScenarioError, match=f"no k > {K_MIN:g} fits") as refused:
+        fit_region(PAPER, k=1.1)  # a k the paper's rule (k > 1) would take
+    assert refused.value.key == "region.k"
+    assert fit_region(PAPER, k=1.3).region.k == 1.3
