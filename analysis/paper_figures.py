@@ -165,14 +165,7 @@ def _joint_space_panel(ax, scenario: Scenario, obstacle: JointSpaceObstacle, ref
     ax.plot(
         reference[:, 0], reference[:, 1], "-", color="tab:purple", lw=2, label="reference theta_r"
     )
-    for i, other in enumerate(others):
-        ax.plot(
-            *_boundary(other).T,
-            "-",
-            color="tab:green",
-            lw=1.2,
-            label="S1 fitted from the geometry" if i == 0 else None,
-        )
+    _draw_fitted(ax, others, lambda boundary: boundary.T)
     ax.set(
         xlabel="theta1 (rad)",
         ylabel="theta2 (rad)",
@@ -182,6 +175,20 @@ def _joint_space_panel(ax, scenario: Scenario, obstacle: JointSpaceObstacle, ref
         ylim=(obstacle.theta2[0], obstacle.theta2[-1]),
     )
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2, fontsize=8)
+
+
+def _draw_fitted(ax, others, coordinates) -> None:
+    """The S1 fitted from the geometry beside the scenario's own, each
+    boundary drawn in the panel's ``coordinates`` (a function of the N x 2
+    boundary in joint space)."""
+    for i, other in enumerate(others):
+        ax.plot(
+            *coordinates(_boundary(other)),
+            "-",
+            color="tab:green",
+            lw=1.2,
+            label="S1 fitted from the geometry" if i == 0 else None,
+        )
 
 
 def _phi_r_obstacle(ax, scenario: Scenario, obstacle: JointSpaceObstacle) -> float:
@@ -205,14 +212,7 @@ def _phi_r_panel(ax, scenario: Scenario, obstacle: JointSpaceObstacle, reference
     """Figure 4, right: the same in (phi, r) about the first region's theta0."""
     several = len(scenario.regions) > 1
     r_max = _phi_r_obstacle(ax, scenario, obstacle)
-    for i, other in enumerate(others):
-        ax.plot(
-            *_break_wraps(*_polar(scenario, _boundary(other)).T),
-            "-",
-            color="tab:green",
-            lw=1.2,
-            label="S1 fitted from the geometry" if i == 0 else None,
-        )
+    _draw_fitted(ax, others, lambda boundary: _break_wraps(*_polar(scenario, boundary).T))
     for i, region in enumerate(scenario.regions):
         first = i == 0
         for scale, style, label in ((1.0, "k-", "mu(phi): S1"), (region.k, "k--", "k mu(phi): S2")):

@@ -37,9 +37,6 @@ from swerve.diagrams.swerve_diagram import SwerveDiagram, clearance_along, make_
 from swerve.systems.checks import ScenarioError, format_value, instance
 from swerve.systems.plane import guarantee
 
-SAMPLERS = ("torus", "box", "plane")
-"""The fits' samplers (see the module)."""
-
 
 def sampler_for(scenario: Scenario, mode: bool | str = True) -> str:
     """The sampler a fit of ``mode`` (a scenario's ``[region] fit``: true,
@@ -163,9 +160,9 @@ def check_regions(scenario: Scenario, *, grid: int | None = None) -> RegionCheck
       limits (swerve.diagrams.planning.check_joint_limits).
     """
     instance("scenario", scenario, Scenario)
-    promise = guarantee(scenario.regions)
     if scenario.planar_regions:
-        return RegionChecks(promise, region_fit.check_torus_regions(scenario, grid=grid))
+        coverage = region_fit.check_torus_regions(scenario, grid=grid)
+        return RegionChecks(guarantee(scenario.regions), coverage)
     return _check_joint_space_regions(scenario)
 
 

@@ -219,8 +219,10 @@ def test_the_animation_is_written_from_the_runs_record(tmp_path):
     from swerve.analysis.animation import write_animation
     from swerve.diagrams import PAPER, simulate
 
-    run = simulate(PAPER, variant="full", duration=0.3)
-    path = write_animation(tmp_path / "a.html", PAPER, run, "full")
-    text = path.read_text()
+    short = simulate(PAPER, variant="full", duration=0.3)
+    text = write_animation(tmp_path / "a.html", PAPER, short, "full").read_text()
     assert text.lstrip().lower().startswith("<!doctype html") or "<html" in text[:200].lower()
     assert len(text) > 100_000  # the models and the recorded frames, offline
+    # The frames are the run's own: a longer run records more of them.
+    longer = simulate(PAPER, variant="full", duration=1.5)
+    assert len(write_animation(tmp_path / "b.html", PAPER, longer, "full").read_text()) > len(text)
