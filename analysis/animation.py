@@ -102,7 +102,7 @@ def write_animation(path: Path, scenario: Scenario, run, variant: str = "full") 
         drake_log.setLevel(level)
     try:
         swerve = make_swerve_diagram(scenario, variant=variant, meshcat=meshcat, log_period=None)
-        if scenario.planar_regions or _moves_in_plane(scenario, swerve):
+        if scenario.polar or _moves_in_plane(scenario, swerve):
             _view_from_above(meshcat, scenario, swerve)
         else:
             _view_in_3d(meshcat, scenario, swerve)

@@ -31,7 +31,7 @@ from swerve.analysis.plots import (
 )
 from swerve.diagrams.scenario import Obstacle, Scenario
 from swerve.diagrams.swerve_diagram import SwerveDiagram
-from swerve.systems.ellipsoid import as_ellipsoid, semi_axes
+from swerve.systems.ellipsoid import semi_axes
 
 SMALL_WEIGHT = 0.05
 """A joint's weight in an axis label below this is left out of the label."""
@@ -69,7 +69,6 @@ def principal_plane(region) -> Plane:
     Raises:
         ValueError: an arm of one joint (no plane).
     """
-    region = as_ellipsoid(region)
     theta0 = np.asarray(region.theta0, dtype=float)
     if len(theta0) < 2:
         raise ValueError("a joint-space plane needs two joints or more")
@@ -93,7 +92,6 @@ def reference_plane(region, reference) -> Plane:
     L's row space, all of it for a region of full rank: radially from theta0).
     The principal plane when the reference spans no plane (it stands still).
     """
-    region = as_ellipsoid(region)
     theta0 = np.asarray(region.theta0, dtype=float)
     w = np.atleast_2d(np.asarray(reference, dtype=float)) - theta0
     _, sv, vt = np.linalg.svd(w, full_matrices=False)
@@ -131,7 +129,6 @@ def section(region, plane: Plane, scale: float = 1.0, n: int = 361) -> np.ndarra
     plane's coordinates, an (n, 2) closed curve: an ellipse, the points
     (a, b) of rho = |L (a u + b v)| = scale; None where the plane cuts an
     unbounded strip (L does not bound one of its directions: strip_lines)."""
-    region = as_ellipsoid(region)
     A, offset = _in_plane(region, plane)
     lam, Q = np.linalg.eigh(A.T @ A)
     if lam[0] <= 1e-12 * lam[1]:
@@ -146,7 +143,6 @@ def strip_lines(region, plane: Plane, scale: float = 1.0) -> list[tuple[np.ndarr
     direction L does not bound): its two edges, each (a point, a direction),
     in the plane's coordinates; [] for an ellipse (section) or a plane that
     L does not see."""
-    region = as_ellipsoid(region)
     A, offset = _in_plane(region, plane)
     lam, Q = np.linalg.eigh(A.T @ A)
     if lam[1] <= 0.0 or lam[0] > 1e-12 * lam[1]:
@@ -158,7 +154,7 @@ def strip_lines(region, plane: Plane, scale: float = 1.0) -> list[tuple[np.ndarr
 def _plane_regions(ax, scenario: Scenario, plane: Plane):
     """S1 (filled) and S2 of the first region where the plane cuts them, the
     other regions' theta0 projected."""
-    region = as_ellipsoid(scenario.regions[0])
+    region = scenario.regions[0]
     s1, s2 = section(region, plane), section(region, plane, region.k)
     labels = ("S1 (rho = 1)", f"S2 (rho < k = {region.k:.2f})")
     if s1 is not None:

@@ -40,7 +40,7 @@ DEFAULT_OUT = Path("results/paper")
 def _intro(runs, scenario: Scenario) -> list[str]:
     """The report's title and what was run: the paper's experiment, several
     elliptic regions of two joints, or any other arm and its regions."""
-    if not scenario.planar_regions:
+    if not scenario.polar:
         return _arm_intro(runs, scenario)
     if any(CONTROLLERS[variant].paper_scales for variant in runs):
         return [
@@ -176,7 +176,7 @@ def _report_data(files: dict[str, str], runs, shown: str) -> list[str]:
 def _arm_intro(runs, scenario: Scenario) -> list[str]:
     """_intro of an arm that is not the paper's kind (n joints, or ellipsoid
     regions), and its regions."""
-    from swerve.systems.ellipsoid import as_ellipsoid, semi_axes
+    from swerve.systems.ellipsoid import semi_axes
 
     n, obstacles, regions = scenario.num_joints, len(scenario.obstacles), len(scenario.regions)
     if any(is_plane_region(r) for r in scenario.regions):
@@ -198,7 +198,6 @@ def _arm_intro(runs, scenario: Scenario) -> list[str]:
         "",
     ]
     for i, region in enumerate(scenario.regions):
-        region = as_ellipsoid(region)
         semi = ", ".join(f"{v:.3f}" for v in semi_axes(region)[0])
         theta0 = ", ".join(f"{v:.3f}" for v in region.theta0)
         lines.append(
@@ -250,7 +249,7 @@ def _report_markdown(files: dict[str, str], runs, scenario: Scenario, coverage) 
         "## Figures",
         "",
     ]
-    for key, caption in _captions(files, shown, polar=scenario.planar_regions):
+    for key, caption in _captions(files, shown, polar=scenario.polar):
         lines += [f"![{key}]({files[key]})", "", caption, ""]
     lines += _report_data(files, runs, shown)
     return "\n".join(lines) + "\n"
@@ -316,7 +315,7 @@ def _measure_coverage(scenario: Scenario, runs, progress):
     checks, the box sample's (estimate, bound, colliding, poses), or None for
     plane regions."""
     t0 = time.perf_counter()
-    if scenario.planar_regions:
+    if scenario.polar:
         obstacle = measure_joint_space_obstacle(scenario)
         progress(
             f"joint-space obstacle measured in {time.perf_counter() - t0:.1f} s "
@@ -344,7 +343,7 @@ def _figures(save, scenario: Scenario, swerve, runs, obstacle, reference) -> Non
     obstacle the paper's Figure 4 draws (None for other arms)."""
     first = next(iter(runs.values()))
     t_ref = first.traces["t"]
-    polar = scenario.planar_regions
+    polar = scenario.polar
     if polar:
         fitted = _fitted_beside(scenario)
         save(
@@ -417,7 +416,7 @@ def _write_report_files(tmp: Path, scenario: Scenario, animation: bool, progress
     def save(key, fig):  # each as soon as drawn, so that one figure at a time is alive
         plots.save_figure(fig, put(key, f"{key}.png"))
 
-    obstacle = coverage if scenario.planar_regions else None  # the paper's Figure 4 draws it
+    obstacle = coverage if scenario.polar else None  # the paper's Figure 4 draws it
     _figures(save, scenario, swerve, runs, obstacle, reference)
     columns = trace_columns(scenario)
     progress(f"figures drawn in {time.perf_counter() - t0:.1f} s")
@@ -429,7 +428,7 @@ def _write_report_files(tmp: Path, scenario: Scenario, animation: bool, progress
         t0 = time.perf_counter()
         write_animation(put("animation", f"animation_{shown}.html"), scenario, runs[shown], shown)
         progress(f"animation recorded in {time.perf_counter() - t0:.1f} s")
-    if scenario.planar_regions:
+    if scenario.polar:
         coverage = coverage.coverage
     (tmp / "report.md").write_text(_report_markdown(files, runs, scenario, coverage))
     return runs, files

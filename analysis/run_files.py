@@ -12,59 +12,35 @@ import numpy as np
 
 from swerve.diagrams.run import SimulationResult
 from swerve.diagrams.scenario import Scenario
+from swerve.systems.composition import PolarMap
 from swerve.diagrams.summary import report_columns
 
-TRACE_COLUMNS = [
-    ("t", "s", "t", None),
-    ("theta1", "rad", "theta", 0),
-    ("theta2", "rad", "theta", 1),
-    ("theta1_dot", "rad/s", "theta_dot", 0),
-    ("theta2_dot", "rad/s", "theta_dot", 1),
-    ("torque1", "N m", "torque", 0),
-    ("torque2", "N m", "torque", 1),
-    ("phi", "rad", "x", 0),
-    ("nu", "rad", "x", 1),
-    ("phi_dot", "rad/s", "x_rate", 0),
-    ("nu_dot", "rad/s", "x_rate", 1),
-    ("phi_ref", "rad", "x_ref", 0),
-    ("r_ref", "rad", "x_ref", 1),
-    ("phi_ref_dot", "rad/s", "x_ref_rate", 0),
-    ("r_ref_dot", "rad/s", "x_ref_rate", 1),
-    ("theta_d1", "rad", "theta_d", 0),
-    ("theta_d2", "rad", "theta_d", 1),
-    ("theta_r1", "rad", "theta_r", 0),
-    ("theta_r2", "rad", "theta_r", 1),
-    ("tau", "s", "tau", None),
-    ("s", "1", "s", None),
-    ("s1", "1", "s_feedback", 0),
-    ("s2", "1", "s_feedback", 1),
-    ("clearance", "m", "clearance", None),
-    ("reference_clearance", "m", "reference_clearance", None),
-    ("slack", "1", "slack", None),
-    ("q_cmd1", "rad", "diffik_reference", 0),
-    ("q_cmd2", "rad", "diffik_reference", 1),
-    ("v_cmd1", "rad/s", "diffik_reference", 2),
-    ("v_cmd2", "rad/s", "diffik_reference", 3),
-]
-
-
-def arm_trace_columns(n: int) -> list[tuple]:
-    """The traces files' (column, unit, trace, index) for a scenario that is
-    not the paper's kind (n joints, or ellipsoid regions): one column per
-    joint of every per-joint signal; x is in joint coordinates (psi = D)."""
+def arm_trace_columns(n: int, output=None) -> list[tuple]:
+    """The traces files' (column, unit, trace, index) for n joints: one
+    column per joint of every per-joint signal; x and x_ref named by psi's
+    output map ``output`` (a composition.IdentityMap or PolarMap: x1 ... xn
+    for the identity, the default; phi, nu and phi_ref, r_ref for the polar
+    map)."""
 
     def joints(name, unit, trace, first=0):
         return [(name.format(j + 1), unit, trace, first + j) for j in range(n)]
 
+    def coordinates(names, default, unit, trace):
+        if names is None:
+            return joints(default + "{}" + unit[1], unit[0], trace)
+        return [(name + unit[1], unit[0], trace, j) for j, name in enumerate(names)]
+
+    x_names = getattr(output, "coordinates", None)
+    ref_names = getattr(output, "reference_coordinates", None)
     return [
         ("t", "s", "t", None),
         *joints("theta{}", "rad", "theta"),
         *joints("theta{}_dot", "rad/s", "theta_dot"),
         *joints("torque{}", "N m", "torque"),
-        *joints("x{}", "rad", "x"),
-        *joints("x{}_dot", "rad/s", "x_rate"),
-        *joints("x_ref{}", "rad", "x_ref"),
-        *joints("x_ref{}_dot", "rad/s", "x_ref_rate"),
+        *coordinates(x_names, "x", ("rad", ""), "x"),
+        *coordinates(x_names, "x", ("rad/s", "_dot"), "x_rate"),
+        *coordinates(ref_names, "x_ref", ("rad", ""), "x_ref"),
+        *coordinates(ref_names, "x_ref", ("rad/s", "_dot"), "x_ref_rate"),
         *joints("theta_d{}", "rad", "theta_d"),
         *joints("theta_r{}", "rad", "theta_r"),
         ("tau", "s", "tau", None),
@@ -76,6 +52,10 @@ def arm_trace_columns(n: int) -> list[tuple]:
         *joints("q_cmd{}", "rad", "diffik_reference"),
         *joints("v_cmd{}", "rad/s", "diffik_reference", n),
     ]
+
+
+TRACE_COLUMNS = arm_trace_columns(2, PolarMap((0.0, 0.0)))
+"""The columns of the paper's runs: two joints, psi's polar output map."""
 
 
 def summary_rows(runs: dict[str, SimulationResult]) -> list[list]:
@@ -111,28 +91,29 @@ def summary_markdown(runs) -> str:
 
 
 def trace_columns(scenario: Scenario) -> list[tuple]:
-    """The traces files' columns for a scenario: TRACE_COLUMNS for the
-    paper's kind (two joints, elliptic regions), arm_trace_columns otherwise."""
-    return TRACE_COLUMNS if scenario.planar_regions else arm_trace_columns(scenario.num_joints)
+    """The traces files' columns for a scenario: its joints, x named by its
+    psi's output map (arm_trace_columns)."""
+    return arm_trace_columns(scenario.num_joints, scenario.transform().output_map)
 
 
-def write_traces_csv(path: Path, run: SimulationResult, trace_columns=None) -> Path:
+def write_traces_csv(path: Path, run: SimulationResult, columns=None) -> Path:
     """The run's traces as CSV, one column per signal it has (a baseline logs
-    no x, x_ref, s or tau), units in the header; ``trace_columns`` as
-    trace_columns(scenario) gives them, or when None for as many joints as
-    the run has (TRACE_COLUMNS for two, arm_trace_columns for any other)."""
-    if trace_columns is None:
-        n = run.traces["theta"].shape[1] if "theta" in run.traces else 2
-        trace_columns = TRACE_COLUMNS if n == 2 else arm_trace_columns(n)
-    columns, names = [], []
-    for name, unit, trace, index in trace_columns:
+    no x, x_ref, s or tau), units in the header; ``columns`` as
+    trace_columns(scenario) gives them, or when None those of the run's own
+    scenario (for as many joints as the run has where it has none)."""
+    if columns is None and run.scenario is not None:
+        columns = trace_columns(run.scenario)
+    elif columns is None:
+        columns = arm_trace_columns(run.traces["theta"].shape[1])
+    data_columns, names = [], []
+    for name, unit, trace, index in columns:
         if trace not in run.traces:
             continue
         data = run.traces[trace]
-        columns.append(data if index is None else data[:, index])
+        data_columns.append(data if index is None else data[:, index])
         names.append(f"{name} [{unit}]")
     header = ",".join(names)
     np.savetxt(
-        path, np.column_stack(columns), delimiter=",", header=header, comments="", fmt="%.9g"
+        path, np.column_stack(data_columns), delimiter=",", header=header, comments="", fmt="%.9g"
     )
     return path

@@ -41,8 +41,7 @@ from swerve.diagrams.scenario import PAPER, Obstacle, Scenario
 from swerve.diagrams.scenario_file import scenario_from_dict
 from swerve.systems import fit
 from swerve.systems.checks import ScenarioError
-from swerve.systems.ellipsoid import nowhere
-from swerve.systems.region import JointSpaceRegion
+from swerve.systems.ellipsoid import EllipsoidRegion, nowhere
 
 SCENE_RADII = (0.05, 0.12)
 """m: the cylinders' radii, uniform."""
@@ -201,9 +200,7 @@ def random_scene(
                 )
     # Regions with k = 1.3 to draw the reference against: start and goal 10 %
     # beyond them leave the fit a k of at least 1.36 > K_MIN.
-    regions = [
-        JointSpaceRegion(theta0=e.theta0, a=e.a, b=e.b, phi0=e.phi0, k=1.3) for e in ellipses
-    ]
+    regions = [EllipsoidRegion(theta0=e.theta0, a=e.a, b=e.b, phi0=e.phi0, k=1.3) for e in ellipses]
     for _ in range(MAX_DRAWS):
         (waypoints,) = random_references(provisional, n=1, rng=rng, regions=regions)
         vmax = round(float(rng.uniform(*SCENE_VMAX)), 3)

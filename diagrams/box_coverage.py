@@ -16,7 +16,6 @@ from swerve.diagrams.planning import collisions, geometry_key, planning
 from swerve.diagrams.scenario import Scenario
 from swerve.systems import sampled_fit
 from swerve.systems.checks import ScenarioError
-from swerve.systems.ellipsoid import as_ellipsoid
 from swerve.systems.fit import COVERAGE_MIN
 from swerve.systems.plane import is_plane_region
 
@@ -32,7 +31,7 @@ def seed_coverage(scenario: Scenario, fits, margin: float) -> None:
 
 def _coverage_key(scenario: Scenario, regions, seed: int) -> tuple:
     """The coverage of S1 depends on the geometry and each S1, not on k."""
-    shapes = tuple((tuple(r.theta0), tuple(map(tuple, as_ellipsoid(r).matrix))) for r in regions)
+    shapes = tuple((tuple(r.theta0), tuple(map(tuple, r.matrix))) for r in regions)
     return (geometry_key(scenario), shapes, seed)
 
 
@@ -68,8 +67,7 @@ def joint_coverage(scenario: Scenario, *, seed: int = 1) -> tuple:
     hits = np.vstack(hits)
     covered = np.zeros(len(hits), dtype=bool)
     for region in scenario.regions:
-        r = as_ellipsoid(region)
-        covered |= sampled_fit.in_s1(r.matrix, np.asarray(r.theta0), hits)
+        covered |= sampled_fit.in_s1(region.matrix, np.asarray(region.theta0), hits)
     total = len(hits)
     result = (
         float(covered.mean()) if total else 1.0,

@@ -218,6 +218,7 @@ def _add_swerve_blocks(stage: _Stage):
             control.kd,
             acceleration_feedforward=spec.governed,
             num_joints=scenario.num_joints,
+            wraps=transform.wraps,
         ),
     )
     model = controller_model_context(controller_plant, control.model_scale)

@@ -147,11 +147,12 @@ def check_regions(scenario: Scenario, *, grid: int | None = None) -> RegionCheck
     regions; returns what they measured (RegionChecks). Raises
     ScenarioError, whose message says what is wrong and what to do:
 
-    - the paper's two joints: swerve.diagrams.region_fit.check_torus_regions
+    - elliptic regions of two joints (region_fit.torus_checks_apply):
+      swerve.diagrams.region_fit.check_torus_regions
       (no reference in a 2 pi copy of an S1, the start and the goal outside
       every S2, each S2 inside its 2 pi square and the S2 apart, the
       coverage on a ``grid`` x ``grid`` grid, by default region.grid);
-    - n joints: the start and the goal outside every S2, each box region's
+    - any other: the start and the goal outside every S2, each box region's
       S2 inside the joints' box, the S2 apart
       (swerve.diagrams.joint_fit.check_joint_regions); each plane region's
       plane check (swerve.diagrams.plane_checks.check_plane_regions); the box
@@ -160,7 +161,7 @@ def check_regions(scenario: Scenario, *, grid: int | None = None) -> RegionCheck
       limits (swerve.diagrams.planning.check_joint_limits).
     """
     instance("scenario", scenario, Scenario)
-    if scenario.planar_regions:
+    if region_fit.torus_checks_apply(scenario):
         coverage = region_fit.check_torus_regions(scenario, grid=grid)
         return RegionChecks(guarantee(scenario.regions), coverage)
     return _check_joint_space_regions(scenario)

@@ -35,7 +35,7 @@ from swerve.diagrams.planning import collisions, planning
 from swerve.diagrams.scenario import Scenario
 from swerve.systems import sampled_fit
 from swerve.systems.checks import ScenarioError
-from swerve.systems.ellipsoid import EllipsoidRegion, as_ellipsoid
+from swerve.systems.ellipsoid import EllipsoidRegion
 from swerve.systems.fit import K_MAX, K_MIN, keep_apart
 from swerve.systems.plane import is_plane_region
 
@@ -379,7 +379,7 @@ def check_joint_regions(scenario: Scenario) -> None:
     check_joint_coverage's). Raises ScenarioError saying what is wrong and
     what to do."""
     model = planning(scenario)
-    regions = [as_ellipsoid(r) for r in scenario.regions]
+    regions = list(scenario.regions)
     several = len(regions) > 1
     named = {
         "initial.theta": scenario.theta_initial(),

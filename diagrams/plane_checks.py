@@ -20,7 +20,7 @@ from swerve.diagrams.planning import LIMIT_SAMPLES_PER_S, arm_obstacle_pairs, co
 from swerve.diagrams.scenario import Scenario
 from swerve.systems import plane
 from swerve.systems.checks import ScenarioError
-from swerve.systems.ellipsoid import JointTransform
+from swerve.systems.composition import Transform
 
 PLANE_CELL = 0.05
 """The plane grid's cell, rad."""
@@ -65,7 +65,7 @@ def deformed_clearance(
     ``everywhere`` false only where some region deforms it. A pose the
     reference holds is measured once."""
     path = scenario.path()
-    transform = JointTransform(regions)
+    transform = Transform(regions, "identity")
     times, poses = [], []
     for t in dense_times(scenario):
         theta_r = np.asarray(path.value(t), dtype=float)

@@ -52,7 +52,8 @@ from swerve.diagrams.planning import (
 from swerve.diagrams.scenario import Scenario
 from swerve.systems import fit, plane
 from swerve.systems.checks import ScenarioError
-from swerve.systems.ellipsoid import EllipsoidRegion, JointTransform
+from swerve.systems.composition import Transform
+from swerve.systems.ellipsoid import EllipsoidRegion
 from swerve.systems.fit import K_MAX, K_MIN
 
 PLANE_CELLS = 201
@@ -474,7 +475,7 @@ def _excursion(scenario: Scenario, region: EllipsoidRegion) -> float | None:
     reference leaves the joints' limits."""
     lower, upper = position_limits(scenario)
     path = scenario.path()
-    transform = JointTransform([region])
+    transform = Transform([region], "identity")
     worst = 0.0
     for t in dense_times(scenario):
         theta_r = np.asarray(path.value(t), dtype=float)

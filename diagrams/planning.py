@@ -19,7 +19,6 @@ import numpy as np
 from swerve.diagrams.scenario import Scenario
 from swerve.systems import sampled_fit
 from swerve.systems.checks import ScenarioError
-from swerve.systems.ellipsoid import JointTransform
 
 LIMIT_TOLERANCE = 1e-9
 """How far past a position limit (rad) the deformed reference may go."""
@@ -233,10 +232,9 @@ def _check_start_within_limits(scenario: Scenario, lower, upper) -> None:
 
 def deformed(transform, theta_r) -> np.ndarray:
     """psi^-1(P(theta_r)): the pose the arm is asked to follow."""
-    if isinstance(transform, JointTransform):
-        return transform.inverse(theta_r)
-    x = transform.output_terms(*np.asarray(theta_r, dtype=float).tolist(), 0.0, 0.0)
-    return transform.inverse(x[:2])
+    theta_r = np.asarray(theta_r, dtype=float).tolist()
+    x = transform.output_terms(*theta_r, *(0.0,) * len(theta_r))
+    return transform.inverse(x[: len(theta_r)])
 
 
 def limit_violation(plant, theta: np.ndarray) -> float:

@@ -20,8 +20,7 @@ from swerve.diagrams.scenario import Scenario
 from swerve.diagrams.torus_grid import DEFAULT_GRID, obstacle_clearances
 from swerve.systems import fit
 from swerve.systems.checks import ScenarioError
-from swerve.systems.ellipsoid import nowhere
-from swerve.systems.region import JointSpaceRegion
+from swerve.systems.ellipsoid import EllipsoidRegion, nowhere
 
 
 @dataclasses.dataclass(frozen=True)
@@ -29,7 +28,7 @@ class RegionFit(FitRecord):
     """A fitted region and how it was found.
 
     Attributes:
-        region: the fitted JointSpaceRegion.
+        region: the fitted region, an ellipse (a, b, phi0) in two joints.
         k_bound: what limited k (the default, the 2 pi square, the start or
             the goal, "region.k (given)", or another region).
         grid, margin: the sampling and margin it was fitted with.
@@ -40,7 +39,7 @@ class RegionFit(FitRecord):
             make up its component.
     """
 
-    region: JointSpaceRegion
+    region: EllipsoidRegion
     k_bound: str
     grid: int
     margin: float
@@ -220,6 +219,10 @@ def _check_ends_clear(scenario: Scenario) -> None:
             )
 
 
+TORUS_JOINTS = 2
+"""The joints of the arms whose joint space the torus grid covers."""
+
+
 def torus_fit_applies(arm) -> bool:
     """Whether the region of ``arm`` (a Scenario, or its number of joints) is
     fitted on the torus grid: the N x N grid (region.grid, ``swerve fit
@@ -229,7 +232,14 @@ def torus_fit_applies(arm) -> bool:
     box (the box fit, swerve.diagrams.joint_fit) or along its reference (the
     plane fit, swerve.diagrams.plane_fit), each reporting its own bound."""
     joints = arm if isinstance(arm, int) else arm.num_joints
-    return joints == 2
+    return joints == TORUS_JOINTS
+
+
+def torus_checks_apply(scenario: Scenario) -> bool:
+    """Whether the scenario's regions are checked on the torus grid: an arm
+    the torus fit applies to, with elliptic regions (the torus fit's); any
+    other region is checked as the box and plane fits' are."""
+    return torus_fit_applies(scenario) and all(r.ellipse is not None for r in scenario.regions)
 
 
 def fit_torus_regions(
@@ -259,7 +269,7 @@ def fit_torus_regions(
         free = float(np.count_nonzero(in_s1 & ~colliding) / max(1, np.count_nonzero(in_s1)))
         fits.append(
             RegionFit(
-                region=JointSpaceRegion(
+                region=EllipsoidRegion(
                     theta0=ellipse.theta0, a=ellipse.a, b=ellipse.b, phi0=ellipse.phi0, k=k_value
                 ),
                 k_bound=bound,
@@ -335,7 +345,7 @@ def coverage(scenario: Scenario, regions=None, *, grid: int = DEFAULT_GRID) -> f
     check_fit_arguments(scenario, grid=grid, margin=0.0, k=None)
     if regions is None:
         regions = scenario.regions
-    elif isinstance(regions, JointSpaceRegion):
+    elif isinstance(regions, EllipsoidRegion):
         regions = (regions,)
     _, _, components = _obstacle_cells(scenario, grid, 0.0, "obstacle", "the joint-space image")
     if not components:
@@ -344,7 +354,7 @@ def coverage(scenario: Scenario, regions=None, *, grid: int = DEFAULT_GRID) -> f
     return float(np.logical_or.reduce([fit.inside(r, points) for r in regions]).mean())
 
 
-def _in_s1_copy(region: JointSpaceRegion, points) -> np.ndarray:
+def _in_s1_copy(region: EllipsoidRegion, points) -> np.ndarray:
     """Whether each point lies in a 2 pi copy of S1 other than the one about theta0."""
     return fit.inside(region, points) & ~fit.inside(region, points, wrapped=False)
 
@@ -487,7 +497,7 @@ def k_for_reference(scenario: Scenario) -> Scenario:
     }
     regions = []
     for region in scenario.regions:
-        if not isinstance(region, JointSpaceRegion):  # an ellipsoid in n joints
+        if not torus_checks_apply(scenario):  # the box and plane fits' rule
             k = min([region.k] + [0.98 * float(region.rho(p)) for p in named.values()])
             lowered = k < region.k and k > 1.0
             regions.append(dataclasses.replace(region, k=k) if lowered else region)

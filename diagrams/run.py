@@ -55,14 +55,15 @@ class SimulationError(RuntimeError):
 @dataclasses.dataclass
 class SimulationResult:
     """One run's record: its traces (arrays over ``traces["t"]``), its
-    summary, and what the checks before it measured of its regions
+    summary, what the checks before it measured of its regions
     (swerve.diagrams.fitting.RegionChecks: the guarantee, the coverage, a
     plane region's certified clearance), which a report reads instead of
-    measuring again."""
+    measuring again, and the scenario it ran."""
 
     traces: dict[str, np.ndarray]
     summary: Summary
     checks: RegionChecks | None = None
+    scenario: Scenario | None = None
 
 
 def _collect(swerve: SwerveDiagram, context) -> dict[str, np.ndarray]:
@@ -294,7 +295,7 @@ def _finish(swerve, context, failure, integ, wall, last):
         summary = Summary(variant=swerve.variant, vmax=scenario.control.vmax)
     message = None if failure is None else f"{where}: {failure}"
     summary = Summary(**finite_or_none(summary.as_dict() | {"failure": message}))
-    return SimulationResult(traces=traces, summary=summary), message
+    return SimulationResult(traces=traces, summary=summary, scenario=scenario), message
 
 
 def _advance(simulator, swerve, duration, integrator, accuracy, max_step, max_wall_s, last):

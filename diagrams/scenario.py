@@ -45,10 +45,9 @@ from swerve.systems.checks import (
     number,
     number_or_vector,
 )
-from swerve.systems.composition import Transform
-from swerve.systems.ellipsoid import EllipsoidRegion, JointTransform, as_ellipsoid
+from swerve.systems.composition import Transform, default_output, output_map
+from swerve.systems.ellipsoid import PAPER_REGION, EllipsoidRegion
 from swerve.systems.reference import PiecewiseLinearPath
-from swerve.systems.region import JointSpaceRegion, in_s1
 
 __all__ = [  # the tables (swerve.diagrams.scenario_parts) are this module's too
     "FIT_MODES",
@@ -85,8 +84,9 @@ class Scenario:
     Attributes:
         arm: the arm [arm].
         obstacles: every obstacle, as Obstacles [[obstacles]] (or one [obstacle]).
-        regions: S1 and S2 in joint space, one JointSpaceRegion per
-            joint-space obstacle component, their S2 closures pairwise
+        regions: S1 and S2 in joint space, one EllipsoidRegion per
+            joint-space obstacle component (the paper's, PAPER_REGION, by
+            default), their S2 closures pairwise
             disjoint [[regions]] (or one [region]).
         fit: how the regions are fitted and checked [region].
         control: the controller [control].
@@ -102,8 +102,8 @@ class Scenario:
     obstacles: tuple[Obstacle, ...] = dataclasses.field(
         default=(Obstacle(),), metadata={SINGLE: "obstacle"}
     )
-    regions: tuple[JointSpaceRegion, ...] = dataclasses.field(
-        default=(JointSpaceRegion(),), metadata={SINGLE: "region"}
+    regions: tuple[EllipsoidRegion, ...] = dataclasses.field(
+        default=(PAPER_REGION,), metadata={SINGLE: "region"}
     )
     fit: FitSettings = dataclasses.field(default=FitSettings(), metadata={TABLE: "region"})
     control: Control = Control()
@@ -191,13 +191,13 @@ class Scenario:
                 raise ScenarioError(
                     key, list(value), f"must be one number, or {n} (one per joint of the reference)"
                 )
-        if n != 2 and self.control.output_map == "polar":
-            raise ScenarioError(
-                "control.output_map",
-                "polar",
-                f"the polar map is defined for two joints, and the reference has {n}: use "
-                '"identity" (or leave it out)',
-            )
+        if self.control.output_map is not None:
+            try:
+                output_map(self.control.output_map, self.regions).check(n)
+            except ValueError as err:
+                raise ScenarioError(
+                    "control.output_map", self.control.output_map, f"{err} (or leave it out)"
+                ) from None
         several = len(self.regions) > 1
         for n_region, region in enumerate(self.regions):
             name = (
@@ -208,24 +208,23 @@ class Scenario:
             _check_outside_s1(region, name, self.reference.waypoints, self.theta_initial())
 
     @property
-    def planar_regions(self) -> bool:
-        """Two joints and the paper's elliptic regions: psi may be polar."""
-        return self.num_joints == 2 and all(isinstance(r, JointSpaceRegion) for r in self.regions)
-
-    @property
     def output_map(self) -> str:
-        """psi's output map: control.output_map, or its default for the arm."""
+        """psi's output map P by name: control.output_map, or its default
+        for the regions (composition.default_output: polar for ellipses in
+        two joints, the paper's psi; the identity otherwise)."""
         if self.control.output_map is not None:
             return self.control.output_map
-        return "polar" if self.planar_regions else "identity"
+        return default_output(self.regions)
 
-    def transform(self) -> Transform | JointTransform:
-        """psi = P o D of the scenario's regions and output map: a Transform
-        for two joints and elliptic regions, a JointTransform (the identity
-        output map) for any other."""
-        if self.planar_regions:
-            return Transform(self.regions, self.output_map)
-        return JointTransform(tuple(as_ellipsoid(r) for r in self.regions))
+    @property
+    def polar(self) -> bool:
+        """psi's output map is the polar one: the paper's coordinates (phi,
+        nu), in which its Figures 4 and 7 are drawn."""
+        return self.output_map == "polar"
+
+    def transform(self) -> Transform:
+        """psi = P o D of the scenario's regions and output map."""
+        return Transform(self.regions, self.output_map)
 
     def path(self) -> PiecewiseLinearPath:
         """theta_r as a PiecewiseLinearPath."""
@@ -290,10 +289,9 @@ TABLES = {
 }
 """The Scenario fields that are tables: field name -> dataclass."""
 
-ARRAYS = {"obstacles": (Obstacle,), "regions": (JointSpaceRegion, EllipsoidRegion)}
+ARRAYS = {"obstacles": (Obstacle,), "regions": (EllipsoidRegion,)}
 """The Scenario fields that are arrays of tables: field name -> the
-dataclasses an element may be (a region is the paper's ellipse of two joints,
-or an ellipsoid in n)."""
+dataclasses an element may be."""
 
 
 def array_keys(field: str) -> list[str]:
@@ -320,14 +318,14 @@ def _check_outside_s1(region, name, waypoints, theta) -> None:
             )
     for i in range(len(waypoints) - 1):
         a, b = np.array(waypoints[i]), np.array(waypoints[i + 1])
-        # Where L (the paper's: the identity) maps the segment closest to 0:
+        # Where L maps the segment closest to 0:
         # theta0 itself, or for a region of rank m < n the set L (theta -
         # theta0) = 0, which D^-1 has no image of.
-        L = region.matrix if isinstance(region, EllipsoidRegion) else np.eye(len(theta0))
+        L = region.matrix
         u, v = L @ (a - theta0), L @ (b - a)
         t = np.clip(-np.dot(u, v) / max(np.dot(v, v), 1e-300), 0.0, 1.0)
         if np.linalg.norm(u + t * v) < 1e-9:
-            slab = isinstance(region, EllipsoidRegion) and region.rank == 1
+            slab = region.rank == 1
             raise ScenarioError(
                 "reference.waypoints",
                 [list(waypoints[i]), list(waypoints[i + 1])],
@@ -348,10 +346,8 @@ def _check_outside_s1(region, name, waypoints, theta) -> None:
 
 
 def region_contains(region, theta) -> bool:
-    """theta in S1 of a region (either kind)."""
-    if isinstance(region, EllipsoidRegion):
-        return float(region.rho(np.asarray(theta, dtype=float))) <= 1.0
-    return in_s1(region, theta)
+    """theta in S1 of a region."""
+    return float(region.rho(np.asarray(theta, dtype=float))) <= 1.0
 
 
 def supported_variants(scenario: Scenario) -> tuple[str, ...]:
@@ -366,24 +362,17 @@ def supported_variants(scenario: Scenario) -> tuple[str, ...]:
 def check_variant_supported(scenario: Scenario, variant, key: str = "control.variant") -> str:
     """Refuses a variant the scenario's psi does not support, saying why."""
     spec = spec_of(variant, key)
-    if not spec.any_psi and scenario.num_joints != 2:
-        raise ScenarioError(
-            key,
-            variant,
-            "the paper's polar map and its feedback time scales (28)-(32) are defined for two "
-            f"joints, and this arm has {scenario.num_joints} (docs/reading.md, section 11): use "
-            f"one of {', '.join(ANY_PSI_VARIANTS)} (governed keeps the rate bound for any arm)",
-        )
     if not spec.any_psi and not scenario.transform().is_paper:
         n = len(scenario.regions)
         why = f"{n} regions" if n > 1 else f"the {scenario.output_map!r} output map"
-        if n == 1 and not scenario.planar_regions:
-            why = "an ellipsoid region (region.L or region.semi_axes)"
+        if n == 1 and scenario.regions[0].ellipse is None:
+            why = f"a region of rank {scenario.regions[0].rank} in {scenario.num_joints} joints"
         raise ScenarioError(
             key,
             variant,
-            "the paper's feedback time scales (28)-(32) are defined for one region with the "
-            f"polar output map (docs/reading.md, section 9), and this scenario has {why}: use "
+            "the paper's feedback time scales (28)-(32) are defined for one ellipse region (35) "
+            "in two joints with the polar output map (docs/reading.md, sections 9 and 11), and "
+            f"this scenario has {why}: use "
             f"one of {', '.join(ANY_PSI_VARIANTS)} (governed keeps the rate bound for any psi)",
         )
     return spec.name

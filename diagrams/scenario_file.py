@@ -41,6 +41,7 @@ from swerve.diagrams.scenario import (
     file_keys,
 )
 from swerve.systems.checks import ScenarioError, format_value
+from swerve.systems.ellipsoid import ELLIPSE_KEYS, PAPER_REGION, EllipsoidRegion
 
 MAX_FILE_BYTES = 1 << 20
 """A scenario file holds a few dozen keys; anything over 1 MiB is not one."""
@@ -56,7 +57,7 @@ TABLE_VALUED = {"arm.welded"}
 """The keys whose value is itself a table ({joint = position})."""
 
 ELLIPSOID_KEYS = ("L", "semi_axes", "axes")
-"""The region keys that make it an ellipsoid in n joints (EllipsoidRegion)."""
+"""The region keys that give its shape other than as the paper's ellipse (a, b, phi0)."""
 
 
 class ScenarioFileError(ScenarioError):
@@ -201,13 +202,12 @@ def _obstacle(table: dict, key: str) -> Obstacle:
 
 def _region(table: dict, key: str, single: str):
     """A region of [region] or [[regions]]: the paper's ellipse (theta0, a, b,
-    phi0, k; a JointSpaceRegion) or, with L or semi_axes, an ellipsoid in n
-    joints (an EllipsoidRegion); the errors name ``key`` (regions[1].k)."""
-    paper, ellipsoid = ARRAYS["regions"]
+    phi0, k; the paper's values where absent) or, with L or semi_axes, an
+    ellipsoid in n joints (theta0 then required); an EllipsoidRegion either
+    way, the errors naming ``key`` (regions[1].k)."""
     try:
         if any(name in table for name in ELLIPSOID_KEYS):
-            ellipse_keys = {f.name for f in dataclasses.fields(paper)} - {"theta0", "k"}
-            for name in sorted(ellipse_keys & set(table)):
+            for name in sorted(set(ELLIPSE_KEYS) & set(table)):
                 raise ScenarioError(
                     f"{single}.{name}",
                     table[name],
@@ -215,8 +215,8 @@ def _region(table: dict, key: str, single: str):
                 )
             if "theta0" not in table:
                 raise ScenarioError(f"{single}.theta0", None, "an ellipsoid region needs theta0")
-            return ellipsoid(**table)
-        return paper(**table)
+            return EllipsoidRegion(**table)
+        return dataclasses.replace(PAPER_REGION, **table)
     except ScenarioError as err:
         raise ScenarioError(
             err.key.replace(f"{single}.", f"{key}.", 1), err.value, err.accepted
@@ -438,7 +438,11 @@ def _toml(value) -> str:
     return format_value(value)
 
 
-def _default(classes, name: str) -> str:
+def _default(classes, name: str, instance=None) -> str:
+    """A key's default: the ``instance``'s value where given (an array's
+    default element: the paper's region), else the dataclass field's."""
+    if instance is not None and getattr(instance, name) is not None:
+        return f"`{_toml(getattr(instance, name))}`"
     for cls in classes if isinstance(classes, tuple) else (classes,):
         for f in dataclasses.fields(cls):
             if f.name == name:
@@ -463,7 +467,10 @@ def keys_markdown() -> str:
             lines.append(f"| `{key.key}` | {default} | {key.doc} |")
             continue
         cls = ARRAYS.get(key.field) or TABLES[key.field]
-        lines.append(f"| `[{key.table}] {key.name}` | {_default(cls, key.name)} | {key.doc} |")
+        instance = field.default[0] if key.field in ARRAYS else None
+        lines.append(
+            f"| `[{key.table}] {key.name}` | {_default(cls, key.name, instance)} | {key.doc} |"
+        )
         if key.field in arrays and last[key.field] is key:
             lines.append(
                 f"| `[[{key.field}]]` | absent | several: one `[[{key.field}]]` table each, with "

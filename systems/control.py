@@ -17,32 +17,27 @@ PAPER_KP = 200.0
 PAPER_KD = 30.0
 
 
-def pd_law(desired_state, x_state, s_feedback, kp, kd) -> list[float]:
-    """v = Kp (x_ref - x) + Kd s (x_ref_rate - x_rate), the phi error wrapped.
+def pd_law(desired_state, x_state, s_feedback, kp, kd, wraps=()) -> list[float]:
+    """v = Kp (x_ref - x) + Kd s (x_ref_rate - x_rate), the angles' errors wrapped.
 
     (37) read with the sign of (33) (docs/reading.md, section 6): the s_i turn the time
     derivatives into derivatives in the new time scales tau_i, so that in
     tau_i the error obeys e'' + Kd e' + Kp e = 0. ``desired_state`` and
     ``x_state`` are (value, rate) stacked; kp and kd one per coordinate.
 
-    With two coordinates the first (the paper's phi, or theta1) is an angle
-    and its error is wrapped into (-pi, pi]; with n != 2 the coordinates are
-    joint angles on their own ranges (docs/reading.md, section 11), compared
-    as they are.
+    ``wraps`` names the coordinates whose error is wrapped into (-pi, pi]
+    (none by default): psi's output map says which (Transform.wraps: the
+    polar map's phi, the first; none for the identity, whose joint angles
+    have their own ranges, docs/reading.md, section 11).
     """
     n = len(s_feedback)
-    if n != 2:
-        return [
-            kp[i] * (desired_state[i] - x_state[i])
-            + kd[i] * s_feedback[i] * (desired_state[n + i] - x_state[n + i])
-            for i in range(n)
-        ]
-    return [
-        kp[0] * wrap_angle(desired_state[0] - x_state[0])
-        + kd[0] * s_feedback[0] * (desired_state[2] - x_state[2]),
-        kp[1] * (desired_state[1] - x_state[1])
-        + kd[1] * s_feedback[1] * (desired_state[3] - x_state[3]),
-    ]
+    v = []
+    for i in range(n):
+        error = desired_state[i] - x_state[i]
+        if i in wraps:
+            error = wrap_angle(error)
+        v.append(kp[i] * error + kd[i] * s_feedback[i] * (desired_state[n + i] - x_state[n + i]))
+    return v
 
 
 def check_gains(kp, kd, n: int | None = 2) -> tuple[tuple[float, ...], tuple[float, ...]]:
@@ -86,7 +81,9 @@ class PdController(LeafSystem):
       error obeys e'' + Kd e' + Kp e = 0 (docs/governed.md).
     - ``v`` (n): the new input of (25)-(26).
 
-    n is the number of joints, 2 by default.
+    n is the number of joints, 2 by default; ``wraps`` names the coordinates
+    whose error wraps into (-pi, pi] (psi's output map says which:
+    Transform.wraps; the polar map's phi, the first, by default).
     """
 
     def __init__(
@@ -96,10 +93,12 @@ class PdController(LeafSystem):
         *,
         acceleration_feedforward: bool = False,
         num_joints: int = 2,
+        wraps: tuple[int, ...] = (0,),
     ):
         super().__init__()
         n = num_joints
         self._gains = check_gains(kp, kd, n)
+        self._wraps = tuple(wraps)
         self._desired = self.DeclareVectorInputPort("desired_state", 2 * n)
         self._x_state = self.DeclareVectorInputPort("x_state", 2 * n)
         self._s = self.DeclareVectorInputPort("s_feedback", n)
@@ -118,6 +117,7 @@ class PdController(LeafSystem):
             self._x_state.Eval(context).tolist(),
             self._s.Eval(context).tolist(),
             *self._gains,
+            self._wraps,
         )
         if self._acceleration is not None:
             a = self._acceleration.Eval(context)

@@ -22,36 +22,84 @@ tests differentiate them with AutoDiffXd).
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
 from swerve.systems.checks import MIN_AXIS_LENGTH, ScenarioError, check_array, number
-from swerve.systems.region import JointSpaceRegion, solve_a2
 
 
 def _value(x) -> float:
     return float(x.value()) if hasattr(x, "value") else float(x)
 
 
+def solve_a2(k: float) -> float:
+    """The root a2 in (0, pi / (2 (1 - 1/k))) of tan(a2 (1 - 1/k)) = a2.
+
+    This is the constant that makes the squeeze vanish on S1's boundary
+    (docs/reading.md, section 3); k = 2 gives a2 = 2.33112, the paper's
+    printed 2.33.
+    """
+    if not k > 1.0 or not math.isfinite(k):
+        raise ValueError(f"k must be a finite number greater than 1, got {k!r}")
+    c = 1.0 - 1.0 / k
+    # f(a) = tan(c a) - a is negative just above 0 (slope c - 1 < 0) and tends
+    # to +inf as c a -> pi/2, with exactly one root in between: bisect.
+    lo, hi = 1e-12, (0.5 * math.pi / c) * (1.0 - 1e-15)
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if math.tan(c * mid) - mid > 0.0:
+            hi = mid
+        else:
+            lo = mid
+        if hi - lo <= 4e-16 * hi:
+            break
+    return 0.5 * (lo + hi)
+
+
+ELLIPSE_KEYS = ("a", "b", "phi0")
+"""The paper's ellipse (35): its semi-axes and the angle of the a-axis."""
+
+
 @dataclasses.dataclass(frozen=True)
 class EllipsoidRegion:
-    """S1 and S2 of one joint-space obstacle in n joints.
+    """S1 and S2 of one joint-space obstacle: the one region of every arm.
+
+    rho(theta) = |L (theta - theta0)| with L of rank m <= n; S1 is rho <= 1
+    and S2 is rho < k. Give its shape one of three ways: the paper's ellipse
+    (a, b, phi0; two joints), L, or semi_axes (and axes).
 
     Attributes:
-        theta0: the centre theta0 in joint space, rad (n numbers).
-        L: an ellipsoid region's m x n matrix of rank m <= n that makes
-            rho = |L (theta - theta0)| (its rows: the ellipsoid's axes over
-            their semi-axes), 1/rad; or give semi_axes (and axes).
-        k: S2 is rho < k, k > 1; a2 of the squeeze is derived from it.
+        theta0: the centre theta0 of S1 and S2 in joint space, rad (n numbers).
+        a, b: the paper's ellipse (35) in two joints: its semi-axes, rad,
+            a along phi0.
+        phi0: the angle of the ellipse's a-axis in the (theta1, theta2)
+            plane, rad; L = diag(1/a, 1/b) R(-phi0).
+        k: S2's boundary is rho = k (k mu(phi) for the ellipse), k > 1; a2
+            of the squeeze is derived from it. With fit = true: the k of
+            every region (above 1.2, as every fitted k), or absent to let the
+            fit choose the largest k <= 2 that keeps S2 inside the joints'
+            range and the start and goal outside S2 (lowering the k of two
+            regions whose S2 would meet); a fit that leaves no k > 1.2 is
+            refused.
+        L: instead of (a, b, phi0), an m x n matrix of rank m <= n (its rows:
+            the ellipsoid's axes over their semi-axes), 1/rad.
         semi_axes: instead of L, the ellipsoid's m semi-axes, rad.
         axes: with semi_axes, the m orthogonal axes they lie along, each n
             numbers (the first m joint axes when absent); a joint that no
             axis moves along is one that does not matter.
+
+    An ellipse in two joints (rank 2, however given) has the paper's
+    parameters as ``ellipse`` = (a, b, phi0): exactly those given, or derived
+    from L; its psi is computed by the paper's closed forms.
     """
 
     theta0: tuple
-    L: tuple | None = None
+    a: float | None = None
+    b: float | None = None
+    phi0: float | None = None
     k: float = 2.0
+    L: tuple | None = None
     semi_axes: tuple | None = None
     axes: tuple | None = None
 
@@ -63,45 +111,80 @@ class EllipsoidRegion:
         if theta0.ndim != 1 or not len(theta0) or not np.all(np.isfinite(theta0)):
             raise ScenarioError("region.theta0", self.theta0, "must be n finite numbers (rad)")
         check_array("region.theta0", theta0, self.theta0)
-        if self.L is None:
-            if self.semi_axes is None:
-                raise ScenarioError(
-                    "region.L", None, "an ellipsoid region needs L, or semi_axes (and axes)"
-                )
-            L = _axes_matrix(theta0, self.semi_axes, self.axes)
-        else:
-            if self.semi_axes is not None or self.axes is not None:
-                key = "semi_axes" if self.semi_axes is not None else "axes"
-                raise ScenarioError(
-                    f"region.{key}", getattr(self, key), "give L or semi_axes (and axes), not both"
-                )
-            try:
-                if np.asarray(self.L).dtype == bool:
-                    raise TypeError
-                L = np.atleast_2d(np.asarray(self.L, dtype=float))
-            except (TypeError, ValueError):
-                raise ScenarioError("region.L", self.L, "must be a matrix of numbers") from None
-        if L.ndim != 2 or L.shape[1] != len(theta0) or not np.all(np.isfinite(L)):
+        given = [name for name in ("L", "semi_axes") if getattr(self, name) is not None]
+        given += [name for name in ELLIPSE_KEYS if getattr(self, name) is not None][:1]
+        if len(given) > 1 or (self.axes is not None and self.semi_axes is None):
+            key = given[-1] if len(given) > 1 else "axes"
             raise ScenarioError(
-                "region.L", self.L, f"must be a finite m x {len(theta0)} matrix (1/rad)"
+                f"region.{key}",
+                getattr(self, key),
+                "give the region's shape one way: a, b and phi0 (two joints), L, or semi_axes "
+                "(and axes)",
             )
-        if self.L is not None:
-            check_array("region.L", L, self.L)
-        if L.shape[0] > L.shape[1] or np.linalg.matrix_rank(L) != L.shape[0]:
-            raise ScenarioError("region.L", self.L, "must have full row rank m <= n")
+        if not given:
+            raise ScenarioError(
+                "region.L", None, "a region needs a, b and phi0 (two joints), L, or semi_axes"
+            )
         object.__setattr__(self, "k", number("region.k", self.k, low=1))
-        object.__setattr__(self, "theta0", tuple(theta0.tolist()))
-        if self.L is not None:
-            object.__setattr__(self, "L", tuple(map(tuple, L.tolist())))
+        if given[0] in ELLIPSE_KEYS:
+            L, ellipse = self._ellipse_matrix(theta0)
         else:
-            object.__setattr__(self, "semi_axes", tuple(np.asarray(self.semi_axes, float).tolist()))
-            if self.axes is not None:
-                axes = np.atleast_2d(np.asarray(self.axes, dtype=float))
-                object.__setattr__(self, "axes", tuple(map(tuple, axes.tolist())))
+            L = self._given_matrix(theta0)
+            ellipse = _ellipse_of(L, self.semi_axes, self.axes)
+        object.__setattr__(self, "theta0", tuple(theta0.tolist()))
         object.__setattr__(self, "_theta0", theta0)  # as an array, once (the hot path)
         object.__setattr__(self, "_L", L)
         object.__setattr__(self, "_P", np.linalg.pinv(L) @ L)
         object.__setattr__(self, "_a2", solve_a2(self.k))
+        object.__setattr__(self, "_ellipse", ellipse)
+
+    def _ellipse_matrix(self, theta0) -> tuple[np.ndarray, tuple]:
+        """L and (a, b, phi0) of the paper's ellipse, checked."""
+        for name in ELLIPSE_KEYS:
+            if getattr(self, name) is None:
+                raise ScenarioError(
+                    f"region.{name}", None, "the paper's ellipse needs a, b and phi0 together"
+                )
+        a = number("region.a", self.a, low=0, unit="rad")
+        b = number("region.b", self.b, low=0, unit="rad")
+        phi0 = number("region.phi0", self.phi0, unit="rad")
+        c, s = math.cos(phi0), math.sin(phi0)
+        L = np.diag([1.0 / a, 1.0 / b]) @ np.array([[c, s], [-s, c]])
+        if L.shape[1] != len(theta0):
+            raise ScenarioError(
+                "region.a",
+                a,
+                f"a, b and phi0 give an ellipse in two joints, and theta0 has {len(theta0)}: "
+                "give L or semi_axes (and axes)",
+            )
+        for name, value in zip(ELLIPSE_KEYS, (a, b, phi0), strict=True):
+            object.__setattr__(self, name, value)
+        return L, (a, b, phi0)
+
+    def _given_matrix(self, theta0) -> np.ndarray:
+        """L from L or semi_axes (and axes), checked."""
+        if self.L is None:
+            L = _axes_matrix(theta0, self.semi_axes, self.axes)
+            object.__setattr__(self, "semi_axes", tuple(np.asarray(self.semi_axes, float).tolist()))
+            if self.axes is not None:
+                axes = np.atleast_2d(np.asarray(self.axes, dtype=float))
+                object.__setattr__(self, "axes", tuple(map(tuple, axes.tolist())))
+            return L
+        try:
+            if np.asarray(self.L).dtype == bool:
+                raise TypeError
+            L = np.atleast_2d(np.asarray(self.L, dtype=float))
+        except (TypeError, ValueError):
+            raise ScenarioError("region.L", self.L, "must be a matrix of numbers") from None
+        if L.ndim != 2 or L.shape[1] != len(theta0) or not np.all(np.isfinite(L)):
+            raise ScenarioError(
+                "region.L", self.L, f"must be a finite m x {len(theta0)} matrix (1/rad)"
+            )
+        check_array("region.L", L, self.L)
+        if L.shape[0] > L.shape[1] or np.linalg.matrix_rank(L) != L.shape[0]:
+            raise ScenarioError("region.L", self.L, "must have full row rank m <= n")
+        object.__setattr__(self, "L", tuple(map(tuple, L.tolist())))
+        return L
 
     @property
     def matrix(self) -> np.ndarray:
@@ -110,17 +193,42 @@ class EllipsoidRegion:
 
     @property
     def a2(self) -> float:
+        """The constant a2 of the squeeze, derived from k (see solve_a2)."""
         return self._a2
 
     @property
     def rank(self) -> int:
         return self._L.shape[0]
 
+    @property
+    def ellipse(self) -> tuple[float, float, float] | None:
+        """(a, b, phi0) of an ellipse in two joints (rank 2), None for any
+        other shape: the paper's parameters, exact where given, derived from
+        L otherwise. The regions with it are the ones the paper's closed
+        forms of psi serve."""
+        return self._ellipse
+
     def rho(self, theta):
         """rho(theta) = |L (theta - theta0)|: < 1 inside S1, < k inside S2."""
         w = np.asarray(theta) - self._theta0
         v = self._L @ w
         return np.sqrt(v @ v)
+
+
+def _ellipse_of(L: np.ndarray, semi_axes, axes) -> tuple[float, float, float] | None:
+    """(a, b, phi0) of a square L of two rows, None for another shape: a and
+    b from semi_axes where given (exact), else the SVD's; phi0 the angle of
+    a's axis."""
+    if L.shape != (2, 2):
+        return None
+    if semi_axes is not None:
+        a, b = (float(v) for v in semi_axes)
+        first = np.eye(2)[0] if axes is None else np.asarray(axes[0], dtype=float)
+    else:
+        _, sv, Vt = np.linalg.svd(L)
+        a, b = 1.0 / sv[1], 1.0 / sv[0]
+        first = Vt[1]
+    return a, b, math.atan2(first[1], first[0])
 
 
 def normalised_squeeze(region: EllipsoidRegion, rho):
@@ -228,20 +336,6 @@ def axes_region(theta0, semi_axes, axes=None, k: float = 2.0) -> EllipsoidRegion
     return EllipsoidRegion(theta0=tuple(theta0), semi_axes=tuple(semi_axes), axes=axes, k=k)
 
 
-def ellipse_region(theta0, a: float, b: float, phi0: float, k: float) -> EllipsoidRegion:
-    """The paper's ellipse (35) as an EllipsoidRegion: L = diag(1/a, 1/b) R(-phi0)."""
-    c, s = np.cos(phi0), np.sin(phi0)
-    L = np.diag([1.0 / a, 1.0 / b]) @ np.array([[c, s], [-s, c]])
-    return EllipsoidRegion(theta0=tuple(theta0), L=L, k=k)
-
-
-def as_ellipsoid(region) -> EllipsoidRegion:
-    """An EllipsoidRegion, or the paper's elliptic JointSpaceRegion as one."""
-    if isinstance(region, EllipsoidRegion):
-        return region
-    return ellipse_region(region.theta0, region.a, region.b, region.phi0, region.k)
-
-
 def semi_axes(region: EllipsoidRegion) -> tuple[np.ndarray, np.ndarray]:
     """(semi-axes, unit axes as rows) of S1, largest first: L = diag(1/s) V'."""
     _, sv, Vt = np.linalg.svd(region._L, full_matrices=False)
@@ -249,99 +343,12 @@ def semi_axes(region: EllipsoidRegion) -> tuple[np.ndarray, np.ndarray]:
     return 1.0 / sv[order], Vt[order]
 
 
-class JointTransform:
-    """psi = D in n joints, the identity output map (docs/reading.md, section
-    11): D = D_i on S2_i of each region (their S2 closures pairwise disjoint),
-    the identity elsewhere; x = D(theta) is in joint coordinates. The same
-    hot-path interface as swerve.systems.composition.Transform (flat floats
-    in, flat tuples out), sized by ``num_joints``.
-
-    Args:
-        regions: one or more EllipsoidRegions of the same number of joints.
-    """
-
-    output = "identity"
-    is_paper = False
-
-    def __init__(self, regions):
-        regions = (regions,) if isinstance(regions, EllipsoidRegion) else tuple(regions)
-        if not regions or not all(isinstance(r, EllipsoidRegion) for r in regions):
-            raise ValueError(f"regions must be one or more EllipsoidRegions, got {regions!r}")
-        n = len(regions[0].theta0)
-        if any(len(r.theta0) != n for r in regions):
-            raise ValueError("every region must have as many joints as the first")
-        self.regions = regions
-        self.num_joints = n
-        self.center = regions[0].theta0
-
-    def __repr__(self) -> str:
-        return f"JointTransform({len(self.regions)} region(s), {self.num_joints} joints)"
-
-    def _holding(self, theta):
-        """The region whose S2 holds theta (rho < k), or None. D maps each S2
-        onto itself, so the same region holds y = D(theta)."""
-        for region in self.regions:
-            if region.rho(theta) < region.k:
-                return region
-        return None
-
-    def values(self, theta, theta_dot):
-        """(x, x_dot, J, h) as arrays."""
-        theta = np.asarray(theta, dtype=float)
-        theta_dot = np.asarray(theta_dot, dtype=float)
-        region = self._holding(theta)
-        if region is None:
-            n = self.num_joints
-            return theta, theta_dot, np.eye(n), np.zeros(n)
-        y, J, h = squeeze_terms(region, theta, theta_dot, strict=False)
-        return y, J @ theta_dot, J, h
-
-    def terms(self, *state) -> tuple:
-        """x, x_dot, J (row-major) and h at (theta, theta_dot): n (n + 3) floats."""
-        n = self.num_joints
-        x, x_dot, J, h = self.values(state[:n], state[n:])
-        return (*x.tolist(), *x_dot.tolist(), *J.ravel().tolist(), *h.tolist())
-
-    def inverse_terms(self, *x_and_rate) -> tuple:
-        """theta = D^-1(x) and its rate J(theta)^-1 x_rate: 2n floats."""
-        n = self.num_joints
-        y = np.asarray(x_and_rate[:n], dtype=float)
-        rate = np.asarray(x_and_rate[n:], dtype=float)
-        region = self._holding(y)
-        if region is None:
-            return tuple(x_and_rate)
-        theta = unsqueeze(region, y)
-        _, J, _ = squeeze_terms(region, theta, np.zeros(n), strict=False)
-        return (*theta.tolist(), *np.linalg.solve(J, rate).tolist())
-
-    def inverse(self, x) -> np.ndarray:
-        """theta = psi^-1(x), without its rate."""
-        y = np.asarray(x, dtype=float)[: self.num_joints]
-        region = self._holding(y)
-        return y.copy() if region is None else unsqueeze(region, y)
-
-    def output_terms(self, *state) -> tuple:
-        """x_r = P(theta_r) and its rate: the identity."""
-        return tuple(state)
-
-    def output_acceleration(self, *x_and_rate) -> tuple:
-        """h_P of the identity output map: zero."""
-        return (0.0,) * self.num_joints
-
-    def s1_ratio(self, theta) -> tuple[float, int]:
-        """(min_i rho_i(theta), i): < 1 inside that region's S1."""
-        rhos = [float(r.rho(np.asarray(theta, dtype=float))) for r in self.regions]
-        i = int(np.argmin(rhos))
-        return rhos[i], i
+def nowhere(n: int = 2) -> EllipsoidRegion:
+    """A region far from anything in n joints, so that a scenario can be
+    built for its geometry before its own region is known."""
+    return EllipsoidRegion(theta0=(90.0,) * n, semi_axes=(0.01,) * n, k=2.0)
 
 
-# A region far from anything, so that a scenario can be built for its geometry
-# before its own region is known.
-_NOWHERE = JointSpaceRegion(theta0=(90.0, 90.0), a=0.01, b=0.01, phi0=0.0, k=2.0)
-
-
-def nowhere(n: int = 2):
-    """A region far from anything in n joints (_NOWHERE for two)."""
-    if n == 2:
-        return _NOWHERE
-    return EllipsoidRegion(theta0=(90.0,) * n, L=100.0 * np.eye(n), k=2.0)
+PAPER_REGION = EllipsoidRegion(theta0=(0.5 * math.pi, 0.0), a=1.78, b=0.42, phi0=-1.03, k=2.0)
+"""The paper's obstacle region (Section 4.3): the ellipse (35) about
+theta0 = (pi/2, 0) with a = 1.78, b = 0.42, phi0 = -1.03 rad and k = 2."""

@@ -155,13 +155,19 @@ def inside(ellipse, points, *, wrapped: bool = True, scale: float = 1.0) -> np.n
     return r <= scale * mu_of(ellipse, phi)
 
 
+def shape_of(ellipse) -> tuple[float, float, float]:
+    """(a, b, phi0) of an Ellipse, or of a region that is an ellipse in two
+    joints (EllipsoidRegion.ellipse, however the region was given)."""
+    shape = getattr(ellipse, "ellipse", None)
+    return shape if shape is not None else (ellipse.a, ellipse.b, ellipse.phi0)
+
+
 def mu_of(ellipse, phi):
-    """mu(phi) of (35) for an ellipse, or any region with theta0, a, b and
-    phi0 (vectorised over phi)."""
-    d = np.asarray(phi) - ellipse.phi0
-    return (
-        ellipse.a * ellipse.b / np.sqrt((ellipse.a * np.sin(d)) ** 2 + (ellipse.b * np.cos(d)) ** 2)
-    )
+    """mu(phi) of (35) for an ellipse, or a region that is one (shape_of),
+    vectorised over phi."""
+    a, b, phi0 = shape_of(ellipse)
+    d = np.asarray(phi) - phi0
+    return a * b / np.sqrt((a * np.sin(d)) ** 2 + (b * np.cos(d)) ** 2)
 
 
 def k_square_limit(ellipse, samples: int = 3600) -> float:
@@ -203,10 +209,9 @@ def hyperellipsoid(ellipse, scale: float = 1.0, shift=(0.0, 0.0)):
     {x : |A (x - c)| <= 1}."""
     from pydrake.geometry.optimization import Hyperellipsoid
 
-    c, s = math.cos(ellipse.phi0), math.sin(ellipse.phi0)
-    A = np.diag([1.0 / (scale * ellipse.a), 1.0 / (scale * ellipse.b)]) @ np.array(
-        [[c, s], [-s, c]]
-    )
+    a, b, phi0 = shape_of(ellipse)
+    c, s = math.cos(phi0), math.sin(phi0)
+    A = np.diag([1.0 / (scale * a), 1.0 / (scale * b)]) @ np.array([[c, s], [-s, c]])
     return Hyperellipsoid(A, np.asarray(ellipse.theta0, dtype=float) + np.asarray(shift))
 
 
@@ -214,7 +219,7 @@ def overlap(first, k_first: float, second, k_second: float) -> bool:
     """Whether the closed ellipses k_first S1 and k_second S1' (e.g. two S2
     closures) meet, on the torus: the second's 2 pi copies counted. Exact up
     to the solver's tolerance (Drake's ConvexSet.IntersectsWith)."""
-    reach = k_first * max(first.a, first.b) + k_second * max(second.a, second.b)
+    reach = k_first * max(shape_of(first)[:2]) + k_second * max(shape_of(second)[:2])
     a = hyperellipsoid(first, k_first)
     offset = np.asarray(second.theta0) - np.asarray(first.theta0)
     for n1 in (-1, 0, 1):

@@ -13,7 +13,7 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 from swerve.systems.composition import Transform, as_transform
-from swerve.systems.region import JointSpaceRegion
+from swerve.systems.ellipsoid import EllipsoidRegion
 
 # The paper's reference (38): (0, 0.1) -> (0, 0.4) over 1 s, then
 # (0, 0.4) -> (3.14, 0.4) over 3 s, then held.
@@ -82,7 +82,7 @@ class PiecewiseLinearPath:
 
 
 def reference_terms(
-    transform: Transform | JointSpaceRegion, path: PiecewiseLinearPath, tau: float
+    transform: Transform | EllipsoidRegion, path: PiecewiseLinearPath, tau: float
 ) -> tuple:
     """x_r = P(theta_r(tau)) and d x_r / d tau: (x_r1, x_r2, and their tau-rates),
     as floats. With one region and the polar output map P = psi0, x_r =
@@ -130,15 +130,15 @@ class ReferenceGenerator(LeafSystem):
       baselines track), rad and rad/s.
 
     n is the number of joints: 2 for the polar output map, any for the
-    identity (swerve.systems.ellipsoid.JointTransform).
+    identity (swerve.systems.composition.Transform's output map P).
 
     ``transform`` is psi (a Transform) or, for the paper's psi, its one
-    JointSpaceRegion. With the polar output map the reference must not pass
+    EllipsoidRegion. With the polar output map the reference must not pass
     through theta0, where phi is undefined.
     """
 
     def __init__(
-        self, transform: Transform | JointSpaceRegion, path: PiecewiseLinearPath | None = None
+        self, transform: Transform | EllipsoidRegion, path: PiecewiseLinearPath | None = None
     ):
         super().__init__()
         self._transform = as_transform(transform)

@@ -1,7 +1,11 @@
-"""The joint-space obstacle region and the coordinate transformation psi.
+"""The paper's closed forms of psi for an ellipse in two joints.
 
 Plain functions of floats, no Drake: the math of the paper's Section 2.2 as
-read in docs/reading.md, section 3.
+read in docs/reading.md, section 3, for an EllipsoidRegion whose ``ellipse``
+is (a, b, phi0) (two joints, rank 2). They are the 2 x 2 kernels of psi: the
+same squeeze as swerve.systems.ellipsoid's for any region (rho = r / mu(phi)),
+written in the paper's polar form, bit for bit as the paper's figures were
+made.
 
     phi = atan2(theta2 - theta02, theta1 - theta01)                  (8)
     r   = |theta - theta0|                                           (9)
@@ -23,78 +27,18 @@ formulas are only evaluated there if the arm is pushed in by force.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from typing import NamedTuple
 
 import numpy as np
 
-from swerve.systems.checks import number, pair
+from swerve.systems.ellipsoid import EllipsoidRegion
 
 
-def solve_a2(k: float) -> float:
-    """The root a2 in (0, pi / (2 (1 - 1/k))) of tan(a2 (1 - 1/k)) = a2.
-
-    This is the constant that makes nu(mu) = 0 (docs/reading.md, section 3); k = 2 gives
-    a2 = 2.33112, the paper's printed 2.33.
-    """
-    if not k > 1.0 or not math.isfinite(k):
-        raise ValueError(f"k must be a finite number greater than 1, got {k!r}")
-    c = 1.0 - 1.0 / k
-    # f(a) = tan(c a) - a is negative just above 0 (slope c - 1 < 0) and tends
-    # to +inf as c a -> pi/2, with exactly one root in between: bisect.
-    lo, hi = 1e-12, (0.5 * math.pi / c) * (1.0 - 1e-15)
-    for _ in range(200):
-        mid = 0.5 * (lo + hi)
-        if math.tan(c * mid) - mid > 0.0:
-            hi = mid
-        else:
-            lo = mid
-        if hi - lo <= 4e-16 * hi:
-            break
-    return 0.5 * (lo + hi)
-
-
-@dataclasses.dataclass(frozen=True)
-class JointSpaceRegion:
-    """The elliptic obstacle region S1 (35) and deformation domain S2 (12).
-
-    Attributes:
-        theta0: the centre theta0 of S1 and S2 in joint space, rad.
-        a, b: the semi-axes of the ellipse S1 (35), rad.
-        phi0: the angle of the ellipse's a-axis, rad.
-        k: S2's boundary is k mu(phi), k > 1 (a constant, as in (36)); a2
-            of nu is derived from it. With fit = true: the k of every
-            region (above 1.2, as every fitted k), or absent to let the fit
-            choose the largest k <= 2 that keeps S2 inside its 2 pi square
-            and the start and goal outside S2 (lowering the k of two regions
-            whose S2 would meet); a fit that leaves no k > 1.2 is refused.
-    """
-
-    theta0: tuple[float, float] = (0.5 * math.pi, 0.0)
-    a: float = 1.78
-    b: float = 0.42
-    phi0: float = -1.03
-    k: float = 2.0
-
-    def __post_init__(self):
-        number("region.a", self.a, low=0, unit="rad")
-        number("region.b", self.b, low=0, unit="rad")
-        number("region.phi0", self.phi0, unit="rad")
-        number("region.k", self.k, low=1)
-        object.__setattr__(self, "theta0", pair("region.theta0", self.theta0, unit="rad"))
-        object.__setattr__(self, "_a2", solve_a2(self.k))
-
-    @property
-    def a2(self) -> float:
-        """The constant a2 of nu, derived from k (see solve_a2)."""
-        return self._a2
-
-
-def mu_derivatives(region: JointSpaceRegion, phi: float) -> tuple[float, float, float]:
+def mu_derivatives(region: EllipsoidRegion, phi: float) -> tuple[float, float, float]:
     """mu(phi) of (35) and its first and second derivatives in phi."""
-    a, b = region.a, region.b
-    d = phi - region.phi0
+    a, b, phi0 = region.ellipse
+    d = phi - phi0
     sd, cd = math.sin(d), math.cos(d)
     D = a * a * sd * sd + b * b * cd * cd
     D1 = (a * a - b * b) * math.sin(2.0 * d)
@@ -106,7 +50,7 @@ def mu_derivatives(region: JointSpaceRegion, phi: float) -> tuple[float, float, 
     return mu, mu1, mu2
 
 
-def mu(region: JointSpaceRegion, phi: float) -> float:
+def mu(region: EllipsoidRegion, phi: float) -> float:
     """The boundary radius mu(phi) of S1 (35), rad."""
     return mu_derivatives(region, phi)[0]
 
@@ -117,14 +61,14 @@ def wrap_angle(angle: float) -> float:
     return math.pi if wrapped == -math.pi else wrapped
 
 
-def psi0(region: JointSpaceRegion, theta) -> np.ndarray:
+def psi0(region: EllipsoidRegion, theta) -> np.ndarray:
     """The polar map (10): theta -> (phi, r) about theta0."""
     d1 = theta[0] - region.theta0[0]
     d2 = theta[1] - region.theta0[1]
     return np.array([math.atan2(d2, d1), math.hypot(d1, d2)])
 
 
-def psi0_jacobian(region: JointSpaceRegion, theta) -> np.ndarray:
+def psi0_jacobian(region: EllipsoidRegion, theta) -> np.ndarray:
     """d psi0 / d theta, the 2x2 Jacobian of the polar map (10)."""
     d1 = theta[0] - region.theta0[0]
     d2 = theta[1] - region.theta0[1]
@@ -133,7 +77,7 @@ def psi0_jacobian(region: JointSpaceRegion, theta) -> np.ndarray:
     return np.array([[-d2 / r2, d1 / r2], [d1 / r, d2 / r]])
 
 
-def nu_derivatives(region: JointSpaceRegion, r: float, phi: float):
+def nu_derivatives(region: EllipsoidRegion, r: float, phi: float):
     """nu(r, phi) and its partial derivatives.
 
     Returns (nu, nu_r, nu_phi, nu_rr, nu_rphi, nu_phiphi).
@@ -157,13 +101,13 @@ def nu_derivatives(region: JointSpaceRegion, r: float, phi: float):
     return nu, nu_r, nu_phi, nu_rr, nu_rphi, nu_phiphi
 
 
-def psi(region: JointSpaceRegion, theta) -> np.ndarray:
+def psi(region: EllipsoidRegion, theta) -> np.ndarray:
     """The coordinate transformation (14): theta -> x = (phi, nu)."""
     phi, r = psi0(region, theta)
     return np.array([phi, nu_derivatives(region, r, phi)[0]])
 
 
-def psi_terms(region: JointSpaceRegion, q1: float, q2: float, v1: float, v2: float) -> tuple:
+def psi_terms(region: EllipsoidRegion, q1: float, q2: float, v1: float, v2: float) -> tuple:
     """x, x_dot, J (row-major) and h of psi at theta = (q1, q2), theta_dot = (v1, v2).
 
     The hot-path form of psi_jacobian_and_h: floats in, a flat tuple of ten
@@ -202,7 +146,7 @@ def psi_terms(region: JointSpaceRegion, q1: float, q2: float, v1: float, v2: flo
     )
 
 
-def psi_jacobian_and_h(region: JointSpaceRegion, theta, theta_dot):
+def psi_jacobian_and_h(region: EllipsoidRegion, theta, theta_dot):
     """x = psi(theta), x_dot = J theta_dot, J = d psi/d theta, and h of (6).
 
     h_i = theta_dot' H_i theta_dot with H_i the Hessian of psi_i, so that
@@ -230,7 +174,7 @@ class InverseRadius(NamedTuple):
     w: float
 
 
-def r_of_nu_derivatives(region: JointSpaceRegion, phi: float, nu: float):
+def r_of_nu_derivatives(region: EllipsoidRegion, phi: float, nu: float):
     """The inverse radius r(phi, nu) and what the time scaling needs of it.
 
     r(phi, nu) = k mu (1 - arctan(a2 (1 - nu / (k mu))) / a2) for nu < k mu,
@@ -267,14 +211,14 @@ def r_of_nu_derivatives(region: JointSpaceRegion, phi: float, nu: float):
     )
 
 
-def psi_inverse(region: JointSpaceRegion, x) -> np.ndarray:
+def psi_inverse(region: EllipsoidRegion, x) -> np.ndarray:
     """psi^-1(x): theta0 + r(phi, nu) (cos phi, sin phi)."""
     phi, nu = x[0], x[1]
     r = r_of_nu_derivatives(region, phi, nu).r
     return np.array([region.theta0[0] + r * math.cos(phi), region.theta0[1] + r * math.sin(phi)])
 
 
-def r_of_nu_first(region: JointSpaceRegion, phi: float, nu: float) -> tuple[float, float, float]:
+def r_of_nu_first(region: EllipsoidRegion, phi: float, nu: float) -> tuple[float, float, float]:
     """(r, r_phi, r_nu) of the inverse radius: the first-order part of
     r_of_nu_derivatives, for the feedforward time scaling's hot path."""
     m, m1, _ = mu_derivatives(region, phi)
@@ -288,7 +232,7 @@ def r_of_nu_first(region: JointSpaceRegion, phi: float, nu: float) -> tuple[floa
     return K * (1.0 - g), K1 * (1.0 - g - q * nu / K), q
 
 
-def psi_inverse_and_rate_terms(region: JointSpaceRegion, phi, nu, phi_rate, nu_rate) -> tuple:
+def psi_inverse_and_rate_terms(region: EllipsoidRegion, phi, nu, phi_rate, nu_rate) -> tuple:
     """theta = psi^-1(phi, nu) and its rate, as four floats (hot-path form)."""
     r, r_phi, r_nu = r_of_nu_first(region, phi, nu)
     c, s = math.cos(phi), math.sin(phi)
@@ -301,7 +245,7 @@ def psi_inverse_and_rate_terms(region: JointSpaceRegion, phi, nu, phi_rate, nu_r
     )
 
 
-def psi_inverse_and_rate(region: JointSpaceRegion, x, x_rate):
+def psi_inverse_and_rate(region: EllipsoidRegion, x, x_rate):
     """theta = psi^-1(x) and its rate d psi^-1/dx . x_rate.
 
     Uses the closed-form partials of the inverse map, so no 2x2 inverse of J
@@ -311,7 +255,7 @@ def psi_inverse_and_rate(region: JointSpaceRegion, x, x_rate):
     return np.array(t[:2]), np.array(t[2:])
 
 
-def in_s1(region: JointSpaceRegion, theta) -> bool:
+def in_s1(region: EllipsoidRegion, theta) -> bool:
     """True when theta is in the closed obstacle region S1 (r <= mu(phi))."""
     phi, r = psi0(region, theta)
     return r <= mu(region, phi)

@@ -28,16 +28,17 @@ import math
 import numpy as np
 
 from swerve.systems.composition import Transform, as_transform
-from swerve.systems.region import JointSpaceRegion, r_of_nu_derivatives
+from swerve.systems.ellipsoid import EllipsoidRegion
+from swerve.systems.region import r_of_nu_derivatives
 
 
-def feedforward_scale_flat(transform: Transform | JointSpaceRegion, *reference_and_vmax) -> float:
+def feedforward_scale_flat(transform: Transform | EllipsoidRegion, *reference_and_vmax) -> float:
     """s of (19) from the reference x_r and its tau-rate (2n floats), then
     V_max: ``feedforward_scale_flat(transform, *x_r, *x_r_rate, vmax)``.
 
     It needs only psi^-1 and its rate, so it holds for any psi = P o D and
     any number of joints (docs/reading.md, sections 9 and 11): ``transform``
-    is a Transform, a JointTransform or, for the paper's psi, its one region.
+    is a Transform or, for the paper's psi, its one region.
     """
     *reference, vmax = reference_and_vmax
     transform = as_transform(transform)
@@ -45,7 +46,7 @@ def feedforward_scale_flat(transform: Transform | JointSpaceRegion, *reference_a
     return max(1.0, max(abs(v) for v in t[transform.num_joints :]) / vmax)
 
 
-def feedforward_scale(transform: Transform | JointSpaceRegion, x_r, x_r_rate_tau, vmax: float):
+def feedforward_scale(transform: Transform | EllipsoidRegion, x_r, x_r_rate_tau, vmax: float):
     """The feedforward time scale s of (19).
 
     Args:
@@ -71,7 +72,7 @@ ACCELERATION_STEP = 1e-6
 
 
 def reference_acceleration(
-    transform: Transform | JointSpaceRegion,
+    transform: Transform | EllipsoidRegion,
     reference,
     vmax: float,
     enabled: bool = True,
@@ -127,7 +128,7 @@ def reference_acceleration(
     return tuple((ai / s - vi * ds / (s * s)) / s for ai, vi in zip(a, v, strict=True))
 
 
-def alpha_terms(region: JointSpaceRegion, phi: float, nu: float) -> tuple:
+def alpha_terms(region: EllipsoidRegion, phi: float, nu: float) -> tuple:
     """The x-dependent parts of s1, s2 and their gradients in x = (phi, nu).
 
     A1 = alpha1 sqrt(r_phi^2 + 1) / r_nu and A2 = alpha2 / r_nu, so that
@@ -162,7 +163,7 @@ def alpha_terms(region: JointSpaceRegion, phi: float, nu: float) -> tuple:
     )
 
 
-def feedback_terms_flat(region: JointSpaceRegion, phi, nu, phi_dot, nu_dot, g1, g2) -> tuple:
+def feedback_terms_flat(region: EllipsoidRegion, phi, nu, phi_dot, nu_dot, g1, g2) -> tuple:
     """(s1, s2, a1, a2, B11, B22) of (22)-(32) from floats (the hot-path form)."""
     A1, A2, dA1_phi, dA1_nu, dA2_phi, dA2_nu = alpha_terms(region, phi, nu)
     abs1, abs2 = abs(phi_dot), abs(nu_dot)
@@ -180,7 +181,7 @@ def feedback_terms_flat(region: JointSpaceRegion, phi, nu, phi_dot, nu_dot, g1, 
     )
 
 
-def feedback_scales(region: JointSpaceRegion, x, x_dot, gamma):
+def feedback_scales(region: EllipsoidRegion, x, x_dot, gamma):
     """s = (s1, s2) of (28)-(32), their gradient in x, and beta of (30)-(31).
 
     Returns:
@@ -196,7 +197,7 @@ def feedback_scales(region: JointSpaceRegion, x, x_dot, gamma):
     return s, np.array([[dA1_phi, dA1_nu], [dA2_phi, dA2_nu]]), beta
 
 
-def feedback_terms(region: JointSpaceRegion, x, x_dot, gamma):
+def feedback_terms(region: EllipsoidRegion, x, x_dot, gamma):
     """s, a and the diagonal of B for (22)-(25), from the state (x, x_dot).
 
     Returns:
@@ -325,3 +326,17 @@ def governed_terms(x_dot, J, h, vmax, p=GOVERNOR_P, q=GOVERNOR_Q) -> tuple:
     s, g, _ = governed_scale_vector(np.linalg.solve(J, x_dot), vmax, p, q)
     w = np.linalg.solve(J.T, g)
     return s, -s * float(w @ h) * x_dot, s * s * np.eye(len(x_dot)) + s * np.outer(x_dot, w)
+
+
+def governed_wire_terms(x_dot, linearization, vmax, p=GOVERNOR_P, q=GOVERNOR_Q) -> tuple:
+    """(s, ..., s, a, B row-major) of the governed scale for psi's rate
+    x_dot (n) and its linearization wire (J row-major, h): the block's
+    output. Two coordinates take the closed-form 2 x 2 kernel
+    (governed_terms_flat), any other number the linear-algebra form."""
+    n = len(x_dot)
+    if n == 2:  # the 2 x 2 kernel, bit for bit as the paper's arm's figures were made
+        return governed_terms_flat(*x_dot.tolist(), *linearization.tolist(), vmax, p, q)
+    s, a, B = governed_terms(
+        x_dot, linearization[: n * n].reshape(n, n), linearization[n * n :], vmax, p, q
+    )
+    return ((s,) * n) + tuple(a.tolist()) + tuple(B.ravel().tolist())

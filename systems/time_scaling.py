@@ -15,14 +15,13 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from swerve.systems.composition import Transform, as_transform
-from swerve.systems.region import JointSpaceRegion
+from swerve.systems.ellipsoid import EllipsoidRegion
 from swerve.systems.scaling import (
     GOVERNOR_P,
     GOVERNOR_Q,
     feedback_terms_flat,
     feedforward_scale_flat,
-    governed_terms,
-    governed_terms_flat,
+    governed_wire_terms,
     reference_acceleration,
 )
 
@@ -49,8 +48,7 @@ class FeedforwardTimeScaling(LeafSystem):
         - theta_d
         - desired_acceleration
 
-    n is the number of joints (2 for the paper's psi, any for a
-    JointTransform).
+    n is psi's number of joints (2 for the paper's psi).
 
     - ``reference`` (2n): x_r at tau and d x_r / d tau, from ReferenceGenerator
       (which reads ``tau``).
@@ -69,7 +67,7 @@ class FeedforwardTimeScaling(LeafSystem):
 
     ``transform`` is psi (a swerve.systems.composition.Transform: one squeeze
     per region and an output map) or, for the paper's psi, its one
-    JointSpaceRegion. eta needs only psi^-1 and its rate, so it works for any
+    EllipsoidRegion. eta needs only psi^-1 and its rate, so it works for any
     psi (docs/reading.md, section 9).
 
     With ``enabled=False``, s = 1 and tau = t. With a ``period`` T, tau is a
@@ -86,7 +84,7 @@ class FeedforwardTimeScaling(LeafSystem):
 
     def __init__(
         self,
-        transform: Transform | JointSpaceRegion,
+        transform: Transform | EllipsoidRegion,
         vmax: float,
         *,
         enabled: bool = True,
@@ -243,18 +241,18 @@ class FeedbackTimeScaling(_FeedbackTerms):
       needs, on one wire.
 
     With ``enabled=False``: s1 = s2 = 1, a = 0, B = I (the `none` and
-    `feedforward` variants); only then may ``num_joints`` be other than 2
-    (the ports are then 2n, n and n + n^2), and ``region`` is unused.
+    `feedforward` variants); the ports are then 2n, n and n + n^2 for any
+    ``num_joints``, and ``region`` is unused.
     """
 
     def __init__(
-        self, region: JointSpaceRegion | None, gamma, *, enabled: bool = True, num_joints: int = 2
+        self, region: EllipsoidRegion | None, gamma, *, enabled: bool = True, num_joints: int = 2
     ):
         super().__init__()
-        if enabled and num_joints != 2:
+        if enabled and (region is None or region.ellipse is None):
             raise ValueError(
-                "the paper's feedback scales (28)-(32) are defined for two joints, got "
-                f"{num_joints}"
+                "the paper's feedback scales (28)-(32) are formulas of an ellipse (35) in two "
+                f"joints, got the region {region!r}"
             )
         gamma = tuple(float(g) for g in gamma)
         if len(gamma) != 2 or not all(g >= 0 and math.isfinite(g) for g in gamma):
@@ -329,22 +327,9 @@ class RateGovernedTimeScaling(_FeedbackTerms):
         self._declare_outputs([self._x_state, self._linearization], n)
 
     def _terms_of(self, context) -> tuple:
-        n = self._n
-        x_dot = self._x_state.Eval(context)[n:]
+        x_dot = self._x_state.Eval(context)[self._n :]
         linearization = self._linearization.Eval(context)
-        if n == 2:
-            return governed_terms_flat(
-                *x_dot.tolist(), *linearization.tolist(), self._vmax, self._p, self._q
-            )
-        s, a, B = governed_terms(
-            x_dot,
-            linearization[: n * n].reshape(n, n),
-            linearization[n * n :],
-            self._vmax,
-            self._p,
-            self._q,
-        )
-        return ((s,) * n) + tuple(a.tolist()) + tuple(B.ravel().tolist())
+        return governed_wire_terms(x_dot, linearization, self._vmax, self._p, self._q)
 
 
 def identity_terms(n: int) -> tuple:

@@ -6,7 +6,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from swerve.systems.composition import Transform, as_transform
-from swerve.systems.region import JointSpaceRegion
+from swerve.systems.ellipsoid import EllipsoidRegion
 
 
 class CoordinateTransform(LeafSystem):
@@ -37,11 +37,12 @@ class CoordinateTransform(LeafSystem):
       joints), then h of (6), rad/s^2: what the linearizing torque needs of
       psi, on one wire.
 
-    For n joints other than two, ``transform`` is a JointTransform (psi = D,
-    the identity output map; docs/reading.md, section 11).
+    ``transform`` is psi (a swerve.systems.composition.Transform, any number
+    of joints, its output map P an object; docs/reading.md, section 11) or,
+    for the paper's psi, its one EllipsoidRegion.
     """
 
-    def __init__(self, transform: Transform | JointSpaceRegion, num_positions: int | None = None):
+    def __init__(self, transform: Transform | EllipsoidRegion, num_positions: int | None = None):
         super().__init__()
         transform = as_transform(transform)
         n = transform.num_joints

@@ -10,7 +10,7 @@ import pytest
 from matplotlib.figure import Figure
 
 from swerve.analysis import arm_figures, plots
-from swerve.systems.ellipsoid import EllipsoidRegion, as_ellipsoid, semi_axes
+from swerve.systems.ellipsoid import EllipsoidRegion, semi_axes
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 
@@ -101,7 +101,7 @@ def _orthonormal_through(plane, region):
 
 
 def test_the_principal_plane_holds_theta0_and_s1s_largest_axes(arm):
-    region = as_ellipsoid(arm["scenario"].regions[0])
+    region = arm["scenario"].regions[0]
     plane = arm_figures.principal_plane(region)
     _orthonormal_through(plane, region)
     semi, axes = semi_axes(region)
@@ -117,7 +117,7 @@ def test_the_principal_plane_holds_theta0_and_s1s_largest_axes(arm):
 
 
 def test_the_reference_plane_holds_the_reference_and_its_deformation(arm):
-    region = as_ellipsoid(arm["scenario"].regions[0])
+    region = arm["scenario"].regions[0]
     plane = arm_figures.reference_plane(region, arm["reference"])
     _orthonormal_through(plane, region)
     for thetas in (arm["reference"], arm["runs"]["governed"].traces["theta_d"]):

@@ -15,11 +15,12 @@ from swerve.systems.composition import (
     in_s2,
     psi_value,
 )
+from swerve.systems.ellipsoid import PAPER_REGION, EllipsoidRegion
 from swerve.systems.scaling import feedforward_scale
 from swerve.systems.time_scaling import FeedforwardTimeScaling
 
-PAPER = R.JointSpaceRegion()
-SECOND = R.JointSpaceRegion(theta0=(-2.0, 2.2), a=0.5, b=0.2, phi0=0.3, k=1.6)
+PAPER = PAPER_REGION
+SECOND = EllipsoidRegion(theta0=(-2.0, 2.2), a=0.5, b=0.2, phi0=0.3, k=1.6)
 REGIONS = (PAPER, SECOND)
 
 

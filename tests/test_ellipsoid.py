@@ -11,7 +11,6 @@ from swerve.systems.checks import ScenarioError
 from swerve.systems.composition import squeeze_terms as paper_squeeze_terms
 from swerve.systems.ellipsoid import (
     EllipsoidRegion,
-    ellipse_region,
     squeeze,
     squeeze_terms,
     unsqueeze,
@@ -90,7 +89,7 @@ def test_d_is_the_identity_outside_s2_and_joins_it_smoothly():
 
 def test_the_papers_squeeze_is_its_two_dimensional_case():
     hand = PAPER.regions[0]
-    region = ellipse_region(hand.theta0, hand.a, hand.b, hand.phi0, hand.k)
+    region = EllipsoidRegion(theta0=hand.theta0, L=hand.matrix, k=hand.k)  # the generic kernel
     rng = np.random.default_rng(4)
     for _ in range(20):
         theta, theta_dot = _in_s2(region, rng), rng.normal(size=2)

@@ -9,10 +9,11 @@ import pytest
 from swerve.analysis.sweep import REVERSE, reference_scenario
 from swerve.diagrams import PAPER, make_swerve_diagram, simulate
 from swerve.systems import region as R
+from swerve.systems.ellipsoid import PAPER_REGION
 from swerve.systems.scaling import GOVERNOR_P, GOVERNOR_Q, governed_scale, governed_terms_flat
 from swerve.systems.time_scaling import RateGovernedTimeScaling
 
-REGION = R.JointSpaceRegion()
+REGION = PAPER_REGION
 
 
 def _s(theta_dot, vmax, p=GOVERNOR_P, q=GOVERNOR_Q):

@@ -15,8 +15,9 @@ from swerve.diagrams.scenario_file import load_scenario
 from swerve.diagrams.swerve_diagram import clearance_along, make_swerve_diagram
 from swerve.systems import sampled_fit
 from swerve.systems.checks import ScenarioError
+from swerve.systems.composition import Transform
 from swerve.systems.control import linearized_acceleration, pd_law
-from swerve.systems.ellipsoid import JointTransform, axes_region
+from swerve.systems.ellipsoid import axes_region
 from swerve.systems.fit import COVERAGE_MIN
 from swerve.systems.scaling import governed_terms, governed_terms_flat
 
@@ -64,7 +65,7 @@ def test_pd_law_in_n_joints_compares_joint_angles_as_they_are():
 
 def test_joint_transform_inverts_itself_with_its_rate():
     region = axes_region((0.2, -0.1, 0.4), (0.5, 0.3), [[1, 0, 0], [0, 0.6, 0.8]], k=1.8)
-    psi = JointTransform(region)
+    psi = Transform(region)
     rng = np.random.default_rng(2)
     for _ in range(10):
         theta = np.asarray(region.theta0) + rng.normal(size=3)
@@ -124,7 +125,8 @@ def test_an_unknown_joint_or_weld_is_refused_naming_it(spatial):
 
 
 def test_full_is_refused_for_three_joints_with_the_reason(three_link):
-    with pytest.raises(ScenarioError, match="defined for two joints, and this arm has 3"):
+    why = "in two joints with the polar output map.*a region of rank 3 in 3 joints"
+    with pytest.raises(ScenarioError, match=why):
         simulate(three_link, variant="full")
 
 

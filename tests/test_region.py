@@ -9,10 +9,11 @@ from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
 
 from swerve.systems import region as R
 from swerve.systems import scaling as S
+from swerve.systems.ellipsoid import PAPER_REGION, solve_a2
 
 from closed_form import feedback_scales_independent
 
-REGION = R.JointSpaceRegion()
+REGION = PAPER_REGION
 
 
 def random_points(rng, n, lo, hi, region=REGION):
@@ -28,10 +29,10 @@ def random_points(rng, n, lo, hi, region=REGION):
 def test_a2_is_the_root_for_k():
     assert REGION.a2 == pytest.approx(2.33112, abs=1e-5)
     for k in (1.2, 1.5, 2.0, 3.0, 10.0):
-        a2 = R.solve_a2(k)
+        a2 = solve_a2(k)
         assert math.tan(a2 * (1 - 1 / k)) == pytest.approx(a2, rel=1e-12)
     with pytest.raises(ValueError, match="greater than 1"):
-        R.solve_a2(1.0)
+        solve_a2(1.0)
 
 
 def test_mu_is_the_ellipse_35():

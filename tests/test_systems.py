@@ -8,6 +8,7 @@ import pytest
 from swerve.diagrams.swerve_diagram import make_controller_plant
 from swerve.systems import region as R
 from swerve.systems.control import LinearizingTorque, PdController
+from swerve.systems.ellipsoid import PAPER_REGION
 from swerve.systems.reference import PiecewiseLinearPath, ReferenceGenerator
 from swerve.systems.scaling import reference_acceleration
 from swerve.systems.time_scaling import FeedbackTimeScaling, FeedforwardTimeScaling
@@ -15,7 +16,7 @@ from swerve.systems.transform import CoordinateTransform
 
 from closed_form import bias, feedback_scales_independent, mass_matrix
 
-REGION = R.JointSpaceRegion()
+REGION = PAPER_REGION
 
 
 def ports(system):
