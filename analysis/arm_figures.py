@@ -61,6 +61,16 @@ def _oriented(axes) -> np.ndarray:
     return axes * np.sign(axes[np.arange(len(axes)), np.argmax(np.abs(axes), axis=1)])[:, None]
 
 
+def has_plane(scenario: Scenario) -> bool:
+    """Whether the scenario's joint space has a plane to cut (two joints or
+    more; principal_plane)."""
+    return len(scenario.regions[0].theta0) >= PLANE_JOINTS
+
+
+PLANE_JOINTS = 2
+"""The joints a joint-space plane needs."""
+
+
 def principal_plane(region) -> Plane:
     """The plane through the region's theta0 spanned by S1's two largest
     principal axes (semi_axes). A region of rank 1 (a slab) has one: the
@@ -70,7 +80,7 @@ def principal_plane(region) -> Plane:
         ValueError: an arm of one joint (no plane).
     """
     theta0 = np.asarray(region.theta0, dtype=float)
-    if len(theta0) < 2:
+    if len(theta0) < PLANE_JOINTS:
         raise ValueError("a joint-space plane needs two joints or more")
     semi, axes = semi_axes(region)
     if len(semi) < 2:

@@ -326,6 +326,7 @@ def arm_of_file(path) -> Scenario:
     from pathlib import Path
 
     from swerve.diagrams.arm_model import load_model
+    from swerve.diagrams.region_fit import torus_fit_applies
     from swerve.diagrams.scenario import PAPER
     from swerve.diagrams.scenario_file import read_toml, resolve_urdf
 
@@ -336,8 +337,10 @@ def arm_of_file(path) -> Scenario:
     if "urdf" in table:
         table["urdf"] = resolve_urdf(table["urdf"], Path(path).parent)
     arm = Arm(**table)
-    n = load_model(arm).plant.num_positions()
-    return PAPER.replace(arm=arm) if n == 2 else _base(ProblemSpace(arm), np.zeros(n))
+    joints = load_model(arm).plant.num_positions()
+    if torus_fit_applies(joints):  # the paper's kind of scene, fitted on the torus
+        return PAPER.replace(arm=arm)
+    return _base(ProblemSpace(arm), np.zeros(joints))
 
 
 def _problem_dict(scenario: Scenario) -> dict:

@@ -80,9 +80,10 @@ def draw_with_reasons(
     """draw_problem's problem (or None) and why each refused draw of the index
     was refused (the checks' messages, in order)."""
     from swerve.analysis.scenes import SCENE_GRID, random_scene
+    from swerve.diagrams.region_fit import torus_fit_applies
 
     why: list[str] = []
-    if base is not None and base.num_joints != 2:
+    if base is not None and not torus_fit_applies(base):  # spheres on the arm's links
         from swerve.analysis.arm_problems import draw_arm_problem, space_of
 
         return draw_arm_problem(index, seed, space_of(base), base.num_joints, why), why

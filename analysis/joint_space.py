@@ -51,10 +51,11 @@ class JointSpaceObstacle:
         )
 
 
-def measure_joint_space_obstacle(scenario: Scenario = PAPER, n: int = 240) -> JointSpaceObstacle:
-    """Poses the arm on an n x n grid over the whole torus of joint angles."""
-    if n < 2:
-        raise ValueError(f"n must be >= 2, got {n}")
+def measure_joint_space_obstacle(scenario: Scenario = PAPER, grid: int = 240) -> JointSpaceObstacle:
+    """Poses the arm on a grid x grid grid over the whole torus of joint angles."""
+    if grid < 2:
+        raise ValueError(f"grid must be >= 2, got {grid}")
+    n = grid
     swerve = make_swerve_diagram(scenario)
     region = scenario.regions[0]
     theta1 = region.theta0[0] + np.linspace(-math.pi, math.pi, n, endpoint=False)

@@ -9,7 +9,7 @@ from __future__ import annotations
 import dataclasses
 
 from swerve.diagrams import budget
-from swerve.diagrams.region_fit import k_for_reference
+from swerve.diagrams.fitting import k_for_reference
 from swerve.diagrams.run import SimulationError, simulate
 from swerve.diagrams.scenario import PAPER, Scenario
 from swerve.diagrams.summary import Summary

@@ -178,10 +178,17 @@ def _num_joints(runs) -> int:
     return next(iter(runs.values())).traces["theta"].shape[1]
 
 
-def _tall(figsize, n: int) -> tuple[float, float]:
-    """``figsize`` (drawn for two joints), taller by half its height per joint beyond two."""
+def _polar(runs) -> bool:
+    """Whether the runs' psi has the polar output map: the paper's figures,
+    laid out as the paper's (legends inside the axes)."""
+    scenario = next(iter(runs.values())).scenario
+    return scenario is not None and scenario.polar
+
+
+def _tall(figsize, panels: int) -> tuple[float, float]:
+    """``figsize`` (drawn for two panels), taller by half its height per panel beyond two."""
     width, height = figsize
-    return (width, height) if n <= 2 else (width, height * n / 2)
+    return width, height * max(panels, 2) / 2
 
 
 def _per_joint_figure(fig, runs, trace, ylabel, title, *, peak_format, legend, figsize, band=None):
@@ -203,7 +210,7 @@ def _per_joint_figure(fig, runs, trace, ylabel, title, *, peak_format, legend, f
                 label=f"{LABELS[variant]} (peak {peak:{peak_format}})",
             )
         ax.set_ylabel(ylabel.format(j + 1))
-        if n == 2:  # the paper's figures, as they were
+        if _polar(runs):  # the paper's figures, as they were
             ax.legend(loc=legend, fontsize=8)
         else:
             _spread_scale(ax, runs, trace, j, band)
@@ -295,7 +302,7 @@ def figure6_joint_angles(runs, t_ref, reference, *, fig=None) -> Figure:
             )
         ax.set_ylabel(f"theta{j + 1} (rad)")
         ax.grid(alpha=0.3)
-    if n == 2:
+    if _polar(runs):
         axes[0].legend(loc="upper left", fontsize=8)
     else:  # beside the panels, on none of the n curves
         axes[0].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
@@ -339,7 +346,7 @@ def clearance_figure(runs, *, ax=None) -> Figure:
         ylabel="clearance (m)",
         title="Signed distance between the arm and the obstacle",
     )
-    if _num_joints(runs) == 2:
+    if _polar(runs):
         ax.legend(loc="upper right", fontsize=8)
     else:  # below the axes, on no curve
         ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.15), ncol=2, fontsize=8)
@@ -362,8 +369,8 @@ def _feedback_scales(ax, runs):
             )
     governed = runs.get("governed")
     if governed is not None:
-        n = governed.traces["s_feedback"].shape[1]
-        same = " = ".join(f"s{j + 1}" for j in range(n)) if n <= 4 else f"s1 = ... = s{n}"
+        names = [f"s{j + 1}" for j in range(governed.traces["s_feedback"].shape[1])]
+        same = " = ".join(names if len(names) <= 4 else [names[0], "...", names[-1]])
         ax.plot(
             governed.traces["t"],
             governed.traces["s_feedback"][:, 0],
@@ -398,7 +405,7 @@ def time_scales_figure(runs, *, fig=None) -> Figure:
     for ax in axes:
         ax.legend(loc="upper right", fontsize=8)
         ax.grid(alpha=0.3)
-    if _num_joints(runs) == 2:
+    if _polar(runs):
         fig.suptitle("Time-scale factors: feedforward s (19), feedback s1, s2 (28)-(29)")
     else:  # the paper's s1, s2 are for two joints; the governed scale is one for all
         fig.suptitle("Time-scale factors: feedforward s (19), the governed feedback scale")

@@ -383,7 +383,7 @@ def _joint_space_figures(save, scenario: Scenario, swerve, runs, reference) -> N
     """An n-joint arm's joint space in two planes and its 3-D work space."""
     from swerve.analysis import arm_figures
 
-    if scenario.num_joints >= 2:
+    if arm_figures.has_plane(scenario):
         save("joint_space_principal", arm_figures.principal_plane_figure(scenario, runs, reference))
         plane = arm_figures.reference_plane(scenario.regions[0], reference)
         save(

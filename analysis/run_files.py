@@ -12,8 +12,9 @@ import numpy as np
 
 from swerve.diagrams.run import SimulationResult
 from swerve.diagrams.scenario import Scenario
-from swerve.systems.composition import PolarMap
 from swerve.diagrams.summary import report_columns
+from swerve.systems.composition import PolarMap
+
 
 def arm_trace_columns(n: int, output=None) -> list[tuple]:
     """The traces files' (column, unit, trace, index) for n joints: one

@@ -35,7 +35,7 @@ from swerve.analysis.arm_problems import arm_table
 from swerve.analysis.sweep import random_references, reference_scenario
 from swerve.diagrams import budget
 from swerve.diagrams.fitting import check_regions
-from swerve.diagrams.region_fit import fit_ellipses
+from swerve.diagrams.region_fit import fit_ellipses, torus_fit_applies
 from swerve.diagrams.run import SimulationError, simulate
 from swerve.diagrams.scenario import PAPER, Obstacle, Scenario
 from swerve.diagrams.scenario_file import scenario_from_dict
@@ -277,7 +277,7 @@ def run_scenes(
     start = time.perf_counter()
     for index in range(count):
         budget.check("between scenes")
-        if base is not None and base.num_joints != 2:
+        if base is not None and not torus_fit_applies(base):  # spheres on the arm's links
             scene = random_arm_scene(index, seed, counts, base)
         else:
             scene = random_scene(index, seed, counts, base=base or PAPER, grid=grid)

@@ -18,7 +18,7 @@ import numpy as np
 
 from swerve.analysis.limits import REFERENCE_B
 from swerve.diagrams import budget
-from swerve.diagrams.region_fit import k_for_reference
+from swerve.diagrams.fitting import k_for_reference
 from swerve.diagrams.run import SimulationError, simulate
 from swerve.diagrams.scenario import PAPER, Initial, Scenario
 from swerve.diagrams.swerve_diagram import clearance_along, make_swerve_diagram
@@ -50,7 +50,7 @@ def sweep_applies(scenario: Scenario) -> bool:
     and random ones drawn in the 2 pi square of the first region) are paths
     of two joints, so they run on an arm of two joints only; ``swerve bench
     --scenario`` draws random problems for an arm of any number."""
-    return scenario.num_joints == 2
+    return all(len(w[0]) == scenario.num_joints for w in NAMED_REFERENCES.values())
 
 
 SETTLE_MARGIN = 3.0

@@ -67,7 +67,7 @@ def joint_coverage(scenario: Scenario, *, seed: int = 1) -> tuple:
     hits = np.vstack(hits)
     covered = np.zeros(len(hits), dtype=bool)
     for region in scenario.regions:
-        covered |= sampled_fit.in_s1(region.matrix, np.asarray(region.theta0), hits)
+        covered |= sampled_fit.points_in_s1(region.matrix, np.asarray(region.theta0), hits)
     total = len(hits)
     result = (
         float(covered.mean()) if total else 1.0,

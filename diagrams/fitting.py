@@ -29,12 +29,15 @@ from __future__ import annotations
 
 import dataclasses
 
+import numpy as np
+
 from swerve.diagrams import box_coverage, joint_fit, plane_checks, plane_fit, region_fit
 from swerve.diagrams.budget import WallTimeExceeded
 from swerve.diagrams.planning import check_joint_limits
 from swerve.diagrams.scenario import Scenario
 from swerve.diagrams.swerve_diagram import SwerveDiagram, clearance_along, make_swerve_diagram
 from swerve.systems.checks import ScenarioError, format_value, instance
+from swerve.systems.fit import choose_k
 from swerve.systems.plane import guarantee
 
 
@@ -206,3 +209,26 @@ def check_scenario(scenario: Scenario, *, variant: bool = True) -> None:
         ) from None
     check_start(swerve)
     check_regions(scenario)
+
+
+def k_for_reference(scenario: Scenario) -> Scenario:
+    """``scenario`` with each k lowered, where needed, so that its initial
+    state and final waypoint lie outside every S2 (docs/reading.md, section 8's rule, as
+    the fit chooses k): for runs that swap the reference under the same
+    regions (sweep, limits)."""
+    named = {
+        "start": scenario.theta_initial(),
+        "goal": np.asarray(scenario.reference.waypoints[-1], dtype=float),
+    }
+    regions = []
+    for region in scenario.regions:
+        if not region_fit.torus_checks_apply(scenario):  # the box and plane fits' rule
+            k = min([region.k] + [0.98 * float(region.rho(p)) for p in named.values()])
+            lowered = k < region.k and k > 1.0
+            regions.append(dataclasses.replace(region, k=k) if lowered else region)
+            continue
+        k, _ = choose_k(region, named, k_max=region.k)
+        # unchanged where k cannot be lowered: check_regions says why
+        lowered = k < region.k and k > 1.0
+        regions.append(dataclasses.replace(region, k=k) if lowered else region)
+    return scenario.replace(regions=regions)

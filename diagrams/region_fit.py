@@ -484,26 +484,3 @@ def _check_apart(regions) -> None:
                     "true, which chooses them)"
                 ),
             )
-
-
-def k_for_reference(scenario: Scenario) -> Scenario:
-    """``scenario`` with each k lowered, where needed, so that its initial
-    state and final waypoint lie outside every S2 (docs/reading.md, section 8's rule, as
-    the fit chooses k): for runs that swap the reference under the same
-    regions (sweep, limits)."""
-    named = {
-        "start": scenario.theta_initial(),
-        "goal": np.asarray(scenario.reference.waypoints[-1], dtype=float),
-    }
-    regions = []
-    for region in scenario.regions:
-        if not torus_checks_apply(scenario):  # the box and plane fits' rule
-            k = min([region.k] + [0.98 * float(region.rho(p)) for p in named.values()])
-            lowered = k < region.k and k > 1.0
-            regions.append(dataclasses.replace(region, k=k) if lowered else region)
-            continue
-        k, _ = fit.choose_k(region, named, k_max=region.k)
-        # unchanged where k cannot be lowered: check_regions says why
-        lowered = k < region.k and k > 1.0
-        regions.append(dataclasses.replace(region, k=k) if lowered else region)
-    return scenario.replace(regions=regions)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import dataclasses
 
 from swerve.systems.checks import ScenarioError
-from swerve.systems.composition import OUTPUT_MAPS
+from swerve.systems.composition import OUTPUT_MAPS, PolarMap
 
 
 @dataclasses.dataclass(frozen=True)
@@ -114,10 +114,17 @@ that need only psi^-1, J and h, and every baseline (docs/reading.md,
 section 11); full's polar map and feedback scales are two-dimensional."""
 
 
-def _two_joints(arm) -> bool:
-    """Whether ``arm`` (a Scenario, whose reference's joints are its arm's, or
-    None for the paper's arm) has the two joints of the paper's plane."""
-    return arm is None or arm.num_joints == 2
+def _polar_map_applies(arm) -> bool:
+    """Whether psi's polar output map applies to ``arm`` (a Scenario, whose
+    reference's joints are its arm's, or None for the paper's arm): the
+    polar map says (PolarMap.check)."""
+    if arm is None:
+        return True
+    try:
+        PolarMap((0.0, 0.0)).check(arm.num_joints)
+    except ValueError:
+        return False
+    return True
 
 
 def methods_for(arm) -> tuple[str, ...]:
@@ -127,7 +134,7 @@ def methods_for(arm) -> tuple[str, ...]:
     feedback time scales (28)-(32) and the polar output map they need are
     defined in the plane of two joints (docs/reading.md, section 11). What a
     scenario's own regions allow as well is diagrams.scenario.supported_variants."""
-    return METHODS if _two_joints(arm) else ANY_ARM_METHODS
+    return METHODS if _polar_map_applies(arm) else ANY_ARM_METHODS
 
 
 def output_maps_for(arm) -> tuple[str, ...]:
@@ -135,7 +142,7 @@ def output_maps_for(arm) -> tuple[str, ...]:
     methods_for: polar and identity (OUTPUT_MAPS) on an arm of two joints;
     identity alone on any other, for the polar map psi0 (the angle and the
     radius about theta0) is defined in the plane of two joints."""
-    return OUTPUT_MAPS if _two_joints(arm) else ("identity",)
+    return OUTPUT_MAPS if _polar_map_applies(arm) else ("identity",)
 
 
 def spec_of(variant, key: str = "control.variant") -> VariantSpec:

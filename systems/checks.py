@@ -382,8 +382,6 @@ def number_or_vector(key, value, n: int | None = 2, **bounds) -> tuple[float, ..
         return (v,) * (n or 1)
     if isinstance(value, np.ndarray):
         value = value.tolist()
-    if n == 2 or (n is None and isinstance(value, list | tuple) and len(value) == 2):
-        return pair(key, value, **bounds)
     if not isinstance(value, list | tuple) or not value or (n is not None and len(value) != n):
         count = "one" if n is None else str(n)
         raise ScenarioError(key, value, f"must be a number, or {count} per joint")

@@ -404,9 +404,10 @@ def composed_inverse(regions, x, output: str = "polar") -> np.ndarray:
 def psi_value(regions, theta, output: str = "polar"):
     """x = psi(theta) = P(D(theta)) of elliptic regions in two joints, from the
     definitions of docs/reading.md, sections 3 and 9, for any scalar type
-    with sin, cos, tan, atan2 and sqrt (float or pydrake's AutoDiffXd): nu(r, phi) = k mu - (k mu / a2) tan(a2 (1 - r / (k mu)))
-    in S2, D(theta) = theta0 + nu e_r there. Written apart from the closed
-    forms of J and h, which the tests check against it."""
+    with sin, cos, tan, atan2 and sqrt (float or pydrake's AutoDiffXd):
+    nu(r, phi) = k mu - (k mu / a2) tan(a2 (1 - r / (k mu))) in S2,
+    D(theta) = theta0 + nu e_r there. Written apart from the closed forms of
+    J and h, which the tests check against it."""
     from pydrake.math import atan2, cos, sin, sqrt, tan
 
     y = list(theta)

@@ -112,12 +112,16 @@ def plane_basis(region: EllipsoidRegion) -> np.ndarray:
     return q[:, :2]
 
 
+PLANE_RANK = 2
+"""A plane region's rank: its S1 bounds the two directions of a plane."""
+
+
 def is_plane_region(region) -> bool:
     """Whether a region is a plane region: of rank 2 in more than two joints.
     Its S1 is an elliptic cylinder across the joints' box, so the box's
     coverage cannot hold; it is checked in its plane instead, and its
     guarantee is for references in that plane."""
-    return isinstance(region, EllipsoidRegion) and region.rank == 2 and len(region.theta0) > 2
+    return region.rank == PLANE_RANK < len(region.theta0)
 
 
 def guarantee(regions) -> str:

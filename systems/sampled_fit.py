@@ -13,7 +13,7 @@ Where a grid of colliding configurations (``swerve.systems.fit``) is out of reac
    resolution (``sampling_resolution``): theta0 and L of an
    ``swerve.systems.ellipsoid.EllipsoidRegion``.
 5. On an independent i.i.d. uniform sample: the share of the colliding poses inside S1
-   (``in_s1``) and its one-sided Clopper-Pearson lower bound (``coverage_bound``);
+   (``points_in_s1``) and its one-sided Clopper-Pearson lower bound (``coverage_bound``);
    ``samples_for_bound`` colliding poses are needed for a bound of 0.99 at all.
 6. ``box_share``: how much of the box S1 fills (how conservative the fit is).
 
@@ -323,7 +323,7 @@ def samples_for_bound(target: float = 0.99, confidence: float = 0.95) -> int:
     return n
 
 
-def in_s1(L, theta0, points) -> np.ndarray:
+def points_in_s1(L, theta0, points) -> np.ndarray:
     """rho = |L (theta - theta0)| <= 1 for each row theta of ``points`` (N x n)."""
     points = np.atleast_2d(np.asarray(points, dtype=float))
     rho = np.linalg.norm((points - np.asarray(theta0, dtype=float)) @ np.asarray(L).T, axis=1)
@@ -351,7 +351,7 @@ def box_share(L, theta0, lower, upper, samples: int | None = None, seed: int = 0
         The share, in [0, 1].
     """
     poses = sobol_poses(lower, upper, samples or BOX_SHARE_SAMPLES, seed)
-    return float(np.mean(in_s1(L, theta0, poses)))
+    return float(np.mean(points_in_s1(L, theta0, poses)))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -495,5 +495,5 @@ def _check_sample(collides, lower, upper, count: int, seed: int, L, theta0):
     rng = np.random.default_rng(_stream_seed(seed, 1))
     check = rng.uniform(lower, upper, size=(count, len(lower)))
     check_mask, _ = _oracle(collides, check)
-    covered = int(np.sum(in_s1(L, theta0, check[check_mask])))
+    covered = int(np.sum(points_in_s1(L, theta0, check[check_mask])))
     return check, covered, int(check_mask.sum())

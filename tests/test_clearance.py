@@ -107,7 +107,7 @@ def test_clearance_follows_the_scenario_geometry():
 
 
 def test_s1_covers_the_exact_joint_space_obstacle():
-    obstacle = measure_joint_space_obstacle(n=300)
+    obstacle = measure_joint_space_obstacle(grid=300)
     print(
         f"\nS1 covers {100 * obstacle.coverage:.2f} % of the colliding configurations "
         f"({np.count_nonzero(obstacle.colliding)} of {obstacle.clearance.size} grid points "

@@ -26,7 +26,7 @@ def short():
     return {
         "scenario": PAPER,
         "runs": runs,
-        "obstacle": measure_joint_space_obstacle(PAPER, n=61),
+        "obstacle": measure_joint_space_obstacle(PAPER, grid=61),
         "swerve": make_swerve_diagram(PAPER, variant="full", log_period=None),
         "t": t,
         "reference": np.array([PAPER.path().value(x) for x in t]),

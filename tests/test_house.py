@@ -396,3 +396,97 @@ def test_every_sampler_returns_the_one_fit_record():
             getattr(record, view) is not getattr(FitRecord, view)
             for view in ("toml", "notes", "as_dict")
         )
+
+
+JOINT_COUNT_NAMES = {"num_joints", "n_joints"}
+
+JOINT_COUNT_ALLOWED = {
+    ("diagrams/swerve_diagram.py", "arm_reach"): "a planar arm's reach in closed form over theta2",
+}
+"""Where a joint count may be compared with a number: the 2 x 2 kernels.
+(The others choose theirs by the shape of what they are given, not by a
+count: composition.Transform by its regions' ``ellipse``, the governed scale
+and the linearizing torque by the length of their wires. A strategy states
+its own domain by name: region_fit.TORUS_JOINTS, the torus grid's;
+PolarMap.check, the polar map's; arm_figures.PLANE_JOINTS, a plane's.)"""
+
+
+def _joint_count(node, counted: set) -> bool:
+    """Whether an expression is an arm's joint count: num_joints, a plant's
+    num_positions(arm), the length of a theta, the width of a theta trace,
+    or a name assigned from one of these."""
+    if isinstance(node, ast.Name):
+        return node.id in JOINT_COUNT_NAMES or node.id in counted
+    if isinstance(node, ast.Attribute):
+        return node.attr in JOINT_COUNT_NAMES
+    if isinstance(node, ast.Call):
+        name = getattr(node.func, "id", None) or getattr(node.func, "attr", None)
+        if name in ("num_positions", "num_velocities"):
+            return bool(node.args)  # plant.num_positions(arm), not joint.num_positions()
+        if name == "len" and node.args:
+            return "theta" in ast.unparse(node.args[0])
+        return name == "_num_joints"
+    if isinstance(node, ast.Subscript):
+        text = ast.unparse(node)
+        return "theta" in text and ".shape" in text
+    return False
+
+
+def _counted_names(function, counted: set) -> set:
+    """The names a function assigns from a joint count."""
+    counted = set(counted)
+    for node in ast.walk(function):
+        if not isinstance(node, ast.Assign):
+            continue
+        pairs = [(t, node.value) for t in node.targets]
+        for target, value in list(pairs):
+            if isinstance(target, ast.Tuple) and isinstance(value, ast.Tuple):
+                pairs += list(zip(target.elts, value.elts, strict=False))
+        for target, value in pairs:
+            if isinstance(target, ast.Name) and _joint_count(value, counted):
+                counted.add(target.id)
+    return counted
+
+
+def _joint_count_branches(tree) -> list[tuple[int, str, str]]:
+    """(line, function, comparison) of every comparison of a joint count with
+    a whole number other than 0 (a count above 0 asks for any joint, not how many)."""
+    found = []
+
+    def visit(node, where, counted):
+        if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef | ast.ClassDef):
+            where, counted = [*where, node.name], _counted_names(node, counted)
+        if isinstance(node, ast.Compare):
+            sides = [node.left, *node.comparators]
+            numbers = [
+                s for s in sides if isinstance(s, ast.Constant) and type(s.value) is int and s.value
+            ]
+            if numbers and any(_joint_count(s, counted) for s in sides):
+                found.append((node.lineno, ".".join(where), ast.unparse(node)))
+        for child in ast.iter_child_nodes(node):
+            visit(child, where, counted)
+
+    visit(tree, [], set())
+    return found
+
+
+def test_the_joint_count_finder_finds_a_branch():
+    planted = ast.parse(
+        "def f(scenario, plant, arm):\n"
+        "    if scenario.num_joints == 2:\n        pass\n"
+        "    n = plant.num_positions(arm)\n"
+        "    return 1 if n != 2 else 0\n"
+        "def g(plant):\n    return plant.num_positions() > 0\n"
+    )
+    assert [line for line, _, _ in _joint_count_branches(planted)] == [2, 5]
+
+
+def test_no_branch_on_the_joint_count_outside_the_kernels():
+    found = []
+    for folder in PACKAGE_DIRS:
+        for path in sorted((REPO / folder).glob("*.py")):
+            module = str(path.relative_to(REPO))
+            for line, where, text in _joint_count_branches(ast.parse(path.read_text())):
+                if (module, where.split(".")[-1]) not in JOINT_COUNT_ALLOWED:
+                    found.append(f"{module}:{line} {where}: {text}")
+    assert not found, found

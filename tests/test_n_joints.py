@@ -167,7 +167,7 @@ def test_the_fits_coverage_bound_holds_on_a_dense_independent_sample(three_link)
     model = planning.planning(three_link)
     poses = np.random.default_rng(12345).uniform(model.lower, model.upper, (1 << 17, 3))
     hits = poses[planning.collisions(three_link)(poses)[0]]
-    covered = sampled_fit.in_s1(fit.region.matrix, np.asarray(fit.region.theta0), hits)
+    covered = sampled_fit.points_in_s1(fit.region.matrix, np.asarray(fit.region.theta0), hits)
     assert len(hits) > 300
     assert covered.mean() >= fit.fit.coverage_bound
 

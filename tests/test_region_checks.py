@@ -10,8 +10,7 @@ import pytest
 from cli_runner import swerve
 
 from swerve.diagrams import PAPER, simulate
-from swerve.diagrams.fitting import check_regions, fit_region
-from swerve.diagrams.region_fit import k_for_reference
+from swerve.diagrams.fitting import check_regions, fit_region, k_for_reference
 from swerve.diagrams.summary import Summary
 from swerve.diagrams.torus_grid import torus_clearance
 from swerve.systems.checks import ScenarioError

@@ -16,8 +16,8 @@ from swerve.systems.sampled_fit import (
     enclosing_ellipsoid,
     fit_ellipsoid,
     fit_sampled,
-    in_s1,
     joint_box,
+    points_in_s1,
     relevant_joints,
     samples_for_bound,
     sampling_resolution,
@@ -94,12 +94,12 @@ def test_fit_ellipsoid_holds_every_pose_before_and_after_growing(n):
     for points in clouds:
         joints = np.ones(n, dtype=bool)
         theta0, L = fit_ellipsoid(points, joints, grow=0.0)
-        assert np.all(in_s1(L, theta0, points))
+        assert np.all(points_in_s1(L, theta0, points))
         rho = np.linalg.norm((points - theta0) @ L.T, axis=1)
         assert rho.max() > 1 - 1e-5  # tight: some pose on the boundary
         theta0_grown, L_grown = fit_ellipsoid(points, joints, grow=0.1)
         np.testing.assert_allclose(theta0_grown, theta0)
-        assert np.all(in_s1(L_grown, theta0_grown, points))
+        assert np.all(points_in_s1(L_grown, theta0_grown, points))
         # Each semi-axis grows by exactly 0.1.
         axes = np.sort(1 / np.linalg.svd(L, compute_uv=False))
         grown = np.sort(1 / np.linalg.svd(L_grown, compute_uv=False))
@@ -140,11 +140,11 @@ def test_fit_ellipsoid_embeds_zero_columns_for_irrelevant_joints():
     np.testing.assert_allclose(theta0[~joints], points[:, ~joints].mean(axis=0))
     region = EllipsoidRegion(theta0=tuple(theta0), L=L, k=1.5)
     assert region.rank == 3
-    assert np.all(in_s1(L, theta0, points))
+    assert np.all(points_in_s1(L, theta0, points))
     # A cylinder: moving an irrelevant joint far away changes nothing.
     far = points.copy()
     far[:, 1] += 100.0
-    assert np.all(in_s1(L, theta0, far))
+    assert np.all(points_in_s1(L, theta0, far))
 
 
 def test_fit_ellipsoid_refuses_degenerate_clouds():
@@ -207,12 +207,12 @@ def test_the_bound_is_a_bound_in_at_least_90_percent_of_seeds():
     assert below >= 180
 
 
-def test_in_s1_is_vectorised():
+def test_points_in_s1_is_vectorised():
     L = np.array([[2.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
     theta0 = np.array([1.0, 0.0, 0.0])
     points = np.array([[1.0, 0.0, 9.0], [1.5, 0.0, 0.0], [1.6, 0.0, 0.0], [1.0, -1.01, 0.0]])
-    np.testing.assert_array_equal(in_s1(L, theta0, points), [True, True, False, False])
-    np.testing.assert_array_equal(in_s1(L, theta0, [1.0, 0.0, 0.0]), [True])
+    np.testing.assert_array_equal(points_in_s1(L, theta0, points), [True, True, False, False])
+    np.testing.assert_array_equal(points_in_s1(L, theta0, [1.0, 0.0, 0.0]), [True])
 
 
 def test_box_share():
@@ -234,7 +234,7 @@ def _hidden_oracle(L_hidden, centre):
     link 0 touches, which joints 0 and 1 move."""
 
     def collides(poses):
-        mask = in_s1(L_hidden, centre, poses)
+        mask = points_in_s1(L_hidden, centre, poses)
         return mask, [{0}] * int(mask.sum())
 
     return collides
@@ -259,7 +259,7 @@ def test_fit_sampled_end_to_end():
     # The hidden ellipse lies inside the fitted one (its boundary, at any joint 2).
     boundary = _on_surface(L_hidden[:, :2].T @ L_hidden[:, :2], centre[:2], 2000, seed=4)
     poses = np.column_stack([boundary, np.random.default_rng(5).uniform(-3, 3, 2000)])
-    assert np.all(in_s1(result.L, result.theta0, poses))
+    assert np.all(points_in_s1(result.L, result.theta0, poses))
     # Deterministic per seed.
     again = fit_sampled(
         _hidden_oracle(L_hidden, centre), lower, upper, ancestors={0: {0, 1}, 1: {0, 1, 2}}

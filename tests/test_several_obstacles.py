@@ -174,7 +174,7 @@ def test_obstacles_too_close_in_joint_space_are_refused_naming_them():
 def test_the_cli_refuses_full_for_several_regions(tmp_path):
     out = swerve("simulate", "--scenario", str(TWO), "--variant", "full", cwd=tmp_path)
     assert out.returncode == 2, out.stderr
-    assert "defined for one region" in out.stderr and "Traceback" not in out.stderr
+    assert "defined for one ellipse region" in out.stderr and "Traceback" not in out.stderr
     assert list(tmp_path.iterdir()) == []
 
 
