@@ -55,8 +55,9 @@ class ProblemSpace:
             the arm's links instead (body is then not used): a uniform point
             of the axes of the moving links' collision capsules and
             cylinders (link_axes).
-        fit: region.fit of the problems' regions (true: the box fit where
-            it passes its checks, else the plane fit).
+        fit: region.fit of the problems' regions (true: the fit the arm
+            takes, PLACEMENTS).
+        placement: where the obstacles go (PLACEMENTS).
     """
 
     arm: Arm
@@ -67,6 +68,19 @@ class ProblemSpace:
     half_move: tuple = (0.3, 1.2)
     along_links: bool = False
     fit: bool | str = True
+    placement: str = "on_arm"
+
+
+PLACEMENTS = {
+    "on_arm": "spheres centred on the arm at drawn poses, a reference through the first "
+    "one's pose (draw_arm_problem): any arm",
+    "ring": "cylinders in a ring about the base, beyond the first link's reach, and a "
+    "reference across an S1 (swerve.analysis.scenes.random_scene): the paper's planar arm",
+}
+"""How a problem space places its obstacles."""
+
+PAPER_SPACE = ProblemSpace(Arm(), placement="ring")
+"""The paper's arm: the scenes of docs/several_obstacles.md and the bench's."""
 
 
 PANDA_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
@@ -108,7 +122,7 @@ sphere centred anywhere along its links (where obstacles are in practice)."""
 def space_of(scenario: Scenario) -> ProblemSpace:
     """The problem space of a scenario's arm: the shipped arm's, or the
     joints' box and the tip for another."""
-    for space in ARMS.values():
+    for space in (PAPER_SPACE, *ARMS.values()):
         if space.arm == scenario.arm:
             return space
         if space.arm.urdf == scenario.arm.urdf and space.arm.joints == scenario.arm.joints:
@@ -326,8 +340,6 @@ def arm_of_file(path) -> Scenario:
     from pathlib import Path
 
     from swerve.diagrams.arm_model import load_model
-    from swerve.diagrams.region_fit import torus_fit_applies
-    from swerve.diagrams.scenario import PAPER
     from swerve.diagrams.scenario_file import read_toml, resolve_urdf
 
     table = read_toml(path).get("arm", {})
@@ -337,10 +349,7 @@ def arm_of_file(path) -> Scenario:
     if "urdf" in table:
         table["urdf"] = resolve_urdf(table["urdf"], Path(path).parent)
     arm = Arm(**table)
-    joints = load_model(arm).plant.num_positions()
-    if torus_fit_applies(joints):  # the paper's kind of scene, fitted on the torus
-        return PAPER.replace(arm=arm)
-    return _base(ProblemSpace(arm), np.zeros(joints))
+    return _base(ProblemSpace(arm), np.zeros(load_model(arm).plant.num_positions()))
 
 
 def _problem_dict(scenario: Scenario) -> dict:

@@ -1,10 +1,12 @@
 """``swerve bench``: every method on every random problem, on Dask.
 
-Problems (seeded, deterministic): single-cylinder scenes of analysis.scenes
-(``random_scene(i, seed, counts=(1,))``): a cylinder whose joint-space image is
-one bounded component, its region fitted from the geometry, a reference between
-start and goal outside S2 that crosses S1, V_max and the reference's speed drawn
-from analysis.scenes' stated ranges. Each problem is a plain dict (a scenario
+Problems (seeded, deterministic): single-obstacle scenes of analysis.scenes
+(``draw_scene(i, seed, counts=(1,))``), placed as the arm's problem space says:
+for the paper's arm a cylinder whose joint-space image is one bounded
+component, its region fitted from the geometry, a reference between start and
+goal outside S2 that crosses S1, V_max and the reference's speed drawn from
+analysis.scenes' stated ranges; for any other arm a sphere on the arm
+(analysis.arm_problems). Each problem is a plain dict (a scenario
 file's content) and is written as ``problem-NNN.toml``, so any one reruns with
 ``swerve simulate --scenario``.
 
@@ -68,9 +70,9 @@ other column."""
 def draw_problem(index: int, seed: int, grid: int | None = None, base=None) -> dict | None:
     """Draw ``index`` of the stream ``seed``: a problem's scenario dict, or
     None where the draw finds no problem (deterministic per index). ``base``:
-    the arm's scenario (the paper's when None); an arm of two joints draws
-    cylinders as swerve.analysis.scenes does, any other spheres on the arm
-    (swerve.analysis.arm_problems)."""
+    the arm's scenario (the paper's when None), its obstacles placed as the
+    arm's problem space says (swerve.analysis.scenes.draw_scene: cylinders
+    about the paper's arm, spheres on any other)."""
     return draw_with_reasons(index, seed, grid, base)[0]
 
 
@@ -79,17 +81,10 @@ def draw_with_reasons(
 ) -> tuple[dict | None, list[str]]:
     """draw_problem's problem (or None) and why each refused draw of the index
     was refused (the checks' messages, in order)."""
-    from swerve.analysis.scenes import SCENE_GRID, random_scene
-    from swerve.diagrams.region_fit import torus_fit_applies
+    from swerve.analysis.scenes import SCENE_GRID, draw_scene
 
     why: list[str] = []
-    if base is not None and not torus_fit_applies(base):  # spheres on the arm's links
-        from swerve.analysis.arm_problems import draw_arm_problem, space_of
-
-        return draw_arm_problem(index, seed, space_of(base), base.num_joints, why), why
-    grid = SCENE_GRID if grid is None else grid
-    arm = {} if base is None else {"base": base}
-    scene = random_scene(index, seed, counts=(1,), grid=grid, draws=why, **arm)
+    scene = draw_scene(index, seed, (1,), base, SCENE_GRID if grid is None else grid, why)
     if scene.data is None and not why:
         why.append(scene.refused)
     return scene.data, why

@@ -35,7 +35,7 @@ from swerve.analysis.arm_problems import arm_table
 from swerve.analysis.sweep import random_references, reference_scenario
 from swerve.diagrams import budget
 from swerve.diagrams.fitting import check_regions
-from swerve.diagrams.region_fit import fit_ellipses, torus_fit_applies
+from swerve.diagrams.region_fit import fit_ellipses
 from swerve.diagrams.run import SimulationError, simulate
 from swerve.diagrams.scenario import PAPER, Obstacle, Scenario
 from swerve.diagrams.scenario_file import scenario_from_dict
@@ -86,14 +86,25 @@ class RandomScene:
         return scenario_from_dict(self.data)
 
 
-def random_arm_scene(index: int, seed: int, counts, base: Scenario):
-    """Scene ``index`` of the stream ``seed`` for an arm of n joints, as
-    random_scene draws them for two: a number of
-    spheres drawn from ``counts``, their regions fitted, a reference through
-    the first."""
+def draw_scene(index: int, seed: int, counts, base=None, grid=SCENE_GRID, draws=None):
+    """Scene ``index`` of the stream ``seed`` for the arm of ``base`` (the
+    paper's when None), its obstacles placed as the arm's problem space says
+    (arm_problems.space_of(base).placement: random_scene's ring for the
+    paper's arm, random_arm_scene's spheres on the arm for any other).
+    ``draws``, when given (a list), collects why each refused draw was."""
+    base = PAPER if base is None else base
+    if arm_problems.space_of(base).placement == "ring":
+        return random_scene(index, seed, counts, base=base, grid=grid, draws=draws)
+    return random_arm_scene(index, seed, counts, base, draws)
+
+
+def random_arm_scene(index: int, seed: int, counts, base: Scenario, draws=None):
+    """Scene ``index`` of the stream ``seed`` with spheres on the arm: a
+    number of spheres drawn from ``counts``, their regions fitted, a
+    reference through the first (arm_problems.draw_arm_problem)."""
     rng = np.random.default_rng([seed, index, 1])
     count = int(rng.choice(counts))
-    draws: list = []
+    draws = [] if draws is None else draws
     data = arm_problems.draw_arm_problem(
         index, seed, arm_problems.space_of(base), base.num_joints, draws, obstacles=count
     )
@@ -270,17 +281,13 @@ def run_scenes(
     base: Scenario | None = None,
 ):
     """Scenes 0..count-1 of the stream ``seed`` for the arm of ``base`` (the
-    paper's when None; spheres on the arm for n joints,
-    swerve.analysis.arm_problems), each run for every variant and output
+    paper's when None; draw_scene), each run for every variant and output
     map: (scenes, rows)."""
     scenes, rows = [], []
     start = time.perf_counter()
     for index in range(count):
         budget.check("between scenes")
-        if base is not None and not torus_fit_applies(base):  # spheres on the arm's links
-            scene = random_arm_scene(index, seed, counts, base)
-        else:
-            scene = random_scene(index, seed, counts, base=base or PAPER, grid=grid)
+        scene = draw_scene(index, seed, counts, base, grid)
         scenes.append(scene)
         for variant in variants:
             for output_map in output_maps:

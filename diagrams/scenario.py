@@ -218,9 +218,10 @@ class Scenario:
 
     @property
     def polar(self) -> bool:
-        """psi's output map is the polar one: the paper's coordinates (phi,
-        nu), in which its Figures 4 and 7 are drawn."""
-        return self.output_map == "polar"
+        """psi's output map is the polar one and every region an ellipse:
+        the paper's coordinates (phi, nu), in which its Figures 4 and 7 draw
+        S1 and S2 (by mu(phi))."""
+        return self.output_map == "polar" and all(r.ellipse is not None for r in self.regions)
 
     def transform(self) -> Transform:
         """psi = P o D of the scenario's regions and output map."""
@@ -276,7 +277,12 @@ class Scenario:
                     raise ScenarioError(
                         key, "...", f"applies to one of {len(base)} {field}: give {field}=[...]"
                     )
-                top[field] = (dataclasses.replace(base[0], **values),)
+                item = base[0]
+                top[field] = (
+                    item.replace(**values)
+                    if isinstance(item, EllipsoidRegion)
+                    else dataclasses.replace(item, **values),
+                )
             else:
                 top[field] = dataclasses.replace(base, **values)
         return dataclasses.replace(self, **top)

@@ -135,8 +135,12 @@ BOUNDS: dict[str, Bound | tuple[Bound, ...]] = {
         -2 * math.pi, 2 * math.pi, "rad", "a box's turn is defined modulo pi/2", low_open=False
     ),
     "region.theta0": _ANGLE,
-    "region.a": Bound(0.0, math.pi, "rad", _WRAPS),
-    "region.b": Bound(0.0, math.pi, "rad", _WRAPS),
+    "region.a": Bound(
+        1e-6, math.pi, "rad", f"a semi-axis shorter than 1e-6 rad is no region; {_WRAPS}", False
+    ),
+    "region.b": Bound(
+        1e-6, math.pi, "rad", f"a semi-axis shorter than 1e-6 rad is no region; {_WRAPS}", False
+    ),
     "region.phi0": Bound(
         -2 * math.pi, 2 * math.pi, "rad", "an axis angle is defined modulo pi", low_open=False
     ),

@@ -90,7 +90,15 @@ class PolarMap:
     reference_coordinates = ("phi_ref", "r_ref")  # x_r's: P(theta_r) is not squeezed
 
     def __init__(self, center):
-        self.center = tuple(center)
+        try:
+            values = [float(c) for c in center if not isinstance(c, bool | str)]
+        except (TypeError, ValueError):
+            values = []
+        if len(values) != len(self.coordinates) or len(values) != len(center):
+            raise ValueError(f"the polar map's centre must be two finite numbers, got {center!r}")
+        if not all(math.isfinite(c) for c in values):
+            raise ValueError(f"the polar map's centre must be two finite numbers, got {center!r}")
+        self.center = tuple(values)
 
     def check(self, num_joints: int) -> None:
         """The polar map takes the two coordinates of a plane."""
@@ -226,7 +234,7 @@ class Transform:
         self.output_map = output_map(default_output(regions) if output is None else output, regions)
         self.output_map.check(n)
         self.output = self.output_map.name
-        self.center = regions[0].theta0
+        self.center = getattr(self.output_map, "center", regions[0].theta0)
         self.num_joints = n
         # The 2 x 2 kernels, chosen by the regions' shape: the paper's closed forms.
         self._planar = all(r.ellipse is not None for r in regions)
@@ -239,8 +247,14 @@ class Transform:
 
     @property
     def is_paper(self) -> bool:
-        """One elliptic region and the polar output map: the paper's psi (14)."""
-        return len(self.regions) == 1 and self._planar and self.output_map.name == "polar"
+        """One elliptic region and the polar output map about its theta0: the
+        paper's psi (14)."""
+        return (
+            len(self.regions) == 1
+            and self._planar
+            and self.output_map.name == "polar"
+            and self.center == self.regions[0].theta0
+        )
 
     @property
     def wraps(self) -> tuple[int, ...]:

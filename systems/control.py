@@ -98,7 +98,11 @@ class PdController(LeafSystem):
         super().__init__()
         n = num_joints
         self._gains = check_gains(kp, kd, n)
-        self._wraps = tuple(wraps)
+        self._wraps = tuple(wraps) if isinstance(wraps, tuple | list) else None
+        if self._wraps is None or not all(
+            isinstance(i, int) and not isinstance(i, bool) and 0 <= i < n for i in self._wraps
+        ):
+            raise ValueError(f"wraps must be coordinate indices in [0, {n}), got {wraps!r}")
         self._desired = self.DeclareVectorInputPort("desired_state", 2 * n)
         self._x_state = self.DeclareVectorInputPort("x_state", 2 * n)
         self._s = self.DeclareVectorInputPort("s_feedback", n)

@@ -105,8 +105,11 @@ class EllipsoidRegion:
 
     def __post_init__(self):
         try:
+            _no_bool_or_text("region.theta0", self.theta0)
             theta0 = np.asarray(self.theta0, dtype=float)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError) as err:
+            if isinstance(err, ScenarioError):
+                raise
             theta0 = np.array([np.nan])
         if theta0.ndim != 1 or not len(theta0) or not np.all(np.isfinite(theta0)):
             raise ScenarioError("region.theta0", self.theta0, "must be n finite numbers (rad)")
@@ -134,7 +137,13 @@ class EllipsoidRegion:
         object.__setattr__(self, "theta0", tuple(theta0.tolist()))
         object.__setattr__(self, "_theta0", theta0)  # as an array, once (the hot path)
         object.__setattr__(self, "_L", L)
-        object.__setattr__(self, "_P", np.linalg.pinv(L) @ L)
+        P = np.linalg.pinv(L) @ L
+        if np.linalg.matrix_rank(P) != L.shape[0]:
+            key = given[0] if given[0] != "semi_axes" else "semi_axes"
+            raise ScenarioError(
+                f"region.{key}", getattr(self, key), "gives no region: its axes are too uneven"
+            )
+        object.__setattr__(self, "_P", P)
         object.__setattr__(self, "_a2", solve_a2(self.k))
         object.__setattr__(self, "_ellipse", ellipse)
 
@@ -170,9 +179,8 @@ class EllipsoidRegion:
                 axes = np.atleast_2d(np.asarray(self.axes, dtype=float))
                 object.__setattr__(self, "axes", tuple(map(tuple, axes.tolist())))
             return L
+        _no_bool_or_text("region.L", self.L)
         try:
-            if np.asarray(self.L).dtype == bool:
-                raise TypeError
             L = np.atleast_2d(np.asarray(self.L, dtype=float))
         except (TypeError, ValueError):
             raise ScenarioError("region.L", self.L, "must be a matrix of numbers") from None
@@ -208,6 +216,20 @@ class EllipsoidRegion:
         forms of psi serve."""
         return self._ellipse
 
+    def replace(self, **changes) -> EllipsoidRegion:
+        """dataclasses.replace, where giving the shape in one form drops the
+        other: a, b, phi0 replace L, semi_axes and axes, and the other way
+        round (as a scenario file's region gives its shape one way)."""
+        if any(k in changes for k in ("L", "semi_axes", "axes")):
+            changes = {**dict.fromkeys(ELLIPSE_KEYS), **changes}
+            if "L" in changes:
+                changes = {"semi_axes": None, "axes": None, **changes}
+            else:
+                changes = {"L": None, **changes}
+        elif any(k in changes for k in ELLIPSE_KEYS):
+            changes = {"L": None, "semi_axes": None, "axes": None, **changes}
+        return dataclasses.replace(self, **changes)
+
     def rho(self, theta):
         """rho(theta) = |L (theta - theta0)|: < 1 inside S1, < k inside S2."""
         w = np.asarray(theta) - self._theta0
@@ -215,10 +237,22 @@ class EllipsoidRegion:
         return np.sqrt(v @ v)
 
 
+def _no_bool_or_text(key: str, value) -> None:
+    """Refuses a true/false or a string among a value's numbers (numpy would
+    read them as 1.0 or parse them)."""
+    items = [value]
+    while items:
+        item = items.pop()
+        if isinstance(item, bool | np.bool_ | str | bytes):
+            raise ScenarioError(key, value, f"must hold numbers only, not {item!r}")
+        if isinstance(item, list | tuple | np.ndarray):
+            items.extend(item.tolist() if isinstance(item, np.ndarray) else item)
+
+
 def _ellipse_of(L: np.ndarray, semi_axes, axes) -> tuple[float, float, float] | None:
     """(a, b, phi0) of a square L of two rows, None for another shape: a and
     b from semi_axes where given (exact), else the SVD's; phi0 the angle of
-    a's axis."""
+    a's axis (in (-pi/2, pi/2] where derived: an axis has no sign)."""
     if L.shape != (2, 2):
         return None
     if semi_axes is not None:
@@ -226,8 +260,8 @@ def _ellipse_of(L: np.ndarray, semi_axes, axes) -> tuple[float, float, float] | 
         first = np.eye(2)[0] if axes is None else np.asarray(axes[0], dtype=float)
     else:
         _, sv, Vt = np.linalg.svd(L)
-        a, b = 1.0 / sv[1], 1.0 / sv[0]
-        first = Vt[1]
+        a, b = float(1.0 / sv[1]), float(1.0 / sv[0])
+        first = Vt[1] if Vt[1][0] > 0 or (Vt[1][0] == 0 and Vt[1][1] > 0) else -Vt[1]
     return a, b, math.atan2(first[1], first[0])
 
 
@@ -298,6 +332,10 @@ def unsqueeze(region: EllipsoidRegion, y):
 
 def _axes_matrix(theta0, semi_axes, axes) -> np.ndarray:
     """L = diag(1 / semi_axes) axes (unit rows), checked."""
+    _no_bool_or_text("region.semi_axes", semi_axes)
+    if axes is not None:
+        _no_bool_or_text("region.axes", axes)
+    given = axes
     try:
         semi = np.asarray(semi_axes, dtype=float)
     except (TypeError, ValueError):
@@ -315,9 +353,8 @@ def _axes_matrix(theta0, semi_axes, axes) -> np.ndarray:
     except (TypeError, ValueError):
         axes = np.full((1, 1), np.nan)
     if axes.shape != (len(semi), n) or not np.all(np.isfinite(axes)):
-        raise ScenarioError(
-            "region.axes", axes.tolist(), f"must be {len(semi)} axes of {n} numbers each"
-        )
+        shown = axes.tolist() if given is None else given
+        raise ScenarioError("region.axes", shown, f"must be {len(semi)} axes of {n} numbers each")
     check_array("region.axes", axes, axes.tolist())
     norms = np.linalg.norm(axes, axis=1)
     if np.any(norms < MIN_AXIS_LENGTH):

@@ -59,3 +59,15 @@ def test_the_bench_folder_holds_the_refusals(tmp_path):
     ]
     summary = (out / "summary.md").read_text()
     assert "2 problems from 3 indices (1 found none within their draws)" in summary
+
+
+def test_problems_are_placed_as_the_arms_problem_space_says():
+    from swerve.analysis.arm_problems import PLACEMENTS, space_of
+    from swerve.diagrams.scenario import PAPER, Arm
+
+    assert space_of(PAPER).placement == "ring"  # the paper's scenes: cylinders about its base
+    thicker = PAPER.replace(arm=Arm(link_radius=0.06))
+    assert space_of(thicker).placement == "ring" and space_of(thicker).arm == thicker.arm
+    other = PAPER.replace(arm=Arm(urdf="package://swerve/three_link_arm.urdf"))
+    assert space_of(other).placement == "on_arm"  # any other arm: spheres on it
+    assert set(PLACEMENTS) == {"ring", "on_arm"}

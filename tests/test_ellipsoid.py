@@ -107,3 +107,58 @@ def test_inside_s1_and_bad_regions_are_refused():
         EllipsoidRegion(theta0=(0.0, 0.0, 0.0), L=[[1.0, 0.0, 0.0], [2.0, 0.0, 0.0]])
     with pytest.raises(ScenarioError, match="region.k"):
         EllipsoidRegion(theta0=(0.0, 0.0), L=np.eye(2), k=1.0)
+
+
+def test_one_region_type_takes_its_shape_one_way_and_knows_the_papers_ellipse():
+    from swerve.diagrams.scenario import Scenario
+    from swerve.systems.ellipsoid import PAPER_REGION
+
+    assert PAPER_REGION.ellipse == (1.78, 0.42, -1.03)  # exact where given
+    by_L = EllipsoidRegion(theta0=PAPER_REGION.theta0, L=PAPER_REGION.matrix)
+    np.testing.assert_allclose(by_L.ellipse, PAPER_REGION.ellipse, rtol=1e-12)
+    assert EllipsoidRegion(theta0=(0.0, 0.0, 0.0), L=np.eye(3)).ellipse is None
+    for shape, key in (
+        ({"a": 1.0, "b": 0.5, "phi0": 0.0, "L": np.eye(2)}, "shape one way"),
+        ({"a": 1.0, "phi0": 0.0}, "region.b"),
+        ({"a": 1e-16, "b": 3.0, "phi0": 0.0}, "region.a"),  # no region
+        ({"axes": [[1.0, 0.0]]}, "region.axes"),
+    ):
+        with pytest.raises(ScenarioError, match=key):
+            EllipsoidRegion(theta0=(0.0, 0.0), **shape)
+    with pytest.raises(ScenarioError, match="region.theta0.*numbers only"):
+        EllipsoidRegion(theta0=(True, 0.0), a=1.0, b=0.5, phi0=0.0)
+    with pytest.raises(ScenarioError, match="region.a.*two joints"):
+        EllipsoidRegion(theta0=(0.0, 0.0, 0.0), a=1.0, b=0.5, phi0=0.0)
+    # A change of form drops the other form, in the API as in a file.
+    assert Scenario().replace(**{"region.L": [[1, 0], [0, 2]]}).regions[0].ellipse == (
+        1.0,
+        0.5,
+        0.0,
+    )
+    by_L = Scenario().replace(**{"region.L": np.eye(2)})
+    with pytest.raises(ScenarioError, match="region.b"):  # a alone is not an ellipse
+        by_L.replace(**{"region.a": 1.0})
+
+
+def test_the_polar_maps_centre_is_the_one_both_kernels_use():
+    from swerve.systems.composition import PolarMap, Transform
+    from swerve.systems.ellipsoid import PAPER_REGION
+
+    paper = Transform([PAPER_REGION])
+    assert paper.is_paper and paper.center == PAPER_REGION.theta0
+    elsewhere = PolarMap((0.0, 0.5))
+    planar = Transform([PAPER_REGION], elsewhere)
+    generic = EllipsoidRegion(
+        theta0=(*PAPER_REGION.theta0, 0.0), L=np.c_[PAPER_REGION.matrix, [0, 0]]
+    )
+    assert not planar.is_paper
+    theta, theta_dot = (2.0, 0.3), (0.1, -0.2)
+    x = planar.terms(*theta, *theta_dot)
+    y, J, h = squeeze_terms(generic, [*theta, 0.0], [*theta_dot, 0.0])
+    mine = elsewhere.compose(y[:2], (J @ [*theta_dot, 0.0])[:2], J[:2, :2], h[:2])
+    np.testing.assert_allclose(x[:2], mine[0], rtol=1e-12)
+    np.testing.assert_allclose(np.reshape(x[4:8], (2, 2)), mine[2], rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(x[8:], mine[3], rtol=1e-9, atol=1e-12)
+    for bad in ("ab", (float("nan"), 0.0), (0.0,), (0.0, 0.0, 0.0)):
+        with pytest.raises(ValueError, match="two finite numbers"):
+            PolarMap(bad)
