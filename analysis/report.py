@@ -208,11 +208,14 @@ def _arm_intro(runs, scenario: Scenario) -> list[str]:
 
 
 def _coverage_sentence(coverage) -> str:
-    """The report's coverage sentence: from the exact obstacle's share in S1
-    (the paper's kind of scenario, a float), the box sample's (estimate,
-    lower bound, colliding, poses), or None for plane regions."""
+    """The report's coverage sentence, from the runs' checks: the torus
+    grid's share in S1 (a float), the box sample's (estimate, lower bound,
+    colliding, poses), or None for plane regions."""
     if isinstance(coverage, float):
-        return f"The ellipse S1 covers {100 * coverage:.2f} % of the exact joint-space obstacle. "
+        return (
+            f"S1 covers {100 * coverage:.2f} % of the joint-space obstacle (the colliding "
+            "configurations of the torus grid the run's checks measure). "
+        )
     if coverage is None:
         return (
             "The regions are plane regions: their guarantee is for references in their planes, "
@@ -229,8 +232,7 @@ def _coverage_sentence(coverage) -> str:
 
 
 def _report_markdown(files: dict[str, str], runs, scenario: Scenario, coverage) -> str:
-    """report.md: ``coverage`` is the exact obstacle's share in S1 (the
-    paper's kind of scenario) or joint_coverage's tuple (any other)."""
+    """report.md: ``coverage`` is the runs' checks' (_coverage_sentence)."""
     reference_min = next(iter(runs.values())).summary.reference_min_clearance_m
     shown = plots.featured(runs)
     covered = _coverage_sentence(coverage)
@@ -309,28 +311,27 @@ def _run_variants(scenario: Scenario, progress) -> dict[str, SimulationResult]:
     return runs
 
 
-def _measure_coverage(scenario: Scenario, runs, progress):
-    """The exact joint-space obstacle on the torus grid (the paper's kind of
-    scenario; Figure 4 draws it) or, read off the runs' record of their
-    checks, the box sample's (estimate, bound, colliding, poses), or None for
-    plane regions."""
-    t0 = time.perf_counter()
-    if scenario.polar:
-        obstacle = measure_joint_space_obstacle(scenario)
-        progress(
-            f"joint-space obstacle measured in {time.perf_counter() - t0:.1f} s "
-            f"(S1 covers {100 * obstacle.coverage:.2f} %)"
-        )
-        return obstacle
+def _coverage(scenario: Scenario, runs, progress):
+    """The regions' coverage as the runs' checks measured it (RegionChecks:
+    the torus grid's share, a float; the box sample's (estimate, bound,
+    colliding, poses); None for plane regions), and Figure 4's joint-space
+    obstacle where psi's output map is polar (the paper's Figure 4 draws it
+    on its own grid about theta0; None otherwise)."""
     coverage = next(iter(runs.values())).checks.coverage  # the checks measured it
-    if coverage is None:
-        return None  # plane regions: checked in their planes, not on the box (_coverage_sentence)
-    progress(
-        f"joint-space obstacle: S1 covers "
-        f"{100 * coverage[0]:.2f} % of {coverage[2]} colliding poses of {coverage[3]}, "
-        f"95 % lower bound {100 * coverage[1]:.2f} %)"
-    )
-    return coverage
+    obstacle = None
+    if scenario.polar:
+        t0 = time.perf_counter()
+        obstacle = measure_joint_space_obstacle(scenario)
+        progress(f"Figure 4's joint-space obstacle posed in {time.perf_counter() - t0:.1f} s")
+    if isinstance(coverage, float):
+        progress(f"joint-space obstacle: S1 covers {100 * coverage:.2f} % (the run's checks)")
+    elif coverage is not None:
+        progress(
+            f"joint-space obstacle: S1 covers "
+            f"{100 * coverage[0]:.2f} % of {coverage[2]} colliding poses of {coverage[3]}, "
+            f"95 % lower bound {100 * coverage[1]:.2f} %)"
+        )
+    return coverage, obstacle
 
 
 def _figures(save, scenario: Scenario, swerve, runs, obstacle, reference) -> None:
@@ -396,7 +397,7 @@ def _joint_space_figures(save, scenario: Scenario, swerve, runs, reference) -> N
 def _write_report_files(tmp: Path, scenario: Scenario, animation: bool, progress):
     runs = _run_variants(scenario, progress)
     t0 = time.perf_counter()
-    coverage = _measure_coverage(scenario, runs, progress)
+    coverage, obstacle = _coverage(scenario, runs, progress)
     budget.check("before the report")
     shown = plots.featured(runs)
     swerve = make_swerve_diagram(scenario, variant=shown, log_period=None)
@@ -416,7 +417,6 @@ def _write_report_files(tmp: Path, scenario: Scenario, animation: bool, progress
     def save(key, fig):  # each as soon as drawn, so that one figure at a time is alive
         plots.save_figure(fig, put(key, f"{key}.png"))
 
-    obstacle = coverage if scenario.polar else None  # the paper's Figure 4 draws it
     _figures(save, scenario, swerve, runs, obstacle, reference)
     columns = trace_columns(scenario)
     progress(f"figures drawn in {time.perf_counter() - t0:.1f} s")
@@ -428,7 +428,5 @@ def _write_report_files(tmp: Path, scenario: Scenario, animation: bool, progress
         t0 = time.perf_counter()
         write_animation(put("animation", f"animation_{shown}.html"), scenario, runs[shown], shown)
         progress(f"animation recorded in {time.perf_counter() - t0:.1f} s")
-    if scenario.polar:
-        coverage = coverage.coverage
     (tmp / "report.md").write_text(_report_markdown(files, runs, scenario, coverage))
     return runs, files
