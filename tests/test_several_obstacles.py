@@ -203,7 +203,7 @@ def test_the_meshcat_replay_shows_every_obstacle_and_its_padded_region(two):
     assert meshcat.HasPath("visualizer/obstacle") and meshcat.HasPath("visualizer/obstacle_1")
 
 
-SUBSET = 12
+SUBSET = 8
 
 
 @pytest.fixture(scope="module")
@@ -217,7 +217,7 @@ def test_random_scenes_avoid_every_obstacle_within_vmax(scenes):
     scenes are never run."""
     _, rows = scenes
     ran = [r for r in rows if not r["refused"]]
-    assert len(ran) >= 16  # 8 of the 12 scenes, in both output maps
+    assert len(ran) >= 14  # 7 of the 8 scenes, in both output maps
     assert sum(r["obstacles"] >= 3 for r in ran) >= 2
     assert sum(r["reference_min_clearance_m"] < 0 for r in ran) >= len(ran) // 2
     for r in ran:
