@@ -361,10 +361,7 @@ def _problem_dict(scenario: Scenario) -> dict:
             {"shape": o.shape, "center": list(o.center), "radius": o.radius}
             for o in scenario.obstacles
         ],
-        "regions": [
-            {"theta0": list(r.theta0), "L": [list(row) for row in r.L], "k": float(r.k)}
-            for r in scenario.regions
-        ],
+        "regions": [r.table() for r in scenario.regions],
         "control": {"variant": "governed", "vmax": scenario.control.vmax},
         "reference": {
             "times": list(scenario.reference.times),

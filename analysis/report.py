@@ -57,7 +57,7 @@ def _intro(runs, scenario: Scenario) -> list[str]:
         f"# Swerve: {len(scenario.obstacles)} obstacles, {len(scenario.regions)} regions",
         "",
         f"V_max = {scenario.control.vmax:g} rad/s, {scenario.duration:g} s simulated, psi = P o D "
-        f"with one squeeze per region and the {scenario.control.output_map} output map P "
+        f"with one squeeze per region and the {scenario.output_map} output map P "
         f"(docs/reading.md, section 9), in the variants that work for any psi: "
         f"{', '.join(runs)}. The "
         "paper's feedback scales (full) are defined for one region only.",

@@ -312,7 +312,7 @@ def measure_controller(n: int = 5000) -> dict:
         FeedbackTimeScaling(region, PAPER.control.gamma), {"x_state": x_state}, "feedback_terms"
     )
     blocks["pd"] = block(
-        PdController(),
+        PdController(wraps=(0,)),
         {"desired_state": x_state, "x_state": x_state, "s_feedback": ([2.0, 1.5], [2.0, 1.5])},
         "v",
     )

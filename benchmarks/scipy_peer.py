@@ -75,7 +75,7 @@ def make_rhs(scenario):
         desired = (ref[0], ref[1], ref[2] / s, ref[3] / s)
         p = psi_terms(region, q1, q2, v1, v2)
         s1, s2, a1, a2, b11, b22 = feedback_terms_flat(region, *p[:4], g1, g2)
-        v = pd_law(desired, p[:4], (s1, s2), kp, kd)
+        v = pd_law(desired, p[:4], (s1, s2), kp, kd, wraps=(0,))  # the polar map wraps phi
         u1, u2 = linearized_acceleration(v, (a1, a2, b11, 0.0, 0.0, b22), p[4:10])
         M, (k1, k2) = mass_and_bias(q2, v1, v2)
         (m11, m12), (_, m22) = M

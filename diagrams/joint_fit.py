@@ -110,7 +110,9 @@ class JointRegionFit(FitRecord):
 def region_toml(region: EllipsoidRegion, table: str, digits: int = 6, k_digits: int = 4) -> str:
     """An ellipsoid region (theta0, L, k) as a scenario file's table."""
     theta0 = ", ".join(f"{v:.{digits}g}" for v in region.theta0)
-    rows = ",\n    ".join("[" + ", ".join(f"{v:.{digits}g}" for v in row) + "]" for row in region.L)
+    rows = ",\n    ".join(
+        "[" + ", ".join(f"{v:.{digits}g}" for v in row) + "]" for row in region.matrix
+    )
     return f"{table}\ntheta0 = [{theta0}]\nL = [\n    {rows},\n]\nk = {region.k:.{k_digits}g}\n"
 
 

@@ -216,6 +216,14 @@ def _region(table: dict, key: str, single: str):
             if "theta0" not in table:
                 raise ScenarioError(f"{single}.theta0", None, "an ellipsoid region needs theta0")
             return EllipsoidRegion(**table)
+        theta0 = table.get("theta0", PAPER_REGION.theta0)
+        if isinstance(theta0, list | tuple) and len(theta0) != len(PAPER_REGION.theta0):
+            raise ScenarioError(
+                f"{single}.theta0",
+                theta0,
+                f"has {len(theta0)} joints and the region gives no shape but the paper's "
+                "ellipse's: give L, or semi_axes (and axes)",
+            )
         return dataclasses.replace(PAPER_REGION, **table)
     except ScenarioError as err:
         raise ScenarioError(

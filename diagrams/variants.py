@@ -117,14 +117,8 @@ section 11); full's polar map and feedback scales are two-dimensional."""
 def _polar_map_applies(arm) -> bool:
     """Whether psi's polar output map applies to ``arm`` (a Scenario, whose
     reference's joints are its arm's, or None for the paper's arm): the
-    polar map says (PolarMap.check)."""
-    if arm is None:
-        return True
-    try:
-        PolarMap((0.0, 0.0)).check(arm.num_joints)
-    except ValueError:
-        return False
-    return True
+    polar map says (PolarMap.applies)."""
+    return arm is None or PolarMap.applies(arm.num_joints)
 
 
 def methods_for(arm) -> tuple[str, ...]:

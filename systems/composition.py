@@ -100,9 +100,15 @@ class PolarMap:
             raise ValueError(f"the polar map's centre must be two finite numbers, got {center!r}")
         self.center = tuple(values)
 
+    @classmethod
+    def applies(cls, num_joints: int) -> bool:
+        """Whether the polar map applies to psi of ``num_joints``: it takes
+        the two coordinates of a plane."""
+        return num_joints == len(cls.coordinates)
+
     def check(self, num_joints: int) -> None:
-        """The polar map takes the two coordinates of a plane."""
-        if num_joints != len(self.coordinates):
+        """Raises ValueError unless the polar map applies (applies)."""
+        if not self.applies(num_joints):
             raise ValueError(
                 f"the polar output map is defined for two joints, and psi has {num_joints}: use "
                 '"identity"'
@@ -155,12 +161,6 @@ def default_output(regions) -> str:
     """psi's output map where none is asked for: polar where every region is
     an ellipse in two joints (the paper's psi), the identity otherwise."""
     return "polar" if all(r.ellipse is not None for r in regions) else "identity"
-
-
-def in_s2(region: EllipsoidRegion, theta) -> bool:
-    """theta strictly inside S2 (r < k mu(phi)) of the region, in the plane."""
-    d1, d2 = theta[0] - region.theta0[0], theta[1] - region.theta0[1]
-    return math.hypot(d1, d2) < region.k * mu(region, math.atan2(d2, d1))
 
 
 def _polar_of(center, y1, y2, w1, w2) -> tuple:

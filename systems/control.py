@@ -82,8 +82,8 @@ class PdController(LeafSystem):
     - ``v`` (n): the new input of (25)-(26).
 
     n is the number of joints, 2 by default; ``wraps`` names the coordinates
-    whose error wraps into (-pi, pi] (psi's output map says which:
-    Transform.wraps; the polar map's phi, the first, by default).
+    whose error wraps into (-pi, pi], none by default (psi's output map says
+    which: Transform.wraps, (0,) for the paper's polar phi), as pd_law's.
     """
 
     def __init__(
@@ -93,7 +93,7 @@ class PdController(LeafSystem):
         *,
         acceleration_feedforward: bool = False,
         num_joints: int = 2,
-        wraps: tuple[int, ...] = (0,),
+        wraps: tuple[int, ...] = (),
     ):
         super().__init__()
         n = num_joints

@@ -230,6 +230,18 @@ class EllipsoidRegion:
             changes = {"L": None, "semi_axes": None, "axes": None, **changes}
         return dataclasses.replace(self, **changes)
 
+    def table(self) -> dict:
+        """The region as a scenario file's table, its shape in the form it
+        was given (a, b, phi0; L; or semi_axes and axes), plain floats."""
+        out = {"theta0": list(self.theta0)}
+        for name in ("a", "b", "phi0", "L", "semi_axes", "axes"):
+            value = getattr(self, name)
+            if value is not None:
+                out[name] = [list(v) for v in value] if name in ("L", "axes") else value
+        if isinstance(out.get("semi_axes"), tuple):
+            out["semi_axes"] = list(out["semi_axes"])
+        return out | {"k": float(self.k)}
+
     def rho(self, theta):
         """rho(theta) = |L (theta - theta0)|: < 1 inside S1, < k inside S2."""
         w = np.asarray(theta) - self._theta0

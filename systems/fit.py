@@ -158,8 +158,11 @@ def inside(ellipse, points, *, wrapped: bool = True, scale: float = 1.0) -> np.n
 def shape_of(ellipse) -> tuple[float, float, float]:
     """(a, b, phi0) of an Ellipse, or of a region that is an ellipse in two
     joints (EllipsoidRegion.ellipse, however the region was given)."""
-    shape = getattr(ellipse, "ellipse", None)
-    return shape if shape is not None else (ellipse.a, ellipse.b, ellipse.phi0)
+    if not hasattr(ellipse, "ellipse"):
+        return ellipse.a, ellipse.b, ellipse.phi0  # an Ellipse
+    if ellipse.ellipse is None:
+        raise ValueError(f"the region is not an ellipse in two joints: {ellipse!r}")
+    return ellipse.ellipse
 
 
 def mu_of(ellipse, phi):

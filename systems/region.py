@@ -259,3 +259,9 @@ def in_s1(region: EllipsoidRegion, theta) -> bool:
     """True when theta is in the closed obstacle region S1 (r <= mu(phi))."""
     phi, r = psi0(region, theta)
     return r <= mu(region, phi)
+
+
+def in_s2(region: EllipsoidRegion, theta) -> bool:
+    """theta strictly inside S2 (r < k mu(phi)) of the region, in the plane."""
+    d1, d2 = theta[0] - region.theta0[0], theta[1] - region.theta0[1]
+    return math.hypot(d1, d2) < region.k * mu(region, math.atan2(d2, d1))

@@ -4,6 +4,7 @@ where the method does not serve (swerve.analysis.bench)."""
 
 import csv
 import dataclasses
+from pathlib import Path
 
 from swerve.analysis import arm_problems, bench
 
@@ -71,3 +72,18 @@ def test_problems_are_placed_as_the_arms_problem_space_says():
     other = PAPER.replace(arm=Arm(urdf="package://swerve/three_link_arm.urdf"))
     assert space_of(other).placement == "on_arm"  # any other arm: spheres on it
     assert set(PLACEMENTS) == {"ring", "on_arm"}
+
+
+def test_a_two_joint_arm_of_its_own_draws_spheres_and_writes_its_ellipse():
+    """arm_b (two joints, not the paper's) takes the spheres on the arm; its
+    regions come from the torus fit and are written as the ellipses they are."""
+    from swerve.analysis.arm_problems import arm_of_file, draw_arm_problem, space_of
+    from swerve.diagrams.scenario_file import scenario_from_dict
+
+    base = arm_of_file(Path(__file__).resolve().parent.parent / "scenarios" / "arm_b.toml")
+    assert space_of(base).placement == "on_arm"
+    data = draw_arm_problem(0, 0, space_of(base), 2, [], fits=2)
+    assert data is not None and {"a", "b", "phi0"} <= set(data["regions"][0])
+    assert scenario_from_dict(data).regions[0].ellipse == tuple(
+        data["regions"][0][key] for key in ("a", "b", "phi0")
+    )

@@ -12,7 +12,6 @@ from swerve.systems.composition import (
     Transform,
     composed_inverse,
     composed_terms,
-    in_s2,
     psi_value,
 )
 from swerve.systems.ellipsoid import PAPER_REGION, EllipsoidRegion
@@ -46,9 +45,9 @@ def _samples(rng, region, inside, n=15):
     out = []
     while len(out) < n:
         theta = np.array(region.theta0) + rng.uniform(-2.5, 2.5, 2)
-        if any(R.in_s1(r, theta) for r in REGIONS) or in_s2(region, theta) != inside:
+        if any(R.in_s1(r, theta) for r in REGIONS) or R.in_s2(region, theta) != inside:
             continue
-        if not inside and any(in_s2(r, theta) for r in REGIONS):
+        if not inside and any(R.in_s2(r, theta) for r in REGIONS):
             continue
         out.append(theta)
     return out

@@ -400,45 +400,90 @@ def test_every_sampler_returns_the_one_fit_record():
 
 JOINT_COUNT_NAMES = {"num_joints", "n_joints"}
 
+_CACHE_SIZE = "a cache's size, not a joint count"
+_FEW_POINTS = "too few points to fit or refine, not a joint count"
+_INPUT_SHAPE = "the shape of an input that is a pair by definition"
+_KERNEL = "a 2 x 2 kernel, chosen by the shape of what it is given"
+_DOMAIN = "a strategy stating its own domain, by name"
 JOINT_COUNT_ALLOWED = {
+    ("diagrams/arm_model.py", "load_model"): _CACHE_SIZE,
+    ("diagrams/box_coverage.py", "joint_coverage"): _CACHE_SIZE,
+    ("diagrams/planning.py", "planning"): _CACHE_SIZE,
+    ("diagrams/run_figures.py", "reference_min_clearance"): _CACHE_SIZE,
+    ("diagrams/region_fit.py", "fit_ellipses"): _FEW_POINTS,
+    ("diagrams/run_figures.py", "refined_min_clearance"): _FEW_POINTS,
+    ("systems/fit.py", "fit_ellipse"): _FEW_POINTS,
+    (
+        "diagrams/scenario_parts.py",
+        "Obstacle.position",
+    ): "an obstacle's centre: (x, y) or (x, y, z)",
+    ("diagrams/scenario_parts.py", "Obstacle.is_planar"): "a box's size: (x, y) or (x, y, z)",
+    ("diagrams/scenario_parts.py", "_point"): "a point: (x, y) or (x, y, z)",
+    ("systems/checks.py", "pair"): _INPUT_SHAPE,
+    ("systems/time_scaling.py", "FeedbackTimeScaling.__init__"): "gamma: the paper's two gains",
+    ("analysis/sweep.py", "reference_scenario"): "a reference's times: held, then moved",
+    ("analysis/output_checks.py", "check_name_lengths"): "a file name's length",
+    ("analysis/output_checks.py", "check_report_folder"): "a folder's listing",
+    ("analysis/plots.py", "_feedback_scales"): "a label abbreviated past four names",
     ("diagrams/swerve_diagram.py", "arm_reach"): "a planar arm's reach in closed form over theta2",
+    ("systems/control.py", "linearized_acceleration"): _KERNEL,
+    ("systems/scaling.py", "governed_wire_terms"): _KERNEL,
+    ("systems/ellipsoid.py", "_ellipse_of"): "a region is the paper's ellipse where L is 2 x 2",
+    ("diagrams/region_fit.py", "torus_fit_applies"): _DOMAIN + ": the torus grid's",
+    ("systems/plane.py", "is_plane_region"): _DOMAIN + ": a plane region is of rank 2",
+    ("analysis/arm_figures.py", "has_plane"): _DOMAIN + ": a plane needs two joints",
+    ("analysis/arm_figures.py", "principal_plane"): _DOMAIN + ": a plane, and its axes",
+    ("analysis/arm_figures.py", "reference_plane"): _DOMAIN + ": a plane needs two directions",
 }
-"""Where a joint count may be compared with a number: the 2 x 2 kernels.
-(The others choose theirs by the shape of what they are given, not by a
-count: composition.Transform by its regions' ``ellipse``, the governed scale
-and the linearizing torque by the length of their wires. A strategy states
-its own domain by name: region_fit.TORUS_JOINTS, the torus grid's;
-PolarMap.check, the polar map's; arm_figures.PLANE_JOINTS, a plane's.)"""
+"""Every comparison of a length or a joint count with a whole number of 2 or
+more (or with a *_JOINTS or *_RANK domain), and why it is not a branch of
+the method on the number of joints. The 2 x 2 kernels of psi itself choose
+by the regions' shape (composition.Transform, region.ellipse) and compare no
+count; the polar map states its domain as its coordinates
+(PolarMap.applies). A new comparison needs an entry here, with its reason."""
 
 
 def _joint_count(node, counted: set) -> bool:
-    """Whether an expression is an arm's joint count: num_joints, a plant's
-    num_positions(arm), the length of a theta, the width of a theta trace,
-    or a name assigned from one of these."""
+    """Whether an expression may be a joint count: num_joints, a length, a
+    plant's or joint's num_positions, an array's shape, or a name assigned
+    from one of these."""
     if isinstance(node, ast.Name):
         return node.id in JOINT_COUNT_NAMES or node.id in counted
     if isinstance(node, ast.Attribute):
-        return node.attr in JOINT_COUNT_NAMES
+        return node.attr in JOINT_COUNT_NAMES or node.attr == "shape"
+    if isinstance(node, ast.IfExp):
+        return _joint_count(node.body, counted) or _joint_count(node.orelse, counted)
+    if isinstance(node, ast.NamedExpr):
+        return _joint_count(node.value, counted)
     if isinstance(node, ast.Call):
         name = getattr(node.func, "id", None) or getattr(node.func, "attr", None)
-        if name in ("num_positions", "num_velocities"):
-            return bool(node.args)  # plant.num_positions(arm), not joint.num_positions()
-        if name == "len" and node.args:
-            return "theta" in ast.unparse(node.args[0])
-        return name == "_num_joints"
+        return name in ("len", "num_positions", "num_velocities", "_num_joints")
     if isinstance(node, ast.Subscript):
-        text = ast.unparse(node)
-        return "theta" in text and ".shape" in text
+        return isinstance(node.value, ast.Attribute) and node.value.attr == "shape"
     return False
 
 
-def _counted_names(function, counted: set) -> set:
-    """The names a function assigns from a joint count."""
+def _a_number(node) -> bool:
+    """A whole number of 2 or more, a collection holding one, or a domain
+    constant (*_JOINTS, *_RANK)."""
+    if isinstance(node, ast.Constant):
+        return type(node.value) is int and node.value >= 2
+    if isinstance(node, ast.Tuple | ast.List | ast.Set):
+        return any(_a_number(e) for e in node.elts)
+    name = getattr(node, "id", None) or getattr(node, "attr", None) or ""
+    return isinstance(node, ast.Name | ast.Attribute) and name.endswith(("_JOINTS", "_RANK"))
+
+
+def _counted_names(scope, counted: set) -> set:
+    """The names a scope assigns from a joint count (=, :=, annotated, +=)."""
     counted = set(counted)
-    for node in ast.walk(function):
-        if not isinstance(node, ast.Assign):
+    for node in ast.walk(scope):
+        if isinstance(node, ast.Assign):
+            pairs = [(t, node.value) for t in node.targets]
+        elif isinstance(node, ast.AnnAssign | ast.AugAssign | ast.NamedExpr):
+            pairs = [(node.target, node.value)] if node.value is not None else []
+        else:
             continue
-        pairs = [(t, node.value) for t in node.targets]
         for target, value in list(pairs):
             if isinstance(target, ast.Tuple) and isinstance(value, ast.Tuple):
                 pairs += list(zip(target.elts, value.elts, strict=False))
@@ -449,20 +494,20 @@ def _counted_names(function, counted: set) -> set:
 
 
 def _joint_count_branches(tree) -> list[tuple[int, str, str]]:
-    """(line, function, comparison) of every comparison of a joint count with
-    a whole number other than 0 (a count above 0 asks for any joint, not how many)."""
+    """(line, function, comparison) of every comparison of a possible joint
+    count with a number (_a_number), and every match on one."""
     found = []
 
     def visit(node, where, counted):
-        if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef | ast.ClassDef):
-            where, counted = [*where, node.name], _counted_names(node, counted)
+        if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef | ast.ClassDef | ast.Module):
+            where = where if isinstance(node, ast.Module) else [*where, node.name]
+            counted = _counted_names(node, counted)
         if isinstance(node, ast.Compare):
             sides = [node.left, *node.comparators]
-            numbers = [
-                s for s in sides if isinstance(s, ast.Constant) and type(s.value) is int and s.value
-            ]
-            if numbers and any(_joint_count(s, counted) for s in sides):
+            if any(_a_number(s) for s in sides) and any(_joint_count(s, counted) for s in sides):
                 found.append((node.lineno, ".".join(where), ast.unparse(node)))
+        if isinstance(node, ast.Match) and _joint_count(node.subject, counted):
+            found.append((node.lineno, ".".join(where), f"match {ast.unparse(node.subject)}"))
         for child in ast.iter_child_nodes(node):
             visit(child, where, counted)
 
@@ -472,13 +517,18 @@ def _joint_count_branches(tree) -> list[tuple[int, str, str]]:
 
 def test_the_joint_count_finder_finds_a_branch():
     planted = ast.parse(
-        "def f(scenario, plant, arm):\n"
+        "def f(scenario, plant, arm, q):\n"
         "    if scenario.num_joints == 2:\n        pass\n"
         "    n = plant.num_positions(arm)\n"
-        "    return 1 if n != 2 else 0\n"
-        "def g(plant):\n    return plant.num_positions() > 0\n"
+        "    x = 1 if n != 2 else 0\n"
+        "    if scenario.num_joints in (2, 3):\n        pass\n"
+        "    if len(q) == 2 or q.shape == (2, 2) or plant.num_positions() == 2:\n        pass\n"
+        "    if (m := len(q)) > TWO_JOINTS:\n        pass\n"
+        "    match scenario.num_joints:\n        case 2:\n            pass\n"
+        "    return plant.num_positions() > 0\n"
     )
-    assert [line for line, _, _ in _joint_count_branches(planted)] == [2, 5]
+    lines = sorted({line for line, _, _ in _joint_count_branches(planted)})
+    assert lines == [2, 5, 6, 8, 10, 12]
 
 
 def test_no_branch_on_the_joint_count_outside_the_kernels():
@@ -487,6 +537,6 @@ def test_no_branch_on_the_joint_count_outside_the_kernels():
         for path in sorted((REPO / folder).glob("*.py")):
             module = str(path.relative_to(REPO))
             for line, where, text in _joint_count_branches(ast.parse(path.read_text())):
-                if (module, where.split(".")[-1]) not in JOINT_COUNT_ALLOWED:
+                if (module, where) not in JOINT_COUNT_ALLOWED:
                     found.append(f"{module}:{line} {where}: {text}")
     assert not found, found

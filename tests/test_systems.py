@@ -189,7 +189,7 @@ def test_pd_law_alone():
 
 
 def test_pd_controller():
-    dut = PdController()
+    dut = PdController(wraps=(0,))  # the polar map's phi wraps
     assert ports(dut) == ({"desired_state": 4, "x_state": 4, "s_feedback": 2}, {"v": 2})
     context = dut.CreateDefaultContext()
     # A phi error across the +-pi cut is wrapped: 3.1 - (-3.1) is -0.0832, not 6.2.

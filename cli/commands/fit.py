@@ -147,12 +147,17 @@ def _verified(scenario, fits, grid: int, d: dict) -> str:
 
     d["verify_grid"] = grid
     d["verify_coverage"] = coverage(scenario, [f.region for f in fits], grid=grid)
-    d["verify_coverage_own_region"] = coverage(scenario, grid=grid)
+    ellipses = all(r.ellipse is not None for r in scenario.regions)
+    d["verify_coverage_own_region"] = coverage(scenario, grid=grid) if ellipses else None
+    own = (
+        f"the scenario's own S1 {100 * d['verify_coverage_own_region']:.2f} %"
+        if ellipses
+        else "the scenario's own region is not an ellipse (the box check measures it)"
+    )
     return (
         f"# on an independent {grid} x {grid} grid: the fitted S1 "
         f"{'covers' if len(fits) == 1 else 'cover'} "
-        f"{100 * d['verify_coverage']:.2f} %, the scenario's own S1 "
-        f"{100 * d['verify_coverage_own_region']:.2f} %.\n"
+        f"{100 * d['verify_coverage']:.2f} %, {own}.\n"
     )
 
 
