@@ -55,12 +55,11 @@ def measure_joint_space_obstacle(scenario: Scenario = PAPER, grid: int = 240) ->
     """Poses the arm on a grid x grid grid over the whole torus of joint angles."""
     if grid < 2:
         raise ValueError(f"grid must be >= 2, got {grid}")
-    n = grid
     swerve = make_swerve_diagram(scenario)
     region = scenario.regions[0]
-    theta1 = region.theta0[0] + np.linspace(-math.pi, math.pi, n, endpoint=False)
-    theta2 = region.theta0[1] + np.linspace(-math.pi, math.pi, n, endpoint=False)
-    grid = np.stack(np.meshgrid(theta1, theta2, indexing="ij"), axis=-1).reshape(-1, 2)
-    clearance = clearance_along(swerve, grid).reshape(n, n)
-    inside = np.array([any(in_s1(r, t) for r in scenario.regions) for t in grid])
-    return JointSpaceObstacle(theta1, theta2, clearance, inside.reshape(n, n))
+    theta1 = region.theta0[0] + np.linspace(-math.pi, math.pi, grid, endpoint=False)
+    theta2 = region.theta0[1] + np.linspace(-math.pi, math.pi, grid, endpoint=False)
+    poses = np.stack(np.meshgrid(theta1, theta2, indexing="ij"), axis=-1).reshape(-1, 2)
+    clearance = clearance_along(swerve, poses).reshape(grid, grid)
+    inside = np.array([any(in_s1(r, t) for r in scenario.regions) for t in poses])
+    return JointSpaceObstacle(theta1, theta2, clearance, inside.reshape(grid, grid))

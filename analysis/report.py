@@ -328,8 +328,8 @@ def _coverage(scenario: Scenario, runs, progress):
     elif coverage is not None:
         progress(
             f"joint-space obstacle: S1 covers "
-            f"{100 * coverage[0]:.2f} % of {coverage[2]} colliding poses of {coverage[3]}, "
-            f"95 % lower bound {100 * coverage[1]:.2f} %)"
+            f"{100 * coverage[0]:.2f} % of {coverage[2]} colliding poses of {coverage[3]} "
+            f"(95 % lower bound {100 * coverage[1]:.2f} %)"
         )
     return coverage, obstacle
 

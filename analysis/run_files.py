@@ -26,10 +26,9 @@ def arm_trace_columns(n: int, output=None) -> list[tuple]:
     def joints(name, unit, trace, first=0):
         return [(name.format(j + 1), unit, trace, first + j) for j in range(n)]
 
-    def coordinates(names, default, unit, trace):
-        if names is None:
-            return joints(default + "{}" + unit[1], unit[0], trace)
-        return [(name + unit[1], unit[0], trace, j) for j, name in enumerate(names)]
+    def coordinates(names, default, suffix, unit, trace):
+        names = names or [f"{default}{j + 1}" for j in range(n)]
+        return [(name + suffix, unit, trace, j) for j, name in enumerate(names)]
 
     x_names = getattr(output, "coordinates", None)
     ref_names = getattr(output, "reference_coordinates", None)
@@ -38,10 +37,10 @@ def arm_trace_columns(n: int, output=None) -> list[tuple]:
         *joints("theta{}", "rad", "theta"),
         *joints("theta{}_dot", "rad/s", "theta_dot"),
         *joints("torque{}", "N m", "torque"),
-        *coordinates(x_names, "x", ("rad", ""), "x"),
-        *coordinates(x_names, "x", ("rad/s", "_dot"), "x_rate"),
-        *coordinates(ref_names, "x_ref", ("rad", ""), "x_ref"),
-        *coordinates(ref_names, "x_ref", ("rad/s", "_dot"), "x_ref_rate"),
+        *coordinates(x_names, "x", "", "rad", "x"),
+        *coordinates(x_names, "x", "_dot", "rad/s", "x_rate"),
+        *coordinates(ref_names, "x_ref", "", "rad", "x_ref"),
+        *coordinates(ref_names, "x_ref", "_dot", "rad/s", "x_ref_rate"),
         *joints("theta_d{}", "rad", "theta_d"),
         *joints("theta_r{}", "rad", "theta_r"),
         ("tau", "s", "tau", None),

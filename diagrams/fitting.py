@@ -220,15 +220,13 @@ def k_for_reference(scenario: Scenario) -> Scenario:
         "start": scenario.theta_initial(),
         "goal": np.asarray(scenario.reference.waypoints[-1], dtype=float),
     }
+    torus = region_fit.torus_checks_apply(scenario)  # else the box and plane fits' rule
     regions = []
     for region in scenario.regions:
-        if not region_fit.torus_checks_apply(scenario):  # the box and plane fits' rule
+        if torus:
+            k, _ = choose_k(region, named, k_max=region.k)
+        else:
             k = min([region.k] + [0.98 * float(region.rho(p)) for p in named.values()])
-            lowered = k < region.k and k > 1.0
-            regions.append(dataclasses.replace(region, k=k) if lowered else region)
-            continue
-        k, _ = choose_k(region, named, k_max=region.k)
         # unchanged where k cannot be lowered: check_regions says why
-        lowered = k < region.k and k > 1.0
-        regions.append(dataclasses.replace(region, k=k) if lowered else region)
+        regions.append(dataclasses.replace(region, k=k) if region.k > k > 1.0 else region)
     return scenario.replace(regions=regions)

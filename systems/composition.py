@@ -94,9 +94,9 @@ class PolarMap:
             values = [float(c) for c in center if not isinstance(c, bool | str)]
         except (TypeError, ValueError):
             values = []
-        if len(values) != len(self.coordinates) or len(values) != len(center):
-            raise ValueError(f"the polar map's centre must be two finite numbers, got {center!r}")
-        if not all(math.isfinite(c) for c in values):
+        if not (len(values) == len(center) == len(self.coordinates)) or not all(
+            math.isfinite(c) for c in values
+        ):
             raise ValueError(f"the polar map's centre must be two finite numbers, got {center!r}")
         self.center = tuple(values)
 
@@ -233,7 +233,7 @@ class Transform:
         self.regions = regions
         self.output_map = output_map(default_output(regions) if output is None else output, regions)
         self.output_map.check(n)
-        self.output = self.output_map.name
+        self._polar = self.output_map.name == "polar"  # once, not on every evaluation
         self.center = getattr(self.output_map, "center", regions[0].theta0)
         self.num_joints = n
         # The 2 x 2 kernels, chosen by the regions' shape: the paper's closed forms.
@@ -252,7 +252,7 @@ class Transform:
         return (
             len(self.regions) == 1
             and self._planar
-            and self.output_map.name == "polar"
+            and self._polar
             and self.center == self.regions[0].theta0
         )
 
@@ -264,7 +264,7 @@ class Transform:
     def __repr__(self) -> str:
         return (
             f"Transform({len(self.regions)} region(s), {self.num_joints} joints, "
-            f"output={self.output!r})"
+            f"output={self.output_map.name!r})"
         )
 
     # --- any region ------------------------------------------------------
@@ -349,7 +349,7 @@ class Transform:
                 break
         if y is None:
             y = (q1, q2, v1, v2, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0)
-        if self.output_map.name == "identity":
+        if not self._polar:
             return y
         y1, y2, w1, w2, j11, j12, j21, j22, hd1, hd2 = y
         phi, r, phi_dot, r_dot = _polar_of(self.center, y1, y2, w1, w2)
@@ -373,7 +373,7 @@ class Transform:
         """theta = psi^-1(x) and its rate: four floats. D_i^-1 where P^-1(x)
         lies in S2_i (D_i maps S2_i minus S1_i onto S2_i minus theta0_i), the
         identity elsewhere."""
-        if self.output_map.name == "polar":
+        if self._polar:
             c, s = math.cos(x1), math.sin(x1)
             y1, y2 = self.center[0] + x2 * c, self.center[1] + x2 * s
             w1, w2 = x_rate2 * c - x2 * x_rate1 * s, x_rate2 * s + x2 * x_rate1 * c

@@ -139,9 +139,10 @@ class EllipsoidRegion:
         object.__setattr__(self, "_L", L)
         P = np.linalg.pinv(L) @ L
         if np.linalg.matrix_rank(P) != L.shape[0]:
-            key = given[0] if given[0] != "semi_axes" else "semi_axes"
             raise ScenarioError(
-                f"region.{key}", getattr(self, key), "gives no region: its axes are too uneven"
+                f"region.{given[0]}",
+                getattr(self, given[0]),
+                "gives no region: its axes are too uneven",
             )
         object.__setattr__(self, "_P", P)
         object.__setattr__(self, "_a2", solve_a2(self.k))
