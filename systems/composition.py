@@ -41,7 +41,14 @@ from functools import partial
 import numpy as np
 
 from swerve.systems.ellipsoid import EllipsoidRegion, solve_a2, squeeze_terms, unsqueeze
-from swerve.systems.region import mu, mu_derivatives, psi_inverse_and_rate_terms, psi_terms
+from swerve.systems.region import (
+    inverse_kernel,
+    mu,
+    mu_derivatives,
+    psi_inverse_and_rate_terms,
+    psi_kernel,
+    psi_terms,
+)
 
 OUTPUT_MAPS = ("polar", "identity")
 """The output maps P of psi = P o D by name: "polar" (psi0 about the first
@@ -242,8 +249,8 @@ class Transform:
             self.terms, self.inverse_terms = self._planar_terms, self._planar_inverse_terms
             self.s1_ratio = self._planar_s1_ratio
             if self.is_paper:  # the paper's psi, with no composition in the hot path
-                self.terms = partial(psi_terms, regions[0])
-                self.inverse_terms = partial(psi_inverse_and_rate_terms, regions[0])
+                self.terms = partial(psi_kernel, *regions[0].planar)
+                self.inverse_terms = partial(inverse_kernel, *regions[0].planar)
 
     @property
     def is_paper(self) -> bool:

@@ -147,6 +147,10 @@ class EllipsoidRegion:
         object.__setattr__(self, "_P", P)
         object.__setattr__(self, "_a2", solve_a2(self.k))
         object.__setattr__(self, "_ellipse", ellipse)
+        planar = None
+        if ellipse is not None:
+            planar = tuple(float(v) for v in (*theta0, *ellipse, self.k, self._a2))
+        object.__setattr__(self, "_planar", planar)
 
     def _ellipse_matrix(self, theta0) -> tuple[np.ndarray, tuple]:
         """L and (a, b, phi0) of the paper's ellipse, checked."""
@@ -216,6 +220,13 @@ class EllipsoidRegion:
         L otherwise. The regions with it are the ones the paper's closed
         forms of psi serve."""
         return self._ellipse
+
+    @property
+    def planar(self) -> tuple[float, ...] | None:
+        """(theta01, theta02, a, b, phi0, k, a2) of an ellipse in two joints,
+        as floats: the parameters the compiled 2 x 2 kernels take
+        (swerve.systems.region); None for any other shape."""
+        return self._planar
 
     def replace(self, **changes) -> EllipsoidRegion:
         """dataclasses.replace, where giving the shape in one form drops the

@@ -33,11 +33,13 @@ from typing import NamedTuple
 import numpy as np
 
 from swerve.systems.ellipsoid import EllipsoidRegion
+from swerve.systems.jit import kernel
 
 
-def mu_derivatives(region: EllipsoidRegion, phi: float) -> tuple[float, float, float]:
-    """mu(phi) of (35) and its first and second derivatives in phi."""
-    a, b, phi0 = region.ellipse
+@kernel
+def mu_kernel(a, b, phi0, phi):
+    """mu(phi) of (35) and its first and second derivatives in phi, for the
+    ellipse (a, b, phi0)."""
     d = phi - phi0
     sd, cd = math.sin(d), math.cos(d)
     D = a * a * sd * sd + b * b * cd * cd
@@ -48,6 +50,12 @@ def mu_derivatives(region: EllipsoidRegion, phi: float) -> tuple[float, float, f
     mu1 = -0.5 * ab * D1 * D**-1.5
     mu2 = -0.5 * ab * (D2 * D**-1.5 - 1.5 * D1 * D1 * D**-2.5)
     return mu, mu1, mu2
+
+
+def mu_derivatives(region: EllipsoidRegion, phi: float) -> tuple[float, float, float]:
+    """mu(phi) of (35) and its first and second derivatives in phi."""
+    a, b, phi0 = region.ellipse
+    return mu_kernel(a, b, phi0, phi)
 
 
 def mu(region: EllipsoidRegion, phi: float) -> float:
@@ -77,13 +85,11 @@ def psi0_jacobian(region: EllipsoidRegion, theta) -> np.ndarray:
     return np.array([[-d2 / r2, d1 / r2], [d1 / r, d2 / r]])
 
 
-def nu_derivatives(region: EllipsoidRegion, r: float, phi: float):
-    """nu(r, phi) and its partial derivatives.
-
-    Returns (nu, nu_r, nu_phi, nu_rr, nu_rphi, nu_phiphi).
-    """
-    k, a2 = region.k, region.a2
-    m, m1, m2 = mu_derivatives(region, phi)
+@kernel
+def nu_kernel(a, b, phi0, k, a2, r, phi):
+    """nu(r, phi) and its partial derivatives for the ellipse (a, b, phi0)
+    and the squeeze's k, a2: (nu, nu_r, nu_phi, nu_rr, nu_rphi, nu_phiphi)."""
+    m, m1, m2 = mu_kernel(a, b, phi0, phi)
     K, K1, K2 = k * m, k * m1, k * m2
     if r >= K:
         return r, 1.0, 0.0, 0.0, 0.0, 0.0
@@ -101,20 +107,26 @@ def nu_derivatives(region: EllipsoidRegion, r: float, phi: float):
     return nu, nu_r, nu_phi, nu_rr, nu_rphi, nu_phiphi
 
 
+def nu_derivatives(region: EllipsoidRegion, r: float, phi: float):
+    """nu(r, phi) and its partial derivatives.
+
+    Returns (nu, nu_r, nu_phi, nu_rr, nu_rphi, nu_phiphi).
+    """
+    return nu_kernel(*region.planar[2:], r, phi)
+
+
 def psi(region: EllipsoidRegion, theta) -> np.ndarray:
     """The coordinate transformation (14): theta -> x = (phi, nu)."""
     phi, r = psi0(region, theta)
     return np.array([phi, nu_derivatives(region, r, phi)[0]])
 
 
-def psi_terms(region: EllipsoidRegion, q1: float, q2: float, v1: float, v2: float) -> tuple:
-    """x, x_dot, J (row-major) and h of psi at theta = (q1, q2), theta_dot = (v1, v2).
-
-    The hot-path form of psi_jacobian_and_h: floats in, a flat tuple of ten
-    floats out (phi, nu, phi_dot, nu_dot, J11, J12, J21, J22, h1, h2).
-    """
-    d1 = q1 - region.theta0[0]
-    d2 = q2 - region.theta0[1]
+@kernel
+def psi_kernel(t01, t02, a, b, phi0, k, a2, q1, q2, v1, v2):
+    """psi_terms of the region whose parameters (EllipsoidRegion.planar) are
+    (t01, t02, a, b, phi0, k, a2): the compiled hot path."""
+    d1 = q1 - t01
+    d2 = q2 - t02
     r2 = d1 * d1 + d2 * d2
     r = math.sqrt(r2)
     phi = math.atan2(d2, d1)
@@ -127,7 +139,7 @@ def psi_terms(region: EllipsoidRegion, q1: float, q2: float, v1: float, v2: floa
     # theta_dot' H_r theta_dot = r phi_dot^2, theta_dot' H_phi theta_dot = -2 r_dot phi_dot / r.
     hr = r * phi_dot * phi_dot
     hphi = -2.0 * r_dot * phi_dot / r
-    nu, nu_r, nu_phi, nu_rr, nu_rphi, nu_phiphi = nu_derivatives(region, r, phi)
+    nu, nu_r, nu_phi, nu_rr, nu_rphi, nu_phiphi = nu_kernel(a, b, phi0, k, a2, r, phi)
     return (
         phi,
         nu,
@@ -144,6 +156,15 @@ def psi_terms(region: EllipsoidRegion, q1: float, q2: float, v1: float, v2: floa
         + nu_r * hr
         + nu_phi * hphi,
     )
+
+
+def psi_terms(region: EllipsoidRegion, q1: float, q2: float, v1: float, v2: float) -> tuple:
+    """x, x_dot, J (row-major) and h of psi at theta = (q1, q2), theta_dot = (v1, v2).
+
+    The hot-path form of psi_jacobian_and_h: floats in, a flat tuple of ten
+    floats out (phi, nu, phi_dot, nu_dot, J11, J12, J21, J22, h1, h2).
+    """
+    return psi_kernel(*region.planar, q1, q2, v1, v2)
 
 
 def psi_jacobian_and_h(region: EllipsoidRegion, theta, theta_dot):
@@ -174,21 +195,14 @@ class InverseRadius(NamedTuple):
     w: float
 
 
-def r_of_nu_derivatives(region: EllipsoidRegion, phi: float, nu: float):
-    """The inverse radius r(phi, nu) and what the time scaling needs of it.
-
-    r(phi, nu) = k mu (1 - arctan(a2 (1 - nu / (k mu))) / a2) for nu < k mu,
-    r = nu beyond (docs/reading.md, section 3). Returns an InverseRadius: r, r_phi, r_nu,
-    r_nunu and the partials of r_phi, r_nu and r_nunu in phi and nu
-    (r_phi_phi, r_phi_nu, r_nu_phi, r_nunu_phi, r_nunu_nu; r_nu_nu is
-    r_nunu), plus mu, K = k mu, K1 = dK/dphi and w = 1 - nu / (k mu) (0
-    outside S2).
-    """
-    k, a2 = region.k, region.a2
-    m, m1, m2 = mu_derivatives(region, phi)
+@kernel
+def r_of_nu_kernel(a, b, phi0, k, a2, phi, nu):
+    """The fields of InverseRadius, as a flat tuple, for the ellipse
+    (a, b, phi0) and the squeeze's k, a2."""
+    m, m1, m2 = mu_kernel(a, b, phi0, phi)
     K, K1, K2 = k * m, k * m1, k * m2
     if nu >= K:
-        return InverseRadius(nu, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, m, K, K1, 0.0)
+        return (nu, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, m, K, K1, 0.0)
     w = 1.0 - nu / K
     dw_dnu = -1.0 / K
     dw_dphi = nu * K1 / (K * K)
@@ -206,9 +220,34 @@ def r_of_nu_derivatives(region: EllipsoidRegion, phi: float, nu: float):
     r_phi_phi = K2 * mm - K1 * dq_dphi * nu / K
     r_nunu_nu = dp_dw * dw_dnu / K
     r_nunu_phi = dp_dw * dw_dphi / K - p * K1 / (K * K)
-    return InverseRadius(
-        r, r_phi, r_nu, r_nunu, r_phi_phi, r_phi_nu, dq_dphi, r_nunu_phi, r_nunu_nu, m, K, K1, w
+    return (
+        r,
+        r_phi,
+        r_nu,
+        r_nunu,
+        r_phi_phi,
+        r_phi_nu,
+        dq_dphi,
+        r_nunu_phi,
+        r_nunu_nu,
+        m,
+        K,
+        K1,
+        w,
     )
+
+
+def r_of_nu_derivatives(region: EllipsoidRegion, phi: float, nu: float) -> InverseRadius:
+    """The inverse radius r(phi, nu) and what the time scaling needs of it.
+
+    r(phi, nu) = k mu (1 - arctan(a2 (1 - nu / (k mu))) / a2) for nu < k mu,
+    r = nu beyond (docs/reading.md, section 3). Returns an InverseRadius: r, r_phi, r_nu,
+    r_nunu and the partials of r_phi, r_nu and r_nunu in phi and nu
+    (r_phi_phi, r_phi_nu, r_nu_phi, r_nunu_phi, r_nunu_nu; r_nu_nu is
+    r_nunu), plus mu, K = k mu, K1 = dK/dphi and w = 1 - nu / (k mu) (0
+    outside S2).
+    """
+    return InverseRadius(*r_of_nu_kernel(*region.planar[2:], phi, nu))
 
 
 def psi_inverse(region: EllipsoidRegion, x) -> np.ndarray:
@@ -218,31 +257,34 @@ def psi_inverse(region: EllipsoidRegion, x) -> np.ndarray:
     return np.array([region.theta0[0] + r * math.cos(phi), region.theta0[1] + r * math.sin(phi)])
 
 
-def r_of_nu_first(region: EllipsoidRegion, phi: float, nu: float) -> tuple[float, float, float]:
-    """(r, r_phi, r_nu) of the inverse radius: the first-order part of
-    r_of_nu_derivatives, for the feedforward time scaling's hot path."""
-    m, m1, _ = mu_derivatives(region, phi)
-    K, K1 = region.k * m, region.k * m1
+@kernel
+def inverse_kernel(t01, t02, a, b, phi0, k, a2, phi, nu, phi_rate, nu_rate):
+    """psi_inverse_and_rate_terms of the region whose parameters
+    (EllipsoidRegion.planar) are (t01, t02, a, b, phi0, k, a2): the
+    compiled hot path. From the first-order part of the inverse radius,
+    (r, r_phi, r_nu)."""
+    m, m1, _ = mu_kernel(a, b, phi0, phi)
+    K, K1 = k * m, k * m1
     if nu >= K:
-        return nu, 0.0, 1.0
-    a2 = region.a2
-    w = 1.0 - nu / K
-    g = math.atan(a2 * w) / a2
-    q = 1.0 / (1.0 + a2 * a2 * w * w)
-    return K * (1.0 - g), K1 * (1.0 - g - q * nu / K), q
+        r, r_phi, r_nu = nu, 0.0, 1.0
+    else:
+        w = 1.0 - nu / K
+        g = math.atan(a2 * w) / a2
+        q = 1.0 / (1.0 + a2 * a2 * w * w)
+        r, r_phi, r_nu = K * (1.0 - g), K1 * (1.0 - g - q * nu / K), q
+    c, s = math.cos(phi), math.sin(phi)
+    r_rate = r_phi * phi_rate + r_nu * nu_rate
+    return (
+        t01 + r * c,
+        t02 + r * s,
+        r_rate * c - r * s * phi_rate,
+        r_rate * s + r * c * phi_rate,
+    )
 
 
 def psi_inverse_and_rate_terms(region: EllipsoidRegion, phi, nu, phi_rate, nu_rate) -> tuple:
     """theta = psi^-1(phi, nu) and its rate, as four floats (hot-path form)."""
-    r, r_phi, r_nu = r_of_nu_first(region, phi, nu)
-    c, s = math.cos(phi), math.sin(phi)
-    r_rate = r_phi * phi_rate + r_nu * nu_rate
-    return (
-        region.theta0[0] + r * c,
-        region.theta0[1] + r * s,
-        r_rate * c - r * s * phi_rate,
-        r_rate * s + r * c * phi_rate,
-    )
+    return inverse_kernel(*region.planar, phi, nu, phi_rate, nu_rate)
 
 
 def psi_inverse_and_rate(region: EllipsoidRegion, x, x_rate):

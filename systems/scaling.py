@@ -29,7 +29,8 @@ import numpy as np
 
 from swerve.systems.composition import Transform, as_transform
 from swerve.systems.ellipsoid import EllipsoidRegion
-from swerve.systems.region import r_of_nu_derivatives
+from swerve.systems.jit import kernel
+from swerve.systems.region import r_of_nu_kernel
 
 
 def feedforward_scale_flat(transform: Transform | EllipsoidRegion, *reference_and_vmax) -> float:
@@ -128,6 +129,34 @@ def reference_acceleration(
     return tuple((ai / s - vi * ds / (s * s)) / s for ai, vi in zip(a, v, strict=True))
 
 
+@kernel
+def alpha_kernel(a, b, phi0, k, a2, phi, nu):
+    """alpha_terms for the ellipse (a, b, phi0) and the squeeze's k, a2."""
+    _, r_phi, q, r_nunu, r_phi_phi, r_phi_nu, r_nu_phi, r_nunu_phi, r_nunu_nu, _, K, K1, w = (
+        r_of_nu_kernel(a, b, phi0, k, a2, phi, nu)
+    )
+    if w <= 0.0:
+        # Outside S2: r_phi = 0, r_nu = 1, dr_nu/dnu = 0, alpha1 = alpha2 = 1.
+        return 1.0, 1.0, 0.0, 0.0, 0.0, 0.0
+    sigma = math.sqrt(r_nunu)
+    # Partials of w * sigma, written without dividing by sigma, which vanishes
+    # on the boundary of S2: w / (2 sigma) = sqrt(w K / 2) / (2 a2 q).
+    w_over_2sigma = math.sqrt(0.5 * w * K) / (2.0 * a2 * q)
+    dws_phi = sigma * nu * K1 / (K * K) + w_over_2sigma * r_nunu_phi
+    dws_nu = -sigma / K + w_over_2sigma * r_nunu_nu
+    n2 = r_phi * r_phi + 1.0
+    A1 = math.exp(-1.2 * k * w * sigma) * math.sqrt(n2) / q
+    A2 = math.exp(-w * sigma) / q
+    return (
+        A1,
+        A2,
+        A1 * (-1.2 * k * dws_phi + r_phi * r_phi_phi / n2 - r_nu_phi / q),
+        A1 * (-1.2 * k * dws_nu + r_phi * r_phi_nu / n2 - r_nunu / q),
+        A2 * (-dws_phi - r_nu_phi / q),
+        A2 * (-dws_nu - r_nunu / q),
+    )
+
+
 def alpha_terms(region: EllipsoidRegion, phi: float, nu: float) -> tuple:
     """The x-dependent parts of s1, s2 and their gradients in x = (phi, nu).
 
@@ -136,36 +165,14 @@ def alpha_terms(region: EllipsoidRegion, phi: float, nu: float) -> tuple:
     (A1, A2, dA1/dphi, dA1/dnu, dA2/dphi, dA2/dnu); (1, 1, 0, 0, 0, 0)
     outside S2.
     """
-    d = r_of_nu_derivatives(region, phi, nu)
-    w = d.w
-    if w <= 0.0:
-        # Outside S2: r_phi = 0, r_nu = 1, dr_nu/dnu = 0, alpha1 = alpha2 = 1.
-        return 1.0, 1.0, 0.0, 0.0, 0.0, 0.0
-    k, a2, K = region.k, region.a2, d.K
-    q = d.r_nu
-    r_phi = d.r_phi
-    sigma = math.sqrt(d.r_nunu)
-    # Partials of w * sigma, written without dividing by sigma, which vanishes
-    # on the boundary of S2: w / (2 sigma) = sqrt(w K / 2) / (2 a2 q).
-    w_over_2sigma = math.sqrt(0.5 * w * K) / (2.0 * a2 * q)
-    dws_phi = sigma * nu * d.K1 / (K * K) + w_over_2sigma * d.r_nunu_phi
-    dws_nu = -sigma / K + w_over_2sigma * d.r_nunu_nu
-    n2 = r_phi * r_phi + 1.0
-    A1 = math.exp(-1.2 * k * w * sigma) * math.sqrt(n2) / q
-    A2 = math.exp(-w * sigma) / q
-    return (
-        A1,
-        A2,
-        A1 * (-1.2 * k * dws_phi + r_phi * d.r_phi_phi / n2 - d.r_nu_phi / q),
-        A1 * (-1.2 * k * dws_nu + r_phi * d.r_phi_nu / n2 - d.r_nunu / q),
-        A2 * (-dws_phi - d.r_nu_phi / q),
-        A2 * (-dws_nu - d.r_nunu / q),
-    )
+    return alpha_kernel(*region.planar[2:], phi, nu)
 
 
-def feedback_terms_flat(region: EllipsoidRegion, phi, nu, phi_dot, nu_dot, g1, g2) -> tuple:
-    """(s1, s2, a1, a2, B11, B22) of (22)-(32) from floats (the hot-path form)."""
-    A1, A2, dA1_phi, dA1_nu, dA2_phi, dA2_nu = alpha_terms(region, phi, nu)
+@kernel
+def feedback_kernel(a, b, phi0, k, a2, phi, nu, phi_dot, nu_dot, g1, g2):
+    """feedback_terms_flat for the ellipse (a, b, phi0) and the squeeze's
+    k, a2 (EllipsoidRegion.planar[2:]): the compiled hot path."""
+    A1, A2, dA1_phi, dA1_nu, dA2_phi, dA2_nu = alpha_kernel(a, b, phi0, k, a2, phi, nu)
     abs1, abs2 = abs(phi_dot), abs(nu_dot)
     beta1 = g1 if abs1 > 1.0 else 0.0
     beta2 = g2 if abs2 > 1.0 else 0.0
@@ -179,6 +186,11 @@ def feedback_terms_flat(region: EllipsoidRegion, phi, nu, phi_dot, nu_dot, g1, g
         s1 * s1 + 2.0 * s1 * beta1 * (abs1 - 1.0) * abs1,
         s2 * s2 + 2.0 * s2 * beta2 * (abs2 - 1.0) * abs2,
     )
+
+
+def feedback_terms_flat(region: EllipsoidRegion, phi, nu, phi_dot, nu_dot, g1, g2) -> tuple:
+    """(s1, s2, a1, a2, B11, B22) of (22)-(32) from floats (the hot-path form)."""
+    return feedback_kernel(*region.planar[2:], phi, nu, phi_dot, nu_dot, g1, g2)
 
 
 def feedback_scales(region: EllipsoidRegion, x, x_dot, gamma):
@@ -236,6 +248,7 @@ GOVERNOR_SIGMA_CAP = 1.0 - 1e-9
 discretisation (the summary reports when it does)."""
 
 
+@kernel
 def governed_scale(
     theta_dot1, theta_dot2, vmax, p=GOVERNOR_P, q=GOVERNOR_Q, cap=GOVERNOR_SIGMA_CAP
 ):
@@ -252,14 +265,16 @@ def governed_scale(
     if big == 0.0:
         return 1.0, 0.0, 0.0, False
     # sigma^p without overflow: big^p ((u1/big)^p + (u2/big)^p).
-    sigma_p = big**p * ((u1 / big) ** p + (u2 / big) ** p) if big < 1e30 else math.inf
-    cap_p = cap**p
+    # Float exponents: pow, as Python raises a float to an int (swerve.systems.jit).
+    fp = float(p)
+    sigma_p = big**fp * ((u1 / big) ** fp + (u2 / big) ** fp) if big < 1e30 else math.inf
+    cap_p = cap**fp
     if sigma_p >= cap_p:
         return (1.0 - cap_p) ** (-q), 0.0, 0.0, True
     s = (1.0 - sigma_p) ** (-q)
     c = q * p * s ** ((q + 1.0) / q) / vmax
-    g1 = c * math.copysign(u1 ** (p - 1), theta_dot1)
-    g2 = c * math.copysign(u2 ** (p - 1), theta_dot2)
+    g1 = c * math.copysign(u1 ** (fp - 1.0), theta_dot1)
+    g2 = c * math.copysign(u2 ** (fp - 1.0), theta_dot2)
     return s, g1, g2, False
 
 
@@ -273,10 +288,21 @@ def governed_terms_flat(
     x_dot1, x_dot2, J11, J12, J21, J22, h1, h2, vmax, p=GOVERNOR_P, q=GOVERNOR_Q
 ) -> tuple:
     """(s1, s2, a1, a2, B11, B12, B21, B22) of the rate-governed time scale,
-    from x_dot, J (row-major) and h of psi (floats; the hot-path form)."""
+    from x_dot, J (row-major) and h of psi (floats; the hot-path form).
+
+    Raises:
+        ArithmeticError: J is singular.
+    """
     det = J11 * J22 - J12 * J21
     if not math.isfinite(det) or det == 0.0:
         raise ArithmeticError(f"the Jacobian of psi is singular (det J = {det})")
+    return governed_kernel(x_dot1, x_dot2, J11, J12, J21, J22, h1, h2, vmax, p, q)
+
+
+@kernel
+def governed_kernel(x_dot1, x_dot2, J11, J12, J21, J22, h1, h2, vmax, p, q):
+    """governed_terms_flat for a regular J: the compiled hot path."""
+    det = J11 * J22 - J12 * J21
     # theta_dot = J^-1 x_dot.
     td1 = (J22 * x_dot1 - J12 * x_dot2) / det
     td2 = (J11 * x_dot2 - J21 * x_dot1) / det

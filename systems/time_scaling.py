@@ -9,6 +9,7 @@ s1 = s2 = 1, a = 0, B = I), which is how the diagram builds the paper's
 from __future__ import annotations
 
 import math
+from functools import partial
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -19,7 +20,7 @@ from swerve.systems.ellipsoid import EllipsoidRegion
 from swerve.systems.scaling import (
     GOVERNOR_P,
     GOVERNOR_Q,
-    feedback_terms_flat,
+    feedback_kernel,
     feedforward_scale_flat,
     governed_wire_terms,
     reference_acceleration,
@@ -259,6 +260,8 @@ class FeedbackTimeScaling(_FeedbackTerms):
             raise ValueError(f"gamma must be two finite numbers >= 0, got {gamma!r}")
         self._region = region
         self._gamma = gamma
+        if enabled:  # the compiled kernel, the region's parameters bound once
+            self._kernel = partial(feedback_kernel, *region.planar[2:])
         self._enabled = bool(enabled)
         self._identity = identity_terms(num_joints)
         self._x_state = self.DeclareVectorInputPort("x_state", 2 * num_joints)
@@ -272,9 +275,7 @@ class FeedbackTimeScaling(_FeedbackTerms):
         if not self._enabled:
             return self._identity
         phi, nu, phi_dot, nu_dot = self._x_state.Eval(context).tolist()
-        s1, s2, a1, a2, b11, b22 = feedback_terms_flat(
-            self._region, phi, nu, phi_dot, nu_dot, *self._gamma
-        )
+        s1, s2, a1, a2, b11, b22 = self._kernel(phi, nu, phi_dot, nu_dot, *self._gamma)
         return (s1, s2, a1, a2, b11, 0.0, 0.0, b22)
 
 

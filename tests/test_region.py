@@ -272,5 +272,15 @@ def test_first_order_inverse_radius_agrees_with_the_full_one():
     for _ in range(200):
         phi = rng.uniform(-math.pi, math.pi)
         nu = rng.uniform(-0.2, 1.5) * REGION.k * R.mu(REGION, phi)
+        phi_rate, nu_rate = rng.normal(size=2)
         d = R.r_of_nu_derivatives(REGION, phi, nu)
-        assert R.r_of_nu_first(REGION, phi, nu) == pytest.approx((d.r, d.r_phi, d.r_nu), rel=1e-14)
+        c, s = math.cos(phi), math.sin(phi)
+        r_rate = d.r_phi * phi_rate + d.r_nu * nu_rate
+        expected = (
+            REGION.theta0[0] + d.r * c,
+            REGION.theta0[1] + d.r * s,
+            r_rate * c - d.r * s * phi_rate,
+            r_rate * s + d.r * c * phi_rate,
+        )
+        got = R.psi_inverse_and_rate_terms(REGION, phi, nu, phi_rate, nu_rate)
+        assert got == pytest.approx(expected, rel=1e-14, abs=1e-15)
