@@ -129,8 +129,9 @@ class PdController(LeafSystem):
         output.SetFromVector(v)
 
 
-def linearized_acceleration(v, feedback_terms, linearization) -> np.ndarray:
-    """u_theta = J^-1 (B^-1 (v - a) - h), from (5) and (25), in closed form.
+def linearized_acceleration(v, feedback_terms, linearization) -> tuple[float, ...]:
+    """u_theta = J^-1 (B^-1 (v - a) - h), from (5) and (25), in closed form:
+    n floats.
 
     Args:
         v: the PD law's output (n).
@@ -161,10 +162,10 @@ def linearized_acceleration(v, feedback_terms, linearization) -> np.ndarray:
     det = J11 * J22 - J12 * J21
     if not math.isfinite(det) or det == 0.0:
         raise RuntimeError(f"the Jacobian of psi is singular (det J = {det})")
-    return np.array([(J22 * u1 - J12 * u2) / det, (J11 * u2 - J21 * u1) / det])
+    return (J22 * u1 - J12 * u2) / det, (J11 * u2 - J21 * u1) / det
 
 
-def _linearized_acceleration_n(v, feedback_terms, linearization) -> np.ndarray:
+def _linearized_acceleration_n(v, feedback_terms, linearization) -> tuple[float, ...]:
     """linearized_acceleration for n joints, by two linear solves."""
     n = len(v)
     a, B = np.asarray(feedback_terms[:n]), np.asarray(feedback_terms[n:]).reshape(n, n)
@@ -173,7 +174,7 @@ def _linearized_acceleration_n(v, feedback_terms, linearization) -> np.ndarray:
         det = float(np.linalg.det(matrix))
         if not math.isfinite(det) or det == 0.0:
             raise RuntimeError(f"{name} is singular (det = {det})")
-    return np.linalg.solve(J, np.linalg.solve(B, np.asarray(v) - a) - h)
+    return tuple(np.linalg.solve(J, np.linalg.solve(B, np.asarray(v) - a) - h).tolist())
 
 
 class LinearizedAcceleration(LeafSystem):

@@ -46,24 +46,26 @@ class PiecewiseLinearPath:
         self.times = tuple(times)
         self.waypoints = waypoints
         self.num_joints = waypoints.shape[1]
-        self._rest = (0.0,) * self.num_joints
-        self._points = [tuple(float(v) for v in p) for p in waypoints]
+        points = [tuple(float(v) for v in p) for p in waypoints]
+        self._points = points
         self._slopes = [
             tuple(float(v) for v in (waypoints[i + 1] - waypoints[i]) / (times[i + 1] - times[i]))
             for i in range(len(times) - 1)
         ]
+        rest = (0.0,) * self.num_joints
+        self._held = ((*points[0], *rest), (*points[-1], *rest))  # before and after
 
     def terms(self, t: float) -> tuple[float, ...]:
         """(theta_r, then its rate) at t, 2n floats (hot-path form)."""
         times = self.times
         if t < times[0]:
-            return (*self._points[0], *self._rest)
+            return self._held[0]
         i = bisect.bisect_right(times, t) - 1
         if i >= len(self._slopes):
-            return (*self._points[-1], *self._rest)
-        points, slopes = self._points[i], self._slopes[i]
+            return self._held[1]
+        slopes = self._slopes[i]
         dt = t - times[i]
-        return (*(p + w * dt for p, w in zip(points, slopes, strict=True)), *slopes)
+        return (*[p + w * dt for p, w in zip(self._points[i], slopes, strict=True)], *slopes)
 
     def value_and_rate(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """theta_r(t) and d theta_r / dt."""

@@ -44,7 +44,7 @@ def feedforward_scale_flat(transform: Transform | EllipsoidRegion, *reference_an
     *reference, vmax = reference_and_vmax
     transform = as_transform(transform)
     t = transform.inverse_terms(*reference)
-    return max(1.0, max(abs(v) for v in t[transform.num_joints :]) / vmax)
+    return max(1.0, max(map(abs, t[transform.num_joints :])) / vmax)
 
 
 def feedforward_scale(transform: Transform | EllipsoidRegion, x_r, x_r_rate_tau, vmax: float):
