@@ -40,7 +40,13 @@ from functools import partial
 
 import numpy as np
 
-from swerve.systems.ellipsoid import EllipsoidRegion, solve_a2, squeeze_terms, unsqueeze
+from swerve.systems.ellipsoid import (
+    EllipsoidRegion,
+    inverse_rate_kernel,
+    rho_kernel,
+    solve_a2,
+    squeeze_terms,
+)
 from swerve.systems.region import (
     inverse_kernel,
     mu,
@@ -279,8 +285,9 @@ class Transform:
     def _holding(self, theta):
         """The region whose S2 holds theta (rho < k), or None. D maps each S2
         onto itself, so the same region holds y = D(theta)."""
+        theta = np.asarray(theta, dtype=float)
         for region in self.regions:
-            if region.rho(theta) < region.k:
+            if rho_kernel(region._theta0, region._L, theta) < region.k:
                 return region
         return None
 
@@ -316,9 +323,10 @@ class Transform:
         region = self._holding(y)
         if region is None:
             return (*y.tolist(), *rate.tolist())
-        theta = unsqueeze(region, y)
-        _, J, _ = squeeze_terms(region, theta, np.zeros(n), strict=False)
-        return (*theta.tolist(), *np.linalg.solve(J, rate).tolist())
+        theta, theta_rate = inverse_rate_kernel(
+            region._theta0, region._L, region._P, region.k, region.a2, y, rate
+        )
+        return (*theta.tolist(), *theta_rate.tolist())
 
     def inverse(self, x) -> np.ndarray:
         """theta = psi^-1(x), without its rate."""

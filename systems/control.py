@@ -11,6 +11,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import MatrixGain
 
 from swerve.systems.checks import ScenarioError, number_or_vector
+from swerve.systems.jit import kernel
 from swerve.systems.region import wrap_angle
 
 PAPER_KP = 200.0
@@ -170,11 +171,21 @@ def _linearized_acceleration_n(v, feedback_terms, linearization) -> tuple[float,
     n = len(v)
     a, B = np.asarray(feedback_terms[:n]), np.asarray(feedback_terms[n:]).reshape(n, n)
     J, h = np.asarray(linearization[: n * n]).reshape(n, n), np.asarray(linearization[n * n :])
-    for name, matrix in (("the time scaling's B", B), ("the Jacobian of psi", J)):
-        det = float(np.linalg.det(matrix))
+    det_b, det_j, u = _acceleration_kernel(np.asarray(v, dtype=float), a, B, J, h)
+    for name, det in (("the time scaling's B", det_b), ("the Jacobian of psi", det_j)):
         if not math.isfinite(det) or det == 0.0:
             raise RuntimeError(f"{name} is singular (det = {det})")
-    return tuple(np.linalg.solve(J, np.linalg.solve(B, np.asarray(v) - a) - h).tolist())
+    return tuple(u.tolist())
+
+
+@kernel
+def _acceleration_kernel(v, a, B, J, h):
+    """(det B, det J, u_theta = J^-1 (B^-1 (v - a) - h)) of float arrays; u
+    is not computed (zeros) where B or J is singular."""
+    det_b, det_j = np.linalg.det(B), np.linalg.det(J)
+    if not (np.isfinite(det_b) and np.isfinite(det_j)) or det_b == 0.0 or det_j == 0.0:
+        return det_b, det_j, np.zeros(len(v))
+    return det_b, det_j, np.linalg.solve(J, np.linalg.solve(B, v - a) - h)
 
 
 class LinearizedAcceleration(LeafSystem):

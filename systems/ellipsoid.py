@@ -27,6 +27,7 @@ import math
 import numpy as np
 
 from swerve.systems.checks import MIN_AXIS_LENGTH, ScenarioError, check_array, number
+from swerve.systems.jit import kernel
 
 
 def _value(x) -> float:
@@ -136,7 +137,7 @@ class EllipsoidRegion:
             ellipse = _ellipse_of(L, self.semi_axes, self.axes)
         object.__setattr__(self, "theta0", tuple(theta0.tolist()))
         object.__setattr__(self, "_theta0", theta0)  # as an array, once (the hot path)
-        object.__setattr__(self, "_L", L)
+        object.__setattr__(self, "_L", np.ascontiguousarray(L, dtype=float))
         P = np.linalg.pinv(L) @ L
         if np.linalg.matrix_rank(P) != L.shape[0]:
             raise ScenarioError(
@@ -144,7 +145,7 @@ class EllipsoidRegion:
                 getattr(self, given[0]),
                 "gives no region: its axes are too uneven",
             )
-        object.__setattr__(self, "_P", P)
+        object.__setattr__(self, "_P", np.ascontiguousarray(P))
         object.__setattr__(self, "_a2", solve_a2(self.k))
         object.__setattr__(self, "_ellipse", ellipse)
         planar = None
@@ -291,7 +292,13 @@ def _ellipse_of(L: np.ndarray, semi_axes, axes) -> tuple[float, float, float] | 
 
 def normalised_squeeze(region: EllipsoidRegion, rho):
     """(n, n', n'') of n(rho) = k - (k / a2) tan(a2 (1 - rho / k))."""
-    k, a2 = region.k, region.a2
+    normalised = _normalised if isinstance(rho, float) else _normalised.py_func
+    return normalised(region.k, region.a2, rho)
+
+
+@kernel
+def _normalised(k, a2, rho):
+    """normalised_squeeze of k and a2."""
     u = a2 * (1.0 - rho / k)
     t = np.tan(u)
     sec2 = 1.0 + t * t
@@ -301,6 +308,12 @@ def normalised_squeeze(region: EllipsoidRegion, rho):
 def squeeze(region: EllipsoidRegion, theta):
     """D(theta); raises ValueError inside S1 (rho <= 1), where D is undefined."""
     return squeeze_terms(region, theta, np.zeros(len(region.theta0)))[0]
+
+
+def _floats(*arrays) -> bool:
+    """Whether every array holds floats (the compiled kernels' inputs), not
+    AutoDiffXd (the functions as written serve those)."""
+    return all(a.dtype == np.float64 for a in arrays)
 
 
 def squeeze_terms(region: EllipsoidRegion, theta, theta_dot, *, strict: bool = True):
@@ -314,44 +327,79 @@ def squeeze_terms(region: EllipsoidRegion, theta, theta_dot, *, strict: bool = T
     theta = np.asarray(theta)
     theta_dot = np.asarray(theta_dot)
     n = len(region.theta0)
-    rho = region.rho(theta)
+    floats = _floats(theta, theta_dot)
+    rho = rho_kernel(region._theta0, region._L, theta) if floats else region.rho(theta)
     if _value(rho) >= region.k:
         return theta, np.eye(n), np.zeros(n)
     if _value(rho) <= (1.0 if strict else 0.0):
         raise ValueError(f"theta = {theta} lies in S1 (rho = {_value(rho):.4f} <= 1)")
-    L, P = region._L, region._P
-    w = theta - region._theta0
+    normal = normalised_squeeze(region, rho)
+    terms = squeeze_kernel if floats else squeeze_kernel.py_func
+    return terms(region._theta0, region._L, region._P, theta, theta_dot, rho, *normal)
+
+
+@kernel
+def squeeze_kernel(theta0, L, P, theta, theta_dot, rho, nu, nu1, nu2):
+    """squeeze_terms at rho = rho(theta) in (0, k), with (nu, nu1, nu2) =
+    normalised_squeeze there, for the region (theta0, L, P = L+ L):
+    compiled for float arrays, as written for AutoDiffXd."""
+    w = theta - theta0
     w_par = P @ w
-    nu, nu1, nu2 = normalised_squeeze(region, rho)
     f = nu / rho
-    f1 = (nu1 * rho - nu) / rho**2
-    f2 = nu2 / rho - 2.0 * (nu1 * rho - nu) / rho**3
+    f1 = (nu1 * rho - nu) / rho**2.0
+    f2 = nu2 / rho - 2.0 * (nu1 * rho - nu) / rho**3.0
     grad = L.T @ (L @ w) / rho
-    J = np.eye(n) - P + f * P + np.outer(f1 * w_par, grad)
+    J = np.eye(len(theta)) - P + f * P + np.outer(f1 * w_par, grad)
     rho_dot = grad @ theta_dot
     Lv = L @ theta_dot
     h = (
         2.0 * f1 * rho_dot * (P @ theta_dot)
-        + (f2 * rho_dot**2 + f1 * ((Lv @ Lv) / rho - rho_dot**2 / rho)) * w_par
+        + (f2 * rho_dot**2.0 + f1 * ((Lv @ Lv) / rho - rho_dot**2.0 / rho)) * w_par
     )
-    return region._theta0 + (w - w_par) + f * w_par, J, h
+    return theta0 + (w - w_par) + f * w_par, J, h
 
 
 def unsqueeze(region: EllipsoidRegion, y):
     """D^-1(y) in closed form: theta with D(theta) = y (theta0 itself, the image
     of all of S1's boundary, has none)."""
     y = np.asarray(y, dtype=float)
-    z = y - region._theta0
-    v = region._L @ z
-    t = float(np.sqrt(v @ v))  # = |L P z| = n(rho)
-    if t >= region.k:
+    return unsqueeze_kernel(region._theta0, region._L, region._P, region.k, region.a2, y)
+
+
+@kernel
+def unsqueeze_kernel(theta0, L, P, k, a2, y):
+    """unsqueeze for the region (theta0, L, P, k, a2)."""
+    z = y - theta0
+    v = L @ z
+    t = np.sqrt(v @ v)  # = |L P z| = n(rho)
+    if t >= k:
         return y
     if t == 0.0:
         raise ValueError("theta0 is the image of S1's whole boundary: D^-1 is undefined there")
-    k, a2 = region.k, region.a2
     rho = k * (1.0 - np.arctan(a2 * (k - t) / k) / a2)
-    z_par = region._P @ z
-    return region._theta0 + (z - z_par) + (rho / t) * z_par
+    z_par = P @ z
+    return theta0 + (z - z_par) + (rho / t) * z_par
+
+
+@kernel
+def inverse_rate_kernel(theta0, L, P, k, a2, y, y_rate):
+    """(theta = D^-1(y), its rate J^-1 y_rate) for the region (theta0, L, P,
+    k, a2), y inside S2 and off theta0: what psi^-1 needs in the hot path."""
+    theta = unsqueeze_kernel(theta0, L, P, k, a2, y)
+    v = L @ (theta - theta0)
+    rho = np.sqrt(v @ v)
+    if rho >= k:
+        return theta, y_rate
+    nu, nu1, nu2 = _normalised(k, a2, rho)
+    _, J, _ = squeeze_kernel(theta0, L, P, theta, np.zeros(len(y)), rho, nu, nu1, nu2)
+    return theta, np.linalg.solve(J, y_rate)
+
+
+@kernel
+def rho_kernel(theta0, L, theta):
+    """rho(theta) = |L (theta - theta0)| of float arrays."""
+    v = L @ (theta - theta0)
+    return np.sqrt(v @ v)
 
 
 def _axes_matrix(theta0, semi_axes, axes) -> np.ndarray:

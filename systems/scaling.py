@@ -327,31 +327,52 @@ def governed_kernel(x_dot1, x_dot2, J11, J12, J21, J22, h1, h2, vmax, p, q):
 def governed_scale_vector(theta_dot, vmax, p=GOVERNOR_P, q=GOVERNOR_Q, cap=GOVERNOR_SIGMA_CAP):
     """(s, g, capped) of governed_scale for any number of joints: the time
     scale and its gradient g = ds/dtheta_dot (an array)."""
-    theta_dot = np.asarray(theta_dot, dtype=float)
+    return governed_scale_kernel(np.asarray(theta_dot, dtype=float), vmax, p, q, cap)
+
+
+@kernel
+def governed_scale_kernel(theta_dot, vmax, p, q, cap):
+    """governed_scale_vector of a float array."""
     u = np.abs(theta_dot) / vmax
-    big = float(u.max()) if len(u) else 0.0
+    big = u.max() if len(u) else 0.0
     if big == 0.0:
         return 1.0, np.zeros_like(theta_dot), False
-    sigma_p = big**p * float(np.sum((u / big) ** p)) if big < 1e30 else math.inf
-    cap_p = cap**p
+    fp = float(p)  # float exponents, as in governed_scale
+    sigma_p = big**fp * np.sum((u / big) ** fp) if big < 1e30 else math.inf
+    cap_p = cap**fp
     if sigma_p >= cap_p:
         return (1.0 - cap_p) ** (-q), np.zeros_like(theta_dot), True
     s = (1.0 - sigma_p) ** (-q)
-    g = q * p * s ** ((q + 1.0) / q) / vmax * np.sign(theta_dot) * u ** (p - 1)
+    g = q * p * s ** ((q + 1.0) / q) / vmax * np.sign(theta_dot) * u ** (fp - 1.0)
     return s, g, False
 
 
 def governed_terms(x_dot, J, h, vmax, p=GOVERNOR_P, q=GOVERNOR_Q) -> tuple:
     """(s, a, B) of the rate-governed time scale for any number of joints,
     from x_dot, J and h of psi (arrays): the n-joint form of
-    governed_terms_flat, a = -s (g' J^-1 h) x_dot, B = s^2 I + s x_dot (J^-T g)'."""
-    x_dot, J, h = np.asarray(x_dot), np.asarray(J), np.asarray(h)
-    det = float(np.linalg.det(J))
+    governed_terms_flat, a = -s (g' J^-1 h) x_dot, B = s^2 I + s x_dot (J^-T g)'.
+
+    Raises:
+        ArithmeticError: J is singular.
+    """
+    x_dot, J, h = (np.ascontiguousarray(v, dtype=float) for v in (x_dot, J, h))
+    det, s, a, B = governed_kernel_n(x_dot, J, h, vmax, p, q)
     if not math.isfinite(det) or det == 0.0:
         raise ArithmeticError(f"the Jacobian of psi is singular (det J = {det})")
-    s, g, _ = governed_scale_vector(np.linalg.solve(J, x_dot), vmax, p, q)
-    w = np.linalg.solve(J.T, g)
-    return s, -s * float(w @ h) * x_dot, s * s * np.eye(len(x_dot)) + s * np.outer(x_dot, w)
+    return s, a, B
+
+
+@kernel
+def governed_kernel_n(x_dot, J, h, vmax, p, q):
+    """(det J, then governed_terms) of float arrays: the compiled hot path;
+    for a singular J (det J zero or not finite) nothing else is computed."""
+    n = len(x_dot)
+    det = np.linalg.det(J)
+    if not np.isfinite(det) or det == 0.0:
+        return det, 1.0, np.zeros(n), np.eye(n)
+    s, g, _ = governed_scale_kernel(np.linalg.solve(J, x_dot), vmax, p, q, GOVERNOR_SIGMA_CAP)
+    w = np.linalg.solve(np.ascontiguousarray(J.T), g)
+    return det, s, -s * (w @ h) * x_dot, s * s * np.eye(n) + s * np.outer(x_dot, w)
 
 
 def governed_wire_terms(x_dot, linearization, vmax, p=GOVERNOR_P, q=GOVERNOR_Q) -> tuple:

@@ -85,3 +85,60 @@ def test_the_governed_scale_compiled_agrees_with_as_written():
         draws.append((*x_dot, *J.ravel(), *rng.normal(size=2), 1.5, 8, 1.0))
     _agree(scaling.governed_kernel, draws)
     _agree(scaling.governed_scale, [(*rng.normal(size=2), 1.2) for _ in range(SAMPLES)])
+
+
+def test_the_squeeze_in_n_joints_compiled_agrees_with_as_written():
+    from swerve.systems.ellipsoid import (
+        inverse_rate_kernel,
+        normalised_squeeze,
+        squeeze_kernel,
+        unsqueeze_kernel,
+    )
+
+    rng = np.random.default_rng(4)
+    for rank, n in ((2, 7), (3, 3), (1, 4)):
+        L = rng.normal(size=(rank, n))
+        reg = EllipsoidRegion(theta0=tuple(rng.normal(size=n)), L=tuple(map(tuple, L)), k=1.8)
+        shape = (reg._theta0, reg._L, reg._P)
+        inside = 0
+        for _ in range(400):
+            theta = reg._theta0 + rng.normal(size=n) * 0.5
+            rho = float(reg.rho(theta))
+            if not 1.0 < rho < reg.k:
+                continue
+            inside += 1
+            rate = rng.normal(size=n)
+            normal = normalised_squeeze(reg, rho)
+            for got, expected in zip(
+                squeeze_kernel(*shape, theta, rate, rho, *normal),
+                squeeze_kernel.py_func(*shape, theta, rate, rho, *normal),
+                strict=True,
+            ):
+                np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12)
+            args = (*shape, reg.k, reg.a2, theta)
+            np.testing.assert_allclose(
+                unsqueeze_kernel(*args), unsqueeze_kernel.py_func(*args), rtol=1e-12, atol=1e-12
+            )
+            for got, expected in zip(
+                inverse_rate_kernel(*args, rate),
+                inverse_rate_kernel.py_func(*args, rate),
+                strict=True,
+            ):
+                np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12)
+
+
+def test_the_governed_scale_and_the_acceleration_in_n_joints_compiled_agree():
+    from swerve.systems.control import _acceleration_kernel
+
+    rng = np.random.default_rng(5)
+    for n in (3, 7):
+        for _ in range(300):
+            J = np.eye(n) + 0.3 * rng.normal(size=(n, n))
+            B = np.eye(n) + 0.2 * rng.normal(size=(n, n))
+            x_dot, h, v, a = (rng.normal(size=n) for _ in range(4))
+            for kernel, args in (
+                (scaling.governed_kernel_n, (x_dot * rng.choice([0.1, 1.0]), J, h, 1.5, 8, 1.0)),
+                (_acceleration_kernel, (v, a, B, J, h)),
+            ):
+                for got, expected in zip(kernel(*args), kernel.py_func(*args), strict=True):
+                    np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12)
