@@ -32,11 +32,19 @@ import time
 import numpy as np
 
 TARGETS = {
-    "full_over_baseline": 4.0,
-    "digital_1ms_over_baseline": 12.0,
-    "controller_eval_us": 40.0,
+    "full_over_peer": ("<=", 2.5),
+    "governed_over_peer": ("<=", 2.5),
+    "controller_eval_us": ("<=", 25.0),
+    "digital_1ms_over_baseline": ("<=", 12.0),
+    "panda_governed_controller_eval_us": ("<=", 100.0),
+    "panda_simulated_over_wall": (">=", 1.0),
 }
-"""The speed goals (docs/performance.md), each measured in one run against its baseline."""
+"""The speed goals (docs/performance.md), each measured in one run: (the
+direction that meets it, the bound)."""
+
+ARMS = {"spatial arm": "scenarios/spatial_arm.toml", "Panda": "scenarios/panda.toml"}
+"""The n-joint scenarios measured beside the paper's arm: the controller's
+evaluation and the simulated/wall ratio of their own runs."""
 
 # The summary figures compared against the reference run, and how close they must be.
 TOLERANCES = {
@@ -175,14 +183,14 @@ def make_baseline():
     return builder.Build(), plant, arm
 
 
-def _advance(diagram, plant, arm, duration, integrator, accuracy, max_step):
+def _advance(diagram, plant, arm, duration, integrator, accuracy, max_step, positions=(0.0, 0.1)):
     from pydrake.systems.analysis import Simulator
 
     from swerve.diagrams.run import configure_integrator
 
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
-    plant.SetPositions(plant.GetMyMutableContextFromRoot(context), arm, [0.0, 0.1])
+    plant.SetPositions(plant.GetMyMutableContextFromRoot(context), arm, list(positions))
     integ = configure_integrator(simulator, integrator, accuracy, max_step)
     simulator.Initialize()
     t = time.perf_counter()
@@ -251,29 +259,10 @@ def measure_controller(n: int = 5000) -> dict:
     context = swerve.diagram.CreateDefaultContext()
     torque = swerve.blocks["linearizing_torque"]
     port, torque_context = torque.GetOutputPort("actuation"), torque.GetMyContextFromRoot(context)
-    # Alternate between two continuous states (plant and reference clock) near
-    # the obstacle, so that every cache is invalidated and every block recomputes.
+    # Two continuous states (plant and reference clock) near the obstacle.
     states = [np.array([0.6, 0.45, 1.0, 0.5, 2.2]), np.array([0.6001, 0.45, 1.0, 0.5, 2.2001])]
-    flip = [0]
-
-    def set_state():
-        flip[0] ^= 1
-        context.SetContinuousState(states[flip[0]])
-
-    def chain():
-        set_state()
-        port.Eval(torque_context)
-
-    def derivatives():
-        set_state()
-        swerve.diagram.EvalTimeDerivatives(context)
-
-    overhead = _time_per_call(set_state, n)
-    result = {
-        "controller_eval_us": _time_per_call(chain, n) - overhead,
-        "diagram_derivatives_us": _time_per_call(derivatives, n) - overhead,
-        "blocks_us": {},
-    }
+    result = _chain_timings(context, states, port, torque_context, swerve.diagram, n)
+    result["blocks_us"] = {}
 
     def block(system, inputs, output):
         ctx = system.CreateDefaultContext()
@@ -327,6 +316,83 @@ def measure_controller(n: int = 5000) -> dict:
         "actuation",
     )
     return result
+
+
+def measure_arm(path: str, n: int = 2000) -> dict:
+    """One shipped n-joint scenario (its own variant): microseconds for one
+    controller evaluation and one diagram time derivative, at two states of
+    its own run next to the obstacle (where the squeeze is at work), and
+    AdvanceTo over its duration: wall time, simulated/wall, steps. Skipped
+    (with the reason) where the scenario's models are not installed."""
+    from swerve.diagrams import make_swerve_diagram
+    from swerve.diagrams.run import ACCURACY, INTEGRATOR, MAX_STEP, simulate
+    from swerve.diagrams.scenario_file import load_scenario
+    from swerve.systems.checks import ScenarioError
+
+    try:
+        scenario = load_scenario(path)
+    except ScenarioError as err:
+        return {"skipped": str(err)}
+    run = simulate(scenario)
+    swerve = make_swerve_diagram(scenario, log_period=None)
+    wall, steps, derivatives = _advance(
+        swerve.diagram,
+        swerve.plant,
+        swerve.arm,
+        scenario.duration,
+        INTEGRATOR,
+        ACCURACY,
+        MAX_STEP,
+        positions=scenario.theta_initial(),
+    )
+    context = swerve.diagram.CreateDefaultContext()
+    plant_context = swerve.plant.GetMyMutableContextFromRoot(context)
+    clock = swerve.blocks["eta"].GetMyMutableContextFromRoot(context)
+    nearest = int(np.argmin(run.traces["clearance"]))
+    samples = [min(nearest + i, len(run.traces["t"]) - 1) for i in (0, 1)]
+    states = []
+    for i in samples:
+        swerve.plant.SetPositions(plant_context, swerve.arm, run.traces["theta"][i])
+        swerve.plant.SetVelocities(plant_context, swerve.arm, run.traces["theta_dot"][i])
+        clock.get_mutable_continuous_state_vector().SetAtIndex(0, run.traces["tau"][i])
+        states.append(context.get_continuous_state_vector().CopyToVector())
+    torque = swerve.blocks["linearizing_torque"]
+    port, torque_context = torque.GetOutputPort("actuation"), torque.GetMyContextFromRoot(context)
+    timings = _chain_timings(context, states, port, torque_context, swerve.diagram, n)
+    return {
+        "variant": swerve.variant,
+        "joints": scenario.num_joints,
+        "duration_s": scenario.duration,
+        "advance_to_s": wall,
+        "simulated_over_wall": scenario.duration / wall,
+        "steps": steps,
+        "derivative_evaluations": derivatives,
+    } | timings
+
+
+def _chain_timings(context, states, port, port_context, diagram, n: int) -> dict:
+    """Microseconds for the controller's torque and the diagram's time
+    derivatives, alternating between two continuous states so that every
+    cache is invalidated and every block recomputes."""
+    flip = [0]
+
+    def set_state():
+        flip[0] ^= 1
+        context.SetContinuousState(states[flip[0]])
+
+    def chain():
+        set_state()
+        port.Eval(port_context)
+
+    def derivatives():
+        set_state()
+        diagram.EvalTimeDerivatives(context)
+
+    overhead = _time_per_call(set_state, n)
+    return {
+        "controller_eval_us": _time_per_call(chain, n) - overhead,
+        "diagram_derivatives_us": _time_per_call(derivatives, n) - overhead,
+    }
 
 
 def compare(summary: dict, reference: dict) -> dict:
@@ -408,10 +474,25 @@ def _print_report(r: dict) -> None:
     print(f"\none controller evaluation (plant state -> torque): {c['controller_eval_us']:.1f} us")
     print(f"one diagram time-derivative evaluation: {c['diagram_derivatives_us']:.1f} us")
     print("each block alone: " + ", ".join(f"{k} {v:.1f} us" for k, v in c["blocks_us"].items()))
+    print("\nn-joint arms (their own scenario and variant):")
+    for name, arm in r["arms"].items():
+        if "skipped" in arm:
+            print(f"  {name}: skipped ({arm['skipped'][:120]})")
+            continue
+        print(
+            f"  {name} ({arm['joints']} joints, {arm['variant']}): controller "
+            f"{arm['controller_eval_us']:.1f} us, diagram derivatives "
+            f"{arm['diagram_derivatives_us']:.1f} us; {arm['duration_s']:g} s simulated in "
+            f"{arm['advance_to_s']:.3f} s ({arm['simulated_over_wall']:.2f} x real time, "
+            f"{arm['steps']} steps, {arm['derivative_evaluations']} derivative evaluations)"
+        )
     print("\ntargets:")
     for name, t in r["targets"].items():
+        if t["measured"] is None:
+            print(f"  {name}: not measured (its scenario was skipped)")
+            continue
         verdict = "met" if t["met"] else "NOT met"
-        print(f"  {name}: {t['measured']:.3f} against {t['target']:g}: {verdict}")
+        print(f"  {name}: {t['measured']:.3f} against {t['target']}: {verdict}")
     print("\nfast configuration against the reference run (accuracy 1e-8, steps <= 1 ms):")
     for variant, row in r["accuracy"].items():
         fast, ref = row["fast_wall_s"], row["reference_wall_s"]
@@ -422,6 +503,31 @@ def _print_report(r: dict) -> None:
                 f"    {key:<18} fast {_fmt(f['fast']):<22} reference {_fmt(f['reference']):<22} "
                 f"|diff| {f['difference']:.1e} <= {f['tolerance']:g}: {within}"
             )
+
+
+def targets(result: dict) -> dict:
+    """Each of TARGETS against this run's measurements (None where its
+    scenario was skipped)."""
+    adv = result["advance"]
+
+    def median(name):
+        return adv[name]["advance_to_s"]["median"]
+
+    panda = result["arms"].get("Panda", {})
+    measured = {
+        "full_over_peer": median("full") / median("SciPy peer (full)"),
+        "governed_over_peer": median("governed") / median("SciPy peer (full)"),
+        "controller_eval_us": result["controller"]["controller_eval_us"],
+        "digital_1ms_over_baseline": median("full, digital 1 ms") / median("baseline"),
+        "panda_governed_controller_eval_us": panda.get("controller_eval_us"),
+        "panda_simulated_over_wall": panda.get("simulated_over_wall"),
+    }
+    out = {}
+    for name, (direction, bound) in TARGETS.items():
+        value = measured[name]
+        met = None if value is None else (value <= bound if direction == "<=" else value >= bound)
+        out[name] = {"measured": value, "target": f"{direction} {bound:g}", "met": met}
+    return out
 
 
 def main(argv=None) -> int:
@@ -447,19 +553,10 @@ def main(argv=None) -> int:
         "build_s": measure_build(args.runs),
         "advance": measure_advance(args.runs),
         "controller": measure_controller(),
+        "arms": {name: measure_arm(path) for name, path in ARMS.items()},
         "accuracy": measure_accuracy(),
     }
-    adv = result["advance"]
-    base = adv["baseline"]["advance_to_s"]["median"]
-    measured = {
-        "full_over_baseline": adv["full"]["advance_to_s"]["median"] / base,
-        "digital_1ms_over_baseline": adv["full, digital 1 ms"]["advance_to_s"]["median"] / base,
-        "controller_eval_us": result["controller"]["controller_eval_us"],
-    }
-    result["targets"] = {
-        k: {"measured": measured[k], "target": t, "met": measured[k] <= t}
-        for k, t in TARGETS.items()
-    }
+    result["targets"] = targets(result)
     if args.json:
         print(json.dumps(result))
     else:

@@ -111,17 +111,23 @@ class FeedforwardTimeScaling(LeafSystem):
             self.DeclarePeriodicDiscreteUpdateEvent(
                 period_sec=period, offset_sec=0.0, update=self._advance_clock
             )
-        # s is computed where it is needed, from the reference: one kernel call
-        # costs less than a cache entry's evaluation from Python.
+        # s once per reference: psi^-1 in n joints costs more than the cache.
         reference = {self._reference.ticket()}
-        scale = set(reference)
+        self._scale = self.DeclareCacheEntry(
+            "feedforward time scale s",
+            ValueProducer(allocate=lambda: AbstractValue.Make(1.0), calc=self._calc_scale),
+            prerequisites_of_calc=reference,
+        )
+        scale = {self._scale.ticket(), self._reference.ticket()}
         if feedback_clock:
             scale.add(self._feedback.ticket())
         self.DeclareStateOutputPort("tau", self._tau_state)
         self.DeclareVectorOutputPort(
             "desired_state", 2 * n, self._calc_desired_state, prerequisites_of_calc=scale
         )
-        self.DeclareVectorOutputPort("s", 1, self._calc_s, prerequisites_of_calc=reference)
+        self.DeclareVectorOutputPort(
+            "s", 1, self._calc_s, prerequisites_of_calc={self._scale.ticket()}
+        )
         self.DeclareVectorOutputPort(
             "theta_d", n, self._calc_theta_d, prerequisites_of_calc=reference
         )
@@ -133,52 +139,48 @@ class FeedforwardTimeScaling(LeafSystem):
     def enabled(self) -> bool:
         return self._enabled
 
-    def _scale_of(self, reference) -> float:
-        """s of (19) at the reference (2n floats); 1 when disabled."""
+    def _calc_scale(self, context, value):
         if not self._enabled:
-            return 1.0
-        return feedforward_scale_flat(self._transform, *reference, self._vmax)
+            value.set_value(1.0)
+            return
+        reference = self._reference.Eval(context).tolist()
+        value.set_value(feedforward_scale_flat(self._transform, *reference, self._vmax))
 
-    def _clock_scale(self, context, reference) -> float:
+    def _clock_scale(self, context) -> float:
         """dt/dtau of the reference clock: s, times the feedback time scale
         when the clock follows it (the governed variant)."""
-        s = self._scale_of(reference)
+        s = self._scale.Eval(context)
         if self._feedback is not None:
             s *= self._feedback.Eval(context)[0]
         return s
 
     def DoCalcTimeDerivatives(self, context, derivatives):
         if self._period is None:
-            reference = self._reference.Eval(context).tolist()
-            derivatives.get_mutable_vector().SetAtIndex(
-                0, 1.0 / self._clock_scale(context, reference)
-            )
+            derivatives.get_mutable_vector().SetAtIndex(0, 1.0 / self._clock_scale(context))
 
     def _advance_clock(self, context, discrete_state):
         tau = context.get_discrete_state(self._tau_state).GetAtIndex(0)
-        reference = self._reference.Eval(context).tolist()
         discrete_state.get_mutable_vector(self._tau_state).SetAtIndex(
-            0, tau + self._period / self._clock_scale(context, reference)
+            0, tau + self._period / self._clock_scale(context)
         )
 
     def _calc_desired_state(self, context, output):
         reference = self._reference.Eval(context).tolist()
-        s = self._clock_scale(context, reference)
+        s = self._clock_scale(context)
         n = self._n
         output.SetFromVector((*reference[:n], *[v / s for v in reference[n:]]))
 
     def _calc_s(self, context, output):
-        output.SetAtIndex(0, self._scale_of(self._reference.Eval(context).tolist()))
+        output.SetAtIndex(0, self._scale.Eval(context))
 
     def _calc_acceleration(self, context, output):
-        reference = self._reference.Eval(context).tolist()
         output.SetFromVector(
             reference_acceleration(
                 self._transform,
-                reference,
+                self._reference.Eval(context).tolist(),
                 self._vmax,
                 self._enabled,
-                s=self._scale_of(reference) if self._enabled else None,
+                s=self._scale.Eval(context) if self._enabled else None,
             )
         )
 
