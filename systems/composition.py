@@ -40,13 +40,7 @@ from functools import partial
 
 import numpy as np
 
-from swerve.systems.ellipsoid import (
-    EllipsoidRegion,
-    inverse_rate_kernel,
-    rho_kernel,
-    solve_a2,
-    squeeze_terms,
-)
+from swerve.systems.ellipsoid import EllipsoidRegion, solve_a2, squeezes_flat, unsqueezes_flat
 from swerve.systems.region import (
     inverse_kernel,
     mu,
@@ -247,6 +241,7 @@ class Transform:
         self.output_map = output_map(default_output(regions) if output is None else output, regions)
         self.output_map.check(n)
         self._polar = self.output_map.name == "polar"  # once, not on every evaluation
+        self._shape_arrays = None  # the regions' arrays for the compiled squeezes
         self.center = getattr(self.output_map, "center", regions[0].theta0)
         self.num_joints = n
         # The 2 x 2 kernels, chosen by the regions' shape: the paper's closed forms.
@@ -282,36 +277,50 @@ class Transform:
 
     # --- any region ------------------------------------------------------
 
-    def _holding(self, theta):
-        """The region whose S2 holds theta (rho < k), or None. D maps each S2
-        onto itself, so the same region holds y = D(theta)."""
-        theta = np.asarray(theta, dtype=float)
-        for region in self.regions:
-            if rho_kernel(region._theta0, region._L, theta) < region.k:
-                return region
-        return None
+    def _shapes(self) -> tuple:
+        """The regions' centres, L, P = L+ L, k and a2, each a tuple over the
+        regions: what the compiled squeezes take (built once)."""
+        if self._shape_arrays is None:
+            regions = self.regions
+            self._shape_arrays = (
+                tuple(r._theta0 for r in regions),
+                tuple(r._L for r in regions),
+                tuple(r._P for r in regions),
+                tuple(float(r.k) for r in regions),
+                tuple(float(r.a2) for r in regions),
+            )
+        return self._shape_arrays
+
+    def _squeezed(self, theta, theta_dot) -> np.ndarray:
+        """(y, y_dot, J_D row-major, h_D) of D, flat; raises ValueError at a
+        region's theta0."""
+        held, flat = squeezes_flat(*self._shapes(), theta, theta_dot)
+        if held <= -2:
+            raise ValueError(
+                f"theta = {theta.tolist()} is theta0 of regions[{-2 - held}], where psi is "
+                "undefined"
+            )
+        return flat
 
     def values(self, theta, theta_dot):
         """(x, x_dot, J, h) as arrays."""
+        n = self.num_joints
         if self._planar:
-            n = self.num_joints
             state = np.concatenate([np.asarray(theta, float), np.asarray(theta_dot, float)])
             t = self.terms(*state.tolist())
             J = np.array(t[2 * n : 2 * n + n * n]).reshape(n, n)
             return np.array(t[:n]), np.array(t[n : 2 * n]), J, np.array(t[2 * n + n * n :])
-        theta = np.asarray(theta, dtype=float)
-        theta_dot = np.asarray(theta_dot, dtype=float)
-        region = self._holding(theta)
-        if region is None:
-            y, J, h = theta, np.eye(self.num_joints), np.zeros(self.num_joints)
-        else:
-            y, J, h = squeeze_terms(region, theta, theta_dot, strict=False)
-        return self.output_map.compose(y, J @ theta_dot, J, h)
+        flat = self._squeezed(np.asarray(theta, dtype=float), np.asarray(theta_dot, dtype=float))
+        J = flat[2 * n : 2 * n + n * n].reshape(n, n)
+        return self.output_map.compose(flat[:n], flat[n : 2 * n], J, flat[2 * n + n * n :])
 
     def terms(self, *state) -> tuple:
         """x, x_dot, J (row-major) and h at (theta, theta_dot): n (n + 3) floats."""
         n = self.num_joints
-        x, x_dot, J, h = self.values(state[:n], state[n:])
+        theta, theta_dot = np.array(state[:n], dtype=float), np.array(state[n:], dtype=float)
+        if not self._polar:  # P is the identity: psi's terms are D's
+            return tuple(self._squeezed(theta, theta_dot).tolist())
+        x, x_dot, J, h = self.values(theta, theta_dot)
         return (*x.tolist(), *x_dot.tolist(), *J.ravel().tolist(), *h.tolist())
 
     def inverse_terms(self, *x_and_rate) -> tuple:
@@ -320,13 +329,13 @@ class Transform:
         y, rate = self.output_map.invert(
             np.asarray(x_and_rate[:n], dtype=float), np.asarray(x_and_rate[n:], dtype=float)
         )
-        region = self._holding(y)
-        if region is None:
-            return (*y.tolist(), *rate.tolist())
-        theta, theta_rate = inverse_rate_kernel(
-            region._theta0, region._L, region._P, region.k, region.a2, y, rate
-        )
-        return (*theta.tolist(), *theta_rate.tolist())
+        held, flat = unsqueezes_flat(*self._shapes(), np.asarray(y, float), np.asarray(rate, float))
+        if held <= -2:
+            raise ValueError(
+                f"x = {list(x_and_rate[:n])} maps to theta0 of regions[{-2 - held}], the image "
+                "of its S1's boundary, where psi^-1 is undefined"
+            )
+        return tuple(flat.tolist())
 
     def inverse(self, x) -> np.ndarray:
         """theta = psi^-1(x), without its rate."""

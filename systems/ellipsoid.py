@@ -396,6 +396,58 @@ def inverse_rate_kernel(theta0, L, P, k, a2, y, y_rate):
 
 
 @kernel
+def squeezes_flat(centers, Ls, Ps, ks, a2s, theta, theta_dot):
+    """(i, (y, y_dot = J theta_dot, J row-major, h)) of D at (theta,
+    theta_dot) for the regions of centres ``centers``, matrices ``Ls``,
+    projections ``Ps`` and constants ``ks``, ``a2s`` (tuples, one entry per
+    region): D of the first region whose S2 holds theta, i its index (-1:
+    none holds it, D is the identity; -2 - i: theta is region i's theta0,
+    where D is undefined). One flat array of n (n + 3) floats, as psi's
+    terms: the compiled hot path of Transform in n joints."""
+    n = len(theta)
+    out = np.empty(n * (n + 3))
+    for i in range(len(ks)):
+        rho = rho_kernel(centers[i], Ls[i], theta)
+        if rho < ks[i]:
+            if rho <= 0.0:
+                return -2 - i, out
+            nu, nu1, nu2 = _normalised(ks[i], a2s[i], rho)
+            y, J, h = squeeze_kernel(centers[i], Ls[i], Ps[i], theta, theta_dot, rho, nu, nu1, nu2)
+            out[:n] = y
+            out[n : 2 * n] = J @ theta_dot
+            out[2 * n : 2 * n + n * n] = J.ravel()
+            out[2 * n + n * n :] = h
+            return i, out
+    out[:n] = theta
+    out[n : 2 * n] = theta_dot
+    out[2 * n : 2 * n + n * n] = np.eye(n).ravel()
+    out[2 * n + n * n :] = 0.0
+    return -1, out
+
+
+@kernel
+def unsqueezes_flat(centers, Ls, Ps, ks, a2s, y, y_rate):
+    """(i, (theta = D^-1(y), its rate)) for the regions as in squeezes_flat:
+    D_i^-1 of the first region whose S2 holds y (i = -1: the identity;
+    -2 - i: y is region i's theta0, the image of S1's boundary, where D^-1
+    is undefined). One flat array of 2n floats."""
+    n = len(y)
+    out = np.empty(2 * n)
+    for i in range(len(ks)):
+        if rho_kernel(centers[i], Ls[i], y) < ks[i]:
+            v = Ls[i] @ (y - centers[i])
+            if np.sqrt(v @ v) == 0.0:
+                return -2 - i, out
+            theta, rate = inverse_rate_kernel(centers[i], Ls[i], Ps[i], ks[i], a2s[i], y, y_rate)
+            out[:n] = theta
+            out[n:] = rate
+            return i, out
+    out[:n] = y
+    out[n:] = y_rate
+    return -1, out
+
+
+@kernel
 def rho_kernel(theta0, L, theta):
     """rho(theta) = |L (theta - theta0)| of float arrays."""
     v = L @ (theta - theta0)

@@ -8,7 +8,7 @@ from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoD
 
 from swerve.diagrams import PAPER
 from swerve.systems.checks import ScenarioError
-from swerve.systems.composition import squeeze_terms as paper_squeeze_terms
+from swerve.systems.composition import radial_squeeze_flat
 from swerve.systems.ellipsoid import (
     EllipsoidRegion,
     squeeze,
@@ -93,10 +93,13 @@ def test_the_papers_squeeze_is_its_two_dimensional_case():
     rng = np.random.default_rng(4)
     for _ in range(20):
         theta, theta_dot = _in_s2(region, rng), rng.normal(size=2)
-        mine = squeeze_terms(region, theta, theta_dot)
-        paper = paper_squeeze_terms(hand, theta, theta_dot)
-        for a, b in zip(mine, paper, strict=True):
-            np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-10)
+        y, J, h = squeeze_terms(region, theta, theta_dot)
+        # The paper's closed form of D: theta0 + nu e_r, with its J and h.
+        paper = radial_squeeze_flat(hand, *theta, *theta_dot)
+        np.testing.assert_allclose(y, paper[:2], rtol=1e-9, atol=1e-10)
+        np.testing.assert_allclose(J @ theta_dot, paper[2:4], rtol=1e-9, atol=1e-10)
+        np.testing.assert_allclose(J.ravel(), paper[4:8], rtol=1e-9, atol=1e-10)
+        np.testing.assert_allclose(h, paper[8:], rtol=1e-9, atol=1e-10)
 
 
 def test_inside_s1_and_bad_regions_are_refused():
