@@ -445,7 +445,8 @@ def _fmt(value) -> str:
 def _print_report(r: dict) -> None:
     imp, build = r["import_s"], r["build_s"]
     print(f"Swerve benchmarks on {r['machine']}")
-    print(f"integrator: {r['integrator']}\n")
+    print(f"integrator: {r['integrator']}")
+    print(f"the controller's kernels: {r['kernels']} (swerve.systems.jit)\n")
     print(f"import swerve.diagrams: {imp['median']:.3f} s (median of {imp['runs']})")
     print(f"build the full diagram: {build['median'] * 1e3:.1f} ms (median of {build['runs']})\n")
     header = (
@@ -544,9 +545,12 @@ def main(argv=None) -> int:
     if args.runs < 1:
         parser.error("--runs must be at least 1")
     from swerve.diagrams.run import ACCURACY, INTEGRATOR, MAX_STEP
+    from swerve.systems import jit
 
+    kernels = f"compiled (numba {jit.numba.__version__})" if jit.COMPILED else "as written"
     result = {
         "machine": _machine(),
+        "kernels": kernels,
         "integrator": f"{INTEGRATOR}, accuracy {ACCURACY:g}, max step {MAX_STEP:g} s, "
         "loggers at every step",
         "import_s": measure_import(),

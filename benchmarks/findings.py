@@ -10,6 +10,10 @@ the repository root. Deterministic except the profile's shares.
   many the digital 1 ms mode makes;
 - the summary at accuracies 1e-4 to 5e-4 against the tight run;
 - the share of pydrake's crossings in a profile of controller evaluations;
+- the hot-path kernels' time per call, compiled and as written; what
+  compiling costs a process (numba's import, a run in a fresh interpreter);
+  the floor of one Python block's evaluation in the systems framework; the
+  per-step loggers' share of a run;
 - the CBF filter's second derivative of the distance, exact and as the point
   fixed on the link gives it (the model before), against second differences
   of SceneGraph's distance (docs/baselines.md).
@@ -299,6 +303,170 @@ def cbf_second_derivative(states: int = 300, seed: int = 1) -> dict:
     }
 
 
+def _per_call_us(fn, n: int = 5000, repeat: int = 5) -> float:
+    """The best of ``repeat`` means of ``n`` calls, in microseconds."""
+    import timeit
+
+    fn()
+    return min(timeit.repeat(fn, number=n, repeat=repeat)) / n * 1e6
+
+
+def kernel_speedups() -> dict:
+    """Microseconds per call of each hot-path kernel, compiled and as
+    written, at a state near the obstacle: the paper's psi, psi^-1, feedback
+    scales and governed scale, and the Panda-sized squeeze (a rank-2 region
+    in 7 joints) both ways. As written is measured in a fresh interpreter
+    with SWERVE_JIT=0 (a compiled kernel's ``.py_func`` would still call the
+    compiled kernels inside it)."""
+    import json
+    import os
+    import subprocess
+
+    from swerve.systems import jit
+
+    if not jit.COMPILED:
+        return {"skipped": "the kernels are not compiled (numba missing or SWERVE_JIT=0)"}
+    code = (
+        "import json; from benchmarks.findings import kernel_times; "
+        "print(json.dumps(kernel_times()))"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        check=True,
+        env=os.environ | {"SWERVE_JIT": "0"},
+    )
+    written = json.loads(done.stdout)
+    return {
+        name: f"{us:.2f} us compiled, {written[name]:.2f} us as written"
+        for name, us in kernel_times().items()
+    }
+
+
+def kernel_times() -> dict:
+    """Microseconds per call of each case of kernel_speedups, in this
+    interpreter's mode (compiled or as written)."""
+    from swerve.diagrams import PAPER
+    from swerve.systems import region, scaling
+    from swerve.systems.composition import Transform
+    from swerve.systems.ellipsoid import EllipsoidRegion, squeezes_flat, unsqueezes_flat
+
+    p = PAPER.regions[0].planar
+    rng = np.random.default_rng(0)
+    L = rng.normal(size=(2, 7))
+    seven = EllipsoidRegion(theta0=tuple(rng.normal(size=7)), L=tuple(map(tuple, L)), k=2.0)
+    shapes = Transform([seven])._shapes()
+    theta = seven._theta0 + 0.4 * np.linalg.pinv(L) @ np.array([1.0, 0.5])
+    rate = rng.normal(size=7)
+    cases = {
+        "psi (paper)": (region.psi_kernel, (*p, 0.6, 0.45, 1.0, 0.5)),
+        "psi^-1 and rate (paper)": (region.inverse_kernel, (*p, 2.0, 0.5, -1.5, 0.3)),
+        "feedback scales (paper)": (
+            scaling.feedback_kernel,
+            (*p[2:], 2.0, 0.5, 1.2, 0.4, 0.3, 0.5),
+        ),
+        "governed scale (2 joints)": (
+            scaling.governed_kernel,
+            (1.2, 0.4, 1.0, 0.2, 0.3, 1.5, 0.1, -0.2, 1.5, 8, 1.0),
+        ),
+        "psi's squeeze (7 joints)": (squeezes_flat, (*shapes, theta, rate)),
+        "psi^-1 and rate (7 joints)": (unsqueezes_flat, (*shapes, theta, rate)),
+    }
+    return {name: _per_call_us(lambda k=k, a=a: k(*a), n=2000) for name, (k, a) in cases.items()}
+
+
+def compile_costs() -> dict:
+    """What compiling costs a process: seconds to import numba, and to run
+    the paper's experiment (`full`, 6 s) in a fresh interpreter, compiled
+    (numba's on-disk cache warm) and as written (SWERVE_JIT=0)."""
+    import os
+    import subprocess
+
+    code = (
+        "import time; t = time.perf_counter(); from swerve.diagrams.run import simulate; "
+        "simulate(variant='full'); print(time.perf_counter() - t)"
+    )
+
+    def run(env_jit: str, program: str = code) -> float:
+        env = os.environ | {"SWERVE_JIT": env_jit}
+        done = subprocess.run(
+            [sys.executable, "-c", program], capture_output=True, text=True, env=env, check=True
+        )
+        return float(done.stdout.split()[-1])
+
+    run("1")  # the cache warm
+    numba_import = (
+        "import time; t = time.perf_counter(); import numba; print(time.perf_counter() - t)"
+    )
+    return {
+        "import numba (s)": round(min(run("1", numba_import) for _ in range(3)), 3),
+        "import and one full run, compiled (s)": round(min(run("1") for _ in range(3)), 3),
+        "import and one full run, as written (s)": round(min(run("0") for _ in range(3)), 3),
+    }
+
+
+def crossing_costs() -> dict:
+    """The floor of a Python block in Drake's systems framework: microseconds
+    to evaluate a vector output port of a LeafSystem whose calc does nothing,
+    evaluates one vector input, or also writes a 4-vector, the input fed by a
+    C++ PassThrough whose value is invalidated before each evaluation."""
+    from pydrake.systems.framework import DiagramBuilder, LeafSystem
+    from pydrake.systems.primitives import PassThrough
+
+    def block(calc_of):
+        class Block(LeafSystem):
+            def __init__(self):
+                super().__init__()
+                self.u = self.DeclareVectorInputPort("u", 4)
+                self.DeclareVectorOutputPort(
+                    "y", 4, calc_of(self), prerequisites_of_calc={self.u.ticket()}
+                )
+
+        builder = DiagramBuilder()
+        source = builder.AddSystem(PassThrough(4))
+        system = builder.AddSystem(Block())
+        builder.Connect(source.get_output_port(), system.get_input_port())
+        builder.ExportInput(source.get_input_port())
+        diagram = builder.Build()
+        context = diagram.CreateDefaultContext()
+        fixed = diagram.get_input_port().FixValue(context, np.ones(4))
+        port, system_context = system.get_output_port(), system.GetMyContextFromRoot(context)
+
+        def run():
+            fixed.GetMutableData()  # invalidates the input and everything downstream
+            port.Eval(system_context)
+
+        return _per_call_us(run) - _per_call_us(fixed.GetMutableData)
+
+    return {
+        "calc doing nothing (us)": round(block(lambda s: lambda c, o: None), 2),
+        "calc evaluating its input (us)": round(block(lambda s: lambda c, o: s.u.Eval(c)), 2),
+        "calc evaluating its input and writing its output (us)": round(
+            block(lambda s: lambda c, o: o.SetFromVector(s.u.Eval(c).tolist())), 2
+        ),
+    }
+
+
+def logger_cost(runs: int = 3) -> dict:
+    """AdvanceTo of `full` over 6 s with the loggers at every step and with
+    none (log_period None): the share of the run the loggers' evaluations take."""
+    from benchmarks.__main__ import _advance
+    from swerve.diagrams import PAPER, make_swerve_diagram
+    from swerve.diagrams.run import ACCURACY, INTEGRATOR, MAX_STEP
+
+    walls = {}
+    for label, period in (("loggers at every step", 0.0), ("no loggers", None)):
+        times = []
+        for _ in range(runs):
+            swerve = make_swerve_diagram(PAPER, variant="full", log_period=period)
+            args = (swerve.diagram, swerve.plant, swerve.arm, 6.0, INTEGRATOR, ACCURACY, MAX_STEP)
+            times.append(_advance(*args)[0])
+        walls[label] = min(times)
+    share = 1.0 - walls["no loggers"] / walls["loggers at every step"]
+    return {k: f"{v:.3f} s" for k, v in walls.items()} | {"the loggers' share": f"{share:.0%}"}
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m benchmarks.findings", description=__doc__.splitlines()[0]
@@ -309,6 +477,10 @@ def main(argv=None) -> int:
         ("controller calls with and without a per-step torque logger", logger_reevaluations),
         ("the summary at coarser accuracies, against the tight run", accuracy_sweep),
         ("a profile of controller evaluations", profile_shares),
+        ("the hot-path kernels, compiled and as written", kernel_speedups),
+        ("what compiling costs a process", compile_costs),
+        ("the floor of a Python block's output", crossing_costs),
+        ("the per-step loggers' share of a run", logger_cost),
         ("the CBF's second derivative of the distance, against differences", cbf_second_derivative),
     ):
         print(f"\n{title}:")

@@ -1,13 +1,19 @@
 """The compiler of Swerve's hot-path kernels.
 
-A kernel is a plain function of floats that returns a float or a flat tuple
-of floats: the math of one block, with a region's parameters passed as
-numbers. ``kernel`` compiles it with numba (``njit``, cached on disk, no
-fast-math: the same IEEE operations in the same order, so the compiled
-kernel returns the very floats the function as written does) where numba is
-installed and ``SWERVE_JIT`` is not ``0``; otherwise it returns the function
-as written. Either way ``f.py_func`` is the function as written, the pure-
-Python path the tests compare the compiled one with.
+A kernel is a plain function of floats (or of float arrays, in n joints)
+that returns floats or a flat tuple or array: the math of one block, with a
+region's parameters passed as numbers. ``kernel`` compiles it with numba
+(``njit``, cached on disk, no fast-math: the same IEEE operations in the same
+order, so the 2 x 2 kernels return the very floats the functions as written
+do, and the n-joint ones agree to rounding) where numba is installed
+(``pip install "swerve[fast]"``) and ``SWERVE_JIT`` is not ``0``; otherwise it
+returns the function as written. Either way ``f.py_func`` is the function as
+written, the pure-Python path the tests compare the compiled one with.
+
+Compiling pays in long runs, not in short ones: numba costs a process about
+0.7 s to load (its import and its first call), and the first run after an
+install compiles the kernels it calls (seconds) into numba's cache
+(docs/performance.md measures both).
 
 Written for numba's subset of Python: math's functions but not
 ``math.hypot`` (numba's own differs from CPython's in the last bit) nor
@@ -22,7 +28,7 @@ import os
 
 try:
     import numba
-except ImportError:  # numba is a dependency; without it the kernels run as written
+except ImportError:  # the "fast" extra: without it the kernels run as written
     numba = None
 
 COMPILED = numba is not None and os.environ.get("SWERVE_JIT", "1") != "0"
