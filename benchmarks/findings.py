@@ -350,21 +350,25 @@ def kernel_times() -> dict:
     from swerve.diagrams import PAPER
     from swerve.systems import region, scaling
     from swerve.systems.composition import Transform
-    from swerve.systems.ellipsoid import EllipsoidRegion, squeezes_flat, unsqueezes_flat
+    from swerve.systems.ellipsoid import EllipsoidRegion
+    from swerve.systems.n_joint_kernels import squeezes_flat, unsqueezes_flat
 
     p = PAPER.regions[0].planar
     rng = np.random.default_rng(0)
     L = rng.normal(size=(2, 7))
     seven = EllipsoidRegion(theta0=tuple(rng.normal(size=7)), L=tuple(map(tuple, L)), k=2.0)
     shapes = Transform([seven])._shapes()
-    theta = seven._theta0 + 0.4 * np.linalg.pinv(L) @ np.array([1.0, 0.5])
+    # rho = 1.57: in S2, outside S1, where the squeeze is at work.
+    theta = seven._theta0 + 1.4 * np.linalg.pinv(L) @ np.array([1.0, 0.5])
     rate = rng.normal(size=7)
     cases = {
         "psi (paper)": (region.psi_kernel, (*p, 0.6, 0.45, 1.0, 0.5)),
         "psi^-1 and rate (paper)": (region.inverse_kernel, (*p, 2.0, 0.5, -1.5, 0.3)),
         "feedback scales (paper)": (
-            scaling.feedback_kernel,
-            (*p[2:], 2.0, 0.5, 1.2, 0.4, 0.3, 0.5),
+            lambda *a: scaling.feedback_kernel(
+                p[5], p[6], a[1], region.r_of_nu_kernel(*p[2:], *a[:2]), *a[2:]
+            ),
+            (2.0, 0.5, 1.2, 0.4, 0.3, 0.5),
         ),
         "governed scale (2 joints)": (
             scaling.governed_kernel,
@@ -395,6 +399,10 @@ def compile_costs() -> dict:
         )
         return float(done.stdout.split()[-1])
 
+    from swerve.systems import jit
+
+    if not jit.COMPILED:
+        return {"skipped": "numba is not installed or SWERVE_JIT=0 (pip install 'swerve[fast]')"}
     run("1")  # the cache warm
     numba_import = (
         "import time; t = time.perf_counter(); import numba; print(time.perf_counter() - t)"

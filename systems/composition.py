@@ -40,7 +40,8 @@ from functools import partial
 
 import numpy as np
 
-from swerve.systems.ellipsoid import EllipsoidRegion, solve_a2, squeezes_flat, unsqueezes_flat
+from swerve.systems.ellipsoid import EllipsoidRegion, solve_a2
+from swerve.systems.n_joint_kernels import squeezes_flat, unsqueezes_flat
 from swerve.systems.region import (
     inverse_kernel,
     mu,
@@ -297,8 +298,9 @@ class Transform:
         held, flat = squeezes_flat(*self._shapes(), theta, theta_dot)
         if held <= -2:
             raise ValueError(
-                f"theta = {theta.tolist()} is theta0 of regions[{-2 - held}], where psi is "
-                "undefined"
+                f"theta = {theta.tolist()} lies in S1 of regions[{-2 - held}] where rho = 0 "
+                "(its theta0, or a point differing from it only in joints the region does not "
+                "involve), where psi is undefined"
             )
         return flat
 
@@ -310,7 +312,8 @@ class Transform:
             t = self.terms(*state.tolist())
             J = np.array(t[2 * n : 2 * n + n * n]).reshape(n, n)
             return np.array(t[:n]), np.array(t[n : 2 * n]), J, np.array(t[2 * n + n * n :])
-        flat = self._squeezed(np.asarray(theta, dtype=float), np.asarray(theta_dot, dtype=float))
+        theta = np.ascontiguousarray(theta, dtype=float)
+        flat = self._squeezed(theta, np.ascontiguousarray(theta_dot, dtype=float))
         J = flat[2 * n : 2 * n + n * n].reshape(n, n)
         return self.output_map.compose(flat[:n], flat[n : 2 * n], J, flat[2 * n + n * n :])
 
@@ -329,11 +332,12 @@ class Transform:
         y, rate = self.output_map.invert(
             np.asarray(x_and_rate[:n], dtype=float), np.asarray(x_and_rate[n:], dtype=float)
         )
-        held, flat = unsqueezes_flat(*self._shapes(), np.asarray(y, float), np.asarray(rate, float))
+        y, rate = np.ascontiguousarray(y, dtype=float), np.ascontiguousarray(rate, dtype=float)
+        held, flat = unsqueezes_flat(*self._shapes(), y, rate)
         if held <= -2:
             raise ValueError(
-                f"x = {list(x_and_rate[:n])} maps to theta0 of regions[{-2 - held}], the image "
-                "of its S1's boundary, where psi^-1 is undefined"
+                f"x = {list(x_and_rate[:n])} maps where rho = 0 for regions[{-2 - held}], the "
+                "image of its S1's boundary, where psi^-1 is undefined"
             )
         return tuple(flat.tolist())
 

@@ -11,7 +11,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import MatrixGain
 
 from swerve.systems.checks import ScenarioError, number_or_vector
-from swerve.systems.jit import kernel
+from swerve.systems.n_joint_kernels import acceleration_kernel
 from swerve.systems.region import wrap_angle
 
 PAPER_KP = 200.0
@@ -130,9 +130,8 @@ class PdController(LeafSystem):
         output.SetFromVector(v)
 
 
-def linearized_acceleration(v, feedback_terms, linearization) -> tuple[float, ...]:
-    """u_theta = J^-1 (B^-1 (v - a) - h), from (5) and (25), in closed form:
-    n floats.
+def linearized_acceleration(v, feedback_terms, linearization) -> np.ndarray:
+    """u_theta = J^-1 (B^-1 (v - a) - h), from (5) and (25), in closed form.
 
     Args:
         v: the PD law's output (n).
@@ -163,29 +162,21 @@ def linearized_acceleration(v, feedback_terms, linearization) -> tuple[float, ..
     det = J11 * J22 - J12 * J21
     if not math.isfinite(det) or det == 0.0:
         raise RuntimeError(f"the Jacobian of psi is singular (det J = {det})")
-    return (J22 * u1 - J12 * u2) / det, (J11 * u2 - J21 * u1) / det
+    return np.array([(J22 * u1 - J12 * u2) / det, (J11 * u2 - J21 * u1) / det])
 
 
-def _linearized_acceleration_n(v, feedback_terms, linearization) -> tuple[float, ...]:
+def _linearized_acceleration_n(v, feedback_terms, linearization) -> np.ndarray:
     """linearized_acceleration for n joints, by two linear solves."""
     n = len(v)
-    a, B = np.asarray(feedback_terms[:n]), np.asarray(feedback_terms[n:]).reshape(n, n)
-    J, h = np.asarray(linearization[: n * n]).reshape(n, n), np.asarray(linearization[n * n :])
-    det_b, det_j, u = _acceleration_kernel(np.asarray(v, dtype=float), a, B, J, h)
+    terms = np.asarray(feedback_terms, dtype=float)
+    wire = np.asarray(linearization, dtype=float)
+    a, B = terms[:n], terms[n:].reshape(n, n)
+    J, h = wire[: n * n].reshape(n, n), wire[n * n :]
+    det_b, det_j, u = acceleration_kernel(np.asarray(v, dtype=float), a, B, J, h)
     for name, det in (("the time scaling's B", det_b), ("the Jacobian of psi", det_j)):
         if not math.isfinite(det) or det == 0.0:
             raise RuntimeError(f"{name} is singular (det = {det})")
-    return tuple(u.tolist())
-
-
-@kernel
-def _acceleration_kernel(v, a, B, J, h):
-    """(det B, det J, u_theta = J^-1 (B^-1 (v - a) - h)) of float arrays; u
-    is not computed (zeros) where B or J is singular."""
-    det_b, det_j = np.linalg.det(B), np.linalg.det(J)
-    if not (np.isfinite(det_b) and np.isfinite(det_j)) or det_b == 0.0 or det_j == 0.0:
-        return det_b, det_j, np.zeros(len(v))
-    return det_b, det_j, np.linalg.solve(J, np.linalg.solve(B, v - a) - h)
+    return u
 
 
 class LinearizedAcceleration(LeafSystem):

@@ -27,7 +27,7 @@ import math
 import numpy as np
 
 from swerve.systems.checks import MIN_AXIS_LENGTH, ScenarioError, check_array, number
-from swerve.systems.jit import kernel
+from swerve.systems.n_joint_kernels import normalised, rho_kernel, squeeze_kernel, unsqueeze_kernel
 
 
 def _value(x) -> float:
@@ -136,8 +136,9 @@ class EllipsoidRegion:
             L = self._given_matrix(theta0)
             ellipse = _ellipse_of(L, self.semi_axes, self.axes)
         object.__setattr__(self, "theta0", tuple(theta0.tolist()))
-        object.__setattr__(self, "_theta0", theta0)  # as an array, once (the hot path)
-        object.__setattr__(self, "_L", np.ascontiguousarray(L, dtype=float))
+        # As an array of its own, once: contiguous and writable, as the kernels take it.
+        object.__setattr__(self, "_theta0", np.array(theta0, dtype=float))
+        object.__setattr__(self, "_L", np.array(L, dtype=float))
         P = np.linalg.pinv(L) @ L
         if np.linalg.matrix_rank(P) != L.shape[0]:
             raise ScenarioError(
@@ -292,17 +293,8 @@ def _ellipse_of(L: np.ndarray, semi_axes, axes) -> tuple[float, float, float] | 
 
 def normalised_squeeze(region: EllipsoidRegion, rho):
     """(n, n', n'') of n(rho) = k - (k / a2) tan(a2 (1 - rho / k))."""
-    normalised = _normalised if isinstance(rho, float) else _normalised.py_func
-    return normalised(region.k, region.a2, rho)
-
-
-@kernel
-def _normalised(k, a2, rho):
-    """normalised_squeeze of k and a2."""
-    u = a2 * (1.0 - rho / k)
-    t = np.tan(u)
-    sec2 = 1.0 + t * t
-    return k - (k / a2) * t, sec2, -(2.0 * a2 / k) * sec2 * t
+    formula = normalised if isinstance(rho, float) else normalised.py_func
+    return formula(region.k, region.a2, rho)
 
 
 def squeeze(region: EllipsoidRegion, theta):
@@ -338,120 +330,11 @@ def squeeze_terms(region: EllipsoidRegion, theta, theta_dot, *, strict: bool = T
     return terms(region._theta0, region._L, region._P, theta, theta_dot, rho, *normal)
 
 
-@kernel
-def squeeze_kernel(theta0, L, P, theta, theta_dot, rho, nu, nu1, nu2):
-    """squeeze_terms at rho = rho(theta) in (0, k), with (nu, nu1, nu2) =
-    normalised_squeeze there, for the region (theta0, L, P = L+ L):
-    compiled for float arrays, as written for AutoDiffXd."""
-    w = theta - theta0
-    w_par = P @ w
-    f = nu / rho
-    f1 = (nu1 * rho - nu) / rho**2.0
-    f2 = nu2 / rho - 2.0 * (nu1 * rho - nu) / rho**3.0
-    grad = L.T @ (L @ w) / rho
-    J = np.eye(len(theta)) - P + f * P + np.outer(f1 * w_par, grad)
-    rho_dot = grad @ theta_dot
-    Lv = L @ theta_dot
-    h = (
-        2.0 * f1 * rho_dot * (P @ theta_dot)
-        + (f2 * rho_dot**2.0 + f1 * ((Lv @ Lv) / rho - rho_dot**2.0 / rho)) * w_par
-    )
-    return theta0 + (w - w_par) + f * w_par, J, h
-
-
 def unsqueeze(region: EllipsoidRegion, y):
     """D^-1(y) in closed form: theta with D(theta) = y (theta0 itself, the image
     of all of S1's boundary, has none)."""
     y = np.asarray(y, dtype=float)
     return unsqueeze_kernel(region._theta0, region._L, region._P, region.k, region.a2, y)
-
-
-@kernel
-def unsqueeze_kernel(theta0, L, P, k, a2, y):
-    """unsqueeze for the region (theta0, L, P, k, a2)."""
-    z = y - theta0
-    v = L @ z
-    t = np.sqrt(v @ v)  # = |L P z| = n(rho)
-    if t >= k:
-        return y
-    if t == 0.0:
-        raise ValueError("theta0 is the image of S1's whole boundary: D^-1 is undefined there")
-    rho = k * (1.0 - np.arctan(a2 * (k - t) / k) / a2)
-    z_par = P @ z
-    return theta0 + (z - z_par) + (rho / t) * z_par
-
-
-@kernel
-def inverse_rate_kernel(theta0, L, P, k, a2, y, y_rate):
-    """(theta = D^-1(y), its rate J^-1 y_rate) for the region (theta0, L, P,
-    k, a2), y inside S2 and off theta0: what psi^-1 needs in the hot path."""
-    theta = unsqueeze_kernel(theta0, L, P, k, a2, y)
-    v = L @ (theta - theta0)
-    rho = np.sqrt(v @ v)
-    if rho >= k:
-        return theta, y_rate
-    nu, nu1, nu2 = _normalised(k, a2, rho)
-    _, J, _ = squeeze_kernel(theta0, L, P, theta, np.zeros(len(y)), rho, nu, nu1, nu2)
-    return theta, np.linalg.solve(J, y_rate)
-
-
-@kernel
-def squeezes_flat(centers, Ls, Ps, ks, a2s, theta, theta_dot):
-    """(i, (y, y_dot = J theta_dot, J row-major, h)) of D at (theta,
-    theta_dot) for the regions of centres ``centers``, matrices ``Ls``,
-    projections ``Ps`` and constants ``ks``, ``a2s`` (tuples, one entry per
-    region): D of the first region whose S2 holds theta, i its index (-1:
-    none holds it, D is the identity; -2 - i: theta is region i's theta0,
-    where D is undefined). One flat array of n (n + 3) floats, as psi's
-    terms: the compiled hot path of Transform in n joints."""
-    n = len(theta)
-    out = np.empty(n * (n + 3))
-    for i in range(len(ks)):
-        rho = rho_kernel(centers[i], Ls[i], theta)
-        if rho < ks[i]:
-            if rho <= 0.0:
-                return -2 - i, out
-            nu, nu1, nu2 = _normalised(ks[i], a2s[i], rho)
-            y, J, h = squeeze_kernel(centers[i], Ls[i], Ps[i], theta, theta_dot, rho, nu, nu1, nu2)
-            out[:n] = y
-            out[n : 2 * n] = J @ theta_dot
-            out[2 * n : 2 * n + n * n] = J.ravel()
-            out[2 * n + n * n :] = h
-            return i, out
-    out[:n] = theta
-    out[n : 2 * n] = theta_dot
-    out[2 * n : 2 * n + n * n] = np.eye(n).ravel()
-    out[2 * n + n * n :] = 0.0
-    return -1, out
-
-
-@kernel
-def unsqueezes_flat(centers, Ls, Ps, ks, a2s, y, y_rate):
-    """(i, (theta = D^-1(y), its rate)) for the regions as in squeezes_flat:
-    D_i^-1 of the first region whose S2 holds y (i = -1: the identity;
-    -2 - i: y is region i's theta0, the image of S1's boundary, where D^-1
-    is undefined). One flat array of 2n floats."""
-    n = len(y)
-    out = np.empty(2 * n)
-    for i in range(len(ks)):
-        if rho_kernel(centers[i], Ls[i], y) < ks[i]:
-            v = Ls[i] @ (y - centers[i])
-            if np.sqrt(v @ v) == 0.0:
-                return -2 - i, out
-            theta, rate = inverse_rate_kernel(centers[i], Ls[i], Ps[i], ks[i], a2s[i], y, y_rate)
-            out[:n] = theta
-            out[n:] = rate
-            return i, out
-    out[:n] = y
-    out[n:] = y_rate
-    return -1, out
-
-
-@kernel
-def rho_kernel(theta0, L, theta):
-    """rho(theta) = |L (theta - theta0)| of float arrays."""
-    v = L @ (theta - theta0)
-    return np.sqrt(v @ v)
 
 
 def _axes_matrix(theta0, semi_axes, axes) -> np.ndarray:

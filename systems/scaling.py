@@ -30,6 +30,7 @@ import numpy as np
 from swerve.systems.composition import Transform, as_transform
 from swerve.systems.ellipsoid import EllipsoidRegion
 from swerve.systems.jit import kernel
+from swerve.systems.n_joint_kernels import governed_kernel_n, governed_scale_kernel
 from swerve.systems.region import r_of_nu_kernel
 
 
@@ -130,11 +131,10 @@ def reference_acceleration(
 
 
 @kernel
-def alpha_kernel(a, b, phi0, k, a2, phi, nu):
-    """alpha_terms for the ellipse (a, b, phi0) and the squeeze's k, a2."""
-    _, r_phi, q, r_nunu, r_phi_phi, r_phi_nu, r_nu_phi, r_nunu_phi, r_nunu_nu, _, K, K1, w = (
-        r_of_nu_kernel(a, b, phi0, k, a2, phi, nu)
-    )
+def alpha_kernel(k, a2, nu, radius):
+    """alpha_terms from the inverse radius's fields (r_of_nu_kernel's tuple,
+    ``radius``) at (phi, nu), for the squeeze's k and a2."""
+    _, r_phi, q, r_nunu, r_phi_phi, r_phi_nu, r_nu_phi, r_nunu_phi, r_nunu_nu, _, K, K1, w = radius
     if w <= 0.0:
         # Outside S2: r_phi = 0, r_nu = 1, dr_nu/dnu = 0, alpha1 = alpha2 = 1.
         return 1.0, 1.0, 0.0, 0.0, 0.0, 0.0
@@ -165,32 +165,38 @@ def alpha_terms(region: EllipsoidRegion, phi: float, nu: float) -> tuple:
     (A1, A2, dA1/dphi, dA1/dnu, dA2/dphi, dA2/dnu); (1, 1, 0, 0, 0, 0)
     outside S2.
     """
-    return alpha_kernel(*region.planar[2:], phi, nu)
+    radius = r_of_nu_kernel(*region.planar[2:], phi, nu)
+    return alpha_kernel(region.k, region.a2, nu, radius)
 
 
 @kernel
-def feedback_kernel(a, b, phi0, k, a2, phi, nu, phi_dot, nu_dot, g1, g2):
-    """feedback_terms_flat for the ellipse (a, b, phi0) and the squeeze's
-    k, a2 (EllipsoidRegion.planar[2:]): the compiled hot path."""
-    A1, A2, dA1_phi, dA1_nu, dA2_phi, dA2_nu = alpha_kernel(a, b, phi0, k, a2, phi, nu)
+def feedback_kernel(k, a2, nu, radius, phi_dot, nu_dot, g1, g2):
+    """feedback_terms_flat from the inverse radius's fields at (phi, nu)
+    (r_of_nu_kernel's tuple, ``radius``), for the squeeze's k and a2: the
+    compiled hot path. It takes the radius rather than calling
+    r_of_nu_kernel, so that it calls only kernels of this module (numba's
+    cache follows a kernel's own file, swerve.systems.jit)."""
+    A1, A2, dA1_phi, dA1_nu, dA2_phi, dA2_nu = alpha_kernel(k, a2, nu, radius)
     abs1, abs2 = abs(phi_dot), abs(nu_dot)
     beta1 = g1 if abs1 > 1.0 else 0.0
     beta2 = g2 if abs2 > 1.0 else 0.0
-    s1 = A1 + beta1 * (abs1 - 1.0) ** 2
-    s2 = A2 + beta2 * (abs2 - 1.0) ** 2
+    e1, e2 = abs1 - 1.0, abs2 - 1.0
+    s1 = A1 + beta1 * (e1 * e1)
+    s2 = A2 + beta2 * (e2 * e2)
     return (
         s1,
         s2,
         s1 * (dA1_phi * phi_dot + dA1_nu * nu_dot) * phi_dot,
         s2 * (dA2_phi * phi_dot + dA2_nu * nu_dot) * nu_dot,
-        s1 * s1 + 2.0 * s1 * beta1 * (abs1 - 1.0) * abs1,
-        s2 * s2 + 2.0 * s2 * beta2 * (abs2 - 1.0) * abs2,
+        s1 * s1 + 2.0 * s1 * beta1 * e1 * abs1,
+        s2 * s2 + 2.0 * s2 * beta2 * e2 * abs2,
     )
 
 
 def feedback_terms_flat(region: EllipsoidRegion, phi, nu, phi_dot, nu_dot, g1, g2) -> tuple:
     """(s1, s2, a1, a2, B11, B22) of (22)-(32) from floats (the hot-path form)."""
-    return feedback_kernel(*region.planar[2:], phi, nu, phi_dot, nu_dot, g1, g2)
+    radius = r_of_nu_kernel(*region.planar[2:], phi, nu)
+    return feedback_kernel(region.k, region.a2, nu, radius, phi_dot, nu_dot, g1, g2)
 
 
 def feedback_scales(region: EllipsoidRegion, x, x_dot, gamma):
@@ -248,7 +254,6 @@ GOVERNOR_SIGMA_CAP = 1.0 - 1e-9
 discretisation (the summary reports when it does)."""
 
 
-@kernel
 def governed_scale(
     theta_dot1, theta_dot2, vmax, p=GOVERNOR_P, q=GOVERNOR_Q, cap=GOVERNOR_SIGMA_CAP
 ):
@@ -260,6 +265,13 @@ def governed_scale(
     g_j = q p s^((q+1)/q) sign(theta_dot_j) |theta_dot_j / V_max|^(p-1) / V_max:
     smooth, and zero at rest. Where sigma is capped, s is constant (g = 0).
     """
+    return governed_pair_kernel(theta_dot1, theta_dot2, vmax, p, q, cap)
+
+
+@kernel
+def governed_pair_kernel(theta_dot1, theta_dot2, vmax, p, q, cap):
+    """governed_scale with every argument given: the compiled kernel (a
+    default would be a constant numba folds, rounding otherwise)."""
     u1, u2 = abs(theta_dot1) / vmax, abs(theta_dot2) / vmax
     big = max(u1, u2)
     if big == 0.0:
@@ -306,7 +318,7 @@ def governed_kernel(x_dot1, x_dot2, J11, J12, J21, J22, h1, h2, vmax, p, q):
     # theta_dot = J^-1 x_dot.
     td1 = (J22 * x_dot1 - J12 * x_dot2) / det
     td2 = (J11 * x_dot2 - J21 * x_dot1) / det
-    s, g1, g2, _ = governed_scale(td1, td2, vmax, p, q)
+    s, g1, g2, _ = governed_pair_kernel(td1, td2, vmax, p, q, GOVERNOR_SIGMA_CAP)
     # w = J^-T g, so that g' J^-1 y = w' y.
     w1 = (J22 * g1 - J21 * g2) / det
     w2 = (J11 * g2 - J12 * g1) / det
@@ -330,23 +342,6 @@ def governed_scale_vector(theta_dot, vmax, p=GOVERNOR_P, q=GOVERNOR_Q, cap=GOVER
     return governed_scale_kernel(np.asarray(theta_dot, dtype=float), vmax, p, q, cap)
 
 
-@kernel
-def governed_scale_kernel(theta_dot, vmax, p, q, cap):
-    """governed_scale_vector of a float array."""
-    u = np.abs(theta_dot) / vmax
-    big = u.max() if len(u) else 0.0
-    if big == 0.0:
-        return 1.0, np.zeros_like(theta_dot), False
-    fp = float(p)  # float exponents, as in governed_scale
-    sigma_p = big**fp * np.sum((u / big) ** fp) if big < 1e30 else math.inf
-    cap_p = cap**fp
-    if sigma_p >= cap_p:
-        return (1.0 - cap_p) ** (-q), np.zeros_like(theta_dot), True
-    s = (1.0 - sigma_p) ** (-q)
-    g = q * p * s ** ((q + 1.0) / q) / vmax * np.sign(theta_dot) * u ** (fp - 1.0)
-    return s, g, False
-
-
 def governed_terms(x_dot, J, h, vmax, p=GOVERNOR_P, q=GOVERNOR_Q) -> tuple:
     """(s, a, B) of the rate-governed time scale for any number of joints,
     from x_dot, J and h of psi (arrays): the n-joint form of
@@ -356,23 +351,10 @@ def governed_terms(x_dot, J, h, vmax, p=GOVERNOR_P, q=GOVERNOR_Q) -> tuple:
         ArithmeticError: J is singular.
     """
     x_dot, J, h = (np.ascontiguousarray(v, dtype=float) for v in (x_dot, J, h))
-    det, s, a, B = governed_kernel_n(x_dot, J, h, vmax, p, q)
+    det, s, a, B = governed_kernel_n(x_dot, J, h, vmax, p, q, GOVERNOR_SIGMA_CAP)
     if not math.isfinite(det) or det == 0.0:
         raise ArithmeticError(f"the Jacobian of psi is singular (det J = {det})")
     return s, a, B
-
-
-@kernel
-def governed_kernel_n(x_dot, J, h, vmax, p, q):
-    """(det J, then governed_terms) of float arrays: the compiled hot path;
-    for a singular J (det J zero or not finite) nothing else is computed."""
-    n = len(x_dot)
-    det = np.linalg.det(J)
-    if not np.isfinite(det) or det == 0.0:
-        return det, 1.0, np.zeros(n), np.eye(n)
-    s, g, _ = governed_scale_kernel(np.linalg.solve(J, x_dot), vmax, p, q, GOVERNOR_SIGMA_CAP)
-    w = np.linalg.solve(np.ascontiguousarray(J.T), g)
-    return det, s, -s * (w @ h) * x_dot, s * s * np.eye(n) + s * np.outer(x_dot, w)
 
 
 def governed_wire_terms(x_dot, linearization, vmax, p=GOVERNOR_P, q=GOVERNOR_Q) -> tuple:

@@ -17,6 +17,7 @@ from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from swerve.systems.composition import Transform, as_transform
 from swerve.systems.ellipsoid import EllipsoidRegion
+from swerve.systems.region import r_of_nu_kernel
 from swerve.systems.scaling import (
     GOVERNOR_P,
     GOVERNOR_Q,
@@ -263,8 +264,9 @@ class FeedbackTimeScaling(_FeedbackTerms):
             raise ValueError(f"gamma must be two finite numbers >= 0, got {gamma!r}")
         self._region = region
         self._gamma = gamma
-        if enabled:  # the compiled kernel, the region's parameters bound once
-            self._kernel = partial(feedback_kernel, *region.planar[2:])
+        if enabled:  # the compiled kernels, the region's parameters bound once
+            self._radius = partial(r_of_nu_kernel, *region.planar[2:])
+            self._kernel = partial(feedback_kernel, region.k, region.a2)
         self._enabled = bool(enabled)
         self._identity = identity_terms(num_joints)
         self._x_state = self.DeclareVectorInputPort("x_state", 2 * num_joints)
@@ -278,7 +280,8 @@ class FeedbackTimeScaling(_FeedbackTerms):
         if not self._enabled:
             return self._identity
         phi, nu, phi_dot, nu_dot = self._x_state.Eval(context).tolist()
-        s1, s2, a1, a2, b11, b22 = self._kernel(phi, nu, phi_dot, nu_dot, *self._gamma)
+        radius = self._radius(phi, nu)
+        s1, s2, a1, a2, b11, b22 = self._kernel(nu, radius, phi_dot, nu_dot, *self._gamma)
         return (s1, s2, a1, a2, b11, 0.0, 0.0, b22)
 
 

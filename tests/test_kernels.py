@@ -1,10 +1,11 @@
 """The compiled kernels (swerve.systems.jit) against the functions as written.
 
 Each kernel is compiled by numba and also kept as written (``.py_func``); on
-random inputs, seeded, over the region's inside and outside of S2, the two
-must agree to 1e-12 (relative, and absolute for zeros). numba keeps IEEE
-semantics (no fast-math), so they agree to the bit in practice, and the paper's
-golden figures (test_golden) are unchanged by the compilation.
+random inputs, seeded, over the region's inside and outside of S2, the 2 x 2
+kernels must give the very same floats (so the paper's golden figures,
+test_golden, do not move with the compilation) and the n-joint ones agree to
+1e-12 (relative, and absolute for zeros: BLAS sums the products of matrices
+in its own order).
 """
 
 from __future__ import annotations
@@ -26,14 +27,12 @@ SAMPLES = 3000
 
 
 def _agree(kernel, draws):
-    worst = 0.0
+    """The 2 x 2 kernels give the very floats the functions as written give
+    (swerve.systems.jit says why): equal, not close."""
     for args in draws:
         got, expected = kernel(*args), kernel.py_func(*args)
         got, expected = np.atleast_1d(got).astype(float), np.atleast_1d(expected).astype(float)
-        assert got.shape == expected.shape
-        np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12, err_msg=str(args))
-        worst = max(worst, float(np.max(np.abs(got - expected), initial=0.0)))
-    return worst
+        np.testing.assert_array_equal(got, expected, err_msg=str(args))
 
 
 def _polar_draws(rng, reg, count):
@@ -68,12 +67,12 @@ def test_psi_and_its_inverse_compiled_agree_with_as_written(reg):
 @pytest.mark.parametrize("reg", REGIONS, ids=("paper", "other"))
 def test_the_feedback_scales_compiled_agree_with_as_written(reg):
     rng = np.random.default_rng(2)
-    draws = [
-        (*reg.planar[2:], phi, nu, *rng.normal(size=2) * 2, 0.3, 0.5)
-        for phi, nu in _polar_draws(rng, reg, SAMPLES)
-    ]
+    draws = []
+    for phi, nu in _polar_draws(rng, reg, SAMPLES):
+        radius = region.r_of_nu_kernel(*reg.planar[2:], phi, nu)
+        draws.append((reg.k, reg.a2, nu, radius, *rng.normal(size=2) * 2, 0.3, 0.5))
     _agree(scaling.feedback_kernel, draws)
-    _agree(scaling.alpha_kernel, [d[:7] for d in draws])
+    _agree(scaling.alpha_kernel, [d[:4] for d in draws])
 
 
 def test_the_governed_scale_compiled_agrees_with_as_written():
@@ -84,16 +83,15 @@ def test_the_governed_scale_compiled_agrees_with_as_written():
         x_dot = rng.normal(size=2) * rng.choice([0.1, 1.0, 3.0])
         draws.append((*x_dot, *J.ravel(), *rng.normal(size=2), 1.5, 8, 1.0))
     _agree(scaling.governed_kernel, draws)
-    _agree(scaling.governed_scale, [(*rng.normal(size=2), 1.2) for _ in range(SAMPLES)])
+    _agree(
+        scaling.governed_pair_kernel,
+        [(*rng.normal(size=2), 1.2, 8, 1.0, 1 - 1e-9) for _ in range(SAMPLES)],
+    )
 
 
 def test_the_squeeze_in_n_joints_compiled_agrees_with_as_written():
-    from swerve.systems.ellipsoid import (
-        inverse_rate_kernel,
-        normalised_squeeze,
-        squeeze_kernel,
-        unsqueeze_kernel,
-    )
+    from swerve.systems.ellipsoid import normalised_squeeze
+    from swerve.systems.n_joint_kernels import inverse_rate_kernel, squeeze_kernel, unsqueeze_kernel
 
     rng = np.random.default_rng(4)
     for rank, n in ((2, 7), (3, 3), (1, 4)):
@@ -128,7 +126,7 @@ def test_the_squeeze_in_n_joints_compiled_agrees_with_as_written():
 
 
 def test_the_governed_scale_and_the_acceleration_in_n_joints_compiled_agree():
-    from swerve.systems.control import _acceleration_kernel
+    from swerve.systems.n_joint_kernels import acceleration_kernel, governed_kernel_n
 
     rng = np.random.default_rng(5)
     for n in (3, 7):
@@ -137,8 +135,42 @@ def test_the_governed_scale_and_the_acceleration_in_n_joints_compiled_agree():
             B = np.eye(n) + 0.2 * rng.normal(size=(n, n))
             x_dot, h, v, a = (rng.normal(size=n) for _ in range(4))
             for kernel, args in (
-                (scaling.governed_kernel_n, (x_dot * rng.choice([0.1, 1.0]), J, h, 1.5, 8, 1.0)),
-                (_acceleration_kernel, (v, a, B, J, h)),
+                (governed_kernel_n, (x_dot * rng.choice([0.1, 1.0]), J, h, 1.5, 8, 1.0, 1 - 1e-9)),
+                (acceleration_kernel, (v, a, B, J, h)),
             ):
                 for got, expected in zip(kernel(*args), kernel.py_func(*args), strict=True):
                     np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12)
+
+
+def test_a_kernel_calls_only_kernels_of_its_own_module():
+    """numba's on-disk cache of a kernel is renewed when its own file changes,
+    not when the file of a kernel it calls does: a kernel that called another
+    module's kernel would keep running that kernel's old code after an edit.
+    So a kernel calls kernels of its own module only (found by reading each
+    module of swerve.systems)."""
+    import ast
+    from pathlib import Path
+
+    folder = Path(jit.__file__).parent
+    kernels = {}  # name: module
+    trees = {}
+    for path in sorted(folder.glob("*.py")):
+        tree = ast.parse(path.read_text())
+        trees[path.stem] = tree
+        for node in tree.body:
+            if isinstance(node, ast.FunctionDef) and any(
+                isinstance(d, ast.Name) and d.id == "kernel" for d in node.decorator_list
+            ):
+                kernels[node.name] = path.stem
+    assert len(kernels) >= 15, sorted(kernels)
+    crossing = []
+    for module, tree in trees.items():
+        for node in tree.body:
+            if not (isinstance(node, ast.FunctionDef) and kernels.get(node.name) == module):
+                continue
+            for call in ast.walk(node):
+                if isinstance(call, ast.Call) and isinstance(call.func, ast.Name):
+                    home = kernels.get(call.func.id)
+                    if home is not None and home != module:
+                        crossing.append(f"{module}.{node.name} calls {home}.{call.func.id}")
+    assert not crossing, crossing
