@@ -9,6 +9,10 @@ Measures in one run:
   spread of N runs, steps taken, derivative evaluations;
 - one controller evaluation (every block from plant state to torque) and each
   block alone, in microseconds;
+- the spatial arm's and the Panda's own scenarios (ARMS; the Panda needs the
+  robots extra, and is skipped with the reason without it): one controller
+  evaluation, one diagram derivative, and AdvanceTo's simulated/wall ratio;
+- the goals (TARGETS), each met or not in this run;
 - the summary of the fast configuration against a tight-tolerance reference
   run (accuracy 1e-8, steps of at most 1 ms), with the tolerance it must meet;
 - a peer: the same closed loop hand-rolled in NumPy and SciPy
