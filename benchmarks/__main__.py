@@ -215,6 +215,13 @@ def measure_advance(runs: int, duration: float = 6.0) -> dict:
     out = {}
     from benchmarks.scipy_peer import peer_run
 
+    # One untimed run of each kind first: the first call of a compiled kernel
+    # loads numba's machinery and cache (about 0.7 s, swerve.systems.jit),
+    # which is the process's cost, not the run's.
+    peer_run()
+    for variant in ("full", "governed"):
+        swerve = make_swerve_diagram(PAPER, variant=variant)
+        _advance(swerve.diagram, swerve.plant, swerve.arm, 0.5, INTEGRATOR, ACCURACY, MAX_STEP)
     peers = [peer_run() for _ in range(runs)]
     out["SciPy peer (full)"] = {
         "advance_to_s": _spread([p["wall_s"] for p in peers]),
