@@ -13,7 +13,8 @@ from functools import partial
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import LeafSystem, ValueProducer
+from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem, ValueProducer
+from pydrake.systems.primitives import Demultiplexer
 
 from swerve.systems.composition import Transform, as_transform
 from swerve.systems.ellipsoid import EllipsoidRegion
@@ -190,38 +191,50 @@ class FeedforwardTimeScaling(LeafSystem):
 
 
 class _FeedbackTerms(LeafSystem):
-    """What both feedback time scalings share: (s, a, B) computed once per
-    input change into a cache entry, and the two output ports that slice it,
-    ``s_feedback`` (n) and ``feedback_terms`` (n + n^2: a, then B row-major).
-    Subclasses declare their input ports, then call _declare_outputs with
-    them, and compute the n (n + 2)-tuple in _terms_of(context)."""
+    """What both feedback time scalings' math shares: (s, a, B) computed in
+    one evaluation onto one port, ``terms`` (n + n + n^2: s, a, then B
+    row-major). Subclasses declare their input ports, then call
+    _declare_outputs with them, and compute the n (n + 2)-tuple in
+    _terms_of(context)."""
 
     def _declare_outputs(self, inputs, n: int = 2) -> None:
-        self._terms = self.DeclareCacheEntry(
-            "s, a, B",
-            ValueProducer(
-                allocate=lambda: AbstractValue.Make(identity_terms(n)),
-                calc=lambda context, value: value.set_value(self._terms_of(context)),
-            ),
+        self.num_joints = n
+        self.DeclareVectorOutputPort(
+            "terms",
+            n * (n + 2),
+            lambda context, output: output.SetFromVector(self._terms_of(context)),
             prerequisites_of_calc={port.ticket() for port in inputs},
         )
-        terms = {self._terms.ticket()}
-        for name, first, size in (("s_feedback", 0, n), ("feedback_terms", n, n + n * n)):
-            self.DeclareVectorOutputPort(
-                name, size, self._make_calc(first, size), prerequisites_of_calc=terms
-            )
 
     def _terms_of(self, context) -> tuple:
         raise NotImplementedError
 
-    def _make_calc(self, first, size):
-        def calc(context, output):
-            output.SetFromVector(self._terms.Eval(context)[first : first + size])
 
-        return calc
+class _SplitTerms(Diagram):
+    """A feedback time scaling as Figure 2 draws it: its math (a
+    _FeedbackTerms, Python) and a Demultiplexer (C++) that splits the terms
+    into ``s_feedback`` (n) and ``feedback_terms`` (n + n^2: a, then B
+    row-major). The PD law takes s and the linearizing torque a and B, both
+    in every evaluation of the controller, so one Python evaluation serves
+    them, where a port each and a shared cache entry took three
+    (docs/performance.md). The math's input ports are exported by name."""
+
+    def _build(self, math: _FeedbackTerms) -> None:
+        n = math.num_joints
+        builder = DiagramBuilder()
+        builder.AddNamedSystem("terms", math)
+        split = builder.AddNamedSystem("split", Demultiplexer([n, n + n * n]))
+        builder.Connect(math.get_output_port(), split.get_input_port())
+        for i in range(math.num_input_ports()):
+            port = math.get_input_port(i)
+            builder.ExportInput(port, port.get_name())
+        builder.ExportOutput(split.get_output_port(0), "s_feedback")
+        builder.ExportOutput(split.get_output_port(1), "feedback_terms")
+        builder.BuildInto(self)
+        self._math = math
 
 
-class FeedbackTimeScaling(_FeedbackTerms):
+class FeedbackTimeScaling(_SplitTerms):
     """The feedback time scaling of Section 3.2, (20)-(32).
 
     From the transformed state (x, x_dot) = ((phi, nu), its rate), computes
@@ -248,6 +261,36 @@ class FeedbackTimeScaling(_FeedbackTerms):
     With ``enabled=False``: s1 = s2 = 1, a = 0, B = I (the `none` and
     `feedforward` variants); the ports are then 2n, n and n + n^2 for any
     ``num_joints``, and ``region`` is unused.
+
+    Built of FeedbackTimeScalingTerms (the math, in Python) and a
+    Demultiplexer that splits its terms into the two ports.
+    """
+
+    def __init__(
+        self, region: EllipsoidRegion | None, gamma, *, enabled: bool = True, num_joints: int = 2
+    ):
+        super().__init__()
+        self._build(FeedbackTimeScalingTerms(region, gamma, enabled=enabled, num_joints=num_joints))
+
+    @property
+    def enabled(self) -> bool:
+        return self._math.enabled
+
+
+class FeedbackTimeScalingTerms(_FeedbackTerms):
+    """The math of FeedbackTimeScaling: (s1, s2, a, B) of (22)-(32) on one
+    port.
+
+    .. pydrake_system::
+
+        name: FeedbackTimeScalingTerms
+        input_ports:
+        - x_state
+        output_ports:
+        - terms
+
+    - ``x_state`` (2n): x and its rate, from psi.
+    - ``terms`` (n + n + n^2): s, a, then B row-major.
     """
 
     def __init__(
@@ -285,7 +328,7 @@ class FeedbackTimeScaling(_FeedbackTerms):
         return (s1, s2, a1, a2, b11, 0.0, 0.0, b22)
 
 
-class RateGovernedTimeScaling(_FeedbackTerms):
+class RateGovernedTimeScaling(_SplitTerms):
     """The `governed` variant's feedback time scaling: one common time scale
     s1 = s2 = s that is a barrier on the joint rates (docs/governed.md):
 
@@ -317,6 +360,33 @@ class RateGovernedTimeScaling(_FeedbackTerms):
     - ``linearization`` (n^2 + n): J row-major and h, from psi.
     - ``s_feedback`` (n): (s, ..., s), dimensionless, >= 1.
     - ``feedback_terms`` (n + n^2): a (n), then B (n x n) row-major.
+
+    Built of RateGovernedTimeScalingTerms (the math, in Python) and a
+    Demultiplexer that splits its terms into the two ports.
+    """
+
+    def __init__(
+        self, vmax: float, p: int = GOVERNOR_P, q: float = GOVERNOR_Q, *, num_joints: int = 2
+    ):
+        super().__init__()
+        self._build(RateGovernedTimeScalingTerms(vmax, p, q, num_joints=num_joints))
+
+
+class RateGovernedTimeScalingTerms(_FeedbackTerms):
+    """The math of RateGovernedTimeScaling: (s, ..., s, a, B) on one port.
+
+    .. pydrake_system::
+
+        name: RateGovernedTimeScalingTerms
+        input_ports:
+        - x_state
+        - linearization
+        output_ports:
+        - terms
+
+    - ``x_state`` (2n): x and its rate, from psi.
+    - ``linearization`` (n^2 + n): J row-major and h, from psi.
+    - ``terms`` (n + n + n^2): s, ..., s, then a, then B row-major.
     """
 
     def __init__(

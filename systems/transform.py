@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import LeafSystem, ValueProducer
+from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import Demultiplexer
 
 from swerve.systems.composition import Transform, as_transform
 from swerve.systems.ellipsoid import EllipsoidRegion
 
 
-class CoordinateTransform(LeafSystem):
+class CoordinateTransform(Diagram):
     """x = psi(theta) (14), its rate J theta_dot, J and h of (5)-(6).
 
     For the paper (one region), psi maps the joint angles to the modified
@@ -37,9 +37,44 @@ class CoordinateTransform(LeafSystem):
       joints), then h of (6), rad/s^2: what the linearizing torque needs of
       psi, on one wire.
 
+    Built of two systems: CoordinateTransformTerms (Python), which computes
+    every term in one evaluation, and a Demultiplexer (C++) that splits them
+    into the two ports. Every consumer needs both in every evaluation of the
+    controller, so one Python evaluation serves them, where a port each and
+    a shared cache entry took three (docs/performance.md).
+
     ``transform`` is psi (a swerve.systems.composition.Transform, any number
     of joints, its output map P an object; docs/reading.md, section 11) or,
     for the paper's psi, its one EllipsoidRegion.
+    """
+
+    def __init__(self, transform: Transform | EllipsoidRegion, num_positions: int | None = None):
+        super().__init__()
+        builder = DiagramBuilder()
+        terms = builder.AddNamedSystem("terms", CoordinateTransformTerms(transform, num_positions))
+        n = terms.num_joints
+        split = builder.AddNamedSystem("split", Demultiplexer([2 * n, n * n + n]))
+        builder.Connect(terms.get_output_port(), split.get_input_port())
+        builder.ExportInput(terms.get_input_port(), "state")
+        builder.ExportOutput(split.get_output_port(0), "x_state")
+        builder.ExportOutput(split.get_output_port(1), "linearization")
+        builder.BuildInto(self)
+
+
+class CoordinateTransformTerms(LeafSystem):
+    """psi's terms at the plant state, on one wire: the math of
+    CoordinateTransform (Transform.terms).
+
+    .. pydrake_system::
+
+        name: CoordinateTransformTerms
+        input_ports:
+        - state
+        output_ports:
+        - terms
+
+    - ``state`` (2n): the plant state (theta, theta_dot) of the n joints.
+    - ``terms`` (n (n + 3)): x, x_dot = J theta_dot, J row-major and h of (6).
     """
 
     def __init__(self, transform: Transform | EllipsoidRegion, num_positions: int | None = None):
@@ -48,25 +83,12 @@ class CoordinateTransform(LeafSystem):
         n = transform.num_joints
         if num_positions is not None and num_positions != n:
             raise ValueError(f"psi is defined for {n} joints, got {num_positions} positions")
+        self.num_joints = n
         self._terms = transform.terms
         self._state = self.DeclareVectorInputPort("state", 2 * n)
-        size = n * (n + 3)
-        self._psi = self.DeclareCacheEntry(
-            "x, x_rate, J, h",
-            ValueProducer(allocate=lambda: AbstractValue.Make((0.0,) * size), calc=self._calc_psi),
-            prerequisites_of_calc={self._state.ticket()},
+        self.DeclareVectorOutputPort(
+            "terms", n * (n + 3), self._calc, prerequisites_of_calc={self._state.ticket()}
         )
-        ticket = {self._psi.ticket()}
-        for name, first, size in (("x_state", 0, 2 * n), ("linearization", 2 * n, n * n + n)):
-            self.DeclareVectorOutputPort(
-                name, size, self._make_calc(first, size), prerequisites_of_calc=ticket
-            )
 
-    def _calc_psi(self, context, value):
-        value.set_value(self._terms(*self._state.Eval(context).tolist()))
-
-    def _make_calc(self, first, size):
-        def calc(context, output):
-            output.SetFromVector(self._psi.Eval(context)[first : first + size])
-
-        return calc
+    def _calc(self, context, output):
+        output.SetFromVector(self._terms(*self._state.Eval(context).tolist()))

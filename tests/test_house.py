@@ -420,7 +420,9 @@ JOINT_COUNT_ALLOWED = {
     ("diagrams/scenario_parts.py", "Obstacle.is_planar"): "a box's size: (x, y) or (x, y, z)",
     ("diagrams/scenario_parts.py", "_point"): "a point: (x, y) or (x, y, z)",
     ("systems/checks.py", "pair"): _INPUT_SHAPE,
-    ("systems/time_scaling.py", "FeedbackTimeScaling.__init__"): "gamma: the paper's two gains",
+    ("systems/time_scaling.py", "FeedbackTimeScalingTerms.__init__"): (
+        "gamma: the paper's two gains"
+    ),
     ("analysis/sweep.py", "reference_scenario"): "a reference's times: held, then moved",
     ("analysis/output_checks.py", "check_name_lengths"): "a file name's length",
     ("analysis/output_checks.py", "check_report_folder"): "a folder's listing",
