@@ -246,6 +246,48 @@ def profile_shares(evaluations: int = 20000) -> dict:
     }
 
 
+def crossing_counts(evaluations: int = 1000) -> dict:
+    """Per time-derivative evaluation of the paper's diagram, `full` and
+    `governed`, the crossings between Drake's C++ and Swerve's Python,
+    counted under cProfile (deterministic in counts): the Python functions
+    that C++ calls (the blocks' outputs, cache entries and derivatives),
+    the input evaluations from Python, and the writes of an output."""
+    from swerve.diagrams import PAPER, make_swerve_diagram
+
+    writes = ("SetFromVector", "SetAtIndex", "set_value")
+    out = {}
+    for variant in ("full", "governed"):
+        swerve = make_swerve_diagram(PAPER, variant=variant, log_period=None)
+        context = swerve.diagram.CreateDefaultContext()
+        states = [np.array([0.6, 0.45, 1.0, 0.5, 2.2]), np.array([0.6001, 0.45, 1.0, 0.5, 2.2001])]
+
+        def run(n, swerve=swerve, context=context, states=states):
+            for i in range(n):
+                context.SetContinuousState(states[i & 1])
+                swerve.diagram.EvalTimeDerivatives(context)
+
+        run(100)
+        profile = cProfile.Profile()
+        profile.runcall(run, evaluations)
+        stats = pstats.Stats(profile).stats
+        # (file, line, name): (primitive calls, calls, tottime, cumtime, callers)
+        from_cpp = sum(
+            v[1]
+            for k, v in stats.items()
+            if k[0] != "~" and v[4] and all(caller[0] == "~" for caller in v[4])
+        )
+        evals = sum(v[1] for k, v in stats.items() if k[2].endswith("framework.Eval>"))
+        written = sum(
+            v[1] for k, v in stats.items() if k[0] == "~" and k[2].rstrip(">").endswith(writes)
+        )
+        out[variant] = {
+            "python_calls_from_cpp": from_cpp / evaluations,
+            "input_evaluations": evals / evaluations,
+            "output_writes": written / evaluations,
+        }
+    return out
+
+
 def cbf_second_derivative(states: int = 300, seed: int = 1) -> dict:
     """d'' along theta + theta_dot t at random states within 0.3 m of the
     paper's cylinder: the CBF filter's (BaselineController.nearest's bias) and
@@ -488,6 +530,7 @@ def main(argv=None) -> int:
         ("the hot-path kernels, compiled and as written", kernel_speedups),
         ("what compiling costs a process", compile_costs),
         ("the floor of a Python block's output", crossing_costs),
+        ("the crossings of one derivative evaluation", crossing_counts),
         ("the per-step loggers' share of a run", logger_cost),
         ("the CBF's second derivative of the distance, against differences", cbf_second_derivative),
     ):

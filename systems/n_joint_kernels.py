@@ -74,8 +74,7 @@ def squeeze_kernel(theta0, L, P, theta, theta_dot, rho, nu, nu1, nu2):
 def unsqueeze_kernel(theta0, L, P, k, a2, y):
     """unsqueeze for the region (theta0, L, P, k, a2)."""
     z = y - theta0
-    v = L @ z
-    t = np.sqrt(v @ v)  # = |L P z| = n(rho)
+    t = rho_kernel(theta0, L, y)  # = |L P z| = n(rho)
     if t >= k:
         return y
     if t == 0.0:
@@ -90,8 +89,7 @@ def inverse_rate_kernel(theta0, L, P, k, a2, y, y_rate):
     """(theta = D^-1(y), its rate J^-1 y_rate) for the region (theta0, L, P,
     k, a2), y inside S2 and off theta0: what psi^-1 needs in the hot path."""
     theta = unsqueeze_kernel(theta0, L, P, k, a2, y)
-    v = L @ (theta - theta0)
-    rho = np.sqrt(v @ v)
+    rho = rho_kernel(theta0, L, theta)
     if rho >= k:
         return theta, y_rate
     nu, nu1, nu2 = normalised(k, a2, rho)
@@ -138,9 +136,9 @@ def unsqueezes_flat(centers, Ls, Ps, ks, a2s, y, y_rate):
     n = len(y)
     out = np.empty(2 * n)
     for i in range(len(ks)):
-        if rho_kernel(centers[i], Ls[i], y) < ks[i]:
-            v = Ls[i] @ (y - centers[i])
-            if np.sqrt(v @ v) == 0.0:
+        t = rho_kernel(centers[i], Ls[i], y)
+        if t < ks[i]:
+            if t == 0.0:
                 return -2 - i, out
             theta, rate = inverse_rate_kernel(centers[i], Ls[i], Ps[i], ks[i], a2s[i], y, y_rate)
             out[:n] = theta

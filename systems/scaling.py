@@ -305,16 +305,20 @@ def governed_terms_flat(
     Raises:
         ArithmeticError: J is singular.
     """
-    det = J11 * J22 - J12 * J21
+    terms = governed_kernel(x_dot1, x_dot2, J11, J12, J21, J22, h1, h2, vmax, p, q)
+    det = terms[0]
     if not math.isfinite(det) or det == 0.0:
         raise ArithmeticError(f"the Jacobian of psi is singular (det J = {det})")
-    return governed_kernel(x_dot1, x_dot2, J11, J12, J21, J22, h1, h2, vmax, p, q)
+    return terms[1:]
 
 
 @kernel
 def governed_kernel(x_dot1, x_dot2, J11, J12, J21, J22, h1, h2, vmax, p, q):
-    """governed_terms_flat for a regular J: the compiled hot path."""
+    """(det J, then governed_terms_flat's eight terms): the compiled hot
+    path; for a singular J (det J zero or not finite) the terms are zeros."""
     det = J11 * J22 - J12 * J21
+    if not math.isfinite(det) or det == 0.0:
+        return det, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     # theta_dot = J^-1 x_dot.
     td1 = (J22 * x_dot1 - J12 * x_dot2) / det
     td2 = (J11 * x_dot2 - J21 * x_dot1) / det
@@ -325,6 +329,7 @@ def governed_kernel(x_dot1, x_dot2, J11, J12, J21, J22, h1, h2, vmax, p, q):
     gh = w1 * h1 + w2 * h2
     s2 = s * s
     return (
+        det,
         s,
         s,
         -s * gh * x_dot1,

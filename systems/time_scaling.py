@@ -13,8 +13,7 @@ from functools import partial
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem, ValueProducer
-from pydrake.systems.primitives import Demultiplexer
+from pydrake.systems.framework import Diagram, LeafSystem, ValueProducer
 
 from swerve.systems.composition import Transform, as_transform
 from swerve.systems.ellipsoid import EllipsoidRegion
@@ -27,6 +26,7 @@ from swerve.systems.scaling import (
     governed_wire_terms,
     reference_acceleration,
 )
+from swerve.systems.split import build_split
 
 
 class FeedforwardTimeScaling(LeafSystem):
@@ -214,23 +214,12 @@ class _SplitTerms(Diagram):
     """A feedback time scaling as Figure 2 draws it: its math (a
     _FeedbackTerms, Python) and a Demultiplexer (C++) that splits the terms
     into ``s_feedback`` (n) and ``feedback_terms`` (n + n^2: a, then B
-    row-major). The PD law takes s and the linearizing torque a and B, both
-    in every evaluation of the controller, so one Python evaluation serves
-    them, where a port each and a shared cache entry took three
-    (docs/performance.md). The math's input ports are exported by name."""
+    row-major), for the PD law and the linearizing torque
+    (swerve.systems.split)."""
 
     def _build(self, math: _FeedbackTerms) -> None:
         n = math.num_joints
-        builder = DiagramBuilder()
-        builder.AddNamedSystem("terms", math)
-        split = builder.AddNamedSystem("split", Demultiplexer([n, n + n * n]))
-        builder.Connect(math.get_output_port(), split.get_input_port())
-        for i in range(math.num_input_ports()):
-            port = math.get_input_port(i)
-            builder.ExportInput(port, port.get_name())
-        builder.ExportOutput(split.get_output_port(0), "s_feedback")
-        builder.ExportOutput(split.get_output_port(1), "feedback_terms")
-        builder.BuildInto(self)
+        build_split(self, math, [("s_feedback", n), ("feedback_terms", n + n * n)])
         self._math = math
 
 

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import Demultiplexer
+from pydrake.systems.framework import Diagram, LeafSystem
 
 from swerve.systems.composition import Transform, as_transform
 from swerve.systems.ellipsoid import EllipsoidRegion
+from swerve.systems.split import build_split
 
 
 class CoordinateTransform(Diagram):
@@ -37,11 +37,9 @@ class CoordinateTransform(Diagram):
       joints), then h of (6), rad/s^2: what the linearizing torque needs of
       psi, on one wire.
 
-    Built of two systems: CoordinateTransformTerms (Python), which computes
-    every term in one evaluation, and a Demultiplexer (C++) that splits them
-    into the two ports. Every consumer needs both in every evaluation of the
-    controller, so one Python evaluation serves them, where a port each and
-    a shared cache entry took three (docs/performance.md).
+    Built of CoordinateTransformTerms (Python), which computes every term in
+    one evaluation, and a Demultiplexer (C++) that splits them into the two
+    ports (swerve.systems.split).
 
     ``transform`` is psi (a swerve.systems.composition.Transform, any number
     of joints, its output map P an object; docs/reading.md, section 11) or,
@@ -50,15 +48,9 @@ class CoordinateTransform(Diagram):
 
     def __init__(self, transform: Transform | EllipsoidRegion, num_positions: int | None = None):
         super().__init__()
-        builder = DiagramBuilder()
-        terms = builder.AddNamedSystem("terms", CoordinateTransformTerms(transform, num_positions))
+        terms = CoordinateTransformTerms(transform, num_positions)
         n = terms.num_joints
-        split = builder.AddNamedSystem("split", Demultiplexer([2 * n, n * n + n]))
-        builder.Connect(terms.get_output_port(), split.get_input_port())
-        builder.ExportInput(terms.get_input_port(), "state")
-        builder.ExportOutput(split.get_output_port(0), "x_state")
-        builder.ExportOutput(split.get_output_port(1), "linearization")
-        builder.BuildInto(self)
+        build_split(self, terms, [("x_state", 2 * n), ("linearization", n * n + n)])
 
 
 class CoordinateTransformTerms(LeafSystem):

@@ -142,27 +142,19 @@ def test_the_governed_scale_and_the_acceleration_in_n_joints_compiled_agree():
                     np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12)
 
 
-def test_a_kernel_calls_only_kernels_of_its_own_module():
-    """numba's on-disk cache of a kernel is renewed when its own file changes,
-    not when the file of a kernel it calls does: a kernel that called another
-    module's kernel would keep running that kernel's old code after an edit.
-    So a kernel calls kernels of its own module only (found by reading each
-    module of swerve.systems)."""
+def _kernel_crossings(sources: dict) -> tuple[dict, list]:
+    """(each kernel's module by name, the calls from a kernel to another
+    module's kernel) in ``sources`` (module name: source text)."""
     import ast
-    from pathlib import Path
 
-    folder = Path(jit.__file__).parent
-    kernels = {}  # name: module
-    trees = {}
-    for path in sorted(folder.glob("*.py")):
-        tree = ast.parse(path.read_text())
-        trees[path.stem] = tree
-        for node in tree.body:
+    kernels, trees = {}, {}
+    for module, text in sources.items():
+        trees[module] = ast.parse(text)
+        for node in trees[module].body:
             if isinstance(node, ast.FunctionDef) and any(
                 isinstance(d, ast.Name) and d.id == "kernel" for d in node.decorator_list
             ):
-                kernels[node.name] = path.stem
-    assert len(kernels) >= 15, sorted(kernels)
+                kernels[node.name] = module
     crossing = []
     for module, tree in trees.items():
         for node in tree.body:
@@ -173,4 +165,25 @@ def test_a_kernel_calls_only_kernels_of_its_own_module():
                     home = kernels.get(call.func.id)
                     if home is not None and home != module:
                         crossing.append(f"{module}.{node.name} calls {home}.{call.func.id}")
+    return kernels, crossing
+
+
+def test_a_kernel_calls_only_kernels_of_its_own_module():
+    """numba's on-disk cache of a kernel is renewed when its own file changes,
+    not when the file of a kernel it calls does: a kernel that called another
+    module's kernel would keep running that kernel's old code after an edit.
+    So a kernel calls kernels of its own module only (found by reading each
+    module of swerve.systems; the check itself is tried on a planted pair)."""
+    from pathlib import Path
+
+    planted = {
+        "a": "@kernel\ndef f(x):\n    return x\n",
+        "b": "@kernel\ndef g(x):\n    return f(x) + h(x)\n\n@kernel\ndef h(x):\n    return x\n",
+    }
+    assert _kernel_crossings(planted)[1] == ["b.g calls a.f"]
+    folder = Path(jit.__file__).parent
+    kernels, crossing = _kernel_crossings(
+        {path.stem: path.read_text() for path in sorted(folder.glob("*.py"))}
+    )
+    assert len(kernels) >= 15, sorted(kernels)
     assert not crossing, crossing
